@@ -58,6 +58,13 @@ def test_inspect_rejects_a_corrupt_file(tmp_path: Path, schreiber_walk: Path) ->
     assert "broken.c3d" in result.stderr and "Traceback" not in result.stderr
 
 
+def test_ankle_points_choice_is_checked(moissenet_gait: Path, tmp_path: Path) -> None:
+    for command in (["kinematics", str(moissenet_gait)], ["analyse", str(moissenet_gait), "--out", str(tmp_path / "o")]):
+        result = runner.invoke(app, [*command, "--ankle-points", "talus"])
+        assert result.exit_code == 2
+        assert "--ankle-points must be one of method, authors_offset" in result.output
+
+
 def test_kinematics_rejects_a_bad_side(schreiber_walk: Path) -> None:
     result = runner.invoke(app, ["kinematics", str(schreiber_walk), "--side", "middle"])
     assert result.exit_code == 2

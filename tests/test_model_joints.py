@@ -304,3 +304,54 @@ def test_joint_alignment_recovers_a_known_offset() -> None:
     pelvis = pelvis_at()
     q = reference(aligned, pelvis)
     assert np.abs(aligned.phi(q, pelvis)).max() < 1e-12
+
+
+# ------------------------------------------------------------------ ankle points
+def test_authors_offset_is_delps_talus_origin_scaled_to_the_shank() -> None:
+    from musclecontrib.model.joints import (
+        DELP_MALLEOLI_TO_TALUS_M,
+        DELP_SHANK_LENGTH_M,
+        ankle_points_offset,
+    )
+
+    assert np.allclose(ankle_points_offset("method", 0.4), 0.0)
+    # Delp 1990: talus origin 26.6 mm below and 0.5 mm behind the mid-malleoli, shank 391.4 mm
+    assert DELP_MALLEOLI_TO_TALUS_M * 1e3 == pytest.approx([-0.5, -26.6, 0.0], abs=1e-9)
+    assert DELP_SHANK_LENGTH_M == pytest.approx(0.39143, abs=1e-5)
+    half = ankle_points_offset("authors_offset", DELP_SHANK_LENGTH_M / 2)
+    assert half * 1e3 == pytest.approx([-0.25, -13.3, 0.0], abs=1e-9)
+    with pytest.raises(ModelError, match="ankle points"):
+        ankle_points_offset("talus", 0.4)
+    with pytest.raises(ModelError, match="shank length"):
+        ankle_points_offset("authors_offset", float("nan"))
+
+
+@pytest.mark.parametrize("ankle", ["parallel", "universal"])
+def test_shifted_ankle_points_move_the_foot_rotation_centre_not_the_dof(ankle: str) -> None:
+    from dataclasses import replace
+
+    shift = (-0.0005, -0.025, 0.001)
+    shifted = make_model(ankle, parameters=replace(JointParameters(), ankle_points_offset_m=shift))
+    base = make_model(ankle)
+    pelvis = pelvis_at()
+    # the reference pose is still assembled (tibial and talar points move together)
+    q = reference(shifted, pelvis, rot_z(0.3))
+    assert np.abs(shifted.phi(q, pelvis)).max() < 1e-12
+    qf = flexed(shifted, pelvis, 30.0, ankle_deg=15.0)
+    assert np.linalg.matrix_rank(shifted.jacobian(qf, pelvis)[0]) == 48 - shifted.dof == 48 - base.dof
+    # the shifted sphere centre (shank side) coincides with the foot side at any pose ...
+    p = shifted.parameters
+    centre = np.asarray(p.shank_sphere_centre if ankle == "parallel" else (0.0, 0.0, 0.0)) + shift
+    shank_pt = n_from_scs(shifted.segments["shank"], centre, "distal")
+    foot_pt = n_from_scs(shifted.segments["foot"], centre, "proximal")
+    r_shank = interpolation_matrix(shank_pt) @ qf[0, segment_slice("shank")]
+    r_foot = interpolation_matrix(foot_pt) @ qf[0, segment_slice("foot")]
+    assert np.linalg.norm(r_shank - r_foot) < 1e-9
+    # ... and the unshifted one does not: the foot now rotates about a point 25 mm lower
+    base_pt = np.asarray(p.shank_sphere_centre if ankle == "parallel" else (0.0, 0.0, 0.0))
+    r0s = interpolation_matrix(n_from_scs(shifted.segments["shank"], base_pt, "distal")) @ qf[0, segment_slice("shank")]
+    r0f = interpolation_matrix(n_from_scs(shifted.segments["foot"], base_pt, "proximal")) @ qf[0, segment_slice("foot")]
+    assert np.linalg.norm(r0s - r0f) > 1e-3
+    if ankle == "parallel":  # ligament lengths do not change
+        assert p.tical_length_m == pytest.approx(JointParameters().tical_length_m)
+        assert p.cafil_length_m == pytest.approx(JointParameters().cafil_length_m)

@@ -181,3 +181,19 @@ def test_marker_spikes_are_removed_before_filtering_and_reported(schreiber_walk:
     with_spike = kinematics_summary(replace(schreiber_kinematics, spikes=report))
     assert with_spike["marker_spikes"] == [{"marker": "R_FLE", "first_frame": 200, "last_frame": 200, "deviation_mm": 30.0}]
     assert "R_FLE frame 200 (30 mm)" in _format_kinematics(with_spike)
+
+
+def test_authors_ankle_offset_is_built_and_recorded(moissenet_gait: Path) -> None:
+    from musclecontrib.model.joints import DELP_MALLEOLI_TO_TALUS_M, DELP_SHANK_LENGTH_M
+
+    walk = read_trial(moissenet_gait)
+    kin = run_kinematics(walk, settings=KinematicsSettings(ankle_points="authors_offset"))
+    shank = kin.subject.model.segments["shank"].length_m
+    offset = np.asarray(kin.subject.model.parameters.ankle_points_offset_m)
+    assert offset == pytest.approx(DELP_MALLEOLI_TO_TALUS_M * shank / DELP_SHANK_LENGTH_M)
+    assert -0.03 < offset[1] < -0.02  # about 25 mm distal on the paper's participant
+    assert kin.result.converged.all()
+    assert kinematics_summary(kin)["model"]["ankle_points"] == "authors_offset"
+    default = run_kinematics(walk)
+    assert default.subject.model.parameters.ankle_points_offset_m == (0.0, 0.0, 0.0)
+    assert kinematics_summary(default)["model"]["ankle_points"] == "method"

@@ -104,6 +104,12 @@ AlignOpt = typer.Option(
     help="none: METHOD.md's knee constants in the marker-built shank frame, as the method states them; estimated: in a shank frame aligned with the thigh's at the reference pose (removes the tibial torsion of the marker-built frame).",
 )
 
+AnklePointsOpt = typer.Option(
+    "method",
+    "--ankle-points",
+    help="method: METHOD.md's ankle points, from the mid-malleoli; authors_offset: every ankle point shifted to Delp's talus origin scaled to the shank (the authors' toolbox ankle centre, ≈ 26.6 mm distal for Delp's shank).",
+)
+
 
 def _check_choice(value: str, choices: tuple[str, ...], option: str) -> None:
     if value not in choices:
@@ -150,6 +156,7 @@ def kinematics(
     side: str = SideOpt,
     ankle: str = AnkleOpt,
     joint_alignment: str = AlignOpt,
+    ankle_points: str = AnklePointsOpt,
     json_output: bool = JsonOpt,
     mass: Optional[float] = MassOpt,
     height: Optional[float] = HeightOpt,
@@ -162,10 +169,12 @@ def kinematics(
     _check_choice(side, ("right", "left"), "--side")
     _check_choice(ankle, ("parallel", "universal"), "--ankle")
     _check_choice(joint_alignment, ("none", "estimated"), "--joint-alignment")
+    _check_choice(ankle_points, ("method", "authors_offset"), "--ankle-points")
     walk = _load(trial, mass, height, marker_map)
     static_trial = _load(static, None, None, marker_map) if static is not None else None
     settings = KinematicsSettings(
-        side=side, ankle=ankle, protocol=protocol, joint_alignment=joint_alignment  # type: ignore[arg-type]
+        side=side, ankle=ankle, protocol=protocol, joint_alignment=joint_alignment,  # type: ignore[arg-type]
+        ankle_points=ankle_points,  # type: ignore[arg-type]
     )
     summary = kinematics_summary(run_kinematics(walk, static=static_trial, settings=settings))
     if json_output:
@@ -192,6 +201,7 @@ ReactionColumnsOpt = typer.Option(
 def _analysis_settings(
     side: str, ankle: str, protocol: str, joint_alignment: str, solver: str, model: str,
     reaction_weight: float, reaction_columns: str, emg_map: Optional[Path] = None,
+    ankle_points: str = "method",
 ) -> Any:
     """The AnalysisSettings of ``analyse`` and ``batch`` from their options (checked)."""
     from musclecontrib.analysis import load_emg_mapping
@@ -203,13 +213,15 @@ def _analysis_settings(
     _check_choice(side, ("right", "left"), "--side")
     _check_choice(ankle, ("parallel", "universal"), "--ankle")
     _check_choice(joint_alignment, ("none", "estimated"), "--joint-alignment")
+    _check_choice(ankle_points, ("method", "authors_offset"), "--ankle-points")
     _check_choice(model, available_geometries(), "--model")
     _check_choice(solver, available_solvers(), "--solver")
     _check_choice(reaction_columns, ("all", "all_but_free_moment"), "--reaction-columns")
     if emg_map is not None:
         load_emg_mapping(str(emg_map))  # an unreadable table fails here, before any trial is read
     return AnalysisSettings(
-        kinematics=KinematicsSettings(side=side, ankle=ankle, protocol=protocol, joint_alignment=joint_alignment),  # type: ignore[arg-type]
+        kinematics=KinematicsSettings(side=side, ankle=ankle, protocol=protocol, joint_alignment=joint_alignment,  # type: ignore[arg-type]
+                                      ankle_points=ankle_points),  # type: ignore[arg-type]
         optimisation=OptimisationSettings(solver=solver),  # type: ignore[arg-type]
         geometry=model,
         contributions=ContributionSettings(reaction_weight=reaction_weight, reaction_columns=reaction_columns),  # type: ignore[arg-type]
@@ -313,6 +325,7 @@ def analyse(
     model: str = GeometryOpt,
     ankle: str = AnkleOpt,
     joint_alignment: str = AlignOpt,
+    ankle_points: str = AnklePointsOpt,
     solver: str = SolverOpt,
     reaction_weight: float = ReactionWeightOpt,
     reaction_columns: str = ReactionColumnsOpt,
@@ -328,7 +341,7 @@ def analyse(
 ) -> None:
     """Estimate musculo-tendon, joint contact, ligament and bone forces and each muscle's contributions; write DIR/results.nc and DIR/summary.json."""
     settings = _analysis_settings(side, ankle, protocol, joint_alignment, solver, model, reaction_weight,
-                                  reaction_columns, emg_map)
+                                  reaction_columns, emg_map, ankle_points=ankle_points)
     walk = _load(trial, mass, height, marker_map, emg)
     static_trial = _load(static, None, None, marker_map) if static is not None else None
     data = run_analysis(walk, static_trial, settings, out, show_progress=not json_output, figures=figures or report)
@@ -379,6 +392,7 @@ def batch(
     model: str = GeometryOpt,
     ankle: str = AnkleOpt,
     joint_alignment: str = AlignOpt,
+    ankle_points: str = AnklePointsOpt,
     solver: str = SolverOpt,
     reaction_weight: float = ReactionWeightOpt,
     reaction_columns: str = ReactionColumnsOpt,
@@ -403,7 +417,7 @@ def batch(
     if Path(protocol).suffix == ".json" and Path(protocol).exists():
         protocol = str(Path(protocol).absolute())  # the workers may run elsewhere
     settings = _analysis_settings(side, ankle, protocol, joint_alignment, solver, model, reaction_weight,
-                                  reaction_columns, emg_map)
+                                  reaction_columns, emg_map, ankle_points=ankle_points)
     if marker_map is not None and not marker_map.exists():
         raise MuscleContribError(f"--marker-map {marker_map}: no such file")
     paths = sorted(Path(p) for p in glob.glob(pattern, recursive=True) if Path(p).suffix.lower() in (".c3d", ".mat"))
@@ -470,6 +484,7 @@ def geometry(
     static: Optional[Path] = StaticOpt,
     side: str = SideOpt,
     figure: Optional[Path] = typer.Option(None, "--figure", help="Write the moment-arm figure (PNG, SVG or PDF) here."),
+    ankle_points: str = AnklePointsOpt,
     json_output: bool = JsonOpt,
     mass: Optional[float] = MassOpt,
     marker_map: Optional[Path] = MapOpt,
@@ -480,6 +495,7 @@ def geometry(
     from musclecontrib.pipeline import KinematicsSettings, run_kinematics
     from musclecontrib.report.moment_arms import geometry_summary, plot_moment_arms
 
+    _check_choice(ankle_points, ("method", "authors_offset"), "--ankle-points")
     _check_choice(model, available_geometries(), "--model")
     _check_choice(side, ("right", "left"), "--side")
     source = load_geometry(model)
@@ -490,7 +506,7 @@ def geometry(
     else:
         walk = _load(trial, mass, None, marker_map)
         still = _load(static, None, None, marker_map) if static is not None else None
-    kin = run_kinematics(walk, static=still, settings=KinematicsSettings(side=side))  # type: ignore[arg-type]
+    kin = run_kinematics(walk, static=still, settings=KinematicsSettings(side=side, ankle_points=ankle_points))  # type: ignore[arg-type]
     paths = muscle_paths(kin.subject, source)
     cycle = kin.cycles[0] if kin.cycles else None
     if trial is None:

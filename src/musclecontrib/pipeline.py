@@ -19,7 +19,7 @@ from musclecontrib.constants import DEFAULT_KINETICS_CUTOFF_HZ, DEFAULT_MARKER_C
 from musclecontrib.errors import NoContactError
 from musclecontrib.joint_angles import ANGLE_NAMES, grood_suntay_translation_m, joint_angles_deg
 from musclecontrib.kinematics import KinematicsResult, derivatives, initial_q, solve_kinematics_with_restarts
-from musclecontrib.model.joints import AnkleModel
+from musclecontrib.model.joints import AnkleModel, AnklePoints
 from musclecontrib.model.segments import scs_axes
 from musclecontrib.optimisation import OptimisationSettings, StaticResult, build_problem, solve_problem
 from musclecontrib.model.subject import (
@@ -91,6 +91,11 @@ class KinematicsSettings:
         geometry the static optimisation then finds no feasible solution on 80 of its
         103 frames, not yet understood); see
         :data:`musclecontrib.model.subject.JointAlignment`.
+    ankle_points
+        ``"method"`` (default: METHOD.md §3's ankle points, from the mid-malleoli) or
+        ``"authors_offset"`` (every ankle point shifted to Delp's talus origin, scaled to
+        the shank, as the authors' public toolbox places its ankle centre); see
+        :func:`musclecontrib.model.joints.ankle_points_offset`.
     """
 
     side: Side = "right"
@@ -107,6 +112,7 @@ class KinematicsSettings:
     mko_tolerance: float = 1e-10
     protocol: str = "ior"
     joint_alignment: JointAlignment = "none"
+    ankle_points: AnklePoints = "method"
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready settings."""
@@ -264,7 +270,8 @@ def run_kinematics(
         if settings.side != "right":
             raise NoContactError(f"{walk.source}: the toolbox format holds a right limb only")
         subject, frames = build_subject_model_from_toolbox(
-            walk, ankle=settings.ankle, joint_alignment=settings.joint_alignment
+            walk, ankle=settings.ankle, joint_alignment=settings.joint_alignment,
+            ankle_points=settings.ankle_points,
         )
         trial = walk
         cycles = cycles_from_events(walk, "right")
@@ -279,6 +286,7 @@ def run_kinematics(
             protocol=protocol,
             ankle=settings.ankle,
             joint_alignment=settings.joint_alignment,
+            ankle_points=settings.ankle_points,
         )
         trial = as_right_limb(prepared, settings.side)
         cycles = _cycles(trial, protocol)
@@ -398,6 +406,7 @@ def kinematics_summary(output: KinematicsOutput) -> dict[str, Any]:
         "side": output.subject.side,
         "model": {
             "ankle": output.settings.ankle,
+            "ankle_points": output.settings.ankle_points,
             "dof": int(output.subject.model.dof),
             "built_from": output.subject.source,
         },

@@ -215,6 +215,7 @@ def summary(out: DynamicsOutput, ds: xr.Dataset, settings: AnalysisSettings, *, 
             "ankle": kin.settings.ankle,
             "dof": int(subject.model.dof),
             "joint_alignment": kin.settings.joint_alignment,
+            "ankle_points": kin.settings.ankle_points,
         },
         "cycles": [
             {

@@ -102,6 +102,9 @@ from musclecontrib.model.segments import (
 )
 
 AnkleModel = Literal["parallel", "universal"]
+#: Where the ankle mechanism's points sit (see :func:`ankle_points_offset`).
+AnklePoints = Literal["method", "authors_offset"]
+ANKLE_POINTS: tuple[str, ...] = ("method", "authors_offset")
 
 #: Number of natural coordinates of the dynamic segments.
 N_Q: int = 12 * len(DYNAMIC_SEGMENTS)
@@ -125,6 +128,57 @@ FORCES_OF_INTEREST: tuple[str, ...] = (
 
 _MM = 1e-3
 _AXES = ("x", "y", "z")
+
+# Delp et al. (1990) lower-extremity model, as the authors' toolbox places it (m, Delp's
+# ground frame at the neutral pose: X anterior, Y superior, Z lateral, right limb):
+# knee translation femur → tibia at 0° flexion, tibia → talus origin, the epicondyles in the
+# femur frame and the malleoli in the tibia frame.
+_DELP_FEMUR_TO_TIBIA_M = np.array([-0.00525, -0.3960, 0.0])
+_DELP_TIBIA_TO_TALUS_M = np.array([0.0, -0.426, 0.0])
+_DELP_EPICONDYLES_M = (np.array([0.0, -0.404, 0.05]), np.array([0.0, -0.404, -0.05]))  # femur frame
+_DELP_MALLEOLI_M = (np.array([-0.005, -0.41, 0.053]), np.array([0.006, -0.3888, -0.038]))  # tibia frame
+
+
+def _delp_sagittal(v: NDArray[np.float64]) -> NDArray[np.float64]:
+    return np.array([v[0], v[1], 0.0])
+
+
+#: Delp 1990: mid-malleoli → talus origin, in the sagittal plane (≈ (−0.5, −26.6, 0) mm).
+DELP_MALLEOLI_TO_TALUS_M: NDArray[np.float64] = _delp_sagittal(
+    _DELP_TIBIA_TO_TALUS_M - 0.5 * (_DELP_MALLEOLI_M[0] + _DELP_MALLEOLI_M[1]))
+#: Delp 1990: mid-epicondyles → mid-malleoli length in the sagittal plane (≈ 0.3914 m).
+DELP_SHANK_LENGTH_M: float = float(np.linalg.norm(_delp_sagittal(
+    _DELP_FEMUR_TO_TIBIA_M + 0.5 * (_DELP_MALLEOLI_M[0] + _DELP_MALLEOLI_M[1])
+    - 0.5 * (_DELP_EPICONDYLES_M[0] + _DELP_EPICONDYLES_M[1]))))
+
+
+def ankle_points_offset(choice: str, shank_length_m: float) -> NDArray[np.float64]:
+    """Translation of every ankle-mechanism point, shank SCS at the reference pose, m.
+
+    - ``"method"`` (default): none. METHOD.md §3 gives the ankle points "in the foot
+      (talus/calcaneus) SCS, origin at the ankle centre" (the mid-malleoli).
+    - ``"authors_offset"``: what the authors' public toolbox does. Its ankle joint centre
+      is not the mid-malleoli but the talus origin of Delp et al. (1990): the mid-malleoli
+      plus the generic offset :data:`DELP_MALLEOLI_TO_TALUS_M` (≈ 26.6 mm distal, in the
+      sagittal plane) scaled to the subject. The toolbox scales it with one uniform factor
+      fitted on the joint centres (older versions: shank length / Delp's); here the
+      factor is the subject's shank length over Delp's (:data:`DELP_SHANK_LENGTH_M`),
+      the length the offset lies along. Di Gregorio et al. (2007) give their points from
+      the midpoint between the medial and lateral (talocrural) centres of the talus,
+      which lies inside the talus below the malleoli, so the shift is also anatomical.
+
+    The same translation applies to the tibial (shank SCS, from ``rD_shank``) and the
+    talar (foot SCS at the reference pose, from ``rP_foot``) points, so the sphere stays
+    coincident and the ligament lengths are unchanged; the universal ankle's centre moves
+    with it.
+    """
+    if choice == "method":
+        return np.zeros(3)
+    if choice == "authors_offset":
+        if not (np.isfinite(shank_length_m) and shank_length_m > 0.0):
+            raise ModelError(f"ankle points: the shank length must be positive, got {shank_length_m!r}")
+        return DELP_MALLEOLI_TO_TALUS_M * (float(shank_length_m) / DELP_SHANK_LENGTH_M)
+    raise ModelError(f"unknown ankle points {choice!r}; expected one of {', '.join(ANKLE_POINTS)}")
 
 
 def hinge_axis(nu_rad: float, delta_rad: float) -> NDArray[np.float64]:
@@ -167,6 +221,9 @@ class JointParameters:
     shank_tical: tuple[float, float, float] = (-0.000007, 0.016023, -0.026644)
     foot_cafil: tuple[float, float, float] = (-0.022070, -0.016800, 0.025078)
     shank_cafil: tuple[float, float, float] = (0.001954, -0.001809, 0.027941)
+    #: Translation added to every ankle point (tibial and talar), shank SCS at the
+    #: reference pose, m (:func:`ankle_points_offset`; zero = METHOD.md).
+    ankle_points_offset_m: tuple[float, float, float] = (0.0, 0.0, 0.0)
 
     @staticmethod
     def _dist(a: Sequence[float], b: Sequence[float]) -> float:
@@ -391,22 +448,27 @@ def _patellofemoral_rows(ex: _LimbExpressions, p: JointParameters,
 def _ankle_rows(ex: _LimbExpressions, p: JointParameters, ankle: AnkleModel,
                 universal_angle_rad: float, foot: NDArray[np.float64]) -> None:
     who = "the foot (talus) on the tibia (compression: Y > 0)"
+    t = np.asarray(p.ankle_points_offset_m, dtype=float)
+
+    def shank_point(s: Sequence[float]) -> LinearExpr:
+        return ex.point("shank", np.asarray(s) + t, "distal")
+
+    def foot_point(s: Sequence[float]) -> LinearExpr:
+        return ex.point("foot", foot.T @ (np.asarray(s) + t), "proximal")
+
     if ankle == "parallel":
         _point_rows(ex, "ankle.contact", "ankle", "spherical", "foot",
-                    ex.point("shank", p.shank_sphere_centre, "distal"),
-                    ex.point("foot", foot.T @ np.asarray(p.foot_sphere_centre), "proximal"),
+                    shank_point(p.shank_sphere_centre), foot_point(p.foot_sphere_centre),
                     ("shank", "foot"), who)
         _ligament(ex, "ankle.tical", "ankle", "ligament",
-                  "foot", ex.point("foot", foot.T @ np.asarray(p.foot_tical), "proximal"),
-                  "shank", ex.point("shank", p.shank_tical, "distal"), p.tical_length_m,
-                  "tibio-calcaneal ligament")
+                  "foot", foot_point(p.foot_tical), "shank", shank_point(p.shank_tical),
+                  p.tical_length_m, "tibio-calcaneal ligament")
         _ligament(ex, "ankle.cafil", "ankle", "ligament",
-                  "foot", ex.point("foot", foot.T @ np.asarray(p.foot_cafil), "proximal"),
-                  "shank", ex.point("shank", p.shank_cafil, "distal"), p.cafil_length_m,
-                  "calcaneo-fibular ligament")
+                  "foot", foot_point(p.foot_cafil), "shank", shank_point(p.shank_cafil),
+                  p.cafil_length_m, "calcaneo-fibular ligament")
     elif ankle == "universal":
         _point_rows(ex, "ankle.contact", "ankle", "spherical", "foot",
-                    ex.point_n("shank", (0.0, -1.0, 0.0)), ex.point_n("foot", (0.0, 0.0, 0.0)),
+                    shank_point((0.0, 0.0, 0.0)), foot_point((0.0, 0.0, 0.0)),
                     ("shank", "foot"), who)
         row = ConstraintRow("ankle.universal", "ankle", "angle", ("shank", "foot"),
                             "universal-joint moment (N·m) keeping ∠(w_shank, u_foot) = "

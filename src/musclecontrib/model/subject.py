@@ -20,7 +20,7 @@ natural coordinates that start the kinematics optimisation.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Literal
 
 import numpy as np
@@ -29,7 +29,14 @@ from numpy.typing import NDArray
 from musclecontrib.errors import MissingSubjectDataError, ModelError
 from musclecontrib.model import landmarks
 from musclecontrib.model.inertia import SegmentInertia, segment_inertia
-from musclecontrib.model.joints import AnkleModel, LowerLimbModel, joint_alignment_from_q
+from musclecontrib.model.joints import (
+    AnkleModel,
+    AnklePoints,
+    JointParameters,
+    LowerLimbModel,
+    ankle_points_offset,
+    joint_alignment_from_q,
+)
 from musclecontrib.model.segments import SegmentGeometry, mean_n_from_positions
 from musclecontrib.preprocess import as_right_limb
 from musclecontrib.protocol import Protocol, load_protocol
@@ -191,6 +198,7 @@ def build_subject_model(
     ankle: AnkleModel = "parallel",
     sex: str | None = None,
     joint_alignment: JointAlignment = "none",
+    ankle_points: AnklePoints = "method",
 ) -> tuple[SubjectModel, MarkerFrames]:
     """Build the subject model from labelled markers, and the walking trial's MKO inputs.
 
@@ -212,6 +220,10 @@ def build_subject_model(
     joint_alignment
         ``"none"`` (METHOD.md's constants as given) or ``"estimated"`` (see
         :data:`JointAlignment`).
+    ankle_points
+        ``"method"`` (METHOD.md's ankle points, from the mid-malleoli) or
+        ``"authors_offset"`` (shifted to Delp's talus origin as the authors' toolbox
+        does; :func:`musclecontrib.model.joints.ankle_points_offset`).
 
     Returns
     -------
@@ -252,7 +264,8 @@ def build_subject_model(
         ]
     hip_n = mean_n_from_positions(ref_q["pelvis"], ref_q["thigh"][:, 3:6], label=f"{reference.source}: hip centre")
     model = LowerLimbModel.build(
-        segments, hip_n, markers, ankle=ankle, alignment=_alignment(joint_alignment, ref_q, segments)
+        segments, hip_n, markers, ankle=ankle, alignment=_alignment(joint_alignment, ref_q, segments),
+        parameters=_joint_parameters(ankle_points, segments),
     )
 
     walk_q = marker_built_q(right_walk, protocol) if reference is not right_walk else ref_q
@@ -304,12 +317,19 @@ def _alignment(
     return {"knee": joint_alignment_from_q(q["thigh"], segments["thigh"], q["shank"], segments["shank"])}
 
 
+def _joint_parameters(ankle_points: str, segments: dict[str, SegmentGeometry]) -> JointParameters:
+    """METHOD.md §3's joint constants, with the ankle points placed as ``ankle_points`` says."""
+    offset = ankle_points_offset(ankle_points, segments["shank"].length_m)
+    return replace(JointParameters(), ankle_points_offset_m=(float(offset[0]), float(offset[1]), float(offset[2])))
+
+
 def build_subject_model_from_toolbox(
     trial: Trial,
     *,
     ankle: AnkleModel = "parallel",
     sex: str | None = None,
     joint_alignment: JointAlignment = "none",
+    ankle_points: AnklePoints = "method",
 ) -> tuple[SubjectModel, MarkerFrames]:
     """Build the model from a trial in the authors' toolbox format (right limb).
 
@@ -336,7 +356,8 @@ def build_subject_model_from_toolbox(
         ]
     hip_n = mean_n_from_positions(trial.segment_q["pelvis"], trial.segment_q["thigh"][:, 3:6], label="hip centre")
     model = LowerLimbModel.build(
-        segments, hip_n, markers, ankle=ankle, alignment=_alignment(joint_alignment, trial.segment_q, segments)
+        segments, hip_n, markers, ankle=ankle, alignment=_alignment(joint_alignment, trial.segment_q, segments),
+        parameters=_joint_parameters(ankle_points, segments),
     )
     by_label = {
         label: trial.segment_markers_m[segment][:, k]
