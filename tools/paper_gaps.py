@@ -1,0 +1,177 @@
+"""Measurements behind docs/paper_gaps.md: the patellar tendon and the ankle on gait2.mat.
+
+Run from the repository root (reads ../shared/data):
+
+    PYTHONPATH=src python tools/paper_gaps.py
+
+Prints, for the paper's participant (the authors' gait2.mat, TLEM 2.0 registered):
+
+1. the patellar tendon's knee moment arm and the quadriceps' over 0–60° of knee flexion,
+   the tendon's geometry at extension (tibial insertion, patellar apex, the knee's
+   instantaneous axis) in the shank SCS, beside TLEM 2.0's patellar ligament registered
+   on the same subject, and the arm with TLEM's tibial insertion in place of METHOD.md's;
+2. where the ankle mechanism's sphere centre sits against TLEM 2.0's talocrural centre
+   (shank SCS, from the mid-malleoli) for each ``--ankle-points`` choice, and the ankle
+   moment arms of the main plantar- and dorsiflexors at the neutral pose.
+
+Nothing here changes a model constant: the replaced tendon insertion is a measurement.
+"""
+
+from __future__ import annotations
+
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+
+from musclecontrib.io import read_trial
+from musclecontrib.model.geometry import load_geometry
+from musclecontrib.model.joints import JointParameters, LowerLimbModel
+from musclecontrib.model.muscles import (
+    constrained_motion,
+    model_angles,
+    moment_arms,
+    muscle_paths,
+    patellar_tendon_moment_arm,
+    pose_at_angles,
+)
+from musclecontrib.model.registration import register_geometry
+from musclecontrib.model.segments import segment_slice
+from musclecontrib.pipeline import KinematicsSettings, run_kinematics
+
+GAIT2 = Path(__file__).resolve().parents[1] / ".." / "shared" / "data" / "moissenet_example" / "gait2.mat"
+FLEXION_DEG = (0.0, 10.0, 20.0, 30.0, 45.0, 60.0)
+
+
+def _mm(x: np.ndarray) -> str:
+    return "(" + ", ".join(f"{1e3 * v:+.1f}" for v in np.ravel(x)) + ")"
+
+
+def _scs_axes(q_seg: np.ndarray, geom) -> tuple[np.ndarray, np.ndarray]:
+    """Origin rP and orthonormal axes (columns X, Y, Z) of one segment block."""
+    from musclecontrib.model.segments import scs_axes
+
+    return q_seg[3:6], scs_axes(q_seg[None], geom)[0]
+
+
+def _in_shank(point: np.ndarray, q: np.ndarray, model: LowerLimbModel) -> np.ndarray:
+    origin, axes = _scs_axes(q[segment_slice("shank")], model.segments["shank"])
+    return axes.T @ (point - origin)
+
+
+def _knee_axis_in_shank(model: LowerLimbModel, q: np.ndarray, p: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Instantaneous (helical) axis of the shank relative to the thigh: a point nearest the
+    knee centre and the direction, shank SCS from rP (the knee centre), m."""
+    knee = model_angles(model).index("knee_flexion")
+    dq = constrained_motion(model, q[None], p[None])[0][:, knee]
+    thigh, dthigh = q[segment_slice("thigh")], dq[segment_slice("thigh")]
+    shank, dshank = q[segment_slice("shank")], dq[segment_slice("shank")]
+
+    def kinematics(seg: np.ndarray, dseg: np.ndarray, geom) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        from musclecontrib.model.segments import scs_axes
+
+        axes = scs_axes(seg[None], geom)[0]
+        eps = 1e-7
+        axes2 = scs_axes((seg + eps * dseg)[None], geom)[0]
+        omega_mat = (axes2 - axes) / eps @ axes.T
+        omega = np.array([omega_mat[2, 1], omega_mat[0, 2], omega_mat[1, 0]])
+        return seg[3:6], dseg[3:6], omega
+
+    r_t, v_t, w_t = kinematics(thigh, dthigh, model.segments["thigh"])
+    r_s, v_s, w_s = kinematics(shank, dshank, model.segments["shank"])
+    w = w_s - w_t
+    # velocity of the shank's rP relative to the thigh frame
+    v_rel = v_s - (v_t + np.cross(w_t, r_s - r_t))
+    point = r_s + np.cross(w, v_rel) / (w @ w)
+    _, axes = _scs_axes(shank, model.segments["shank"])
+    return axes.T @ (point - r_s), axes.T @ (w / np.linalg.norm(w))
+
+
+def patellar_tendon() -> None:
+    walk = read_trial(GAIT2)
+    kin = run_kinematics(walk)
+    subject, model = kin.subject, kin.subject.model
+    tlem = load_geometry("tlem2")
+    reg = register_geometry(subject, tlem)
+    paths = muscle_paths(subject, tlem, registration=reg)
+    angles = np.radians(np.asarray(FLEXION_DEG))
+    q, p = pose_at_angles(model, {"knee_flexion": angles})
+    tendon = -patellar_tendon_moment_arm(model, q, p)
+    arms = moment_arms(q, p, paths)
+    per_muscle = arms.per_muscle()
+    print("1. Patellar tendon (gait2.mat, TLEM 2.0)")
+    print("   knee flexion (deg)        " + "  ".join(f"{a:5.0f}" for a in FLEXION_DEG))
+    print("   tendon extensor arm (mm)  " + "  ".join(f"{1e3 * a:5.1f}" for a in tendon))
+    quad = ("rectus_femoris", "vastus_medialis", "vastus_intermedius", "vastus_lateralis")
+    knee = arms.angle_index("knee_flexion")
+    for m in quad:
+        k = arms.muscle_names.index(m)
+        print(f"   {m + ' arm (mm)':<26} " + "  ".join(f"{-1e3 * a:5.1f}" for a in per_muscle[:, knee, k]))
+    # geometry at extension, shank SCS from the knee centre (rP)
+    q0, p0 = q[0], p[0]
+    prm = model.parameters
+    apex = q0[segment_slice("patella")][6:9]
+    print("   at extension, shank SCS from the knee centre (mm; X anterior, Y proximal, Z lateral):")
+    print(f"     tibial insertion (METHOD.md §3)      {_mm(np.asarray(prm.tibia_tendon))}")
+    bone = reg.bones["tibia"]
+    lig = next(lg for lg in tlem.ligaments if lg.ligament == "patellar_ligament")
+    tib_pt = next(np.asarray(pt.xyz) for pt in lig.points if pt.segment == "tibia")
+    tlem_tib = bone.to_scs(bone.untwisted(tib_pt))
+    tuberosity = bone.to_scs(bone.untwisted(np.asarray(tlem.segments["tibia"].landmarks["tibial_tuberosity"])))
+    print(f"     TLEM 2.0 patellar-ligament insertion {_mm(tlem_tib)}  (tibial tuberosity landmark {_mm(tuberosity)})")
+    print(f"     patellar apex (rD_patella, model)    {_mm(_in_shank(apex, q0, model))}")
+    for k, angle in enumerate(FLEXION_DEG):
+        if angle in (0.0, 10.0, 30.0):
+            axis_pt, axis_dir = _knee_axis_in_shank(model, q[k], p[k])
+            print(f"     knee instantaneous screw axis at {angle:.0f}°: point {_mm(axis_pt)} mm, "
+                  f"direction {np.round(axis_dir, 3)} (shank SCS)")
+    r_tib = np.asarray(prm.tibia_tendon)
+    apex_s = _in_shank(apex, q0, model)
+    e = (r_tib - apex_s) / np.linalg.norm(r_tib - apex_s)
+    print(f"     tendon line direction (apex → tibia) {np.round(e, 3)}; angle to the shank's −Y "
+          f"{np.degrees(np.arccos(-e[1])):.1f}°")
+    # the arm with TLEM's tibial insertion (tendon length kept at its value at extension)
+    trial_params = replace(prm, tibia_tendon=tuple(float(v) for v in tlem_tib),
+                           patellar_tendon_length_m=float(np.linalg.norm(tlem_tib - apex_s)))
+    alt = LowerLimbModel.build(model.segments, model.hip_centre_n,
+                               {m.segment: [] for m in model.markers}, ankle=model.ankle,
+                               parameters=trial_params, alignment=model.alignment)
+    qa, pa = pose_at_angles(alt, {"knee_flexion": angles})
+    alt_arm = -patellar_tendon_moment_arm(alt, qa, pa)
+    print("   with TLEM 2.0's tibial insertion (length "
+          f"{1e3 * trial_params.patellar_tendon_length_m:.1f} mm):")
+    print("   tendon extensor arm (mm)  " + "  ".join(f"{1e3 * a:5.1f}" for a in alt_arm))
+
+
+def ankle() -> None:
+    walk = read_trial(GAIT2)
+    tlem = load_geometry("tlem2")
+    print("2. Ankle mechanism against TLEM 2.0's talocrural centre (gait2.mat)")
+    for choice in ("method", "authors_offset"):
+        kin = run_kinematics(walk, settings=KinematicsSettings(ankle_points=choice))
+        subject, model = kin.subject, kin.subject.model
+        reg = register_geometry(subject, tlem)
+        bone = reg.bones["tibia"]
+        talocrural = bone.to_scs(bone.untwisted(np.asarray(tlem.segments["tibia"].joint_centres["talocrural"])))
+        g = model.segments["shank"]
+        rd = -np.asarray(g.B)[:, 1]  # SCS of rD_shank from rP (n = (0, −1, 0))
+        centre = np.asarray(model.parameters.shank_sphere_centre) + np.asarray(model.parameters.ankle_points_offset_m)
+        tc = talocrural - rd
+        print(f"   {choice:<15} sphere centre {_mm(centre)} mm from the mid-malleoli; TLEM talocrural "
+              f"{_mm(tc)}; centre − talocrural {_mm(centre - tc)} (|d| {1e3 * np.linalg.norm(centre - tc):.1f} mm)")
+        paths = muscle_paths(subject, tlem, registration=reg)
+        q0, p0 = pose_at_angles(model, {"ankle_dorsiflexion": np.radians([-15.0, 0.0, 15.0])})
+        arms = moment_arms(q0, p0, paths)
+        per_muscle = arms.per_muscle()
+        ank = arms.angle_index("ankle_dorsiflexion")
+        for m in ("soleus", "gastrocnemius_medialis", "tibialis_anterior", "extensor_digitorum_longus",
+                  "peroneus_longus"):
+            if m in arms.muscle_names:
+                k = arms.muscle_names.index(m)
+                print(f"     {m:<27} dorsiflexion arm at −15/0/+15° (mm): "
+                      + " / ".join(f"{1e3 * a:+.1f}" for a in per_muscle[:, ank, k]))
+
+
+if __name__ == "__main__":
+    patellar_tendon()
+    ankle()
