@@ -2,7 +2,7 @@
 
 Run from the repository root (reads ../shared/data):
 
-    PYTHONPATH=src python tools/paper_gaps.py
+    PYTHONPATH=src python tools/paper_gaps.py [--tendon-experiment]
 
 Prints, for the paper's participant (the authors' gait2.mat, TLEM 2.0 registered):
 
@@ -87,6 +87,16 @@ def _knee_axis_in_shank(model: LowerLimbModel, q: np.ndarray, p: np.ndarray) -> 
     return axes.T @ (point - r_s), axes.T @ (w / np.linalg.norm(w))
 
 
+def _patella_flexion_deg(model: LowerLimbModel, q: np.ndarray) -> np.ndarray:
+    """Patella rotation about the thigh's Z axis relative to the thigh, per pose, degrees."""
+    from musclecontrib.model.segments import scs_axes
+
+    rt = scs_axes(q[:, segment_slice("thigh")], model.segments["thigh"])
+    rp = scs_axes(q[:, segment_slice("patella")], model.segments["patella"])
+    rel = np.swapaxes(rt, 1, 2) @ rp
+    return np.degrees(np.arctan2(rel[:, 1, 0], rel[:, 0, 0]))
+
+
 def patellar_tendon() -> None:
     walk = read_trial(GAIT2)
     kin = run_kinematics(walk)
@@ -107,6 +117,18 @@ def patellar_tendon() -> None:
     for m in quad:
         k = arms.muscle_names.index(m)
         print(f"   {m + ' arm (mm)':<26} " + "  ".join(f"{-1e3 * a:5.1f}" for a in per_muscle[:, knee, k]))
+    flex = _patella_flexion_deg(model, q)
+    print("   patella flexion (deg)     " + "  ".join(f"{a - flex[0]:5.1f}" for a in flex)
+          + "   (change from extension, about the thigh's Z; negative = flexing)")
+    # the patella: hinge point to apex, METHOD.md against TLEM 2.0 (source, unscaled)
+    pf = np.asarray(tlem.segments["patella"].joint_centres["patellofemoral"])
+    lig0 = next(lg for lg in tlem.ligaments if lg.ligament == "patellar_ligament")
+    apex_src = next(np.asarray(pt.xyz) for pt in lig0.points if pt.segment == "patella")
+    hinge = np.asarray(model.parameters.patella_hinge)
+    ours = np.array([0.0, -model.segments["patella"].length_m, 0.0]) - hinge
+    print(f"   patella hinge → apex (mm): METHOD.md {_mm(ours)} |{1e3 * np.linalg.norm(ours):.1f}|; "
+          f"TLEM 2.0 {_mm(apex_src - pf)} |{1e3 * np.linalg.norm(apex_src - pf):.1f}| "
+          f"(registered scale {reg.bones['patella'].scale:.3f})")
     # geometry at extension, shank SCS from the knee centre (rP)
     q0, p0 = q[0], p[0]
     prm = model.parameters
@@ -141,6 +163,39 @@ def patellar_tendon() -> None:
     print("   with TLEM 2.0's tibial insertion (length "
           f"{1e3 * trial_params.patellar_tendon_length_m:.1f} mm):")
     print("   tendon extensor arm (mm)  " + "  ".join(f"{1e3 * a:5.1f}" for a in alt_arm))
+    flex_alt = _patella_flexion_deg(alt, qa)
+    print("   patella flexion (deg)     " + "  ".join(f"{a - flex_alt[0]:5.1f}" for a in flex_alt))
+
+
+def _ligament_moments(model: LowerLimbModel, kin) -> None:
+    """Moment of 1 kN of TiCaL / CaFiL tension on the foot about the sphere centre, shank SCS,
+    N·m, mean over 35–50 % of the first cycle (late stance), from the solved kinematics."""
+    from musclecontrib.model.segments import interpolation_matrix, n_from_scs, scs_axes
+
+    prm = model.parameters
+    t = np.asarray(prm.ankle_points_offset_m)
+    foot_rot = model.alignment["ankle"].T
+    cyc = kin.cycles[0]
+    n = cyc.end_frame - cyc.start_frame
+    frames = np.arange(cyc.start_frame + int(0.35 * n), cyc.start_frame + int(0.50 * n) + 1)
+    q = kin.result.q[frames]
+
+    def lab(segment: str, s: np.ndarray, origin: str) -> np.ndarray:
+        nn = n_from_scs(model.segments[segment], s, origin)
+        return np.einsum("ij,nj->ni", interpolation_matrix(nn), q[:, segment_slice(segment)])
+
+    centre = lab("foot", foot_rot @ (np.asarray(prm.foot_sphere_centre) + t), "proximal")
+    axes = scs_axes(q[:, segment_slice("shank")], model.segments["shank"])
+    out = []
+    for name, fp, sp in (("TiCaL", prm.foot_tical, prm.shank_tical), ("CaFiL", prm.foot_cafil, prm.shank_cafil)):
+        rf = lab("foot", foot_rot @ (np.asarray(fp) + t), "proximal")
+        rs = lab("shank", np.asarray(sp) + t, "distal")
+        e = (rs - rf) / np.linalg.norm(rs - rf, axis=1, keepdims=True)  # pull on the foot
+        moment = np.cross(rf - centre, 1000.0 * e)
+        local = np.einsum("nji,nj->ni", axes, moment).mean(axis=0)
+        out.append(f"{name} ({local[0]:+.1f}, {local[1]:+.1f}, {local[2]:+.1f})")
+    print("     1 kN of ligament tension on the foot about the sphere centre, shank SCS (N·m, "
+          "mean 35–50 % of the cycle): " + "; ".join(out))
 
 
 def ankle() -> None:
@@ -159,6 +214,7 @@ def ankle() -> None:
         tc = talocrural - rd
         print(f"   {choice:<15} sphere centre {_mm(centre)} mm from the mid-malleoli; TLEM talocrural "
               f"{_mm(tc)}; centre − talocrural {_mm(centre - tc)} (|d| {1e3 * np.linalg.norm(centre - tc):.1f} mm)")
+        _ligament_moments(model, kin)
         paths = muscle_paths(subject, tlem, registration=reg)
         q0, p0 = pose_at_angles(model, {"ankle_dorsiflexion": np.radians([-15.0, 0.0, 15.0])})
         arms = moment_arms(q0, p0, paths)
@@ -172,6 +228,45 @@ def ankle() -> None:
                       + " / ".join(f"{1e3 * a:+.1f}" for a in per_muscle[:, ank, k]))
 
 
+def tendon_experiment() -> None:
+    """The static optimisation with the tendon's tibial point at TLEM 2.0's registered
+    patellar-ligament insertion (length: its distance to the apex at the neutral pose).
+
+    An experiment, not a package option: it replaces the joint constants through the
+    (private) hook that builds them, ``musclecontrib.model.subject._joint_parameters``.
+    """
+    import musclecontrib.model.subject as subject_module
+    from musclecontrib.pipeline import AnalysisSettings, run_static_optimisation
+    from musclecontrib.results import static_dataset, summary
+
+    walk = read_trial(GAIT2)
+    kin = run_kinematics(walk)
+    model, tlem = kin.subject.model, load_geometry("tlem2")
+    bone = register_geometry(kin.subject, tlem).bones["tibia"]
+    lig = next(lg for lg in tlem.ligaments if lg.ligament == "patellar_ligament")
+    tib = bone.to_scs(bone.untwisted(next(np.asarray(pt.xyz) for pt in lig.points if pt.segment == "tibia")))
+    q, _ = pose_at_angles(model, {})
+    apex = _in_shank(q[0, segment_slice("patella")][6:9], q[0], model)
+    length = float(np.linalg.norm(tib - apex))
+    original = subject_module._joint_parameters
+    subject_module._joint_parameters = lambda choice, segments: replace(  # type: ignore[assignment]
+        original(choice, segments), tibia_tendon=tuple(float(v) for v in tib), patellar_tendon_length_m=length)
+    try:
+        settings = AnalysisSettings()
+        dyn = run_static_optimisation(run_kinematics(walk, settings=settings.kinematics), settings)
+        data = summary(dyn, static_dataset(dyn, settings), settings)
+    finally:
+        subject_module._joint_parameters = original
+    print(f"3. Experiment: tendon tibial point at TLEM 2.0's insertion {_mm(tib)} mm, length {1e3 * length:.1f} mm")
+    print(f"   failed QP frames: {len(data['qp']['failed'])} of {data['qp']['frames']}")
+    for key in ("patellar_tendon", "tibiofemoral_total", "hip_contact_superior_inferior"):
+        print(f"   {key:<32} {data['peaks_bw'][key]['value']:+.2f} BW")
+
+
 if __name__ == "__main__":
+    import sys
+
     patellar_tendon()
     ankle()
+    if "--tendon-experiment" in sys.argv[1:]:
+        tendon_experiment()
