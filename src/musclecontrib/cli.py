@@ -118,8 +118,10 @@ def _check_choice(value: str, choices: tuple[str, ...], option: str) -> None:
 
 def _format_kinematics(summary: dict[str, Any]) -> str:
     lines = [
-        f"trial      {summary['source']} ({summary['side']} limb, {summary['model']['ankle']} ankle, "
-        f"{summary['model']['dof']} DoF)",
+        f"trial      {summary['source']} ({summary['side']} limb, {summary['model']['ankle']} ankle"
+        + ("" if summary["model"].get("ankle_points", "method") == "method"
+           else f" at {summary['model']['ankle_points']}")
+        + f", {summary['model']['dof']} DoF)",
         f"frames     {summary['frames']}, not converged: {len(summary['failed_frames'])}, "
         f"max constraint residual {summary['max_constraint_residual']:.1e}",
         f"markers    RMS residual {summary['marker_rms_mm']['mean']:.1f} mm (mean over frames)",
