@@ -3,6 +3,7 @@
 Run from the repository root (reads ../shared/data):
 
     PYTHONPATH=src python tools/paper_gaps.py [--tendon-experiment]
+    PYTHONPATH=src python tools/paper_gaps.py --in-vivo OUT_DIR [OUT_DIR ...]
 
 Prints, for the paper's participant (the authors' gait2.mat, TLEM 2.0 registered):
 
@@ -228,6 +229,37 @@ def ankle() -> None:
                       + " / ".join(f"{1e3 * a:+.1f}" for a in per_muscle[:, ank, k]))
 
 
+def in_vivo(folders: list[str]) -> None:
+    """RMSE (BW) of the mean-cycle medial, lateral and total tibiofemoral contact against
+    the force measured in vivo, per ``analyse`` output folder, and mean ± SD over them.
+
+    Reads ``results.nc`` (``joint_force_mean_bw`` and ``measured_force_mean_bw``, the
+    latter written for trials that carry in-vivo knee forces, e.g. the Grand Challenge).
+    """
+    import xarray as xr
+
+    rows = []
+    for folder in folders:
+        with xr.open_dataset(Path(folder) / "results.nc") as ds:
+            if "measured_force_mean_bw" not in ds:
+                print(f"   {folder}: no measured force")
+                continue
+            est = ds["joint_force_mean_bw"].sel(force=["tibiofemoral_medial", "tibiofemoral_lateral"]).values
+            meas = ds["measured_force_mean_bw"].sel(measured=["tibiofemoral_medial", "tibiofemoral_lateral"]).values
+            err = np.column_stack([est - meas, est.sum(axis=1) - meas.sum(axis=1)])
+            rmse = np.sqrt(np.nanmean(err**2, axis=0))
+            peaks = ds["joint_force_mean_bw"].sel(force=["ankle_contact_medial_lateral", "tical", "cafil"]).values
+            rows.append(np.concatenate([rmse, np.nanmax(np.abs(peaks), axis=0)]))
+            print(f"   {Path(folder).name:<24} RMSE medial {rmse[0]:.2f}, lateral {rmse[1]:.2f}, total {rmse[2]:.2f} BW; "
+                  f"|ankle M-L| {rows[-1][3]:.2f}, TiCaL {rows[-1][4]:.2f}, CaFiL {rows[-1][5]:.2f} BW")
+    if rows:
+        a = np.asarray(rows)
+        mean, sd = a.mean(axis=0), a.std(axis=0, ddof=1) if len(a) > 1 else np.zeros(a.shape[1])
+        print(f"   mean ± SD over {len(a)}: RMSE medial {mean[0]:.2f} ± {sd[0]:.2f}, lateral {mean[1]:.2f} ± "
+              f"{sd[1]:.2f}, total {mean[2]:.2f} ± {sd[2]:.2f} BW; |ankle M-L| {mean[3]:.2f} ± {sd[3]:.2f}, "
+              f"TiCaL {mean[4]:.2f} ± {sd[4]:.2f}, CaFiL {mean[5]:.2f} ± {sd[5]:.2f} BW")
+
+
 def tendon_experiment() -> None:
     """The static optimisation with the tendon's tibial point at TLEM 2.0's registered
     patellar-ligament insertion (length: its distance to the apex at the neutral pose).
@@ -266,7 +298,11 @@ def tendon_experiment() -> None:
 if __name__ == "__main__":
     import sys
 
-    patellar_tendon()
-    ankle()
-    if "--tendon-experiment" in sys.argv[1:]:
-        tendon_experiment()
+    args = sys.argv[1:]
+    if args[:1] == ["--in-vivo"]:
+        in_vivo(args[1:])
+    else:
+        patellar_tendon()
+        ankle()
+        if "--tendon-experiment" in args:
+            tendon_experiment()
