@@ -62,7 +62,7 @@ def test_ankle_points_choice_is_checked(moissenet_gait: Path, tmp_path: Path) ->
     for command in (["kinematics", str(moissenet_gait)], ["analyse", str(moissenet_gait), "--out", str(tmp_path / "o")]):
         result = runner.invoke(app, [*command, "--ankle-points", "talus"])
         assert result.exit_code == 2
-        assert "--ankle-points must be one of method, authors_offset" in result.output
+        assert "--ankle-points must be one of method, authors_offset, tlem_talocrural" in result.output
 
 
 def test_kinematics_rejects_a_bad_side(schreiber_walk: Path) -> None:

@@ -197,3 +197,34 @@ def test_authors_ankle_offset_is_built_and_recorded(moissenet_gait: Path) -> Non
     default = run_kinematics(walk)
     assert default.subject.model.parameters.ankle_points_offset_m == (0.0, 0.0, 0.0)
     assert kinematics_summary(default)["model"]["ankle_points"] == "method"
+
+
+def test_tlem_talocrural_ankle_points_put_the_sphere_on_tlems_centre(moissenet_gait: Path) -> None:
+    from musclecontrib.errors import ModelError
+    from musclecontrib.model.geometry import load_geometry
+    from musclecontrib.model.joints import ankle_points_offset
+    from musclecontrib.model.registration import register_geometry, talocrural_offset
+
+    walk = read_trial(moissenet_gait)
+    base = run_kinematics(walk)
+    kin = run_kinematics(walk, settings=KinematicsSettings(ankle_points="tlem_talocrural"))
+    tlem = load_geometry("tlem2")
+    # the registration the offset comes from does not depend on the ankle points
+    bone = register_geometry(kin.subject, tlem).bones["tibia"]
+    centre = bone.to_scs(bone.untwisted(np.asarray(tlem.segments["tibia"].joint_centres["talocrural"])))
+    from_rd = centre + np.asarray(kin.subject.model.segments["shank"].B)[:, 1]
+    params = kin.subject.model.parameters
+    sphere = np.asarray(params.shank_sphere_centre) + np.asarray(params.ankle_points_offset_m)
+    assert sphere == pytest.approx(from_rd, abs=1e-12)
+    assert 0.005 < np.linalg.norm(params.ankle_points_offset_m) < 0.04  # 21 mm on gait2.mat
+    # the rest of the model is unchanged: markers (and their order), segments, DoF
+    assert kin.subject.model.marker_labels == base.subject.model.marker_labels
+    assert kin.subject.model.dof == base.subject.model.dof == 5
+    assert kin.result.converged.all()
+    assert kinematics_summary(kin)["model"]["ankle_points"] == "tlem_talocrural"
+    # already there: a second application moves nothing
+    assert np.abs(talocrural_offset(kin.subject, tlem)).max() < 1e-12
+    with pytest.raises(ModelError, match="talocrural"):
+        talocrural_offset(kin.subject, load_geometry("delp1990"))
+    with pytest.raises(ModelError, match="registered"):
+        ankle_points_offset("tlem_talocrural", 0.4)

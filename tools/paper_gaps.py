@@ -203,7 +203,7 @@ def ankle() -> None:
     walk = read_trial(GAIT2)
     tlem = load_geometry("tlem2")
     print("2. Ankle mechanism against TLEM 2.0's talocrural centre (gait2.mat)")
-    for choice in ("method", "authors_offset"):
+    for choice in ("method", "authors_offset", "tlem_talocrural"):
         kin = run_kinematics(walk, settings=KinematicsSettings(ankle_points=choice))
         subject, model = kin.subject, kin.subject.model
         reg = register_geometry(subject, tlem)
@@ -306,3 +306,4 @@ if __name__ == "__main__":
         ankle()
         if "--tendon-experiment" in args:
             tendon_experiment()
+

@@ -107,7 +107,7 @@ AlignOpt = typer.Option(
 AnklePointsOpt = typer.Option(
     "method",
     "--ankle-points",
-    help="method: METHOD.md's ankle points, from the mid-malleoli; authors_offset: every ankle point shifted to Delp's talus origin scaled to the shank (the authors' toolbox ankle centre, ≈ 26.6 mm distal for Delp's shank).",
+    help="method: METHOD.md's ankle points, from the mid-malleoli; authors_offset: every ankle point shifted to Delp's talus origin scaled to the shank (the authors' toolbox ankle centre, ≈ 26.6 mm distal for Delp's shank); tlem_talocrural: the mechanism translated so that its sphere centre is TLEM 2.0's talocrural centre registered on the subject.",
 )
 
 
@@ -171,7 +171,7 @@ def kinematics(
     _check_choice(side, ("right", "left"), "--side")
     _check_choice(ankle, ("parallel", "universal"), "--ankle")
     _check_choice(joint_alignment, ("none", "estimated"), "--joint-alignment")
-    _check_choice(ankle_points, ("method", "authors_offset"), "--ankle-points")
+    _check_choice(ankle_points, ("method", "authors_offset", "tlem_talocrural"), "--ankle-points")
     walk = _load(trial, mass, height, marker_map)
     static_trial = _load(static, None, None, marker_map) if static is not None else None
     settings = KinematicsSettings(
@@ -215,7 +215,7 @@ def _analysis_settings(
     _check_choice(side, ("right", "left"), "--side")
     _check_choice(ankle, ("parallel", "universal"), "--ankle")
     _check_choice(joint_alignment, ("none", "estimated"), "--joint-alignment")
-    _check_choice(ankle_points, ("method", "authors_offset"), "--ankle-points")
+    _check_choice(ankle_points, ("method", "authors_offset", "tlem_talocrural"), "--ankle-points")
     _check_choice(model, available_geometries(), "--model")
     _check_choice(solver, available_solvers(), "--solver")
     _check_choice(reaction_columns, ("all", "all_but_free_moment"), "--reaction-columns")
@@ -497,7 +497,7 @@ def geometry(
     from musclecontrib.pipeline import KinematicsSettings, run_kinematics
     from musclecontrib.report.moment_arms import geometry_summary, plot_moment_arms
 
-    _check_choice(ankle_points, ("method", "authors_offset"), "--ankle-points")
+    _check_choice(ankle_points, ("method", "authors_offset", "tlem_talocrural"), "--ankle-points")
     _check_choice(model, available_geometries(), "--model")
     _check_choice(side, ("right", "left"), "--side")
     source = load_geometry(model)

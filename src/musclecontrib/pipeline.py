@@ -20,6 +20,8 @@ from musclecontrib.errors import NoContactError
 from musclecontrib.joint_angles import ANGLE_NAMES, grood_suntay_translation_m, joint_angles_deg
 from musclecontrib.kinematics import KinematicsResult, derivatives, initial_q, solve_kinematics_with_restarts
 from musclecontrib.model.joints import AnkleModel, AnklePoints
+from musclecontrib.model.geometry import load_geometry
+from musclecontrib.model.registration import talocrural_offset
 from musclecontrib.model.segments import scs_axes
 from musclecontrib.optimisation import OptimisationSettings, StaticResult, build_problem, solve_problem
 from musclecontrib.model.subject import (
@@ -28,6 +30,7 @@ from musclecontrib.model.subject import (
     SubjectModel,
     build_subject_model,
     build_subject_model_from_toolbox,
+    with_ankle_offset,
 )
 from musclecontrib.preprocess import as_right_limb
 from musclecontrib.protocol import Protocol, load_protocol
@@ -92,10 +95,13 @@ class KinematicsSettings:
         103 frames, not yet understood); see
         :data:`musclecontrib.model.subject.JointAlignment`.
     ankle_points
-        ``"method"`` (default: METHOD.md §3's ankle points, from the mid-malleoli) or
+        ``"method"`` (default: METHOD.md §3's ankle points, from the mid-malleoli),
         ``"authors_offset"`` (every ankle point shifted to Delp's talus origin, scaled to
-        the shank, as the authors' public toolbox places its ankle centre); see
-        :func:`musclecontrib.model.joints.ankle_points_offset`.
+        the shank, as the authors' public toolbox places its ankle centre) or
+        ``"tlem_talocrural"`` (the mechanism translated so that its sphere centre is TLEM
+        2.0's talocrural centre registered on the subject); see
+        :func:`musclecontrib.model.joints.ankle_points_offset` and
+        :func:`musclecontrib.model.registration.talocrural_offset`.
     """
 
     side: Side = "right"
@@ -271,7 +277,7 @@ def run_kinematics(
             raise NoContactError(f"{walk.source}: the toolbox format holds a right limb only")
         subject, frames = build_subject_model_from_toolbox(
             walk, ankle=settings.ankle, joint_alignment=settings.joint_alignment,
-            ankle_points=settings.ankle_points,
+            ankle_points=_built_ankle_points(settings),
         )
         trial = walk
         cycles = cycles_from_events(walk, "right")
@@ -286,11 +292,18 @@ def run_kinematics(
             protocol=protocol,
             ankle=settings.ankle,
             joint_alignment=settings.joint_alignment,
-            ankle_points=settings.ankle_points,
+            ankle_points=_built_ankle_points(settings),
         )
         trial = as_right_limb(prepared, settings.side)
         cycles = _cycles(trial, protocol)
+    if settings.ankle_points == "tlem_talocrural":
+        subject = with_ankle_offset(subject, talocrural_offset(subject, load_geometry("tlem2")))
     return replace(_solve(trial, subject, frames, cycles, settings), spikes=spikes)
+
+
+def _built_ankle_points(settings: KinematicsSettings) -> str:
+    """What the subject builders place (the registered placement is applied afterwards)."""
+    return "method" if settings.ankle_points == "tlem_talocrural" else settings.ankle_points
 
 
 def prepare_static(static: Trial, settings: KinematicsSettings) -> Trial:

@@ -103,8 +103,8 @@ from musclecontrib.model.segments import (
 
 AnkleModel = Literal["parallel", "universal"]
 #: Where the ankle mechanism's points sit (see :func:`ankle_points_offset`).
-AnklePoints = Literal["method", "authors_offset"]
-ANKLE_POINTS: tuple[str, ...] = ("method", "authors_offset")
+AnklePoints = Literal["method", "authors_offset", "tlem_talocrural"]
+ANKLE_POINTS: tuple[str, ...] = ("method", "authors_offset", "tlem_talocrural")
 
 #: Number of natural coordinates of the dynamic segments.
 N_Q: int = 12 * len(DYNAMIC_SEGMENTS)
@@ -167,6 +167,12 @@ def ankle_points_offset(choice: str, shank_length_m: float) -> NDArray[np.float6
       the midpoint between the medial and lateral (talocrural) centres of the talus,
       which lies inside the talus below the malleoli, so the shift is also anatomical.
 
+    - ``"tlem_talocrural"``: the mechanism translated so that its sphere centre (the
+      universal ankle's centre) is TLEM 2.0's talocrural joint centre registered on the
+      subject. It needs the registration, so it is not computed here but by
+      :func:`musclecontrib.model.registration.talocrural_offset` (the kinematics stage
+      applies it); this function refuses it.
+
     The same translation applies to the tibial (shank SCS, from ``rD_shank``) and the
     talar (foot SCS at the reference pose, from ``rP_foot``) points, so the sphere stays
     coincident and the ligament lengths are unchanged; the universal ankle's centre moves
@@ -178,6 +184,9 @@ def ankle_points_offset(choice: str, shank_length_m: float) -> NDArray[np.float6
         if not (np.isfinite(shank_length_m) and shank_length_m > 0.0):
             raise ModelError(f"ankle points: the shank length must be positive, got {shank_length_m!r}")
         return DELP_MALLEOLI_TO_TALUS_M * (float(shank_length_m) / DELP_SHANK_LENGTH_M)
+    if choice == "tlem_talocrural":
+        raise ModelError("ankle points 'tlem_talocrural' come from the registered TLEM 2.0 tibia: "
+                         "use musclecontrib.model.registration.talocrural_offset")
     raise ModelError(f"unknown ankle points {choice!r}; expected one of {', '.join(ANKLE_POINTS)}")
 
 

@@ -885,3 +885,32 @@ def register_geometry(
         segment_geometry_B_inv=b_inv,
         notes=tuple(notes),
     )
+
+
+def talocrural_offset(subject: SubjectModel, geometry: MuscleGeometry) -> NDArray[np.float64]:
+    """Translation of the ankle mechanism onto the geometry's talocrural centre, m.
+
+    The source tibia is registered on the subject's shank (:func:`register_geometry`; the
+    registration does not depend on the ankle points) and its ``talocrural`` joint centre
+    (TLEM 2.0) expressed in the shank SCS from ``rD_shank``; the returned translation
+    moves the model's ankle centre there: the parallel ankle's sphere centre
+    (:attr:`~musclecontrib.model.joints.JointParameters.shank_sphere_centre`), or the
+    universal ankle's centre (``rD_shank``). Apply it with
+    :func:`musclecontrib.model.subject.with_ankle_offset`.
+
+    Raises
+    ------
+    ModelError
+        When the geometry's tibia has no talocrural centre (Delp 1990 has none).
+    """
+    tibia = geometry.segments.get("tibia")
+    if tibia is None or "talocrural" not in tibia.joint_centres:
+        raise ModelError(f"{geometry.name}: no tibia with a talocrural joint centre (TLEM 2.0 has one)")
+    bone = register_geometry(subject, geometry).bones["tibia"]
+    centre = bone.to_scs(bone.untwisted(np.asarray(tibia.joint_centres["talocrural"], dtype=float)))
+    shank = subject.model.segments["shank"]
+    from_distal = centre + np.asarray(shank.B, dtype=float)[:, 1]  # rD_shank is n = (0, −1, 0)
+    model = subject.model
+    current = (np.asarray(model.parameters.shank_sphere_centre, dtype=float) if model.ankle == "parallel"
+               else np.zeros(3))
+    return from_distal - current - np.asarray(model.parameters.ankle_points_offset_m, dtype=float)

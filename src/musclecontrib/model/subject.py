@@ -317,6 +317,27 @@ def _alignment(
     return {"knee": joint_alignment_from_q(q["thigh"], segments["thigh"], q["shank"], segments["shank"])}
 
 
+def with_ankle_offset(subject: SubjectModel, offset_m: NDArray[np.float64]) -> SubjectModel:
+    """The same subject with every ankle point translated by ``offset_m`` (shank SCS at the
+    reference pose, m; :attr:`JointParameters.ankle_points_offset_m`), model rebuilt.
+
+    Segments, markers (same order), hip centre, ankle model and alignments are kept.
+    """
+    t = np.asarray(offset_m, dtype=float).reshape(-1)
+    if t.shape != (3,) or not np.all(np.isfinite(t)):
+        raise ModelError(f"ankle offset must be 3 finite values (m), got {offset_m!r}")
+    old = subject.model
+    markers: dict[str, list[tuple[str, tuple[float, float, float]]]] = {}
+    for spec in old.markers:
+        markers.setdefault(spec.segment, []).append((spec.label, spec.n))
+    model = LowerLimbModel.build(
+        old.segments, old.hip_centre_n, markers, ankle=old.ankle,
+        parameters=replace(old.parameters, ankle_points_offset_m=(float(t[0]), float(t[1]), float(t[2]))),
+        universal_ankle_angle_rad=old.universal_ankle_angle_rad, alignment=old.alignment,
+    )
+    return replace(subject, model=model)
+
+
 def _joint_parameters(ankle_points: str, segments: dict[str, SegmentGeometry]) -> JointParameters:
     """METHOD.md §3's joint constants, with the ankle points placed as ``ankle_points`` says."""
     offset = ankle_points_offset(ankle_points, segments["shank"].length_m)
