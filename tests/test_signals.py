@@ -712,7 +712,7 @@ def test_windowed_nanmedian_matches_numpy() -> None:
     """The sort-based median of the spike search equals numpy.nanmedian, NaN included."""
     import warnings
 
-    from musclecontrib.signals import _nanmedian_last_axis
+    from musclecontrib.signals.spikes import _nanmedian_last_axis
 
     rng = np.random.default_rng(0)
     w = rng.normal(size=(200, 10, 3, 7))
