@@ -176,11 +176,11 @@ def test_failed_write_leaves_no_partial_file(tmp_path: Path, monkeypatch: pytest
 
 def test_on_a_real_results_file(tmp_path: Path, moissenet_gait: Path) -> None:
     """Export of a real analysis' results.nc read back from disk."""
-    from musclecontrib.cli import run_analysis
+    from musclecontrib.pipeline import analyse
     from musclecontrib.io import read_trial
     from musclecontrib.pipeline import AnalysisSettings
 
-    run_analysis(read_trial(moissenet_gait), None, AnalysisSettings(), tmp_path / "run", show_progress=False)
+    analyse(read_trial(moissenet_gait), None, AnalysisSettings(), tmp_path / "run")
     with xr.open_dataset(tmp_path / "run" / "results.nc", engine="h5netcdf") as ds:
         ds.load()
     csvs = export_csv(ds, tmp_path / "exp")

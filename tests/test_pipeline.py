@@ -181,3 +181,22 @@ def test_marker_spikes_are_removed_before_filtering_and_reported(schreiber_walk:
     with_spike = kinematics_summary(replace(schreiber_kinematics, spikes=report))
     assert with_spike["marker_spikes"] == [{"marker": "R_FLE", "first_frame": 200, "last_frame": 200, "deviation_mm": 30.0}]
     assert "R_FLE frame 200 (30 mm)" in _format_kinematics(with_spike)
+
+
+def test_analyse_reports_each_stage_and_writes_the_results(tmp_path) -> None:
+    """The pipeline's end-to-end entry (what the CLI and the batch call)."""
+    from musclecontrib.pipeline import AnalysisSettings, analyse
+    from musclecontrib.synthetic import make_walking_trial
+
+    seen: list[tuple[str, int | None, int | None]] = []
+    data = analyse(
+        make_walking_trial(), None, AnalysisSettings(), tmp_path / "out", synthetic=True,
+        progress=lambda stage, done, total: seen.append((stage, done, total)),
+    )
+    stages = [s for s, _, _ in seen]
+    assert stages[0] == "kinematics" and stages[-1] == "writing results"
+    assert "contributions" in stages
+    done = [(d, t) for s, d, t in seen if s == "static optimisation" and d is not None]
+    assert done and done[-1][0] == done[-1][1] == data["qp"]["frames"]
+    assert (tmp_path / "out" / "results.nc").is_file() and (tmp_path / "out" / "summary.json").is_file()
+    assert data["synthetic"] is True

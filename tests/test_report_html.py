@@ -24,12 +24,12 @@ CHROMIUM = Path("/usr/bin/chromium")
 @pytest.fixture(scope="module")
 def analysed(tmp_path_factory: pytest.TempPathFactory) -> Path:
     """A real ``analyse --figures`` output directory of the synthetic trial."""
-    from musclecontrib.cli import run_analysis
+    from musclecontrib.pipeline import analyse
     from musclecontrib.pipeline import AnalysisSettings
     from musclecontrib.synthetic import make_walking_trial
 
     out = tmp_path_factory.mktemp("analysed")
-    run_analysis(make_walking_trial(), None, AnalysisSettings(), out, synthetic=True, show_progress=False, figures=True)
+    analyse(make_walking_trial(), None, AnalysisSettings(), out, synthetic=True, figures=True)
     return out
 
 

@@ -20,7 +20,7 @@ import numpy as np
 import pytest
 from typer.testing import CliRunner
 
-from musclecontrib.cli import app, run_analysis
+from musclecontrib.cli import app
 from musclecontrib.contributions import closure_errors, compute_contributions
 from musclecontrib.errors import (
     GapTooLongError,
@@ -33,6 +33,7 @@ from musclecontrib.io import read_trial
 from musclecontrib.pipeline import (
     AnalysisSettings,
     KinematicsSettings,
+    analyse,
     kinematics_summary,
     run_kinematics,
     run_static_optimisation,
@@ -321,7 +322,7 @@ def test_pelvis_marker_flip_without_despiking_names_file_and_markers(tmp_path: P
     out = tmp_path / "out"
     trial = read_trial(broken)
     with pytest.raises(MuscleContribError) as caught:
-        run_analysis(trial, None, AnalysisSettings(kinematics=KinematicsSettings(despike=False)), out, show_progress=False)
+        analyse(trial, None, AnalysisSettings(kinematics=KinematicsSettings(despike=False)), out)
     assert "flipped_pelvis.c3d" in str(caught.value) and "L_IAS" in str(caught.value)
     _assert_no_outputs(out)
 
@@ -331,7 +332,7 @@ def test_required_marker_entirely_nan(tmp_path: Path, walk_trial: Trial) -> None
     trial = _with_nan(walk_trial, "R_FLE", slice(None))
     out = tmp_path / "out"
     with pytest.raises(MuscleContribError) as caught:
-        run_analysis(trial, None, AnalysisSettings(), out, show_progress=False)
+        analyse(trial, None, AnalysisSettings(), out)
     _assert_clean_error(caught.value, trial)
     _assert_no_outputs(out)
 
@@ -347,7 +348,7 @@ def test_gap_longer_than_ten_frames_names_marker_and_frames(tmp_path: Path, walk
     trial = _with_nan(walk_trial, "R_FAL", slice(150, 166))  # 16 frames
     out = tmp_path / "out"
     with pytest.raises(GapTooLongError) as caught:
-        run_analysis(trial, None, AnalysisSettings(), out, show_progress=False)
+        analyse(trial, None, AnalysisSettings(), out)
     _assert_clean_error(caught.value, trial, "R_FAL", "150")
     _assert_no_outputs(out)
 
@@ -358,7 +359,7 @@ def test_gap_in_every_marker_longer_than_ten_frames(tmp_path: Path, walk_trial: 
     trial = walk_trial.with_markers(markers)
     out = tmp_path / "out"
     with pytest.raises(GapTooLongError) as caught:
-        run_analysis(trial, None, AnalysisSettings(), out, show_progress=False)
+        analyse(trial, None, AnalysisSettings(), out)
     _assert_clean_error(caught.value, trial, "180")
     _assert_no_outputs(out)
 
@@ -414,7 +415,7 @@ def test_missing_or_bad_mass_in_the_trial(tmp_path: Path, walk_trial: Trial, mas
     trial = walk_trial.replace(subject=dataclasses.replace(walk_trial.subject, mass_kg=mass))
     out = tmp_path / "out"
     with pytest.raises(MissingSubjectDataError) as caught:
-        run_analysis(trial, None, AnalysisSettings(), out, show_progress=False)
+        analyse(trial, None, AnalysisSettings(), out)
     _assert_clean_error(caught.value, trial, "mass")
     _assert_no_outputs(out)
 
@@ -424,7 +425,7 @@ def test_missing_mass_in_a_toolbox_trial(tmp_path: Path, moissenet_gait: Path) -
     trial = trial.replace(subject=Subject(height_m=trial.subject.height_m, sex=trial.subject.sex))
     out = tmp_path / "out"
     with pytest.raises(MissingSubjectDataError) as caught:
-        run_analysis(trial, None, AnalysisSettings(), out, show_progress=False)
+        analyse(trial, None, AnalysisSettings(), out)
     _assert_clean_error(caught.value, trial, "mass")
     _assert_no_outputs(out)
 
@@ -444,7 +445,7 @@ def test_all_plates_zeroed(tmp_path: Path, walk_trial: Trial) -> None:
     trial = walk_trial.replace(plates=tuple(_zeroed(p) for p in walk_trial.plates))
     out = tmp_path / "out"
     with pytest.raises(NoContactError) as caught:
-        run_analysis(trial, None, AnalysisSettings(), out, show_progress=False)
+        analyse(trial, None, AnalysisSettings(), out)
     _assert_clean_error(caught.value, trial)
     _assert_no_outputs(out)
 
@@ -463,7 +464,7 @@ def test_right_foot_plate_zeroed_then_right_side_requested(tmp_path: Path, walk_
     assert contacts and all(c.side == "left" for c in contacts)  # a left-only trial now
     out = tmp_path / "out"
     with pytest.raises(NoContactError) as caught:
-        run_analysis(trial, None, AnalysisSettings(), out, show_progress=False)
+        analyse(trial, None, AnalysisSettings(), out)
     _assert_clean_error(caught.value, trial, "right")
     _assert_no_outputs(out)
 
@@ -480,7 +481,7 @@ def test_toolbox_trial_with_zeroed_plate(tmp_path: Path, moissenet_gait: Path) -
     trial = trial.replace(plates=tuple(_zeroed(p) for p in trial.plates))
     out = tmp_path / "out"
     try:
-        data = run_analysis(trial, None, AnalysisSettings(), out, show_progress=False)
+        data = analyse(trial, None, AnalysisSettings(), out)
     except MuscleContribError as error:
         _assert_clean_error(error, trial)
         _assert_no_outputs(out)

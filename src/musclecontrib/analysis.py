@@ -1,5 +1,5 @@
 """Analysis of results: pooling lines into muscles, time normalisation, cycle means,
-peaks (METHOD.md §8).
+peaks (METHOD.md §8), and the report of the kinematics stage.
 
 Pure functions on NumPy arrays with time along axis 0; :mod:`musclecontrib.results`
 labels them.
@@ -8,13 +8,15 @@ labels them.
 from __future__ import annotations
 
 from collections.abc import Sequence
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import NDArray
 
 from musclecontrib.constants import CYCLE_POINTS
+from musclecontrib.joint_angles import ANGLE_NAMES
 from musclecontrib.signals import Cycle, time_normalise
+from musclecontrib.stage_data import KinematicsOutput
 
 if TYPE_CHECKING:
     from musclecontrib.trial import Trial
@@ -243,4 +245,93 @@ def emg_cycle_envelopes(trial: "Trial", cycles: Sequence[Cycle], *, n_points: in
     return {
         label: time_normalise(np.asarray(curve, dtype=float), 0, len(curve) - 1, n_points=n_points)[None]
         for label, curve in trial.emg_envelopes.items()
+    }
+
+
+# ------------------------------------------------------------------ kinematics report
+def _nan_range(values: NDArray[np.float64]) -> float:
+    """max − min over the finite values (NaN when none)."""
+    finite = values[np.isfinite(values)]
+    return float(np.ptp(finite)) if finite.size else float("nan")
+
+
+def _nan_max(values: NDArray[np.float64]) -> float | None:
+    """Largest finite value; None (JSON null) when there is none."""
+    finite = values[np.isfinite(values)]
+    return float(np.max(finite)) if finite.size else None
+
+
+def _finite_round(value: float, digits: int) -> float | None:
+    return round(value, digits) if np.isfinite(value) else None
+
+
+def kinematics_summary(output: KinematicsOutput) -> dict[str, Any]:
+    """JSON-ready report of the kinematics stage (``musclecontrib kinematics``).
+
+    Per cycle: the range (max − min) of each joint angle and of the knee's
+    anterior–posterior translation, the largest constraint residual, and the marker
+    RMS residual (mean over frames and the worst marker's mean), with the segment
+    lengths and the frames that did not converge. ``marker_spikes`` lists the spikes
+    removed before gap filling (marker, first and last frame of the trial as read,
+    largest deviation in mm; frames of the arrays, 0-based); None when not searched.
+    """
+    result = output.result
+    labels = result.marker_labels
+    per_marker_mm = 1000.0 * np.nanmean(result.marker_residual_m, axis=0)
+    cycles = []
+    for cycle in output.cycles:
+        sl = cycle.frames
+        ranges = {
+            f"{joint}_{name}": _finite_round(_nan_range(output.angles_deg[joint][sl, k]), 2)
+            for joint in ("hip", "knee", "ankle")
+            for k, name in enumerate(ANGLE_NAMES[joint])
+        }
+        residual = result.marker_residual_m[sl]
+        worst = int(np.nanargmax(np.nanmean(residual, axis=0)))
+        cycles.append(
+            {
+                "start_s": round(cycle.start_frame / output.trial.point_rate_hz, 4),
+                "end_s": round(cycle.end_frame / output.trial.point_rate_hz, 4),
+                "foot_off_s": None if cycle.foot_off_frame is None else round(cycle.foot_off_frame / output.trial.point_rate_hz, 4),
+                "plate": cycle.plate_index,
+                "events_from": cycle.events_from,
+                "angle_ranges_deg": ranges,
+                "knee_anterior_translation_range_mm": _finite_round(1000.0 * _nan_range(output.knee_translation_m[sl, 1]), 2),
+                "max_constraint_residual": _nan_max(result.constraint_residual[sl]),
+                "marker_rms_mm": {
+                    "mean": round(float(1000.0 * np.nanmean(result.marker_rms_m[sl])), 3),
+                    "worst_marker": labels[worst],
+                    "worst_marker_mean": round(float(1000.0 * np.nanmean(residual[:, worst])), 3),
+                },
+                "converged_frames": int(np.sum(result.converged[sl])),
+                "frames": int(sl.stop - sl.start),
+            }
+        )
+    return {
+        "source": str(output.trial.source),
+        "side": output.subject.side,
+        "model": {
+            "ankle": output.settings.ankle,
+            "dof": int(output.subject.model.dof),
+            "built_from": output.subject.source,
+        },
+        "frames": int(result.q.shape[0]),
+        "failed_frames": [int(i) for i in result.failed_frames],
+        "max_constraint_residual": _nan_max(result.constraint_residual),
+        "marker_rms_mm": {
+            "mean": round(float(1000.0 * np.nanmean(result.marker_rms_m)), 3),
+            "per_marker": {label: round(float(v), 3) for label, v in zip(labels, per_marker_mm)},
+        },
+        "segment_lengths_m": {k: round(v, 5) for k, v in output.subject.segment_lengths_m.items()},
+        "marker_spikes": None if output.spikes is None else [s.to_dict() for s in output.spikes.spikes],
+        "cycles": cycles,
+        "settings": output.settings.to_dict(),
+    }
+
+
+def normalised_angles(output: KinematicsOutput, cycle: Cycle, n_points: int = 101) -> dict[str, NDArray[np.float64]]:
+    """Joint angles of one cycle on 0–100 % (``n_points``), degrees."""
+    return {
+        joint: time_normalise(values, cycle.start_frame, cycle.end_frame, n_points=n_points)
+        for joint, values in output.angles_deg.items()
     }

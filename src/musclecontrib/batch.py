@@ -1,7 +1,7 @@
 """Many trials at once, on Dask.
 
 :func:`run_batch` analyses each trial in its own Dask task (:func:`analyse_one`, which
-reads the file and runs :func:`musclecontrib.cli.run_analysis` in the worker, so that
+reads the file and runs :func:`musclecontrib.pipeline.analyse` in the worker, so that
 only file names, settings and a small result dict travel between processes) and
 writes:
 
@@ -29,7 +29,7 @@ does not stop the others. Subject metadata may come from a CSV of subjects (colu
 ``file,mass_kg,height_m,sex,static``; only ``file`` is required; empty cells keep the
 file's value) that overrides the C3D's.
 
-Static (calibration) trials, passed to :func:`musclecontrib.cli.run_analysis` exactly
+Static (calibration) trials, passed to :func:`musclecontrib.pipeline.analyse` exactly
 as ``musclecontrib analyse TRIAL --static STATIC`` does:
 
 - the subjects CSV's ``static`` column: the static trial's path, relative to the CSV's
@@ -183,21 +183,11 @@ class BatchReport:
 
 # ------------------------------------------------------------------ settings, inputs
 def settings_from_dict(data: dict[str, Any]) -> Any:
-    """Rebuild :class:`~musclecontrib.pipeline.AnalysisSettings` from its ``to_dict()``."""
-    from musclecontrib.contributions import ContributionSettings
-    from musclecontrib.optimisation import OptimisationSettings
-    from musclecontrib.pipeline import AnalysisSettings, KinematicsSettings
+    """Rebuild the analysis settings from their ``to_dict()``
+    (:meth:`musclecontrib.settings.AnalysisSettings.from_dict`)."""
+    from musclecontrib.settings import AnalysisSettings
 
-    optimisation = dict(data.get("optimisation", {}))
-    if "nonnegative_forces" in optimisation:
-        optimisation["nonnegative_forces"] = tuple(optimisation["nonnegative_forces"])
-    return AnalysisSettings(
-        kinematics=KinematicsSettings(**data.get("kinematics", {})),
-        optimisation=OptimisationSettings(**optimisation),
-        geometry=data.get("geometry", "tlem2"),
-        contributions=ContributionSettings(**data.get("contributions", {})),
-        emg_mapping=data.get("emg_mapping"),
-    )
+    return AnalysisSettings.from_dict(data)
 
 
 def error_message(error: BaseException) -> str:
@@ -410,7 +400,7 @@ def analyse_one(
     Reads the trial (with ``subject_overrides``: ``mass_kg``, ``height_m``, ``sex``) and
     its ``static`` trial (file values only, as ``analyse --static``), renames both
     trials' markers with ``marker_map`` (CSV or JSON, as ``analyse --marker-map``),
-    runs :func:`musclecontrib.cli.run_analysis` and writes ``out_dir/inputs.json``
+    runs :func:`musclecontrib.pipeline.analyse` and writes ``out_dir/inputs.json``
     (``{"file", "static", "marker_map", "subject_overrides"}``). Never raises for a bad
     trial: the error is returned, written to ``out_dir/error.txt``, and any
     ``results.nc``/``summary.json``/``inputs.json`` of the folder is removed. An
@@ -427,7 +417,7 @@ def analyse_one(
     static_path = None if static is None else Path(static)
     result = {"file": str(path), "output": str(out_dir), "static": None if static_path is None else str(static_path)}
     try:
-        from musclecontrib.cli import run_analysis
+        from musclecontrib.pipeline import analyse
         from musclecontrib.protocol import read_label_mapping
 
         settings = settings_from_dict(settings_dict)
@@ -443,7 +433,7 @@ def analyse_one(
                 if not text.startswith(str(static_path)):
                     text = f"{static_path}: {text}"
                 raise MuscleContribError(f"static trial {text}") from None
-        run_analysis(trial, static_trial, settings, out_dir, show_progress=False)
+        analyse(trial, static_trial, settings, out_dir)
         write_json(out_dir / "inputs.json", {
             "file": str(path),
             "static": result["static"],
@@ -585,7 +575,7 @@ def run_batch(
     out
         Output folder: one sub-folder per trial, ``batch.json``, ``group_summary.json``.
     settings
-        :class:`~musclecontrib.pipeline.AnalysisSettings` (default: the paper's).
+        :class:`~musclecontrib.settings.AnalysisSettings` (default: the paper's).
     workers
         Worker processes of the local cluster (one thread each).
     scheduler
@@ -622,7 +612,7 @@ def run_batch(
         missing or several files match the pattern, or the marker map cannot be read,
         is not an error of the batch: it is reported.)
     """
-    from musclecontrib.pipeline import AnalysisSettings
+    from musclecontrib.settings import AnalysisSettings
 
     start = time.perf_counter()
     paths = [Path(p) for p in paths]

@@ -217,7 +217,7 @@ def _analysis_settings(
     )
 
 
-def run_analysis(
+def _run_analysis(
     trial: Any,
     static_trial: Any,
     settings: Any,
@@ -227,21 +227,10 @@ def run_analysis(
     show_progress: bool = True,
     figures: bool = False,
 ) -> dict[str, Any]:
-    """Kinematics + static optimisation of one trial, written to ``out`` (library entry
-    point of ``analyse`` and ``demo``); returns the summary."""
+    """:func:`musclecontrib.pipeline.analyse` with a progress bar on the terminal."""
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 
-    from musclecontrib.contributions import compute_contributions
-    from musclecontrib.pipeline import run_kinematics, run_static_optimisation
-    from musclecontrib.results import (
-        contribution_curves,
-        contribution_summary,
-        static_dataset,
-        summary,
-        with_contributions,
-        write_dataset,
-        write_summary,
-    )
+    from musclecontrib.pipeline import analyse
 
     with Progress(
         TextColumn("{task.description}"),
@@ -252,32 +241,11 @@ def run_analysis(
         transient=True,
     ) as progress:
         task = progress.add_task("kinematics", total=None)
-        kin = run_kinematics(trial, static=static_trial, settings=settings.kinematics)
-        progress.update(task, description="static optimisation")
 
-        def on_frame(done: int, total: int) -> None:
-            progress.update(task, completed=done, total=total)
+        def on_progress(stage: str, done: int | None, total: int | None) -> None:
+            progress.update(task, description=stage, completed=done or 0, total=total)
 
-        dyn = run_static_optimisation(kin, settings, progress=on_frame)
-        progress.update(task, description="contributions")
-        contrib = compute_contributions(dyn, settings.contributions)
-        progress.update(task, description="writing results")
-        curves = contribution_curves(dyn, contrib)  # ranked in the summary, stored in results.nc
-        ds = with_contributions(static_dataset(dyn, settings, synthetic=synthetic), dyn, contrib, curves)
-        data = summary(dyn, ds, settings, synthetic=synthetic) | contribution_summary(dyn, contrib, curves)
-        out.mkdir(parents=True, exist_ok=True)
-        write_dataset(ds, out / "results.nc")
-        write_summary(data, out / "summary.json")
-        if figures:
-            from musclecontrib.contributions import muscle_contributions
-            from musclecontrib.report.figures import plot_comparison_panels, plot_paper_figures, save_figure
-
-            progress.update(task, description="figures")
-            pooled = muscle_contributions(contrib, dyn)
-            save_figure(plot_comparison_panels(pooled, dyn), out / "figures" / "comparison.png", dpi=120)
-            for group, fig in plot_paper_figures(pooled, dyn).items():
-                save_figure(fig, out / "figures" / f"{group}.png", dpi=120)
-    return data
+        return analyse(trial, static_trial, settings, out, synthetic=synthetic, figures=figures, progress=on_progress)
 
 
 def _format_analysis(data: dict[str, Any]) -> str:
@@ -331,7 +299,7 @@ def analyse(
                                   reaction_columns, emg_map)
     walk = _load(trial, mass, height, marker_map, emg)
     static_trial = _load(static, None, None, marker_map) if static is not None else None
-    data = run_analysis(walk, static_trial, settings, out, show_progress=not json_output, figures=figures or report)
+    data = _run_analysis(walk, static_trial, settings, out, show_progress=not json_output, figures=figures or report)
     written = [out / "results.nc", out / "summary.json"]
     if report:
         from musclecontrib.report.html import write_report
@@ -546,7 +514,7 @@ def demo(
     out.mkdir(parents=True, exist_ok=True)
     write_json(out / "inspect.json", note | overview)
     write_json(out / "kinematics.json", note | summary)
-    data = run_analysis(trial, None, AnalysisSettings(), out, synthetic=True, figures=True)
+    data = _run_analysis(trial, None, AnalysisSettings(), out, synthetic=True, figures=True)
     from musclecontrib.report.html import write_report
 
     report = write_report(out)

@@ -95,7 +95,7 @@ toolbox, Z up in most C3D files), correct for any vertical.
 
 Stance and swing
 ----------------
-Stance is :attr:`~musclecontrib.pipeline.DynamicsOutput.stance` (the foot loaded on a
+Stance is :attr:`~musclecontrib.stage_data.DynamicsOutput.stance` (the foot loaded on a
 force plate). The authors use a 5 N threshold on the vertical force; here the
 threshold is the reader's (the toolbox reader's 5 N, the C3D reader's
 ``force_threshold_n``, 20 N by default) and is applied upstream. In swing ``W_c = 0``
@@ -131,7 +131,7 @@ from musclecontrib.signals import Cycle, time_normalise
 if TYPE_CHECKING:
     import xarray as xr
 
-    from musclecontrib.pipeline import DynamicsOutput
+    from musclecontrib.stage_data import DynamicsOutput
 
 __all__ = [
     "GRAVITY",

@@ -33,7 +33,7 @@ from musclecontrib.errors import MuscleContribError
 from musclecontrib.optimisation import FORCE_LABELS
 
 if TYPE_CHECKING:
-    from musclecontrib.pipeline import DynamicsOutput
+    from musclecontrib.stage_data import DynamicsOutput
 
 __all__ = ["ForceCurves", "available_forces", "force_curves", "muscle_level"]
 

@@ -1,40 +1,39 @@
 """One trial end to end: read → preprocess → model → kinematics → dynamics →
-static optimisation (→ contributions, analysis, report).
+static optimisation → contributions → analysis → report.
 
-Each stage is a function of the previous stage's output; settings are frozen,
-JSON-serialisable dataclasses with units in their field names, recorded in every
-result.
+The pipeline layer owns the end-to-end analysis (:func:`analyse`); the CLI and the
+batch only call it. Each stage is a function of the previous stage's output
+(:mod:`musclecontrib.stage_data` holds those outputs); settings are frozen,
+JSON-serialisable dataclasses with units in their field names
+(:class:`~musclecontrib.settings.AnalysisSettings`), recorded in every result.
 """
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass, field, replace
+from collections.abc import Callable
+from dataclasses import replace
+from pathlib import Path
 from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
-from musclecontrib.contributions import ContributionSettings
-from musclecontrib.constants import DEFAULT_KINETICS_CUTOFF_HZ, DEFAULT_MARKER_CUTOFF_HZ, DEFAULT_MAX_GAP_FRAMES
+from musclecontrib.analysis import kinematics_summary, normalised_angles
 from musclecontrib.errors import NoContactError
-from musclecontrib.joint_angles import ANGLE_NAMES, grood_suntay_translation_m, joint_angles_deg
-from musclecontrib.kinematics import KinematicsResult, derivatives, initial_q, solve_kinematics_with_restarts
-from musclecontrib.model.joints import AnkleModel
+from musclecontrib.joint_angles import grood_suntay_translation_m, joint_angles_deg
+from musclecontrib.kinematics import derivatives, initial_q, solve_kinematics_with_restarts
 from musclecontrib.model.segments import scs_axes
-from musclecontrib.optimisation import OptimisationSettings, StaticResult, build_problem, solve_problem
 from musclecontrib.model.subject import (
-    JointAlignment,
     MarkerFrames,
     SubjectModel,
     build_subject_model,
     build_subject_model_from_toolbox,
 )
+from musclecontrib.optimisation import build_problem, solve_problem
 from musclecontrib.preprocess import as_right_limb
 from musclecontrib.protocol import Protocol, load_protocol
+from musclecontrib.settings import AnalysisSettings
 from musclecontrib.signals import (
-    DEFAULT_MAX_SPIKE_S,
-    DEFAULT_SPIKE_NOISE_FACTOR,
-    DEFAULT_SPIKE_THRESHOLD_M,
     Cycle,
     SpikeReport,
     cycles_from_events,
@@ -42,119 +41,32 @@ from musclecontrib.signals import (
     gait_cycles,
     lowpass,
     remove_spikes,
-    time_normalise,
 )
-from musclecontrib.trial import Side, Trial
+from musclecontrib.stage_data import DynamicsOutput, KinematicsOutput, KinematicsSettings
+from musclecontrib.trial import Trial
 
+__all__ = [
+    "AnalysisSettings",
+    "DynamicsOutput",
+    "KinematicsOutput",
+    "KinematicsSettings",
+    "ProgressCallback",
+    "analyse",
+    "foot_wrench",
+    "kinematics_summary",
+    "normalised_angles",
+    "prepare_markers",
+    "prepare_markers_with_report",
+    "prepare_plates",
+    "prepare_static",
+    "run_kinematics",
+    "run_static_optimisation",
+]
 
-@dataclass(frozen=True)
-class KinematicsSettings:
-    """Settings of the preprocessing and kinematics stages.
-
-    Attributes
-    ----------
-    side
-        Limb analysed.
-    ankle
-        Ankle model: ``"parallel"`` (the paper) or ``"universal"``.
-    marker_cutoff_hz
-        Low-pass cut-off of the markers (zero-lag 4th-order Butterworth), Hz.
-    kinetics_cutoff_hz
-        Low-pass cut-off of the force-plate force, CoP and free moment of C3D trials
-        (zero-lag 4th-order Butterworth, each contact filtered on its own), Hz.
-    max_gap_frames
-        Longest marker gap filled by cubic splines, frames.
-    despike
-        Remove marker spikes (tracking glitches: a marker off its own smooth trajectory
-        for at most ``max_spike_s``) before the gaps are filled, so that the cubic
-        splines repair them (:func:`musclecontrib.signals.detect_spikes`); on by default:
-        on the real trials of the reference data it flags nothing.
-    spike_threshold_m
-        Smallest deviation from the marker's trajectory that counts as a spike, m.
-    spike_noise_factor
-        Factor on each marker's robust noise SD (MAD) that a spike must also exceed.
-    max_spike_s
-        Longest spike, s (3 frames at 100 Hz); longer deviations are movement.
-    derivative_cutoff_hz
-        Low-pass cut-off of Q̇ and Q̈ (the authors use 5 Hz), Hz.
-    project_derivatives
-        Project Q̇ and Q̈ on the constraint manifold (METHOD.md §4, stricter option).
-    mko_tolerance
-        Newton stopping threshold on the KKT residual norm.
-    protocol
-        Marker protocol name or file.
-    joint_alignment
-        ``"none"`` (default: METHOD.md §3's tibial constants in the marker-built shank
-        frame, as the method states them) or ``"estimated"`` (in a shank frame aligned
-        with the thigh's at the reference pose, which removes the tibial torsion of the
-        marker-built frame: on gait2.mat marker RMS 15.7 → 9.7 mm; but with the Delp
-        geometry the static optimisation then finds no feasible solution on 80 of its
-        103 frames, not yet understood); see
-        :data:`musclecontrib.model.subject.JointAlignment`.
-    """
-
-    side: Side = "right"
-    ankle: AnkleModel = "parallel"
-    marker_cutoff_hz: float = DEFAULT_MARKER_CUTOFF_HZ
-    kinetics_cutoff_hz: float = DEFAULT_KINETICS_CUTOFF_HZ
-    max_gap_frames: int = DEFAULT_MAX_GAP_FRAMES
-    despike: bool = True
-    spike_threshold_m: float = DEFAULT_SPIKE_THRESHOLD_M
-    spike_noise_factor: float = DEFAULT_SPIKE_NOISE_FACTOR
-    max_spike_s: float = DEFAULT_MAX_SPIKE_S
-    derivative_cutoff_hz: float = 5.0
-    project_derivatives: bool = False
-    mko_tolerance: float = 1e-10
-    protocol: str = "ior"
-    joint_alignment: JointAlignment = "none"
-
-    def to_dict(self) -> dict[str, Any]:
-        """JSON-ready settings."""
-        return asdict(self)
-
-
-@dataclass(frozen=True, eq=False)
-class KinematicsOutput:
-    """What the kinematics stage gives the later ones.
-
-    Attributes
-    ----------
-    trial
-        The trial as analysed (right limb: mirrored for a left side; markers filled and
-        filtered).
-    subject
-        The subject model.
-    pelvis_q
-        ``(n_frames, 12)`` prescribed pelvis, m.
-    result
-        The kinematics optimisation (Q per frame and its convergence report).
-    qdot, qddot
-        ``(n_frames, 48)`` generalised velocities (m/s) and accelerations (m/s²).
-    cycles
-        Full gait cycles of the side.
-    angles_deg
-        ``{"hip"|"knee"|"ankle": (n_frames, 3)}`` joint angles (see
-        :data:`musclecontrib.joint_angles.ANGLE_NAMES`), degrees.
-    knee_translation_m
-        ``(n_frames, 3)`` Grood & Suntay knee translations, m.
-    settings
-        The settings used.
-    spikes
-        The marker spikes removed before gap filling (frames of the trial as read),
-        or None when not searched (``despike=False``, or the toolbox format).
-    """
-
-    trial: Trial
-    subject: SubjectModel
-    pelvis_q: NDArray[np.float64]
-    result: KinematicsResult
-    qdot: NDArray[np.float64]
-    qddot: NDArray[np.float64]
-    cycles: list[Cycle]
-    angles_deg: dict[str, NDArray[np.float64]]
-    knee_translation_m: NDArray[np.float64]
-    settings: KinematicsSettings = field(default_factory=KinematicsSettings)
-    spikes: SpikeReport | None = None
+#: ``progress(stage, done, total)``: the stage running (``"kinematics"``, ``"static
+#: optimisation"``, ``"contributions"``, ``"writing results"``, ``"figures"``) and, for
+#: the static optimisation, the frames done and their total (None otherwise).
+ProgressCallback = Callable[[str, "int | None", "int | None"], None]
 
 
 def prepare_plates(trial: Trial, settings: KinematicsSettings) -> Trial:
@@ -335,193 +247,6 @@ def _solve(
     )
 
 
-def _nan_range(values: NDArray[np.float64]) -> float:
-    """max − min over the finite values (NaN when none)."""
-    finite = values[np.isfinite(values)]
-    return float(np.ptp(finite)) if finite.size else float("nan")
-
-
-def _nan_max(values: NDArray[np.float64]) -> float | None:
-    """Largest finite value; None (JSON null) when there is none."""
-    finite = values[np.isfinite(values)]
-    return float(np.max(finite)) if finite.size else None
-
-
-def _finite_round(value: float, digits: int) -> float | None:
-    return round(value, digits) if np.isfinite(value) else None
-
-
-def kinematics_summary(output: KinematicsOutput) -> dict[str, Any]:
-    """JSON-ready report of the kinematics stage (``musclecontrib kinematics``).
-
-    Per cycle: the range (max − min) of each joint angle and of the knee's
-    anterior–posterior translation, the largest constraint residual, and the marker
-    RMS residual (mean over frames and the worst marker's mean), with the segment
-    lengths and the frames that did not converge. ``marker_spikes`` lists the spikes
-    removed before gap filling (marker, first and last frame of the trial as read,
-    largest deviation in mm; frames of the arrays, 0-based); None when not searched.
-    """
-    result = output.result
-    labels = result.marker_labels
-    per_marker_mm = 1000.0 * np.nanmean(result.marker_residual_m, axis=0)
-    cycles = []
-    for cycle in output.cycles:
-        sl = cycle.frames
-        ranges = {
-            f"{joint}_{name}": _finite_round(_nan_range(output.angles_deg[joint][sl, k]), 2)
-            for joint in ("hip", "knee", "ankle")
-            for k, name in enumerate(ANGLE_NAMES[joint])
-        }
-        residual = result.marker_residual_m[sl]
-        worst = int(np.nanargmax(np.nanmean(residual, axis=0)))
-        cycles.append(
-            {
-                "start_s": round(cycle.start_frame / output.trial.point_rate_hz, 4),
-                "end_s": round(cycle.end_frame / output.trial.point_rate_hz, 4),
-                "foot_off_s": None if cycle.foot_off_frame is None else round(cycle.foot_off_frame / output.trial.point_rate_hz, 4),
-                "plate": cycle.plate_index,
-                "events_from": cycle.events_from,
-                "angle_ranges_deg": ranges,
-                "knee_anterior_translation_range_mm": _finite_round(1000.0 * _nan_range(output.knee_translation_m[sl, 1]), 2),
-                "max_constraint_residual": _nan_max(result.constraint_residual[sl]),
-                "marker_rms_mm": {
-                    "mean": round(float(1000.0 * np.nanmean(result.marker_rms_m[sl])), 3),
-                    "worst_marker": labels[worst],
-                    "worst_marker_mean": round(float(1000.0 * np.nanmean(residual[:, worst])), 3),
-                },
-                "converged_frames": int(np.sum(result.converged[sl])),
-                "frames": int(sl.stop - sl.start),
-            }
-        )
-    return {
-        "source": str(output.trial.source),
-        "side": output.subject.side,
-        "model": {
-            "ankle": output.settings.ankle,
-            "dof": int(output.subject.model.dof),
-            "built_from": output.subject.source,
-        },
-        "frames": int(result.q.shape[0]),
-        "failed_frames": [int(i) for i in result.failed_frames],
-        "max_constraint_residual": _nan_max(result.constraint_residual),
-        "marker_rms_mm": {
-            "mean": round(float(1000.0 * np.nanmean(result.marker_rms_m)), 3),
-            "per_marker": {label: round(float(v), 3) for label, v in zip(labels, per_marker_mm)},
-        },
-        "segment_lengths_m": {k: round(v, 5) for k, v in output.subject.segment_lengths_m.items()},
-        "marker_spikes": None if output.spikes is None else [s.to_dict() for s in output.spikes.spikes],
-        "cycles": cycles,
-        "settings": output.settings.to_dict(),
-    }
-
-
-def normalised_angles(output: KinematicsOutput, cycle: Cycle, n_points: int = 101) -> dict[str, NDArray[np.float64]]:
-    """Joint angles of one cycle on 0–100 % (``n_points``), degrees."""
-    return {
-        joint: time_normalise(values, cycle.start_frame, cycle.end_frame, n_points=n_points)
-        for joint, values in output.angles_deg.items()
-    }
-
-
-
-# --------------------------------------------------------------- static optimisation
-@dataclass(frozen=True)
-class AnalysisSettings:
-    """Settings of a whole analysis (recorded in every result).
-
-    Attributes
-    ----------
-    kinematics
-        Preprocessing and kinematics settings.
-    optimisation
-        Static optimisation settings (the paper's weights and bounds by default).
-    geometry
-        Muscle geometry: ``"tlem2"`` (default; the paper's muscle structure) or
-        ``"delp1990"``.
-    contributions
-        Weights of the contributions' pseudo-inverse (METHOD.md §7; the paper's by
-        default).
-    emg_mapping
-        JSON file mapping EMG channel labels to model muscles for the EMG concordance
-        (:func:`musclecontrib.analysis.load_emg_mapping`); None: the packaged table.
-    """
-
-    kinematics: KinematicsSettings = field(default_factory=KinematicsSettings)
-    optimisation: OptimisationSettings = field(default_factory=OptimisationSettings)
-    geometry: str = "tlem2"
-    contributions: ContributionSettings = field(default_factory=ContributionSettings)
-    emg_mapping: str | None = None
-
-    def to_dict(self) -> dict[str, Any]:
-        """JSON-ready settings."""
-        return {
-            "kinematics": self.kinematics.to_dict(),
-            "optimisation": self.optimisation.to_dict(),
-            "geometry": self.geometry,
-            "contributions": self.contributions.to_dict(),
-            "emg_mapping": self.emg_mapping,
-        }
-
-
-@dataclass(frozen=True, eq=False)
-class DynamicsOutput:
-    """Everything the static optimisation used and found, on the analysed frames.
-
-    The analysed frames are those of the full cycles of the side whose stance lands on
-    a force plate. Arrays are over those frames (axis 0), in the order of ``frames``.
-
-    Attributes
-    ----------
-    kinematics
-        The kinematics stage's output (all frames of the trial).
-    paths
-        The registered lines of action.
-    frames
-        ``(n,)`` trial frame indices analysed.
-    cycles
-        The cycles analysed (trial frames).
-    lever_arms
-        ``(n, 48, n_lines)`` L.
-    mass_matrix
-        ``(48, 48)`` G.
-    gravity
-        ``(48,)`` P, N.
-    ground
-        ``(n, 48)`` R, N.
-    wrench
-        ``(n, 6)`` ground-on-foot force (N) and moment at the CoP (N·m), lab frame,
-        zero in swing.
-    cop_m
-        ``(n, 3)`` CoP, m (NaN in swing).
-    stance
-        ``(n,)`` the foot is loaded on a plate.
-    k1
-        ``(n, n_forces, 48)`` constraint rows of the forces of interest.
-    z
-        ``(n, 48, d)`` orthonormal basis of null(K2).
-    result
-        The static optimisation result.
-    body_weight_n
-        Body weight, N.
-    """
-
-    kinematics: KinematicsOutput
-    paths: Any
-    frames: NDArray[np.intp]
-    cycles: list[Cycle]
-    lever_arms: NDArray[np.float64]
-    mass_matrix: NDArray[np.float64]
-    gravity: NDArray[np.float64]
-    ground: NDArray[np.float64]
-    wrench: NDArray[np.float64]
-    cop_m: NDArray[np.float64]
-    stance: NDArray[np.bool_]
-    k1: NDArray[np.float64]
-    z: NDArray[np.float64]
-    result: StaticResult
-    body_weight_n: float
-
-
 def _frames_text(frames: NDArray[np.intp]) -> str:
     shown = ", ".join(str(int(f)) for f in frames[:12])
     return shown + (" ..." if frames.size > 12 else "")
@@ -657,3 +382,80 @@ def run_static_optimisation(
         result=result,
         body_weight_n=subject.body_mass_kg * 9.80665,
     )
+
+
+# ------------------------------------------------------------------------ end to end
+def analyse(
+    trial: Trial,
+    static_trial: Trial | None,
+    settings: AnalysisSettings,
+    out: Path,
+    *,
+    synthetic: bool = False,
+    figures: bool = False,
+    progress: ProgressCallback | None = None,
+) -> dict[str, Any]:
+    """The whole analysis of one trial, written to ``out``; returns its summary.
+
+    Kinematics, static optimisation, contributions, then ``out/results.nc`` and
+    ``out/summary.json`` (written atomically) and, with ``figures``, the paper-style
+    figures in ``out/figures/``. This is what ``musclecontrib analyse``, ``demo`` and
+    every trial of ``batch`` run.
+
+    Parameters
+    ----------
+    trial
+        The walking trial, as read (:func:`musclecontrib.io.read_trial`).
+    static_trial
+        Its static (calibration) trial, or None.
+    settings
+        Every stage's settings.
+    out
+        Output folder (created).
+    synthetic
+        The trial is the package's synthetic one: every output says so.
+    figures
+        Also draw the paper's Figs. 1–7.
+    progress
+        Optional :data:`ProgressCallback`.
+    """
+    from musclecontrib.contributions import compute_contributions
+    from musclecontrib.results import (
+        contribution_curves,
+        contribution_summary,
+        static_dataset,
+        summary,
+        with_contributions,
+        write_dataset,
+        write_summary,
+    )
+
+    def report(stage: str, done: int | None = None, total: int | None = None) -> None:
+        if progress is not None:
+            progress(stage, done, total)
+
+    report("kinematics")
+    kin = run_kinematics(trial, static=static_trial, settings=settings.kinematics)
+    report("static optimisation")
+    dyn = run_static_optimisation(
+        kin, settings, progress=lambda done, total: report("static optimisation", done, total)
+    )
+    report("contributions")
+    contrib = compute_contributions(dyn, settings.contributions)
+    report("writing results")
+    curves = contribution_curves(dyn, contrib)  # ranked in the summary, stored in results.nc
+    ds = with_contributions(static_dataset(dyn, settings, synthetic=synthetic), dyn, contrib, curves)
+    data = summary(dyn, ds, settings, synthetic=synthetic) | contribution_summary(dyn, contrib, curves)
+    out.mkdir(parents=True, exist_ok=True)
+    write_dataset(ds, out / "results.nc")
+    write_summary(data, out / "summary.json")
+    if figures:
+        from musclecontrib.contributions import muscle_contributions
+        from musclecontrib.report.figures import plot_comparison_panels, plot_paper_figures, save_figure
+
+        report("figures")
+        pooled = muscle_contributions(contrib, dyn)
+        save_figure(plot_comparison_panels(pooled, dyn), out / "figures" / "comparison.png", dpi=120)
+        for group, fig in plot_paper_figures(pooled, dyn).items():
+            save_figure(fig, out / "figures" / f"{group}.png", dpi=120)
+    return data

@@ -17,10 +17,11 @@ from typing import Any
 import numpy as np
 import xarray as xr
 
-from musclecontrib.analysis import cycle_mean_sd, pool_lines, signed_extreme, stance_peaks
+from musclecontrib.analysis import cycle_mean_sd, kinematics_summary, pool_lines, signed_extreme, stance_peaks
 from musclecontrib.io.writers import write_atomic, write_json
 from musclecontrib.optimisation import FORCE_LABELS
-from musclecontrib.pipeline import AnalysisSettings, DynamicsOutput
+from musclecontrib.settings import AnalysisSettings
+from musclecontrib.stage_data import DynamicsOutput
 from musclecontrib.signals import time_normalise
 
 #: What each force of interest is, for the attributes and the docs.
@@ -179,8 +180,6 @@ def peaks_bw(ds: xr.Dataset) -> dict[str, dict[str, float]]:
 
 def summary(out: DynamicsOutput, ds: xr.Dataset, settings: AnalysisSettings, *, synthetic: bool = False) -> dict[str, Any]:
     """The ``summary.json`` of ``musclecontrib analyse``."""
-    from musclecontrib.pipeline import kinematics_summary
-
     kin, result = out.kinematics, out.result
     subject = kin.subject
     rate = kin.trial.point_rate_hz

@@ -23,7 +23,7 @@ Data and conventions
 --------------------
 Inputs are the per-muscle contributions
 (:func:`musclecontrib.contributions.muscle_contributions`; per-line contributions are
-pooled here) and the :class:`~musclecontrib.pipeline.DynamicsOutput` they come from.
+pooled here) and the :class:`~musclecontrib.stage_data.DynamicsOutput` they come from.
 Curves are means over ``dyn.cycles`` (:func:`~musclecontrib.contributions.mean_cycle`,
 101 points). Forces are in body weights (BW); ground-reaction moments about the CoP in
 BW·LL (LL = leg length; BW·m when the subject's leg length is unknown), as
@@ -68,7 +68,7 @@ from musclecontrib.io.writers import write_atomic
 from musclecontrib.synthetic import SYNTHETIC_SOURCE
 
 if TYPE_CHECKING:
-    from musclecontrib.pipeline import DynamicsOutput
+    from musclecontrib.stage_data import DynamicsOutput
 
 __all__ = [
     "COMPARISON_FORCES",

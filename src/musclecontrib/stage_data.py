@@ -1,0 +1,201 @@
+"""The data each stage of the pipeline hands to the next, and the kinematics settings.
+
+Types only, with no stage logic: they sit below every stage that uses them
+(kinematics → dynamics → optimisation → contributions → analysis → report), so that a
+later stage can name an earlier stage's output without importing the module that
+runs it (:mod:`musclecontrib.pipeline` runs them). Arrays are in SI units; frames are
+the rows of the arrays (0-based indices of the trial's frames).
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass, field
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from musclecontrib.constants import DEFAULT_KINETICS_CUTOFF_HZ, DEFAULT_MARKER_CUTOFF_HZ, DEFAULT_MAX_GAP_FRAMES
+from musclecontrib.kinematics import KinematicsResult
+from musclecontrib.model.joints import AnkleModel
+from musclecontrib.model.subject import JointAlignment, SubjectModel
+from musclecontrib.optimisation import StaticResult
+from musclecontrib.signals import (
+    DEFAULT_MAX_SPIKE_S,
+    DEFAULT_SPIKE_NOISE_FACTOR,
+    DEFAULT_SPIKE_THRESHOLD_M,
+    Cycle,
+    SpikeReport,
+)
+from musclecontrib.trial import Side, Trial
+
+__all__ = ["DynamicsOutput", "KinematicsOutput", "KinematicsSettings"]
+
+
+@dataclass(frozen=True)
+class KinematicsSettings:
+    """Settings of the preprocessing and kinematics stages.
+
+    Attributes
+    ----------
+    side
+        Limb analysed.
+    ankle
+        Ankle model: ``"parallel"`` (the paper) or ``"universal"``.
+    marker_cutoff_hz
+        Low-pass cut-off of the markers (zero-lag 4th-order Butterworth), Hz.
+    kinetics_cutoff_hz
+        Low-pass cut-off of the force-plate force, CoP and free moment of C3D trials
+        (zero-lag 4th-order Butterworth, each contact filtered on its own), Hz.
+    max_gap_frames
+        Longest marker gap filled by cubic splines, frames.
+    despike
+        Remove marker spikes (tracking glitches: a marker off its own smooth trajectory
+        for at most ``max_spike_s``) before the gaps are filled, so that the cubic
+        splines repair them (:func:`musclecontrib.signals.detect_spikes`); on by default:
+        on the real trials of the reference data it flags nothing.
+    spike_threshold_m
+        Smallest deviation from the marker's trajectory that counts as a spike, m.
+    spike_noise_factor
+        Factor on each marker's robust noise SD (MAD) that a spike must also exceed.
+    max_spike_s
+        Longest spike, s (3 frames at 100 Hz); longer deviations are movement.
+    derivative_cutoff_hz
+        Low-pass cut-off of Q̇ and Q̈ (the authors use 5 Hz), Hz.
+    project_derivatives
+        Project Q̇ and Q̈ on the constraint manifold (METHOD.md §4, stricter option).
+    mko_tolerance
+        Newton stopping threshold on the KKT residual norm.
+    protocol
+        Marker protocol name or file.
+    joint_alignment
+        ``"none"`` (default: METHOD.md §3's tibial constants in the marker-built shank
+        frame, as the method states them) or ``"estimated"`` (in a shank frame aligned
+        with the thigh's at the reference pose, which removes the tibial torsion of the
+        marker-built frame: on gait2.mat marker RMS 15.7 → 9.7 mm; but with the Delp
+        geometry the static optimisation then finds no feasible solution on 80 of its
+        103 frames, not yet understood); see
+        :data:`musclecontrib.model.subject.JointAlignment`.
+    """
+
+    side: Side = "right"
+    ankle: AnkleModel = "parallel"
+    marker_cutoff_hz: float = DEFAULT_MARKER_CUTOFF_HZ
+    kinetics_cutoff_hz: float = DEFAULT_KINETICS_CUTOFF_HZ
+    max_gap_frames: int = DEFAULT_MAX_GAP_FRAMES
+    despike: bool = True
+    spike_threshold_m: float = DEFAULT_SPIKE_THRESHOLD_M
+    spike_noise_factor: float = DEFAULT_SPIKE_NOISE_FACTOR
+    max_spike_s: float = DEFAULT_MAX_SPIKE_S
+    derivative_cutoff_hz: float = 5.0
+    project_derivatives: bool = False
+    mko_tolerance: float = 1e-10
+    protocol: str = "ior"
+    joint_alignment: JointAlignment = "none"
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-ready settings."""
+        return asdict(self)
+
+
+@dataclass(frozen=True, eq=False)
+class KinematicsOutput:
+    """What the kinematics stage gives the later ones.
+
+    Attributes
+    ----------
+    trial
+        The trial as analysed (right limb: mirrored for a left side; markers filled and
+        filtered).
+    subject
+        The subject model.
+    pelvis_q
+        ``(n_frames, 12)`` prescribed pelvis, m.
+    result
+        The kinematics optimisation (Q per frame and its convergence report).
+    qdot, qddot
+        ``(n_frames, 48)`` generalised velocities (m/s) and accelerations (m/s²).
+    cycles
+        Full gait cycles of the side.
+    angles_deg
+        ``{"hip"|"knee"|"ankle": (n_frames, 3)}`` joint angles (see
+        :data:`musclecontrib.joint_angles.ANGLE_NAMES`), degrees.
+    knee_translation_m
+        ``(n_frames, 3)`` Grood & Suntay knee translations, m.
+    settings
+        The settings used.
+    spikes
+        The marker spikes removed before gap filling (frames of the trial as read),
+        or None when not searched (``despike=False``, or the toolbox format).
+    """
+
+    trial: Trial
+    subject: SubjectModel
+    pelvis_q: NDArray[np.float64]
+    result: KinematicsResult
+    qdot: NDArray[np.float64]
+    qddot: NDArray[np.float64]
+    cycles: list[Cycle]
+    angles_deg: dict[str, NDArray[np.float64]]
+    knee_translation_m: NDArray[np.float64]
+    settings: KinematicsSettings = field(default_factory=KinematicsSettings)
+    spikes: SpikeReport | None = None
+
+
+@dataclass(frozen=True, eq=False)
+class DynamicsOutput:
+    """Everything the static optimisation used and found, on the analysed frames.
+
+    The analysed frames are those of the full cycles of the side whose stance lands on
+    a force plate. Arrays are over those frames (axis 0), in the order of ``frames``.
+
+    Attributes
+    ----------
+    kinematics
+        The kinematics stage's output (all frames of the trial).
+    paths
+        The registered lines of action.
+    frames
+        ``(n,)`` trial frame indices analysed.
+    cycles
+        The cycles analysed (trial frames).
+    lever_arms
+        ``(n, 48, n_lines)`` L.
+    mass_matrix
+        ``(48, 48)`` G.
+    gravity
+        ``(48,)`` P, N.
+    ground
+        ``(n, 48)`` R, N.
+    wrench
+        ``(n, 6)`` ground-on-foot force (N) and moment at the CoP (N·m), lab frame,
+        zero in swing.
+    cop_m
+        ``(n, 3)`` CoP, m (NaN in swing).
+    stance
+        ``(n,)`` the foot is loaded on a plate.
+    k1
+        ``(n, n_forces, 48)`` constraint rows of the forces of interest.
+    z
+        ``(n, 48, d)`` orthonormal basis of null(K2).
+    result
+        The static optimisation result.
+    body_weight_n
+        Body weight, N.
+    """
+
+    kinematics: KinematicsOutput
+    paths: Any
+    frames: NDArray[np.intp]
+    cycles: list[Cycle]
+    lever_arms: NDArray[np.float64]
+    mass_matrix: NDArray[np.float64]
+    gravity: NDArray[np.float64]
+    ground: NDArray[np.float64]
+    wrench: NDArray[np.float64]
+    cop_m: NDArray[np.float64]
+    stance: NDArray[np.bool_]
+    k1: NDArray[np.float64]
+    z: NDArray[np.float64]
+    result: StaticResult
+    body_weight_n: float
