@@ -127,6 +127,7 @@ def test_analyse_writes_results_and_summary(tmp_path: Path, moissenet_gait: Path
         assert float(support.max()) == pytest.approx(data["closure"]["remainder_support_peak_bw"]["grf.force.y"], rel=0.2)
         assert ds["contribution_mean_bw"].attrs["units"] == "BW"
     assert data["settings"]["contributions"]["reaction_columns"] == "all"
+    assert data["contribution_metric"] == data["settings"]["contributions"]["metric"] == "subject_length"
     assert data["closure"]["cancellation_ratio"]["patellar_tendon"] == pytest.approx(1.0, abs=0.01)
     assert not list(out.glob(".*.part"))
     figures = sorted(p.name for p in (out / "figures").glob("*.png"))
@@ -143,6 +144,19 @@ def test_analyse_contribution_weights(tmp_path: Path, moissenet_gait: Path) -> N
     assert data["contribution_settings"]["reaction_columns"] == "all_but_free_moment"
     assert data["settings"]["contributions"]["reaction_weight"] == 0.02
     assert data["closure"]["lambda1_max_abs_error_bw"] < 1e-6
+    assert data["contribution_metric"] == "subject_length"
+    import xarray as xr
+
+    with xr.open_dataset(out / "results.nc") as ds:
+        assert ds.attrs["contribution_metric"] == "subject_length"
+    authors = runner.invoke(app, ["analyse", str(moissenet_gait), "--out", str(tmp_path / "authors"), "--json",
+                                  "--contribution-metric", "authors_bstar", "--reaction-columns", "all_but_sixth"])
+    assert authors.exit_code == 0, authors.output
+    assert json.loads(authors.stdout)["contribution_metric"] == "authors_bstar"
+    with xr.open_dataset(tmp_path / "authors" / "results.nc") as ds:
+        assert ds.attrs["contribution_metric"] == "authors_bstar"
+    bad = runner.invoke(app, ["analyse", str(moissenet_gait), "--out", str(out), "--contribution-metric", "metre"])
+    assert bad.exit_code == 2 and "--contribution-metric" in bad.output
     bad = runner.invoke(app, ["analyse", str(moissenet_gait), "--out", str(out), "--reaction-columns", "five"])
     assert bad.exit_code == 2 and "--reaction-columns" in bad.output
     bad = runner.invoke(app, ["analyse", str(moissenet_gait), "--out", str(out), "--reaction-weight", "0"])

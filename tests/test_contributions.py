@@ -12,6 +12,7 @@ import pytest
 from musclecontrib.contributions import (
     GRAVITY,
     MOTION,
+    METRICS,
     ContributionSettings,
     cancellation_ratios,
     closure_errors,
@@ -47,6 +48,10 @@ def schreiber_dyn(schreiber_walk: Path, schreiber_static: Path):
 @pytest.fixture(scope="module")
 def synthetic_dyn():
     return run_static_optimisation(run_kinematics(make_walking_trial()))
+
+
+#: The N·m metric (the paper as written), for the tests that pin its numbers.
+NEWTON_METRE = ContributionSettings(metric="newton_metre")
 
 
 @pytest.fixture(scope="module")
@@ -192,11 +197,17 @@ def test_accelerations_add_up(gait2_dyn, gait2_contrib) -> None:
 
 
 # ------------------------------------------------------------------ weights (S)
-def test_weighted_pseudo_inverse_is_the_least_weighted_norm_solution(gait2_dyn) -> None:
+@pytest.mark.parametrize("metric", ["newton_metre", "subject_length"])
+def test_weighted_pseudo_inverse_is_the_least_weighted_norm_solution(gait2_dyn, metric: str) -> None:
     dyn = gait2_dyn
-    settings = ContributionSettings()
+    settings = ContributionSettings(metric=metric)  # type: ignore[arg-type]
     op = contribution_operator(dyn, settings)
     s = weight_matrix(settings, dyn.kinematics.trial.vertical)
+    if metric == "subject_length":
+        # Every moment over a length: the ground's by the foot's, each segment's by its own.
+        segments = dyn.kinematics.subject.model.segments
+        lengths = [segments["foot"].length_m] + [segments[n].length_m for n in ("foot", "shank", "patella", "thigh")]
+        s = s @ np.diag(np.concatenate([np.r_[1.0, 1.0, 1.0, [1 / ell] * 3] for ell in lengths]))
     k = 30
     assert dyn.stance[k]
     j = int(np.argmax(dyn.result.muscle_forces_n[k]))  # the most loaded line
@@ -210,6 +221,7 @@ def test_weighted_pseudo_inverse_is_the_least_weighted_norm_solution(gait2_dyn) 
     x = np.concatenate([w[k], y[k]])
     assert np.allclose(x, expected, rtol=1e-8, atol=1e-9 * np.abs(expected).max())
     assert np.allclose(a @ x, c, atol=1e-9 * np.abs(c).max())
+    assert np.allclose(op.reaction_metric[k], (s @ s)[:6, :6], rtol=1e-9)
     # Any other solution has a larger ‖S·x‖.
     null = np.linalg.svd(a)[2][5:].T
     rng = np.random.default_rng(1)
@@ -251,8 +263,8 @@ def test_free_moment_column_choice(fixture: str, request: pytest.FixtureRequest)
     axis = int(np.argmax(np.abs(vertical)))
     assert np.allclose(np.diag(s)[:6], [1e-2] * 3 + [1e-2 if i != axis else 1.0 for i in range(3)])
     assert np.allclose(s, np.diag(np.diag(s)))
-    both = compute_contributions(dyn)
-    five = compute_contributions(dyn, ContributionSettings(reaction_columns="all_but_free_moment"))
+    both = compute_contributions(dyn, NEWTON_METRE)
+    five = compute_contributions(dyn, ContributionSettings(reaction_columns="all_but_free_moment", metric="newton_metre"))
     stance = dyn.stance
     lines = slice(0, -2)
     free_all = np.abs(both.free_moment_nm[stance][:, lines]).sum()
@@ -267,9 +279,12 @@ def test_free_moment_column_choice(fixture: str, request: pytest.FixtureRequest)
 
 def test_settings_are_checked_and_serialisable() -> None:
     assert json.loads(json.dumps(ContributionSettings().to_dict())) == {
-        "reaction_weight": 0.01, "reaction_columns": "all", "rank_rtol": 1e-9,
+        "reaction_weight": 0.01, "reaction_columns": "all", "metric": "subject_length", "length_factor": 1.0,
+        "rank_rtol": 1e-9,
     }
-    for bad in ({"reaction_weight": 0.0}, {"reaction_weight": float("nan")}, {"reaction_columns": "five"}):
+    for bad in ({"reaction_weight": 0.0}, {"reaction_weight": float("nan")}, {"reaction_columns": "five"},
+                {"metric": "metre"}, {"length_factor": -1.0}, {"metric": "authors_bstar",
+                                                               "reaction_columns": "all_but_free_moment"}):
         with pytest.raises(MuscleContribError):
             ContributionSettings(**bad)  # type: ignore[arg-type]
 
@@ -344,29 +359,36 @@ def test_mean_cycle_of_a_linear_signal() -> None:
         mean_cycle(values, frames, [Cycle("right", 90, 130, None, None, "file")])
 
 
-def test_reaction_along_the_null_direction_goes_to_the_motion(gait2_dyn, gait2_contrib) -> None:
+@pytest.mark.parametrize("metric", METRICS)
+def test_reaction_along_the_null_direction_goes_to_the_motion(gait2_dyn, metric: str) -> None:
     """The documented structure of the remainder: in stance one ground wrench direction
     w0 produces no generalised force on the 5 DoF (Z_KᵀH·w0 = 0); every share is
-    S²-orthogonal to it, so the measured reaction's component along it is the motion's."""
-    op = contribution_operator(gait2_dyn)
-    s2 = np.linalg.matrix_power(weight_matrix(ContributionSettings(), gait2_dyn.kinematics.trial.vertical)[:6, :6], 2)
+    Q_r-orthogonal to it (S² for the N·m metric), so the measured reaction's component
+    along it is the motion's."""
+    settings = ContributionSettings(metric=metric)  # type: ignore[arg-type]
+    op = contribution_operator(gait2_dyn, settings)
+    contrib = compute_contributions(gait2_dyn, settings)
+    if metric == "newton_metre":
+        s = weight_matrix(settings, gait2_dyn.kinematics.trial.vertical)[:6, :6]
+        assert np.allclose(op.reaction_metric, s @ s)
     for k in np.flatnonzero(gait2_dyn.stance)[::10]:
         w0 = np.linalg.svd(op.z_k[k].T @ op.h[k])[2][-1]
-        shares = gait2_contrib.wrench[k, :-1] @ (s2 @ w0)
-        measured = gait2_dyn.wrench[k] @ (s2 @ w0)
+        q_w0 = op.reaction_metric[k] @ w0
+        shares = contrib.wrench[k, :-1] @ q_w0
+        measured = gait2_dyn.wrench[k] @ q_w0
         assert np.max(np.abs(shares)) < 1e-9 * abs(measured)
-        assert gait2_contrib.wrench[k, -1] @ (s2 @ w0) == pytest.approx(measured, rel=1e-9)
+        assert contrib.wrench[k, -1] @ q_w0 == pytest.approx(measured, rel=1e-9)
 
 
-@pytest.mark.parametrize("columns", ["all", "all_but_free_moment"])
-def test_support_part_of_the_motion(gait2_dyn, columns: str) -> None:
+@pytest.mark.parametrize(("columns", "metric"), [("all", "newton_metre"), ("all_but_free_moment", "newton_metre"),
+                                                 ("all", "subject_length"), ("all_but_sixth", "authors_bstar")])
+def test_support_part_of_the_motion(gait2_dyn, columns: str, metric: str) -> None:
     """The support wrench is the measured reaction's part along w0 (Z_KᵀH·w0 = 0): it
     produces no generalised force, the rest of the motion is S²-orthogonal to w0, its
     λ1 solves step 2 with b = 0, and it is zero in swing."""
-    settings = ContributionSettings(reaction_columns=columns)  # type: ignore[arg-type]
+    settings = ContributionSettings(reaction_columns=columns, metric=metric)  # type: ignore[arg-type]
     contrib = compute_contributions(gait2_dyn, settings)
     op = contribution_operator(gait2_dyn, settings)
-    s = weight_matrix(settings, gait2_dyn.kinematics.trial.vertical)[:6, :6]
     w0 = support_direction(op)
     sup = contrib.support_wrench[op.index]
     motion = contrib.wrench[op.index, contrib.index(MOTION)]
@@ -376,13 +398,13 @@ def test_support_part_of_the_motion(gait2_dyn, columns: str) -> None:
     no_work = np.einsum("mdk,mk->md", np.swapaxes(op.z_k, 1, 2) @ op.h, sup)
     assert np.max(np.abs(no_work)) < 1e-9 * bw
     rest = motion - sup
-    assert np.max(np.abs(np.einsum("mk,kl,ml->m", rest[stance], s @ s, w0[stance]))) < 1e-9 * bw
+    assert np.max(np.abs(np.einsum("mk,mkl,ml->m", rest[stance], op.reaction_metric[stance], w0[stance]))) < 1e-9 * bw
     assert np.max(np.abs(np.einsum("mk,mk->m", sup[stance], w0[stance]) ** 2
                          - np.sum(sup[stance] ** 2, axis=1))) < 1e-6 * bw**2  # parallel to w0
     lam = contrib.support_forces_n[op.index]
     residual = np.einsum("mdf,mf->md", op.zt_k1t, lam) + np.einsum("mdk,mk->md", op.zt_h, sup)
     assert np.max(np.abs(residual)) < 1e-8 * bw
-    if columns == "all":
+    if columns == "all" and metric == "newton_metre":
         # Not trivial: with the paper's weights the support carries most of the vertical
         # motion at its peak (with the free moment weighted 1, S² and so the split differ).
         up = contrib.vertical

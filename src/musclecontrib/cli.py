@@ -185,17 +185,27 @@ ReactionWeightOpt = typer.Option(
 ReactionColumnsOpt = typer.Option(
     "all", "--reaction-columns",
     help="all: the six reaction columns get --reaction-weight (the paper); all_but_free_moment: the moment about "
-    "the vertical through the CoP keeps weight 1.",
+    "the vertical through the CoP keeps weight 1; all_but_sixth: the metric's sixth coordinate keeps 1 (the "
+    "authors' later code).",
+)
+ContributionMetricOpt = typer.Option(
+    "subject_length", "--contribution-metric",
+    help="Contributions (METHOD.md §7): the norm of the shares. subject_length (default: moments over the "
+    "subject's segment lengths, independent of the unit of length), gyration_radius, gauss (Gauss's least "
+    "constraint), authors_bstar (the authors' B* coordinates), newton_metre (N and N·m as equals, the paper as "
+    "written). docs/contribution_metric.md.",
 )
 
 
 def _analysis_settings(
     side: str, ankle: str, protocol: str, joint_alignment: str, solver: str, model: str,
     reaction_weight: float, reaction_columns: str, emg_map: Optional[Path] = None,
+    contribution_metric: str = "subject_length",
 ) -> Any:
     """The AnalysisSettings of ``analyse`` and ``batch`` from their options (checked)."""
     from musclecontrib.analysis import load_emg_mapping
-    from musclecontrib.contributions import ContributionSettings
+    from musclecontrib.contributions import METRICS, ContributionSettings
+    from musclecontrib.contributions.metric import REACTION_COLUMNS
     from musclecontrib.model.geometry import available_geometries
     from musclecontrib.optimisation import OptimisationSettings, available_solvers
     from musclecontrib.pipeline import AnalysisSettings, KinematicsSettings
@@ -205,14 +215,16 @@ def _analysis_settings(
     _check_choice(joint_alignment, ("none", "estimated"), "--joint-alignment")
     _check_choice(model, available_geometries(), "--model")
     _check_choice(solver, available_solvers(), "--solver")
-    _check_choice(reaction_columns, ("all", "all_but_free_moment"), "--reaction-columns")
+    _check_choice(reaction_columns, REACTION_COLUMNS, "--reaction-columns")
+    _check_choice(contribution_metric, METRICS, "--contribution-metric")
     if emg_map is not None:
         load_emg_mapping(str(emg_map))  # an unreadable table fails here, before any trial is read
     return AnalysisSettings(
         kinematics=KinematicsSettings(side=side, ankle=ankle, protocol=protocol, joint_alignment=joint_alignment),  # type: ignore[arg-type]
         optimisation=OptimisationSettings(solver=solver),  # type: ignore[arg-type]
         geometry=model,
-        contributions=ContributionSettings(reaction_weight=reaction_weight, reaction_columns=reaction_columns),  # type: ignore[arg-type]
+        contributions=ContributionSettings(reaction_weight=reaction_weight, reaction_columns=reaction_columns,  # type: ignore[arg-type]
+                                           metric=contribution_metric),  # type: ignore[arg-type]
         emg_mapping=None if emg_map is None else str(Path(emg_map).absolute()),
     )
 
@@ -284,6 +296,7 @@ def analyse(
     solver: str = SolverOpt,
     reaction_weight: float = ReactionWeightOpt,
     reaction_columns: str = ReactionColumnsOpt,
+    contribution_metric: str = ContributionMetricOpt,
     mass: Optional[float] = MassOpt,
     height: Optional[float] = HeightOpt,
     marker_map: Optional[Path] = MapOpt,
@@ -296,7 +309,7 @@ def analyse(
 ) -> None:
     """Estimate musculo-tendon, joint contact, ligament and bone forces and each muscle's contributions; write DIR/results.nc and DIR/summary.json."""
     settings = _analysis_settings(side, ankle, protocol, joint_alignment, solver, model, reaction_weight,
-                                  reaction_columns, emg_map)
+                                  reaction_columns, emg_map, contribution_metric)
     walk = _load(trial, mass, height, marker_map, emg)
     static_trial = _load(static, None, None, marker_map) if static is not None else None
     data = _run_analysis(walk, static_trial, settings, out, show_progress=not json_output, figures=figures or report)
@@ -350,6 +363,7 @@ def batch(
     solver: str = SolverOpt,
     reaction_weight: float = ReactionWeightOpt,
     reaction_columns: str = ReactionColumnsOpt,
+    contribution_metric: str = ContributionMetricOpt,
     emg_map: Optional[Path] = EmgMapOpt,
     protocol: str = ProtocolOpt,
     json_output: bool = JsonOpt,
@@ -371,7 +385,7 @@ def batch(
     if Path(protocol).suffix == ".json" and Path(protocol).exists():
         protocol = str(Path(protocol).absolute())  # the workers may run elsewhere
     settings = _analysis_settings(side, ankle, protocol, joint_alignment, solver, model, reaction_weight,
-                                  reaction_columns, emg_map)
+                                  reaction_columns, emg_map, contribution_metric)
     if marker_map is not None and not marker_map.exists():
         raise MuscleContribError(f"--marker-map {marker_map}: no such file")
     paths = sorted(Path(p) for p in glob.glob(pattern, recursive=True) if Path(p).suffix.lower() in (".c3d", ".mat"))

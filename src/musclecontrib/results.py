@@ -335,6 +335,7 @@ def contribution_summary(out: DynamicsOutput, contrib: Any, curves: dict[str, An
         },
         "top_contributors": top,
         "contribution_settings": contrib.settings.to_dict(),
+        "contribution_metric": contrib.settings.metric,
     }
 
 
@@ -414,6 +415,7 @@ def contribution_dataset(out: DynamicsOutput, contrib: Any, curves: dict[str, An
     merged = xr.merge([per_frame, mean], join="exact", combine_attrs="override")
     merged.attrs = {}
     merged.attrs["contribution_settings"] = json.dumps(pooled.settings.to_dict(), sort_keys=True)
+    merged.attrs["contribution_metric"] = pooled.settings.metric  # METHOD.md §7: the metric is recorded
     return merged
 
 
@@ -424,6 +426,7 @@ def with_contributions(
     added: the ``results.nc`` of ``musclecontrib analyse``."""
     merged = ds.merge(contribution_dataset(out, contrib, curves), join="exact", combine_attrs="override")
     merged.attrs["contribution_settings"] = json.dumps(contrib.settings.to_dict(), sort_keys=True)
+    merged.attrs["contribution_metric"] = contrib.settings.metric
     return merged
 
 

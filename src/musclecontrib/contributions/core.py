@@ -61,37 +61,39 @@ This split is a report on the remainder, not a change to METHOD.md §7: every ot
 contributor's share is as the method defines it. :func:`cancellation_ratios` says how
 much the shares of each force cancel.
 
-The weighted pseudo-inverse (what ``S`` does)
----------------------------------------------
-With ``y = S·x``, ``A·x = c`` reads ``(A·S⁻¹)·y = c``, whose pseudo-inverse solution is the
-one of least ``‖y‖``: ``x_c = S⁻¹(A·S⁻¹)⁺c`` is the solution of ``A·x = c`` (exact, ``A``
-has full row rank) that minimises
+The weighted pseudo-inverse (the metric)
+----------------------------------------
+``A·x = c`` (``dof`` equations, 30 unknowns) has many solutions; each share is the
+smallest in a norm, the *metric* (:mod:`musclecontrib.contributions.metric`, setting
+:attr:`ContributionSettings.metric`). With ``x = N·y`` (``N = T·S⁻¹``: coordinates ``T``,
+weights ``S``, block-diagonal), the solution of least ``‖y‖`` is
+``x_c = N·(A·N)⁺·c`` (exact: ``A`` has full row rank), the minimiser of ``xᵀQx``,
+``Q = (N·Nᵀ)⁻¹``. The paper's ``S⁻¹(A·S⁻¹)⁺`` is ``T = I`` (``"newton_metre"``):
 
     ‖S·x‖² = s_r²(|F_c|² + |M_c,horizontal|²) + s_v²·(M_c·e)² + |Y_c|²,
 
-i.e. ``x_c = S⁻²Aᵀ(A·S⁻²Aᵀ)⁻¹c``, with ``s_r`` :attr:`ContributionSettings.reaction_weight`
-and ``e`` the lab's upward vertical. A small ``s_r`` makes the ground reaction cheap: the
-ground takes up what the limb does not accelerate (as ``s_r → 0`` in stance, ``Y_c →
-0`` like ``s_r²`` because ``Z_KᵀH`` alone spans the 5 DoF); a large one pushes the
-load into accelerations (``s_r → ∞`` behaves as swing). Only ratios matter (``S → k·S``
-leaves ``x_c`` unchanged). The norm adds N and N·m (inertial wrench and moment columns
-are weighted 1): it is not invariant under a change of length unit, as in the paper.
+with ``s_r`` :attr:`ContributionSettings.reaction_weight` and ``e`` the lab's upward
+vertical. It adds N and N·m as equals, so it changes with the unit of length (METHOD.md
+§7); the consistent metrics divide every moment by a length of the subject (or weight
+the inertial wrenches by the segments' inertia, ``"gauss"``). A small ``s_r`` makes the
+ground reaction cheap: the ground takes up what the limb does not accelerate (as
+``s_r → 0`` in stance, ``Y_c → 0`` like ``s_r²`` because ``Z_KᵀH`` alone spans the 5 DoF);
+a large one pushes the load into accelerations (``s_r → ∞`` behaves as swing). Only
+ratios matter (``N → k·N`` leaves ``x_c`` unchanged).
 
-Choice of the sixth column. The default weights all six reaction columns by ``s_r =
+Choice of the sixth column. The default weights all six reaction coordinates by ``s_r =
 1e-2`` (``reaction_columns="all"``), as the paper states its method (METHOD.md §7: the
 paper is the reference; the "five and a sixth" variant appears only in the authors'
-later code, where the six columns are the force and the moment's coordinates in the
-force plate's non-orthogonal ``B*`` basis, so their sixth is an oblique moment
-direction that depends on the plate segment's ``rD``, not a physical choice).
-``reaction_columns="all_but_free_moment"`` keeps weight 1 (like ``Y``) on the moment
-about the vertical through the CoP — the **free moment** — and ``s_r`` on the force
-and the two horizontal moment components. Physics: at the CoP the measured horizontal
-moment is zero by definition, and a contributor's horizontal moment about the measured
-CoP expresses how it shifts the CoP; the vertical force carries body weight; but the
-free moment is a friction torque of the small contact patch, a few N·m in gait,
-so a muscle should not be free to push its share into it. The vertical moment block
-of ``S`` is ``s_v·e·eᵀ + s_r(I − e·eᵀ)``: diagonal when ``e`` is a lab axis (Y up in the
-toolbox, Z up in most C3D files), correct for any vertical.
+later code, where the six coordinates are the force and the moment's ``B*``
+coordinates, so their sixth is an oblique moment direction, not a physical choice; it
+is ``reaction_columns="all_but_sixth"``). ``reaction_columns="all_but_free_moment"``
+keeps weight 1 (like ``Y``) on the moment about the vertical through the CoP — the
+**free moment** — and ``s_r`` on the force and the two horizontal moment components.
+Physics: at the CoP the measured horizontal moment is zero by definition, and a
+contributor's horizontal moment about the measured CoP expresses how it shifts the CoP;
+the vertical force carries body weight; but the free moment is a friction torque of the
+small contact patch, a few N·m in gait, so a muscle should not be free to push its share
+into it.
 
 Stance and swing
 ----------------
@@ -110,23 +112,24 @@ Units: N, N·m, lab frame; force arrays over ``(frame, contributor, …)``.
 from __future__ import annotations
 
 import json
-from collections.abc import Sequence
-from dataclasses import asdict, dataclass, replace
+from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any, Literal
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from musclecontrib.constants import CYCLE_POINTS
+from musclecontrib.contributions.metric import (
+    ContributionSettings,
+    _unit,
+    metric_factors,
+)
 from musclecontrib.dynamics import (
     COM_WRENCH_COLUMNS,
     COP_WRENCH_COLUMNS,
-    DEFAULT_RANK_RTOL,
     com_wrench_matrix,
     cop_wrench_matrix,
 )
 from musclecontrib.errors import ModelError, MuscleContribError
-from musclecontrib.signals import Cycle, time_normalise
 
 if TYPE_CHECKING:
     import xarray as xr
@@ -137,21 +140,12 @@ __all__ = [
     "GRAVITY",
     "MOTION",
     "ContributionOperator",
-    "ContributionSettings",
     "Contributions",
-    "cancellation_ratios",
-    "closure_errors",
     "compute_contributions",
     "contribution_accelerations",
     "contribution_operator",
-    "cycle_curves",
-    "mean_cycle",
-    "muscle_contributions",
-    "pool_contributions",
     "support_direction",
     "support_wrench",
-    "top_contributors",
-    "weight_matrix",
 ]
 
 #: Name of the gravity contributor.
@@ -159,98 +153,10 @@ GRAVITY = "gravity"
 #: Name of the remainder contributor.
 MOTION = "motion"
 
-ReactionColumns = Literal["all", "all_but_free_moment"]
 ContributorKind = Literal["line", "muscle", "gravity", "motion"]
 
 _N_WRENCH = 6
 _N_INERTIAL = 24
-
-
-# --------------------------------------------------------------------------- settings
-@dataclass(frozen=True)
-class ContributionSettings:
-    """Settings of the contribution analysis (METHOD.md §7).
-
-    Attributes
-    ----------
-    reaction_weight
-        ``s_r``: weight of the ground-reaction columns in the weighted pseudo-inverse
-        (the inertial-wrench columns have weight 1). The authors use 1e-2.
-    reaction_columns
-        ``"all"`` (default, the paper): all six reaction columns weighted by
-        ``reaction_weight``. ``"all_but_free_moment"``: the moment about the vertical
-        through the CoP keeps weight 1 (the authors' later code has "five at 1e-2 and
-        a sixth at 1"; module docstring for which sixth and why).
-    rank_rtol
-        Relative singular-value tolerance of the rank checks of ``A·S⁻¹``, ``K1·Z``
-        and ``ZᵀK1ᵀ``.
-    """
-
-    reaction_weight: float = 1e-2
-    reaction_columns: ReactionColumns = "all"
-    rank_rtol: float = DEFAULT_RANK_RTOL
-
-    def __post_init__(self) -> None:
-        w = self.reaction_weight
-        if not (isinstance(w, (int, float)) and np.isfinite(w) and w > 0):
-            raise MuscleContribError(f"contributions: reaction_weight must be a positive number, got {w!r}")
-        if self.reaction_columns not in ("all", "all_but_free_moment"):
-            raise MuscleContribError(
-                "contributions: reaction_columns must be 'all' or 'all_but_free_moment', "
-                f"got {self.reaction_columns!r}"
-            )
-        if not 0.0 < self.rank_rtol < 1.0:
-            raise MuscleContribError(f"contributions: rank_rtol must lie in (0, 1), got {self.rank_rtol!r}")
-
-    @property
-    def free_moment_weight(self) -> float:
-        """Weight of the vertical-moment column."""
-        return float(self.reaction_weight) if self.reaction_columns == "all" else 1.0
-
-    def to_dict(self) -> dict[str, Any]:
-        """JSON-ready settings."""
-        return asdict(self)
-
-
-def weight_matrix(settings: ContributionSettings, vertical: ArrayLike) -> NDArray[np.float64]:
-    """``S`` (30×30): the weights of ``x = [W; Y]`` (module docstring).
-
-    Parameters
-    ----------
-    settings
-        Reaction weight and column choice.
-    vertical
-        ``(3,)`` upward vertical of the lab (normalised here).
-
-    Returns
-    -------
-    ndarray
-        ``(30, 30)`` symmetric positive definite; diagonal when ``vertical`` is a lab
-        axis.
-    """
-    e = _unit(vertical)
-    s_r, s_v = float(settings.reaction_weight), settings.free_moment_weight
-    s = np.eye(_N_WRENCH + _N_INERTIAL)
-    s[:3, :3] = s_r * np.eye(3)
-    s[3:6, 3:6] = s_r * (np.eye(3) - np.outer(e, e)) + s_v * np.outer(e, e)
-    return s
-
-
-def _inverse_weight_matrix(settings: ContributionSettings, vertical: ArrayLike) -> NDArray[np.float64]:
-    e = _unit(vertical)
-    s_r, s_v = float(settings.reaction_weight), settings.free_moment_weight
-    s_inv = np.eye(_N_WRENCH + _N_INERTIAL)
-    s_inv[:3, :3] = np.eye(3) / s_r
-    s_inv[3:6, 3:6] = (np.eye(3) - np.outer(e, e)) / s_r + np.outer(e, e) / s_v
-    return s_inv
-
-
-def _unit(vertical: ArrayLike) -> NDArray[np.float64]:
-    e = np.asarray(vertical, dtype=float).reshape(-1)
-    norm = float(np.linalg.norm(e)) if e.shape == (3,) else 0.0
-    if not np.isfinite(norm) or norm == 0.0:
-        raise MuscleContribError(f"contributions: the vertical must be a non-zero 3-vector, got {vertical!r}")
-    return e / norm
 
 
 # --------------------------------------------------------------------------- operator
@@ -292,7 +198,7 @@ class ContributionOperator:
     null_k1z
         ``(m, d, dof)`` ``N = null(K1·Z)``; ``Z_K = Z·N``.
     solve_w_y
-        ``(m, 30, dof)`` ``S⁻¹(A·S⁻¹)⁺``: ``x = [W; Y]`` from ``Z_Kᵀ b``.
+        ``(m, 30, dof)`` ``N·(A·N)⁺``: ``x = [W; Y]`` from ``Z_Kᵀ b``.
     zt_h
         ``(m, d, 6)`` ``Zᵀ·H`` (zero in swing).
     zt_lg
@@ -303,6 +209,9 @@ class ContributionOperator:
         ``(m, n_forces, d)`` ``(ZᵀK1ᵀ)⁺``.
     h, lg
         ``(m, 48, 6)`` ``H`` (zero in swing) and ``(m, 48, 24)`` ``LG``.
+    reaction_metric
+        ``(m, 6, 6)`` ``Q_r``: the reaction block of the metric ``Q = (N·Nᵀ)⁻¹``
+        (:class:`~musclecontrib.contributions.metric.MetricFactors`).
     """
 
     index: NDArray[np.intp]
@@ -316,6 +225,7 @@ class ContributionOperator:
     zt_k1t_pinv: NDArray[np.float64]
     h: NDArray[np.float64]
     lg: NDArray[np.float64]
+    reaction_metric: NDArray[np.float64]
 
     @property
     def z_k(self) -> NDArray[np.float64]:
@@ -441,7 +351,7 @@ def contribution_operator(
     ------
     ModelError
         A rank check fails (``ZᵀK1ᵀ`` not of full column rank — equivalently ``K1·Z``
-        not of rank ``n_forces`` — or ``A·S⁻¹`` not of full row rank), naming the trial
+        not of rank ``n_forces`` — or ``A·N`` not of full row rank), naming the trial
         frames.
     """
     settings = settings or ContributionSettings()
@@ -490,11 +400,10 @@ def _operator(
     z_k = z @ n_k1z
     z_kt = np.swapaxes(z_k, 1, 2)
     a = np.concatenate([-(z_kt @ h), z_kt @ lg], axis=2)  # (m, dof, 30)
-    vertical = dyn.kinematics.trial.vertical
-    s_inv = _inverse_weight_matrix(settings, vertical)
-    a_s = a @ s_inv
+    metric = metric_factors(settings, q, subject.model, subject.inertia, dyn.kinematics.trial.vertical)
     if m:
-        solve = s_inv @ _batched_pinv(a_s, settings.rank_rtol, "A·S⁻¹ (METHOD.md §7 step 1)", trial_frames, source)
+        solve = metric.n @ _batched_pinv(a @ metric.n, settings.rank_rtol, "A·N (METHOD.md §7 step 1)", trial_frames,
+                                         source)
         solve[~stance, :_N_WRENCH] = 0.0  # swing: no reaction, exactly
     else:
         solve = np.zeros((0, _N_WRENCH + _N_INERTIAL, dof))
@@ -510,6 +419,7 @@ def _operator(
         zt_k1t_pinv=c_pinv,
         h=h,
         lg=lg,
+        reaction_metric=metric.reaction_metric,
     )
 
 
@@ -560,8 +470,9 @@ class Contributions:
         ``Z_KᵀH·w0 = 0`` (a ground wrench that produces no generalised force on the
         limb's degrees of freedom, so that the joints carry it to the prescribed
         pelvis: mostly the upper body's weight). It is ``α·w0`` with
-        ``α = w0ᵀS²W / w0ᵀS²w0`` (``W`` measured, ``S`` the reaction block of
-        :func:`weight_matrix`); every share ``W_c`` is ``S²``-orthogonal to ``w0``, so
+        ``α = w0ᵀQ_r·W / w0ᵀQ_r·w0`` (``W`` measured, ``Q_r`` the reaction block of
+        the metric, :func:`support_wrench`); every share ``W_c`` is ``Q_r``-orthogonal
+        to ``w0``, so
         ``α`` is the same for the motion as for the measured wrench and does not depend
         on the muscle forces. Zero in swing. Lab frame, N and N·m (module docstring).
     support_forces_n
@@ -680,7 +591,8 @@ class Contributions:
         return xr.Dataset(
             data, coords=coords,
             attrs={"body_weight_n": self.body_weight_n, "vertical": self.vertical.tolist(),
-                   "settings": json.dumps(self.settings.to_dict(), sort_keys=True)},
+                   "settings": json.dumps(self.settings.to_dict(), sort_keys=True),
+                   "contribution_metric": self.settings.metric},
         )
 
 
@@ -741,7 +653,7 @@ def compute_contributions(dyn: DynamicsOutput, settings: ContributionSettings | 
     motion_inertia = np.full((n, 48), np.nan)
     motion_inertia[index] = inertia_motion
     vertical = _unit(dyn.kinematics.trial.vertical)
-    w_support = support_wrench(op, measured_w, settings, vertical)
+    w_support = support_wrench(op, measured_w)
     lam_support, _ = op.forces_of_interest(np.zeros((index.size, zt.shape[1], 1)), w_support[:, :, None])
     support_w = np.full((n, _N_WRENCH), np.nan)
     support_w[index] = w_support
@@ -789,14 +701,15 @@ def support_direction(op: ContributionOperator) -> NDArray[np.float64]:
     return out
 
 
-def support_wrench(
-    op: ContributionOperator, measured: NDArray[np.float64], settings: ContributionSettings, vertical: ArrayLike
-) -> NDArray[np.float64]:
+def support_wrench(op: ContributionOperator, measured: NDArray[np.float64]) -> NDArray[np.float64]:
     """``(m, 6)`` the part of the measured ground wrench that no contributor takes
     (:class:`Contributions` ``support_wrench``), on the operator's frames.
 
-    Only meaningful when ``Z_KᵀH`` has a null direction (``dof < 6``); with the
-    universal ankle (6 DoF) every direction is assignable and the result is zero.
+    ``α·w0`` with ``α = w0ᵀQ_r·W / w0ᵀQ_r·w0`` (``Q_r`` :attr:`ContributionOperator.reaction_metric`):
+    every share is ``Q``-orthogonal to the null direction ``[w0; 0]`` of ``A``, so its
+    reaction part is ``Q_r``-orthogonal to ``w0``. Only meaningful when ``Z_KᵀH`` has a
+    null direction (``dof < 6``); with the universal ankle (6 DoF) every direction is
+    assignable and the result is zero.
     """
     m = measured.shape[0]
     out = np.zeros((m, _N_WRENCH))
@@ -804,10 +717,9 @@ def support_wrench(
     if dof >= _N_WRENCH or m == 0:
         return out
     w0 = support_direction(op)
-    s = weight_matrix(settings, vertical)[:_N_WRENCH, :_N_WRENCH]
-    s2w0 = w0 @ (s @ s)  # (m, 6): S²·w0 (S symmetric)
-    denom = np.sum(s2w0 * w0, axis=1)
-    alpha = np.where(op.stance, np.sum(s2w0 * measured, axis=1) / np.where(op.stance, denom, 1.0), 0.0)
+    qw0 = np.einsum("mij,mj->mi", op.reaction_metric, w0)  # Q_r·w0 (Q_r symmetric)
+    denom = np.sum(qw0 * w0, axis=1)
+    alpha = np.where(op.stance, np.sum(qw0 * measured, axis=1) / np.where(op.stance, denom, 1.0), 0.0)
     return alpha[:, None] * w0
 
 
@@ -850,323 +762,3 @@ def contribution_accelerations(contrib: Contributions, dyn: DynamicsOutput) -> N
     qddot = np.asarray(dyn.kinematics.qddot, dtype=float)[frames[idx]]
     out[idx[:, None], np.flatnonzero(motion)[None, :]] = (qddot - np.sum(acc, axis=1))[:, None, :]
     return out
-
-
-# --------------------------------------------------------------------------- closure
-def closure_errors(contrib: Contributions, dyn: DynamicsOutput) -> dict[str, Any]:
-    """Closure of the contributions and the size of the motion remainder (METHOD.md §7).
-
-    Parameters
-    ----------
-    contrib
-        :func:`compute_contributions`'s output (lines or pooled: sums are unchanged).
-    dyn
-        The static optimisation output it was computed from.
-
-    Returns
-    -------
-    dict
-        - ``grf_max_abs_error_bw``: max over computed frames and force components of
-          ``|Σ_c F_c − F_measured|``, BW;
-        - ``grf_moment_max_abs_error_bw_m``: the same for the moment about the CoP,
-          BW·m;
-        - ``lambda1_max_abs_error_bw``: max |Σ_c λ1_c − λ1| (the optimisation's), BW;
-        - ``equation_residual_max_n``: max of :attr:`Contributions.equation_residual_n`;
-        - ``remainder_peak_bw``: ``{name: max over frames of |motion's share|}``, BW,
-          for the 19 forces (readable names) and the six ground-wrench components
-          (``grf.force.x`` …; moments in BW·m);
-        - ``remainder_peak_fraction``: that peak over the peak of |force| (measured
-          wrench component or λ1), i.e. the share the method cannot assign to a
-          muscle or to gravity at worst (NaN when that peak is below 1e-6 BW, e.g. a
-          ligament the optimisation leaves slack);
-        - ``remainder_support_peak_bw`` and ``remainder_inertial_peak_bw``: the same
-          peaks for the motion's two parts, the support
-          (:attr:`Contributions.support_wrench`, ``support_forces_n``) and the rest
-          (motion − support); they need not add up (peaks at different frames);
-        - ``frames_computed`` and ``frames_not_computed`` (trial frame indices).
-    """
-    from musclecontrib.optimisation import FORCE_LABELS
-
-    bw = float(dyn.body_weight_n)
-    idx = np.flatnonzero(contrib.computed)
-    out: dict[str, Any] = {
-        "frames_computed": int(idx.size),
-        "frames_not_computed": [int(f) for f in contrib.frames[~contrib.computed]],
-    }
-    if idx.size == 0:
-        out.update(grf_max_abs_error_bw=float("nan"), grf_moment_max_abs_error_bw_m=float("nan"),
-                   lambda1_max_abs_error_bw=float("nan"), equation_residual_max_n=float("nan"),
-                   remainder_peak_bw={}, remainder_peak_fraction={}, remainder_support_peak_bw={},
-                   remainder_inertial_peak_bw={})
-        return out
-    measured = np.where(contrib.stance[:, None], np.asarray(dyn.wrench, dtype=float), 0.0)[idx]
-    grf_err = np.abs(contrib.total_wrench()[idx] - measured)
-    lam = np.asarray(dyn.result.forces_n, dtype=float)[idx]
-    lam_err = np.abs(contrib.total_forces()[idx] - lam)
-    motion = contrib.contributor_kinds.index("motion")
-    rem_w = np.max(np.abs(contrib.wrench[idx, motion]), axis=0)
-    rem_l = np.max(np.abs(contrib.forces_n[idx, motion]), axis=0)
-    sup_w = np.max(np.abs(contrib.support_wrench[idx]), axis=0)
-    sup_l = np.max(np.abs(contrib.support_forces_n[idx]), axis=0)
-    rest_w = np.max(np.abs(contrib.wrench[idx, motion] - contrib.support_wrench[idx]), axis=0)
-    rest_l = np.max(np.abs(contrib.forces_n[idx, motion] - contrib.support_forces_n[idx]), axis=0)
-    peak_w = np.max(np.abs(measured), axis=0)
-    peak_l = np.max(np.abs(lam), axis=0)
-    names_w = [f"grf.{c}" for c in COP_WRENCH_COLUMNS]
-    names_l = [FORCE_LABELS.get(k, k) for k in contrib.force_names]
-
-    def ratio(a: float, b: float) -> float:
-        # A force that the optimisation leaves at zero (peak ≤ 1e-6 BW) has no fraction.
-        return float(a / b) if b > 1e-6 * bw else float("nan")
-
-    out.update(
-        grf_max_abs_error_bw=float(np.max(grf_err[:, :3]) / bw),
-        grf_moment_max_abs_error_bw_m=float(np.max(grf_err[:, 3:]) / bw),
-        lambda1_max_abs_error_bw=float(np.max(lam_err) / bw),
-        equation_residual_max_n=float(np.max(contrib.equation_residual_n[idx])),
-        remainder_peak_bw={
-            **{k: float(v / bw) for k, v in zip(names_w, rem_w)},
-            **{k: float(v / bw) for k, v in zip(names_l, rem_l)},
-        },
-        remainder_peak_fraction={
-            **{k: ratio(a, b) for k, a, b in zip(names_w, rem_w, peak_w)},
-            **{k: ratio(a, b) for k, a, b in zip(names_l, rem_l, peak_l)},
-        },
-        remainder_support_peak_bw={
-            **{k: float(v / bw) for k, v in zip(names_w, sup_w)},
-            **{k: float(v / bw) for k, v in zip(names_l, sup_l)},
-        },
-        remainder_inertial_peak_bw={
-            **{k: float(v / bw) for k, v in zip(names_w, rest_w)},
-            **{k: float(v / bw) for k, v in zip(names_l, rest_l)},
-        },
-    )
-    return out
-
-
-def cancellation_ratios(contrib: Contributions, dyn: DynamicsOutput) -> dict[str, float]:
-    """How much the shares of each force cancel: ``max_t Σ_c |C_c(t)| / max_t |Σ_c C_c(t)|``.
-
-    Both peaks are over the computed frames (not necessarily the same frame). 1 when
-    no shares cancel (all of one sign at every frame); 10 means that the shares
-    (muscles, gravity and motion, as given: lines or pooled muscles) reach ten times the
-    force's peak in magnitude and cancel. NaN for a force whose peak is below 1e-6 BW.
-
-    Parameters
-    ----------
-    contrib
-        Contributions (per line, or pooled: the ratio depends on the pooling).
-    dyn
-        The static optimisation output they were computed from.
-
-    Returns
-    -------
-    dict
-        ``{name: ratio}`` for the six ground-wrench components (``grf.force.x`` …)
-        and the 19 forces (readable names), as :func:`closure_errors`.
-    """
-    from musclecontrib.optimisation import FORCE_LABELS
-
-    bw = float(dyn.body_weight_n)
-    idx = np.flatnonzero(contrib.computed)
-    names = [f"grf.{c}" for c in COP_WRENCH_COLUMNS] + [FORCE_LABELS.get(k, k) for k in contrib.force_names]
-    if idx.size == 0:
-        return {k: float("nan") for k in names}
-    values = np.concatenate([contrib.wrench[idx], contrib.forces_n[idx]], axis=2)  # (m, n_c, 25)
-    gross = np.max(np.sum(np.abs(values), axis=1), axis=0)
-    net = np.max(np.abs(np.sum(values, axis=1)), axis=0)
-    return {k: float(g / v) if v > 1e-6 * bw else float("nan") for k, g, v in zip(names, gross, net)}
-
-
-# --------------------------------------------------------------------------- pooling
-def pool_contributions(contrib: Contributions, pooling: ArrayLike, names: Sequence[str]) -> Contributions:
-    """Sum the lines of action into groups (muscles), keeping gravity and motion.
-
-    Parameters
-    ----------
-    contrib
-        Per-line contributions (:func:`compute_contributions`).
-    pooling
-        ``(n_groups, n_lines)`` 0/1 matrix
-        (:meth:`~musclecontrib.model.geometry.MuscleGeometry.pooling_matrix`).
-    names
-        ``(n_groups,)`` group names.
-
-    Returns
-    -------
-    Contributions
-        Contributors: the groups (kind ``"muscle"``), gravity, motion. Sums over all
-        contributors are unchanged; a NaN line makes its group NaN.
-    """
-    p = np.asarray(pooling, dtype=float)
-    lines = np.array([k == "line" for k in contrib.contributor_kinds])
-    n_lines = int(lines.sum())
-    if p.ndim != 2 or p.shape[1] != n_lines or len(names) != p.shape[0]:
-        raise MuscleContribError(
-            f"contributions: pooling matrix {p.shape} and {len(names)} names do not fit {n_lines} lines of action"
-        )
-    rest = ~lines
-
-    def pool(values: NDArray[np.float64], axis_tail: bool) -> NDArray[np.float64]:
-        if axis_tail:  # (n, n_c, k)
-            pooled = p @ values[:, lines]
-        else:  # (n, n_c)
-            pooled = values[:, lines] @ p.T
-        return np.concatenate([pooled, values[:, rest]], axis=1)
-
-    residual_lines = np.abs(contrib.equation_residual_n[:, lines]) @ p.T
-    return replace(
-        contrib,
-        contributor_names=(*tuple(names), *(n for n, keep in zip(contrib.contributor_names, rest) if keep)),
-        contributor_kinds=(*(("muscle",) * p.shape[0]), *(k for k, keep in zip(contrib.contributor_kinds, rest) if keep)),
-        wrench=pool(contrib.wrench, True),
-        free_moment_nm=pool(contrib.free_moment_nm, False),
-        inertial_wrench=pool(contrib.inertial_wrench, True),
-        forces_n=pool(contrib.forces_n, True),
-        equation_residual_n=np.concatenate([residual_lines, contrib.equation_residual_n[:, rest]], axis=1),
-    )
-
-
-def muscle_contributions(contrib: Contributions, dyn: DynamicsOutput) -> Contributions:
-    """Per-muscle contributions (METHOD.md §8): lines pooled by
-    ``dyn.paths.geometry.pooling_matrix("muscle")``, named by ``geometry.muscle_names``."""
-    geometry = dyn.paths.geometry
-    return pool_contributions(contrib, geometry.pooling_matrix("muscle"), geometry.muscle_names)
-
-
-# -------------------------------------------------------------------------- reporting
-#: Smallest force maximum (BW, or BW·LL for moments) that :func:`ranking_scale` uses.
-#: METHOD.md §8 keeps contributors above 10 % of the force's maximum; for a force that
-#: is ≈ 0 over the cycle (a slack ligament; the horizontal moments about the CoP,
-#: zero by definition) that threshold is ≈ 0 and every contributor would be listed.
-#: Below 0.01 BW the threshold is therefore 1e-3 BW (our addition).
-RANKING_FLOOR_BW: float = 0.01
-
-
-def ranking_scale(force_max: float) -> float:
-    """The force maximum used for ranking: ``max(force_max, RANKING_FLOOR_BW)``."""
-    return max(float(force_max), RANKING_FLOOR_BW)
-
-
-def cycle_curves(
-    values: ArrayLike, frames: ArrayLike, cycles: Sequence[Cycle], *, n_points: int = CYCLE_POINTS
-) -> NDArray[np.float64]:
-    """A per-frame quantity time-normalised to 0–100 % on each cycle.
-
-    Parameters and errors as :func:`mean_cycle`.
-
-    Returns
-    -------
-    ndarray
-        ``(n_cycles, n_points, ...)``.
-    """
-    arr = np.asarray(values, dtype=float)
-    fr = np.asarray(frames, dtype=np.intp)
-    position = {int(f): i for i, f in enumerate(fr)}
-    if not cycles:
-        raise MuscleContribError("contributions: no cycle to average")
-    curves = []
-    for c in cycles:
-        if c.start_frame not in position or c.end_frame not in position or (
-            position[c.end_frame] - position[c.start_frame] != c.end_frame - c.start_frame
-        ):
-            raise MuscleContribError(
-                f"contributions: cycle of frames {c.start_frame}–{c.end_frame} is not among the analysed frames"
-            )
-        curves.append(time_normalise(arr, position[c.start_frame], position[c.end_frame], n_points=n_points))
-    return np.stack(curves)
-
-
-def mean_cycle(
-    values: ArrayLike, frames: ArrayLike, cycles: Sequence[Cycle], *, n_points: int = CYCLE_POINTS
-) -> NDArray[np.float64]:
-    """Mean over cycles of a per-frame quantity, time-normalised to 0–100 %.
-
-    Parameters
-    ----------
-    values
-        ``(n, ...)`` over the analysed frames.
-    frames
-        ``(n,)`` their trial frame indices (``Contributions.frames``).
-    cycles
-        The cycles to average (``DynamicsOutput.cycles``); each must lie inside
-        ``frames`` as a contiguous run.
-    n_points
-        Points per cycle.
-
-    Returns
-    -------
-    ndarray
-        ``(n_points, ...)``.
-    """
-    return np.mean(cycle_curves(values, frames, cycles, n_points=n_points), axis=0)
-
-
-def top_contributors(
-    mean_curves: ArrayLike,
-    names: Sequence[str],
-    force_max: float,
-    *,
-    n_top: int = 6,
-    threshold_fraction: float = 0.1,
-) -> dict[str, list[dict[str, Any]]]:
-    """The largest positive and negative contributors to one force (METHOD.md §8).
-
-    Reading of "the 6 largest positive and 6 largest negative contributors, keeping
-    only those whose maximum contribution exceeds 10 % of the maximum of the force":
-    a contributor is *positive* when its largest value over the mean cycle,
-    ``max_t C(t)``, exceeds ``threshold_fraction · force_max``; positives are ranked by
-    that value, largest first. It is *negative* when ``−min_t C(t)`` exceeds the same
-    threshold; negatives are ranked by their most negative value. A contributor can be
-    both. ``force_max`` is the maximum of |force| over the mean cycle (the caller
-    passes it; with closure it is ``max_t |Σ_c C(t)|`` over all contributors). NaN
-    points are ignored; an all-NaN contributor is never listed.
-
-    Parameters
-    ----------
-    mean_curves
-        ``(n_points, n_c)`` mean-cycle contributions (``cycle_percent``, contributor).
-    names
-        ``(n_c,)`` contributor names.
-    force_max
-        The force's maximum magnitude over the mean cycle (same unit as the curves).
-    n_top
-        Number of contributors kept on each side.
-    threshold_fraction
-        Fraction of ``force_max`` a peak must exceed.
-
-    Returns
-    -------
-    dict
-        ``{"positive": [...], "negative": [...]}``, each entry
-        ``{"name", "peak", "cycle_percent"}`` (peak value with its sign and where it
-        occurs, 0–100 %).
-    """
-    curves = np.asarray(mean_curves, dtype=float)
-    if curves.ndim != 2 or curves.shape[1] != len(names):
-        raise MuscleContribError(
-            f"top_contributors: mean_curves must be (cycle_percent, {len(names)}), got {curves.shape}"
-        )
-    fmax = float(force_max)
-    if not np.isfinite(fmax) or fmax < 0:
-        raise MuscleContribError(f"top_contributors: force_max must be a finite non-negative number, got {force_max!r}")
-    percent = np.linspace(0.0, 100.0, curves.shape[0])
-    threshold = threshold_fraction * fmax
-    valid = np.any(np.isfinite(curves), axis=0)
-    filled_hi = np.where(np.isfinite(curves), curves, -np.inf)
-    filled_lo = np.where(np.isfinite(curves), curves, np.inf)
-    hi_at, lo_at = np.argmax(filled_hi, axis=0), np.argmin(filled_lo, axis=0)
-    hi = np.where(valid, filled_hi[hi_at, np.arange(curves.shape[1])], -np.inf)
-    lo = np.where(valid, filled_lo[lo_at, np.arange(curves.shape[1])], np.inf)
-
-    def entries(order: NDArray[np.intp], values: NDArray[np.float64], at: NDArray[np.intp]) -> list[dict[str, Any]]:
-        return [
-            {"name": str(names[k]), "peak": float(values[k]), "cycle_percent": float(percent[at[k]])}
-            for k in order[:n_top]
-        ]
-
-    pos = np.flatnonzero(hi > threshold)
-    neg = np.flatnonzero(-lo > threshold)
-    pos = pos[np.argsort(-hi[pos], kind="stable")]
-    neg = neg[np.argsort(lo[neg], kind="stable")]
-    return {"positive": entries(pos, hi, hi_at), "negative": entries(neg, lo, lo_at)}
