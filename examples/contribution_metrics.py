@@ -39,11 +39,15 @@ from musclecontrib.contributions import (
 )
 from musclecontrib.force_curves import force_curves
 from musclecontrib.io import read_trial
-from musclecontrib.pipeline import AnalysisSettings, run_kinematics, run_static_optimisation
+from musclecontrib.pipeline import (
+    AnalysisSettings,
+    run_kinematics,
+    run_static_optimisation,
+)
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "tests"))
-from unit_scaling import millimetre_dynamics  # noqa: E402  (the invariance test's change of unit)
+from unit_scaling import millimetre_dynamics
 
 #: (label, settings) compared; the reaction weight is the paper's 1e-2.
 VARIANTS: tuple[tuple[str, ContributionSettings], ...] = (
@@ -208,7 +212,7 @@ def report(data: Path) -> str:
         results = {label: evaluate(dyn, settings) for label, settings in VARIANTS}
         parts.append(f"## {name}\n\nMotion remainder peak (its support part), BW; cancellation ratio ×.\n\n"
                      + remainder_table(results))
-        parts.append(f"\nMain contributors (mean cycle, BW; positive / negative):\n\n" + contributors_table(results, dyn))
+        parts.append("\nMain contributors (mean cycle, BW; positive / negative):\n\n" + contributors_table(results, dyn))
         inv = " | ".join(f"{label} {invariance(dyn, settings):.1e}" for label, settings in VARIANTS)
         parts.append(f"\nSame trial in millimetres, largest change of a contribution (BW): {inv}\n")
         parts.append(f"\nSweep, default metric ({DEFAULT_METRIC}):\n\n" + sweep_table(dyn, ContributionSettings()))

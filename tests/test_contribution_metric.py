@@ -6,6 +6,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from unit_scaling import MILLIMETRES_PER_METRE, millimetre_dynamics, reduced_residual
 
 from musclecontrib.contributions import (
     DEFAULT_METRIC,
@@ -20,7 +21,6 @@ from musclecontrib.contributions.metric import CONSISTENT_METRICS
 from musclecontrib.io import read_trial
 from musclecontrib.pipeline import run_kinematics, run_static_optimisation
 from musclecontrib.synthetic import make_walking_trial
-from unit_scaling import MILLIMETRES_PER_METRE, millimetre_dynamics, reduced_residual
 
 
 @pytest.fixture(scope="module")
