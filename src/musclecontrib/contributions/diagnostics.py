@@ -17,7 +17,7 @@ from musclecontrib.contributions.core import Contributions
 from musclecontrib.dynamics import COP_WRENCH_COLUMNS
 
 if TYPE_CHECKING:
-    from musclecontrib.pipeline import DynamicsOutput
+    from musclecontrib.stage_data import DynamicsOutput
 
 __all__ = ["cancellation_ratios", "closure_errors"]
 

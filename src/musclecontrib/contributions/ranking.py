@@ -20,7 +20,7 @@ from musclecontrib.errors import MuscleContribError
 from musclecontrib.signals import Cycle, time_normalise
 
 if TYPE_CHECKING:
-    from musclecontrib.pipeline import DynamicsOutput
+    from musclecontrib.stage_data import DynamicsOutput
 
 __all__ = [
     "RANKING_FLOOR_BW",
