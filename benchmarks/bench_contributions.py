@@ -25,7 +25,7 @@ from pathlib import Path
 
 import numpy as np
 
-from musclecontrib.contributions import ContributionSettings, compute_contributions, weight_matrix
+from musclecontrib.contributions import ContributionSettings, compute_contributions, metric_factors
 from musclecontrib.dynamics import com_wrench_matrix, cop_wrench_matrix
 from musclecontrib.io import read_trial
 from musclecontrib.pipeline import AnalysisSettings, run_kinematics, run_static_optimisation
@@ -37,14 +37,13 @@ ROOT = Path(__file__).resolve().parents[1]
 
 
 def per_frame_baseline(dyn, settings: ContributionSettings) -> tuple[np.ndarray, np.ndarray]:  # type: ignore[no-untyped-def]
-    """METHOD.md §7 steps 1–2 frame by frame: the ground wrench and λ1 of every line
+    """METHOD.md §7 steps 1–2 frame by frame (the metric's ``N`` of each frame): the ground wrench and λ1 of every line
     and of gravity, ``(n, n_lines + 1, 6)`` and ``(n, n_lines + 1, n_forces)``."""
     kin, subject = dyn.kinematics, dyn.kinematics.subject
     q = kin.result.q[dyn.frames]
     n, n_lines = dyn.frames.size, dyn.lever_arms.shape[2]
     n_forces = dyn.k1.shape[1]
-    s = weight_matrix(settings, kin.trial.vertical)
-    s_inv = np.linalg.inv(s)
+    metric = metric_factors(settings, q, subject.model, subject.inertia, kin.trial.vertical).n  # x = N·y per frame
     wrench = np.zeros((n, n_lines + 1, 6))
     forces = np.zeros((n, n_lines + 1, n_forces))
     for k in range(n):
@@ -56,7 +55,7 @@ def per_frame_baseline(dyn, settings: ContributionSettings) -> tuple[np.ndarray,
         h = cop_wrench_matrix(q[k:k + 1], dyn.cop_m[k:k + 1])[0] if dyn.stance[k] else np.zeros((48, 6))
         lg = com_wrench_matrix(q[k:k + 1], subject.model, subject.inertia)[0]
         a = np.hstack([-(z_k.T @ h), z_k.T @ lg])
-        solve = s_inv @ np.linalg.pinv(a @ s_inv)
+        solve = metric[k] @ np.linalg.pinv(a @ metric[k])
         if not dyn.stance[k]:
             solve[:6] = 0.0
         b = np.column_stack([dyn.lever_arms[k] * dyn.result.muscle_forces_n[k], dyn.gravity])

@@ -61,6 +61,7 @@ for k in stance:
     rows.append((distance_to_line(q[k, 39:42], k), distance_to_line(q[k, 3:6], k), pitch,
                  support[k, :3] @ up / bw, dyn.wrench[op.index[k], :3] @ up / bw))
 rows = np.array(rows)
+print(f"contribution metric: {contrib.settings.metric} (docs/contribution_metric.md)")
 print("support line over stance (min / median / max):")
 print(f"  distance to the hip centre    {1e3 * rows[:, 0].min():7.2f} / {1e3 * np.median(rows[:, 0]):7.2f} / {1e3 * rows[:, 0].max():7.2f} mm")
 print(f"  distance to the ankle centre  {1e3 * rows[:, 1].min():7.0f} / {1e3 * np.median(rows[:, 1]):7.0f} / {1e3 * rows[:, 1].max():7.0f} mm")

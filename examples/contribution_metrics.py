@@ -63,6 +63,8 @@ VARIANTS: tuple[tuple[str, ContributionSettings], ...] = (
 FORCES: tuple[tuple[str, str], ...] = (
     ("vertical GRF", "grf.vertical"),
     ("ankle contact, normal", "ankle_contact_superior_inferior"),
+    ("ankle contact, ant.–post.", "ankle_contact_anterior_posterior"),
+    ("ankle contact, med.–lat.", "ankle_contact_medial_lateral"),
     ("TiCaL", "tical"),
     ("tibiofemoral medial", "tibiofemoral_medial"),
     ("tibiofemoral lateral", "tibiofemoral_lateral"),
@@ -159,7 +161,12 @@ def _at_peak_text(fc: Any, window: tuple[float, float], k: int = 4) -> str:
     order = [j for j in np.argsort(-values) if fc.contributor_names[j] != "motion" and np.isfinite(values[j])]
     cells = ", ".join(f"{fc.contributor_names[j]} {values[j]:.2f}" for j in order[:k])
     motion = fc.curve("motion")[i]
-    return f"at {fc.percent[i]:.0f} % (force {fc.total[i]:.2f}): {cells}; motion {motion:.2f}"
+    # The largest over the window (a contributor may peak before the force does).
+    window_max = np.nanmax(np.where(inside[:, None], fc.curves, np.nan), axis=0)
+    ranked = [j for j in np.argsort(-np.nan_to_num(window_max, nan=-np.inf)) if fc.contributor_names[j] != "motion"]
+    peaks = ", ".join(f"{fc.contributor_names[j]} {window_max[j]:.2f}" for j in ranked[:k])
+    return (f"at {fc.percent[i]:.0f} % (force {fc.total[i]:.2f}): {cells}; motion {motion:.2f}. "
+            f"Largest in {window[0]:.0f}–{window[1]:.0f} %: {peaks}")
 
 
 def contributors_table(results: dict[str, dict[str, Any]], dyn: Any) -> str:
@@ -169,7 +176,7 @@ def contributors_table(results: dict[str, dict[str, Any]], dyn: Any) -> str:
     rows = []
     curves = {label: {name: force_curves(r["muscles"], dyn, name) for name in
                       ("grf_vertical", *(n for _, n in PAPER_FORCES))} for label, r in results.items()}
-    for title, window in (("vertical GRF, 1st peak", (0.0, 30.0)), ("vertical GRF, 2nd peak", (30.0, 60.0))):
+    for title, window in (("vertical GRF, 1st peak", (0.0, 25.0)), ("vertical GRF, 2nd peak", (30.0, 60.0))):
         rows.append(f"| {title} | " + " | ".join(_at_peak_text(c["grf_vertical"], window) for c in curves.values()) + " |")
     for title, name in PAPER_FORCES:
         rows.append(f"| {title} | " + " | ".join(_top_text(c[name]) for c in curves.values()) + " |")

@@ -147,6 +147,7 @@ def test_emg_closure_and_settings(analysed: Path, report: tuple[Path, str]) -> N
         assert f"<td>{muscle.replace('_', ' ')}</td>" in table
         assert f'<td class="num">{value:.1f}</td>' in table
     assert f"{data['closure']['lambda1_max_abs_error_bw']:.2e}" in text
+    assert f"with the metric <code>{data['contribution_metric']}</code>" in text
     # One row per force: motion, support, rest and cancellation ratio, in that order.
     remainder = text[text.index('id="remainder-table"'):]
     remainder = remainder[:remainder.index("</table>")]

@@ -481,11 +481,14 @@ def _section_closure(data: Mapping[str, Any]) -> str:
             + "</tr>"
             for force in forces
         )
+        metric = data.get("contribution_metric")
+        metric_text = (f" Shares computed with the metric <code>{_e(metric)}</code> (the norm of the weighted "
+                       "pseudo-inverse, METHOD.md §7).") if metric else ""
         out += (
             '<h3>What the method cannot assign</h3><p class="sub">Per force, over the analysed frames: the peak of '
             "the motion remainder (BW; moments BW·m), of its support part (the ground wrench that produces no "
             "generalised force on the limb and is carried to the pelvis) and of the rest, and the cancellation "
-            "ratio (peak of the sum of |shares| over the peak of the force).</p>"
+            f"ratio (peak of the sum of |shares| over the peak of the force).{metric_text}</p>"
             f'<table id="remainder-table"><tr><th>force</th>{head}</tr>{rows}</table>'
         )
     known = {key for key, _, _ in _REMAINDER_COLUMNS}
