@@ -12,6 +12,7 @@ from matplotlib.figure import Figure
 from musclecontrib.contributions import (
     GRAVITY,
     MOTION,
+    ContributionSettings,
     compute_contributions,
     mean_cycle,
     muscle_contributions,
@@ -20,7 +21,11 @@ from musclecontrib.contributions import (
 from musclecontrib.errors import MuscleContribError
 from musclecontrib.io import read_trial
 from musclecontrib.optimisation import FORCE_LABELS
-from musclecontrib.pipeline import AnalysisSettings, run_kinematics, run_static_optimisation
+from musclecontrib.pipeline import (
+    AnalysisSettings,
+    run_kinematics,
+    run_static_optimisation,
+)
 from musclecontrib.report.figures import (
     COMPARISON_FORCES,
     FIGURE_GROUPS,
@@ -189,8 +194,10 @@ def test_lines_are_pooled_and_gravity_and_units(gait2) -> None:
     from_muscles = force_curves(pooled, dyn, "grf_vertical")
     assert from_lines.main == from_muscles.main
     assert np.allclose(from_lines.curves, from_muscles.curves, equal_nan=True)
-    # Gravity is a main contributor of the vertical GRF and drawn in its own style.
-    assert GRAVITY in from_muscles.main
+    # Gravity is drawn in its own style. With the default metric it is not among the
+    # vertical GRF's six largest (the muscles' shares are larger); with the N·m metric it is.
+    pooled = muscle_contributions(compute_contributions(dyn, ContributionSettings(metric="newton_metre")), dyn)
+    assert GRAVITY in force_curves(pooled, dyn, "grf_vertical").main
     fig = plot_force_contributions(pooled, dyn, "grf_vertical")
     assert _line(fig.axes[0], f"contributor:{GRAVITY}").get_linestyle() == "-."
     # Moments: BW·LL, or BW·m without a leg length (gait2.mat has none).
