@@ -128,3 +128,11 @@ def test_default_metric_remainder_on_the_paper_participant(gait2_dyn) -> None:
     assert new["remainder_peak_bw"]["ankle_contact_superior_inferior"] < 1.0 < old["remainder_peak_bw"][
         "ankle_contact_superior_inferior"]
 
+
+
+def test_cli_default_is_the_package_default() -> None:
+    from musclecontrib.cli import ContributionMetricOpt, _analysis_settings
+
+    assert ContributionMetricOpt.default == DEFAULT_METRIC
+    settings = _analysis_settings("right", "parallel", "ior", "none", "daqp", "tlem2", 1e-2, "all")
+    assert settings.contributions.metric == DEFAULT_METRIC
