@@ -140,6 +140,7 @@ def static_dataset(out: DynamicsOutput, settings: AnalysisSettings, *, synthetic
         "qp_equality_residual": (("frame",), result.equality_residual_n, {"units": "N"}),
         "qp_solve_time": (("frame",), result.solve_time_s, {"units": "s"}),
     }
+    data.update(_measured_variables(out, cycles_of, bw))
     ds = xr.Dataset(data_vars=data, coords=coords | {"component": ("component", ["x", "y", "z"])})
     ds.attrs = {
         "title": "musclecontrib static optimisation",
@@ -156,6 +157,54 @@ def static_dataset(out: DynamicsOutput, settings: AnalysisSettings, *, synthetic
         "conventions": "lab frame of the file; joint forces in the named segment SCS (X anterior, Y proximal, Z lateral), right limb (a left limb is mirrored)",
     }
     return ds
+
+
+#: Readable names of measured forces in ``results.nc`` (dimension ``measured``).
+MEASURED_NAMES: dict[str, str] = {"knee.medial_contact": "tibiofemoral_medial", "knee.lateral_contact": "tibiofemoral_lateral"}
+
+
+def _measured_variables(out: DynamicsOutput, cycles_of: Any, bw: float) -> dict[str, Any]:
+    """``measured_force`` (frame × measured, N) and its mean cycle in BW, when the trial
+    carries forces measured in vivo (:attr:`musclecontrib.trial.Trial.measured_forces_n`)."""
+    measured = out.kinematics.trial.measured_forces_n
+    keys = [k for k in measured if k in MEASURED_NAMES]
+    if not keys:
+        return {}
+    values = np.stack([np.asarray(measured[k], dtype=float)[out.frames] for k in keys], axis=1)
+    cycles = cycles_of(values / bw)
+    mean, sd = cycle_mean_sd(cycles)
+    dims_note = {"description": "force measured in vivo (instrumented prosthesis), compression > 0; never used by the model"}
+    return {
+        "measured_force": (("frame", "measured"), values, {"units": "N", **dims_note}),
+        "measured_force_mean_bw": (("cycle_percent", "measured"), mean, {"units": "BW", **dims_note}),
+        "measured_force_sd_bw": (("cycle_percent", "measured"), sd, {"units": "BW"}),
+        "measured_row": (("measured",), keys, {"description": "the model force (constraint row) each measurement is compared with"}),
+        "measured": (("measured",), [MEASURED_NAMES[k] for k in keys]),
+    }
+
+
+def measured_peaks_bw(ds: xr.Dataset, stance_percent: float) -> dict[str, Any] | None:
+    """Peaks of the measured forces' mean cycle (BW, % of the cycle), with the total
+    (medial + lateral) when both are measured; None without measured forces."""
+    if "measured_force_mean_bw" not in ds:
+        return None
+    names = [str(v) for v in ds["measured"].values]
+    mean = ds["measured_force_mean_bw"].values
+    series = {name: mean[:, i] for i, name in enumerate(names)}
+    if {"tibiofemoral_medial", "tibiofemoral_lateral"} <= set(series):
+        series["tibiofemoral_total"] = series["tibiofemoral_medial"] + series["tibiofemoral_lateral"]
+    pct = ds["cycle_percent"].values
+    out: dict[str, Any] = {}
+    for name, values in series.items():
+        k = int(np.nanargmax(values))
+        (p1, v1), (p2, v2) = stance_peaks(values, stance_percent)
+        out[name] = {
+            "value": round(float(values[k]), 3),
+            "percent": float(pct[k]),
+            "first_peak": {"percent": p1, "value_bw": round(v1, 3)},
+            "second_peak": {"percent": p2, "value_bw": round(v2, 3)},
+        }
+    return out
 
 
 def write_dataset(ds: xr.Dataset, path: str | Path) -> Path:
@@ -242,6 +291,7 @@ def summary(out: DynamicsOutput, ds: xr.Dataset, settings: AnalysisSettings, *, 
         "peaks_bw": peaks_bw(ds),
         "emg_concordance_percent": concordance(out, ds, settings.emg_mapping),
         "stance_peaks": timing,
+        **({"measured_peaks_bw": measured} if (measured := measured_peaks_bw(ds, stance_pct)) is not None else {}),
         "settings": settings.to_dict(),
     }
 

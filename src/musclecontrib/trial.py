@@ -175,6 +175,12 @@ class Trial:
     segment_markers_m
         Markers grouped by segment as in the authors' toolbox format, by segment name,
         ``(n_frames, k, 3)`` m; empty for marker files.
+    measured_forces_n
+        Joint forces measured in the participant (e.g. by an instrumented knee
+        prosthesis), by the name of the model force they measure
+        (``"knee.medial_contact"``, ``"knee.lateral_contact"``), ``(n_frames,)`` N at the
+        marker rate, compression > 0, NaN where not measured; empty when the file has
+        none. They are carried to the results for comparison, never used by the model.
     """
 
     source: Path
@@ -192,6 +198,7 @@ class Trial:
     emg_envelopes: dict[str, np.ndarray] = field(default_factory=dict)
     segment_q: dict[str, np.ndarray] = field(default_factory=dict)
     segment_markers_m: dict[str, np.ndarray] = field(default_factory=dict)
+    measured_forces_n: dict[str, np.ndarray] = field(default_factory=dict)
 
     @property
     def n_frames(self) -> int:

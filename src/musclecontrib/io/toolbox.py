@@ -12,6 +12,14 @@ cycle at ``freq`` Hz, lab frame with Y up and the ground plane at Y = 0.
 - ``gender`` (``'Homme'``/``'Femme'``), ``height`` (cm in gait2.mat; m, cm or mm are
   told apart by size), ``weight`` (kg), ``freq`` (Hz), ``frames``.
 
+Variants of the same format read as well (the Knee Grand Challenge files the authors
+converted): ``f``/``n`` for ``freq``/``frames``, ``mass`` for ``weight``, any number of
+markers per segment (``Segment(2..5).rM`` holds 4/5/5/3 there; the markers are named by
+where they sit, see :mod:`musclecontrib.model.toolbox_markers`), and a struct ``Force``
+whose ``KneeMedial``/``KneeLateral`` (N per frame, measured in vivo by an instrumented
+prosthesis) become :attr:`Trial.measured_forces_n` under the model's force names
+``knee.medial_contact``/``knee.lateral_contact``.
+
 :func:`read_toolbox` stores the **ground on foot** wrench (the negated ``Joint(1)``)
 as the trial's single plate ``plate1``: force, CoP (NaN where the vertical force is
 below the threshold) and free moment along Y. Should a file's ``Joint(1).M`` have
@@ -45,10 +53,17 @@ from musclecontrib.constants import CYCLE_POINTS
 from musclecontrib.errors import TrialReadError
 from musclecontrib.trial import Event, ForcePlate, Subject, Trial
 
-__all__ = ["read_toolbox", "TOOLBOX_SEGMENTS", "TOOLBOX_EMG_FIELDS"]
+__all__ = ["read_toolbox", "TOOLBOX_SEGMENTS", "TOOLBOX_EMG_FIELDS", "TOOLBOX_MEASURED_FORCES"]
 
 #: Names given to ``Segment(2..5)`` (``Segment(1)`` is the force plate).
 TOOLBOX_SEGMENTS: tuple[str, ...] = ("foot", "shank", "thigh", "pelvis")
+
+#: Measured joint forces of the ``Force`` struct (Knee Grand Challenge files: the
+#: instrumented prosthesis, N per frame) and the model force each one measures.
+TOOLBOX_MEASURED_FORCES: dict[str, str] = {
+    "KneeMedial": "knee.medial_contact",
+    "KneeLateral": "knee.lateral_contact",
+}
 
 #: Fields of the ``Emg`` struct of ``emg.mat`` (101-point envelopes of the cycle).
 TOOLBOX_EMG_FIELDS: tuple[str, ...] = ("tibant", "soleus", "medgas", "vasmed", "rf", "semimem", "gmed", "gmax")
@@ -108,9 +123,9 @@ def read_toolbox(
     content = _load_mat(path)
 
     segments = _struct_elements(path, content, "Segment", 1 + len(TOOLBOX_SEGMENTS))
-    freq = _scalar(path, content, "freq")
+    freq_name, freq = _first_scalar(path, content, ("freq", "f"))
     if freq is None or not math.isfinite(freq) or freq <= 0:
-        raise TrialReadError(f"{path}: 'freq' is missing or not a positive rate ({freq!r})")
+        raise TrialReadError(f"{path}: the rate ('freq' or 'f') is missing or not a positive rate ({freq!r})")
     plate_q = _q(path, segments[0], "Segment(1).Q")
     n = plate_q.shape[0]
     segment_q: dict[str, np.ndarray] = {}
@@ -118,9 +133,9 @@ def read_toolbox(
     for index, name in enumerate(TOOLBOX_SEGMENTS, start=2):
         segment_q[name] = _q(path, segments[index - 1], f"Segment({index}).Q", n)
         segment_markers[name] = _markers(path, segments[index - 1], f"Segment({index}).rM", n)
-    frames = _scalar(path, content, "frames")
+    frames_name, frames = _first_scalar(path, content, ("frames", "n"))
     if frames is not None and int(frames) != n:
-        raise TrialReadError(f"{path}: 'frames' is {frames:g} but Segment(1).Q has {n} frames")
+        raise TrialReadError(f"{path}: {frames_name!r} is {frames:g} but Segment(1).Q has {n} frames")
 
     joint = _struct_elements(path, content, "Joint", 1)[0]
     foot_on_ground_f = _vector_series(path, joint, "F", "Joint(1).F", n)
@@ -135,6 +150,7 @@ def read_toolbox(
         sex=_override_sex(sex),
     )
     envelopes = read_toolbox_emg(emg_path) if emg_path is not None else {}
+    measured = _measured_forces(path, content, n)
     return Trial(
         source=path,
         point_rate_hz=float(freq),
@@ -147,6 +163,7 @@ def read_toolbox(
         emg_envelopes=envelopes,
         segment_q=segment_q,
         segment_markers_m=segment_markers,
+        measured_forces_n=measured,
     )
 
 
@@ -266,6 +283,33 @@ def _vector_series(path: Path, element: Any, field: str, where: str, n: int) -> 
     return value.T.copy()
 
 
+def _first_scalar(path: Path, content: dict[str, Any], names: tuple[str, ...]) -> tuple[str, float | None]:
+    """The first of ``names`` present in the file, and its value (None when none is)."""
+    for name in names:
+        if name in content:
+            return name, _scalar(path, content, name)
+    return names[0], None
+
+
+def _measured_forces(path: Path, content: dict[str, Any], n: int) -> dict[str, np.ndarray]:
+    """``Force.KneeMedial``/``Force.KneeLateral`` (N per frame) by model force name."""
+    value = content.get("Force")
+    if value is None:
+        return {}
+    if not isinstance(value, np.ndarray) or value.dtype.names is None or value.size < 1:
+        raise TrialReadError(f"{path}: 'Force' is not a struct")
+    element = value.flat[0]
+    out: dict[str, np.ndarray] = {}
+    for field, name in TOOLBOX_MEASURED_FORCES.items():
+        if field not in (element.dtype.names or ()):
+            continue
+        series = _numeric(path, element[field], f"Force.{field}").reshape(-1)
+        if series.size != n:
+            raise TrialReadError(f"{path}: Force.{field} has {series.size} values, expected one per frame ({n})")
+        out[name] = series.copy()
+    return out
+
+
 def _scalar(path: Path, content: dict[str, Any], name: str) -> float | None:
     if name not in content:
         return None
@@ -354,7 +398,7 @@ def _subject(path: Path, content: dict[str, Any]) -> Subject:
         # metres below 3, centimetres below 300, millimetres above
         height = height if height < 3 else (height / 100 if height < 300 else height / 1000)
         height = height if height > 0 else None
-    weight = _scalar(path, content, "weight")
+    _, weight = _first_scalar(path, content, ("weight", "mass"))
     return Subject(
         mass_kg=weight if weight is not None and weight > 0 else None,
         height_m=height,

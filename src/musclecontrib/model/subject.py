@@ -11,7 +11,8 @@ Two sources:
 - **the authors' toolbox format** (segments given by Q, markers grouped by segment
   without labels): :func:`build_subject_model_from_toolbox`. Segment parameters come
   from Q, marker coordinates from the markers' positions in the Q basis, the hip
-  centre from the thigh's rP in the pelvis basis.
+  centre from the thigh's rP in the pelvis basis, the markers' landmark roles from
+  their positions in their segment (:mod:`musclecontrib.model.toolbox_markers`).
 
 Both give a :class:`SubjectModel`: the :class:`~musclecontrib.model.joints.LowerLimbModel`,
 the subject's inertial parameters (Dumas et al. 2007) and the per-frame marker-built
@@ -31,6 +32,7 @@ from musclecontrib.model import landmarks
 from musclecontrib.model.inertia import SegmentInertia, segment_inertia
 from musclecontrib.model.joints import AnkleModel, LowerLimbModel, joint_alignment_from_q
 from musclecontrib.model.segments import SegmentGeometry, mean_n_from_positions
+from musclecontrib.model.toolbox_markers import toolbox_marker_roles
 from musclecontrib.preprocess import as_right_limb
 from musclecontrib.protocol import Protocol, load_protocol
 from musclecontrib.trial import Side, Trial
@@ -275,25 +277,6 @@ def build_subject_model(
     return subject, MarkerFrames(segment_q=walk_q, markers_m=marker_array)
 
 
-#: Names given to the toolbox format's unlabelled markers, per segment, in file order
-#: (as described in ../shared/data/README.md for gait2.mat).
-TOOLBOX_MARKER_NAMES: dict[str, tuple[str, ...]] = {
-    "foot": ("calcaneus", "first_metatarsal_head", "fifth_metatarsal_head"),
-    "shank": ("fibular_head", "tibial_marker", "lateral_malleolus", "medial_malleolus"),
-    "thigh": ("greater_trochanter", "lateral_thigh", "lateral_epicondyle", "medial_epicondyle"),
-    "pelvis": ("mid_psis", "asis_right", "asis_left"),
-}
-
-
-def toolbox_marker_labels(segment: str, count: int) -> tuple[str, ...]:
-    """Labels of a toolbox segment's markers: the known names when the count matches,
-    otherwise ``segment_1``, ``segment_2`` …"""
-    names = TOOLBOX_MARKER_NAMES.get(segment, ())
-    if len(names) == count:
-        return tuple(f"{segment}.{n}" for n in names)
-    return tuple(f"{segment}.{k + 1}" for k in range(count))
-
-
 def _alignment(
     choice: JointAlignment, q: dict[str, NDArray[np.float64]], segments: dict[str, SegmentGeometry]
 ) -> dict[str, NDArray[np.float64]] | None:
@@ -315,7 +298,9 @@ def build_subject_model_from_toolbox(
 
     Segment parameters come from the file's Q (trial means), marker coordinates from
     the markers' positions in the Q basis (trial means), the hip centre from the
-    thigh's rP in the pelvis basis.
+    thigh's rP in the pelvis basis. Each marker's landmark role comes from where it
+    sits in its segment (:func:`~musclecontrib.model.toolbox_markers.toolbox_marker_roles`),
+    not from its column in the file; its label is ``"<segment>.<role>"``.
     """
     missing = [name for name in BUILT_SEGMENTS if name not in trial.segment_q]
     if missing:
@@ -329,11 +314,12 @@ def build_subject_model_from_toolbox(
         group = trial.segment_markers_m.get(segment)
         if group is None or group.shape[1] == 0:
             continue
-        labels = toolbox_marker_labels(segment, group.shape[1])
-        markers[segment] = [
-            (label, mean_n_from_positions(trial.segment_q[segment], group[:, k], label=f"{trial.source}: {label}"))
-            for k, label in enumerate(labels)
+        n = [
+            mean_n_from_positions(trial.segment_q[segment], group[:, k], label=f"{trial.source}: {segment} marker {k + 1}")
+            for k in range(group.shape[1])
         ]
+        roles = toolbox_marker_roles(segment, np.stack(n), segments[segment])
+        markers[segment] = [(f"{segment}.{role}", nk) for role, nk in zip(roles, n)]
     hip_n = mean_n_from_positions(trial.segment_q["pelvis"], trial.segment_q["thigh"][:, 3:6], label="hip centre")
     model = LowerLimbModel.build(
         segments, hip_n, markers, ankle=ankle, alignment=_alignment(joint_alignment, trial.segment_q, segments)
