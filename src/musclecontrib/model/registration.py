@@ -400,7 +400,7 @@ def subject_targets(subject: SubjectModel) -> dict[str, dict[str, NDArray[np.flo
     -------
     dict
         ``{segment: {name: (3,)}}`` for ``pelvis``, ``thigh``, ``patella``, ``shank``,
-        ``foot``: ``rP`` (zero) and ``rD``; the SCS axes ``axis_x``, ``axis_y``,
+        ``foot``: ``rP`` (zero) and ``rD``; the SCS axes ``axis_x``, ``axis_y``, ``axis_w`` (the segment's w),
         ``axis_z`` (unit directions); every marker landmark of the segment by its role; pelvis ``hip_right``, ``hip_left``, ``mid_asis`` (when both ASIS are
         known) and ``mid_psis``; patella ``hinge`` (patellofemoral hinge point) and the
         unit ``hinge_axis``.
@@ -412,6 +412,8 @@ def subject_targets(subject: SubjectModel) -> dict[str, dict[str, NDArray[np.flo
         targets = {"rP": np.zeros(3), "rD": b @ np.array([0.0, -1.0, 0.0]),
                    "axis_x": np.array([1.0, 0.0, 0.0]), "axis_y": np.array([0.0, 1.0, 0.0]),
                    "axis_z": np.array([0.0, 0.0, 1.0])}
+        w = b @ np.array([0.0, 0.0, 1.0])
+        targets["axis_w"] = w / np.linalg.norm(w)
         for role, n in subject.landmark_n(segment).items():
             targets[role] = b @ np.asarray(n, dtype=float)
         out[segment] = targets
@@ -419,7 +421,13 @@ def subject_targets(subject: SubjectModel) -> dict[str, dict[str, NDArray[np.flo
     b_pel = model.segments["pelvis"].B
     hip_n = np.asarray(model.hip_centre_n, dtype=float)
     pel["hip_right"] = b_pel @ hip_n
-    pel["hip_left"] = b_pel @ (2.0 * np.array([0.0, -1.0, 0.0]) - hip_n)
+    # The left hip is the right one mirrored in the pelvis' mid-sagittal plane, the SCS
+    # XY plane through rP (rP and rD lie in it by construction). Not the point
+    # reflection through rD: that equals the mirror only when the hip centre and rD
+    # share their X and Y, which files whose thigh rP was defined apart from the pelvis
+    # (the Grand Challenge toolbox files: 11 and 22 mm apart) do not; the reflection
+    # then skews the pelvis (scale 1.31 instead of 1.06, 10° of axial rotation).
+    pel["hip_left"] = pel["hip_right"] * np.array([1.0, 1.0, -1.0])
     if "asis_right" in pel and "asis_left" in pel:
         pel["mid_asis"] = 0.5 * (pel["asis_right"] + pel["asis_left"])
     if "psis_right" in pel and "psis_left" in pel:
@@ -515,6 +523,7 @@ class _Pair:
     target: str | tuple[str, str]  # a target name, or (head, tail) for a direction
     weight: float = 1.0
     twist: bool = False  # fits the twist about the long axis, not the rotation
+    unless: str = ""  # skipped when the subject has this target (a fallback pair)
 
 
 @dataclass
@@ -618,6 +627,10 @@ def _tlem_recipes(g: MuscleGeometry) -> list[_Recipe]:
             _Pair("heel to metatarsal heads", "direction", _unit(mid - heel), ("rD", "calcaneus")),
             _Pair("first to fifth metatarsal head", "direction", _unit(fifth - first),
                   ("fifth_metatarsal_head", "first_metatarsal_head")),
+            # Without metatarsal-head markers (the Grand Challenge toolbox files), the
+            # foot's w is that direction by the toolbox's definition (METHOD.md §2).
+            _Pair("first to fifth metatarsal head ↔ foot w", "direction", _unit(fifth - first),
+                  ("axis_w", ""), unless="fifth_metatarsal_head"),
             _Pair("metatarsal heads (rD) / plantar contacts", "report", mid, "rD"),
             _Pair("calcaneus / heel contact", "report", heel, "calcaneus"),
             _Pair("first_metatarsal_head / contact", "report", first, "first_metatarsal_head"),
@@ -717,6 +730,8 @@ def _fit(recipe: _Recipe, geometry: MuscleGeometry, targets: Mapping[str, NDArra
     used: list[tuple[_Pair, NDArray[np.float64], float]] = []
     matrix = prior_m2 * prior
     for pair in recipe.pairs:
+        if pair.unless and pair.unless in targets:
+            continue
         if pair.kind == "direction":
             head, tail = pair.target  # type: ignore[misc]
             if head not in targets or (tail and tail not in targets):

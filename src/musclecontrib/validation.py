@@ -1,0 +1,149 @@
+"""Estimated against measured joint forces: the metrics of the in-vivo benchmark.
+
+For a trial whose file carries forces measured in vivo (an instrumented knee
+prosthesis, :attr:`musclecontrib.trial.Trial.measured_forces_n`), ``analyse`` writes
+them beside the estimates in ``results.nc`` (``measured_force``, frame × measured, N;
+``measured_force_mean_bw`` over the normalised cycle). :func:`compare_dataset` computes,
+for the medial, lateral and total tibiofemoral contact:
+
+- **RMSE** over the cycle (every analysed frame of the cycles) and over stance (frames
+  where the foot loads the plate), in N and in BW;
+- the **first and second stance peaks** of the measured and estimated mean cycles
+  (:func:`musclecontrib.analysis.stance_peaks`: the largest value before 30 % of the
+  cycle and between 30 % and foot off) and their errors, estimated − measured, in BW
+  and in % of the cycle;
+- **Pearson r** and the coefficient of determination **R² = 1 − SS_res/SS_tot** of the
+  estimate against the measured curve over the cycle's frames (R² can be negative: an
+  estimate worse than the measured mean; r² is the squared correlation, reported as r).
+
+Frames whose QP failed (NaN estimate) are left out of every metric and counted in
+``failed_frames``. Nothing here is used by the model: the measured forces only judge it.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+import xarray as xr
+from numpy.typing import NDArray
+
+from musclecontrib.analysis import stance_peaks
+
+__all__ = ["CONTACTS", "compare_dataset", "curve_metrics"]
+
+#: The compared contacts: name → the model's constraint rows summed.
+CONTACTS: dict[str, tuple[str, ...]] = {
+    "medial": ("knee.medial_contact",),
+    "lateral": ("knee.lateral_contact",),
+    "total": ("knee.medial_contact", "knee.lateral_contact"),
+}
+
+
+def curve_metrics(estimated: NDArray[np.float64], measured: NDArray[np.float64]) -> dict[str, float]:
+    """RMSE, Pearson r and R² of one estimated curve against the measured one.
+
+    Parameters
+    ----------
+    estimated, measured
+        ``(n,)`` in the same unit; pairs where either is NaN are left out.
+
+    Returns
+    -------
+    dict
+        ``rmse`` (unit of the inputs), ``r``, ``r2`` (1 − SS_res/SS_tot) and ``n``
+        (pairs used); NaN metrics when fewer than 3 pairs are finite.
+    """
+    e = np.asarray(estimated, dtype=float).reshape(-1)
+    m = np.asarray(measured, dtype=float).reshape(-1)
+    if e.shape != m.shape:
+        raise ValueError(f"curve_metrics: estimated {e.shape} and measured {m.shape} differ")
+    ok = np.isfinite(e) & np.isfinite(m)
+    e, m = e[ok], m[ok]
+    if e.size < 3:
+        return {"rmse": float("nan"), "r": float("nan"), "r2": float("nan"), "n": int(e.size)}
+    residual = e - m
+    ss_tot = float(np.sum((m - m.mean()) ** 2))
+    r = float(np.corrcoef(e, m)[0, 1]) if np.std(e) > 0 and np.std(m) > 0 else float("nan")
+    return {
+        "rmse": float(np.sqrt(np.mean(residual**2))),
+        "r": r,
+        "r2": 1.0 - float(np.sum(residual**2)) / ss_tot if ss_tot > 0 else float("nan"),
+        "n": int(e.size),
+    }
+
+
+def _rows(ds: xr.Dataset, var: str, row_var: str, names: tuple[str, ...]) -> NDArray[np.float64] | None:
+    rows = [str(v) for v in ds[row_var].values]
+    if not all(n in rows for n in names):
+        return None
+    values = ds[var].values
+    return sum(values[..., rows.index(n)] for n in names)  # type: ignore[return-value]
+
+
+def compare_dataset(ds: xr.Dataset, *, stance_end_percent: float | None = None) -> dict[str, Any]:
+    """The in-vivo metrics of one ``results.nc`` (see the module docstring).
+
+    Parameters
+    ----------
+    ds
+        The dataset of ``analyse`` (:func:`musclecontrib.results.static_dataset`) with
+        its ``measured_force`` variables.
+    stance_end_percent
+        Foot off, % of the cycle, for the second stance peak; by default the end of the
+        ``stance`` frames of the first cycle.
+
+    Returns
+    -------
+    dict
+        ``{"body_weight_n", "failed_frames", "contacts": {medial|lateral|total:
+        {"cycle": {rmse_n, rmse_bw, r, r2}, "stance": {...}, "first_peak": {measured_bw,
+        estimated_bw, error_bw, measured_percent, estimated_percent, error_percent},
+        "second_peak": {...}}}}``.
+
+    Raises
+    ------
+    ValueError
+        The dataset has no measured forces.
+    """
+    if "measured_force" not in ds:
+        raise ValueError(f"{ds.attrs.get('source', 'dataset')}: no measured forces in the results")
+    bw = float(ds.attrs["body_weight_n"])
+    stance = ds["stance"].values.astype(bool)
+    pct = ds["cycle_percent"].values
+    if stance_end_percent is None:
+        start, end = float(ds["cycle_start_s"].values[0]), float(ds["cycle_end_s"].values[0])
+        t = ds["time_s"].values
+        inside = (t >= start) & (t <= end)
+        loaded_t = t[inside & stance]
+        stance_end_percent = 100.0 * (loaded_t.max() - start) / (end - start) if loaded_t.size else 60.0
+    status = ds["qp_status"].values.astype(str)
+    estimate_frames = ds["joint_force"].values
+    failed = int(np.sum(~np.all(np.isfinite(estimate_frames), axis=1)))
+    out: dict[str, Any] = {"body_weight_n": bw, "failed_frames": failed, "stance_end_percent": float(stance_end_percent),
+                           "qp_statuses": sorted(set(status.tolist())), "contacts": {}}
+    for name, rows in CONTACTS.items():
+        est = _rows(ds, "joint_force", "force_row", rows)
+        meas = _rows(ds, "measured_force", "measured_row", rows)
+        est_mean = _rows(ds, "joint_force_mean_bw", "force_row", rows)
+        meas_mean = _rows(ds, "measured_force_mean_bw", "measured_row", rows)
+        if est is None or meas is None or est_mean is None or meas_mean is None:
+            continue
+        cycle = curve_metrics(est, meas)
+        on = curve_metrics(est[stance], meas[stance])
+        entry: dict[str, Any] = {
+            "cycle": {"rmse_n": cycle["rmse"], "rmse_bw": cycle["rmse"] / bw, "r": cycle["r"], "r2": cycle["r2"]},
+            "stance": {"rmse_n": on["rmse"], "rmse_bw": on["rmse"] / bw, "r": on["r"], "r2": on["r2"]},
+            "measured_mean_bw": meas_mean.tolist(),
+            "estimated_mean_bw": est_mean.tolist(),
+        }
+        measured_peaks = stance_peaks(meas_mean, stance_end_percent)
+        estimated_peaks = stance_peaks(est_mean, stance_end_percent)
+        for key, (mp, mv), (ep, ev) in zip(("first_peak", "second_peak"), measured_peaks, estimated_peaks):
+            entry[key] = {
+                "measured_bw": mv, "estimated_bw": ev, "error_bw": ev - mv,
+                "measured_percent": mp, "estimated_percent": ep, "error_percent": ep - mp,
+            }
+        out["contacts"][name] = entry
+    out["cycle_percent"] = pct.tolist()
+    return out
