@@ -192,3 +192,68 @@ def test_emg_file_errors(tmp_path: Path, moissenet_gait: Path, moissenet_emg: Pa
     scipy.io.savemat(str(tmp_path / "emg_short.mat"), {"Emg": short})
     with pytest.raises(TrialReadError, match=r"emg_short\.mat: Emg\.gmax has 50 points"):
         read_toolbox(moissenet_gait, emg_path=tmp_path / "emg_short.mat")
+
+
+# --------------------------------------------------------------------------------------
+# Variants of the format: the Knee Grand Challenge files (f/n, mass, Force)
+# --------------------------------------------------------------------------------------
+
+
+def _grand_challenge(name: str) -> Path:
+    from conftest import shared_data_dir
+
+    path = shared_data_dir() / "grand_challenge" / name
+    if not path.exists():
+        pytest.skip(f"reference data {path} is absent (set MUSCLECONTRIB_SHARED_DATA)")
+    return path
+
+
+@pytest.mark.parametrize(
+    ("name", "mass", "height", "frames"),
+    [("JW_GC1_ngait2.mat", 64.6, 1.66, 243), ("DM_GC2_dm_ngait4.mat", 67.0, 1.72, 238)],
+)
+def test_grand_challenge_files_read_as_they_are(name: str, mass: float, height: float, frames: int) -> None:
+    """`f`/`n` for freq/frames, `weight` (GC1) or `mass` (GC2), height in cm, 4/5/5/3 markers,
+    and the in-vivo contact forces per frame (data README: peaks 1.1–2.1 BW medial,
+    0.9–1.4 BW lateral)."""
+    trial = read_toolbox(_grand_challenge(name))
+    assert trial.point_rate_hz == 200.0 and trial.n_frames == frames
+    assert trial.subject.mass_kg == pytest.approx(mass) and trial.subject.height_m == pytest.approx(height)
+    assert {k: v.shape[1] for k, v in trial.segment_markers_m.items()} == {"foot": 4, "shank": 5, "thigh": 5, "pelvis": 3}
+    measured = trial.measured_forces_n
+    assert set(measured) == {"knee.medial_contact", "knee.lateral_contact"}
+    bw = mass * STANDARD_GRAVITY_M_S2
+    assert all(v.shape == (frames,) and np.all(np.isfinite(v)) for v in measured.values())
+    assert 1.1 <= measured["knee.medial_contact"].max() / bw <= 2.1
+    assert 0.9 <= measured["knee.lateral_contact"].max() / bw <= 1.4
+    # one right cycle from foot strike; foot off at about 62 % of it
+    strikes, offs = trial.events_of("right", "foot_strike"), trial.events_of("right", "foot_off")
+    assert strikes[0] == 0.0 and strikes[-1] == pytest.approx((frames - 1) / 200.0)
+    assert 0.58 < offs[0] / strikes[-1] < 0.66
+
+
+def _variant(path: Path, *, n: int = 20, force_frames: int | None = None) -> Path:
+    """The synthetic file saved the Grand Challenge way: f, n, mass and a Force struct."""
+    _synthetic(path, n=n)
+    content = {k: v for k, v in scipy.io.loadmat(str(path)).items() if not k.startswith("__")}
+    content["f"], content["n"], content["mass"] = content.pop("freq"), content.pop("frames"), content.pop("weight")
+    force = np.zeros((1, 1), dtype=[("KneeMedial", "O"), ("KneeLateral", "O")])
+    m = force_frames or n
+    force[0, 0]["KneeMedial"] = np.linspace(0.0, 900.0, m).reshape(1, 1, m)
+    force[0, 0]["KneeLateral"] = np.full((1, 1, m), 300.0)
+    content["Force"] = force
+    scipy.io.savemat(str(path), content)
+    return path
+
+
+def test_variant_names_and_measured_forces(tmp_path: Path) -> None:
+    trial = read_toolbox(_variant(tmp_path / "variant.mat"))
+    assert trial.point_rate_hz == 50.0 and trial.n_frames == 20 and trial.subject.mass_kg == 58.0
+    np.testing.assert_allclose(trial.measured_forces_n["knee.medial_contact"], np.linspace(0.0, 900.0, 20))
+    np.testing.assert_allclose(trial.measured_forces_n["knee.lateral_contact"], 300.0)
+    assert read_toolbox(_synthetic(tmp_path / "plain.mat")).measured_forces_n == {}
+
+
+def test_measured_force_of_the_wrong_length_is_named(tmp_path: Path) -> None:
+    with pytest.raises(TrialReadError, match=r"bad\.mat: Force\.KneeMedial has 7 values, expected one per frame \(20\)"):
+        read_toolbox(_variant(tmp_path / "bad.mat", force_frames=7))

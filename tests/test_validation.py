@@ -1,0 +1,89 @@
+"""Tests of the in-vivo comparison metrics, and the regression of the in-vivo benchmark
+(benchmarks/bench_in_vivo.py) on one trial per Grand Challenge participant."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from musclecontrib.io import read_trial
+from musclecontrib.pipeline import AnalysisSettings, KinematicsSettings, run_kinematics, run_static_optimisation
+from musclecontrib.results import static_dataset, summary
+from musclecontrib.validation import compare_dataset, curve_metrics
+
+
+def test_curve_metrics_by_hand() -> None:
+    measured = np.array([1.0, 2.0, 3.0, 4.0])
+    exact = curve_metrics(measured, measured)
+    assert exact["rmse"] == 0.0 and exact["r"] == pytest.approx(1.0) and exact["r2"] == pytest.approx(1.0)
+    shifted = curve_metrics(measured + 0.5, measured)
+    assert shifted["rmse"] == pytest.approx(0.5) and shifted["r"] == pytest.approx(1.0)
+    assert shifted["r2"] == pytest.approx(1.0 - 4 * 0.25 / 5.0)  # SS_res = 1, SS_tot = 5
+    doubled = curve_metrics(2.0 * measured, measured)
+    assert doubled["r"] == pytest.approx(1.0) and doubled["r2"] < 0.0  # correlated but far off
+    with_gap = curve_metrics(np.array([1.0, np.nan, 3.0, 4.0]), measured)
+    assert with_gap["n"] == 3 and with_gap["rmse"] == 0.0
+    assert np.isnan(curve_metrics(np.array([1.0, np.nan]), np.array([1.0, 2.0]))["rmse"])
+    with pytest.raises(ValueError, match="differ"):
+        curve_metrics(np.zeros(3), np.zeros(4))
+
+
+def _grand_challenge(name: str) -> Path:
+    from conftest import shared_data_dir
+
+    path = shared_data_dir() / "grand_challenge" / name
+    if not path.exists():
+        pytest.skip(f"reference data {path} is absent (set MUSCLECONTRIB_SHARED_DATA)")
+    return path
+
+
+#: The default variant's metrics of docs/in_vivo.md for these two trials (BW; r), measured
+#: with ``python benchmarks/bench_in_vivo.py`` (medial, lateral: RMSE over the cycle, over
+#: stance, Pearson r over the cycle, first and second stance peak errors est − meas).
+REPORTED = {
+    "JW_GC1_ngait2.mat": {
+        "medial": (1.934, 2.429, 0.588, 0.536, 6.196),
+        "lateral": (5.578, 7.027, 0.730, 3.105, 15.190),
+    },
+    "DM_GC2_dm_ngait4.mat": {
+        "medial": (0.564, 0.702, 0.565, 1.063, 0.247),
+        "lateral": (0.440, 0.521, 0.484, -0.283, 0.523),
+    },
+}
+
+
+@pytest.fixture(scope="module", params=sorted(REPORTED))
+def analysed(request: pytest.FixtureRequest):  # type: ignore[no-untyped-def]
+    settings = AnalysisSettings(kinematics=KinematicsSettings())
+    kin = run_kinematics(read_trial(_grand_challenge(request.param)), settings=settings.kinematics)
+    dyn = run_static_optimisation(kin, settings)
+    ds = static_dataset(dyn, settings)
+    return request.param, dyn, ds, settings
+
+
+def test_in_vivo_metrics_stay_as_reported(analysed) -> None:  # type: ignore[no-untyped-def]
+    name, _, ds, _ = analysed
+    metrics = compare_dataset(ds)
+    assert metrics["failed_frames"] == 0
+    for contact, (rmse_cycle, rmse_stance, r, first, second) in REPORTED[name].items():
+        entry = metrics["contacts"][contact]
+        got = (entry["cycle"]["rmse_bw"], entry["stance"]["rmse_bw"], entry["cycle"]["r"],
+               entry["first_peak"]["error_bw"], entry["second_peak"]["error_bw"])
+        np.testing.assert_allclose(got, (rmse_cycle, rmse_stance, r, first, second), rtol=0.05, atol=0.03,
+                                   err_msg=f"{name} {contact}: update docs/in_vivo.md if this change is intended")
+
+
+def test_measured_forces_in_results_and_summary(analysed) -> None:  # type: ignore[no-untyped-def]
+    name, dyn, ds, settings = analysed
+    measured = dyn.kinematics.trial.measured_forces_n
+    np.testing.assert_array_equal(ds["measured_force"].sel(measured="tibiofemoral_medial").values,
+                                  measured["knee.medial_contact"][dyn.frames])
+    assert ds["measured_force"].attrs["units"] == "N"
+    peaks = summary(dyn, ds, settings)["measured_peaks_bw"]
+    bw = dyn.body_weight_n
+    assert peaks["tibiofemoral_medial"]["value"] == pytest.approx(
+        float(ds["measured_force_mean_bw"].sel(measured="tibiofemoral_medial").max()), abs=1e-3)
+    assert 2.2 <= peaks["tibiofemoral_total"]["value"] <= 2.7  # data README: total peaks 2.2–2.7 BW
+    assert peaks["tibiofemoral_lateral"]["value"] * bw == pytest.approx(measured["knee.lateral_contact"].max(), rel=0.02)
