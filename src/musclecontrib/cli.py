@@ -105,6 +105,24 @@ AlignOpt = typer.Option(
 )
 
 
+KneeContactOpt = typer.Option(
+    None,
+    "--knee-contact-points",
+    help="JSON file of subject-specific tibiofemoral contact points and condyle centres (mm, METHOD.md §3 SCS; "
+    "e.g. a known implant); default METHOD.md's generic points.",
+)
+
+
+def _knee_contact(path: Optional[Path]) -> Optional[str]:
+    """The checked, absolute path of --knee-contact-points (None without it)."""
+    if path is None:
+        return None
+    from musclecontrib.model.knee_contact import knee_contact_parameters
+
+    knee_contact_parameters(path)  # a bad file fails here, before any trial is read
+    return str(Path(path).absolute())
+
+
 def _check_choice(value: str, choices: tuple[str, ...], option: str) -> None:
     if value not in choices:
         raise MuscleContribError(f"{option} must be one of {', '.join(choices)}, got {value!r}")
@@ -150,6 +168,7 @@ def kinematics(
     side: str = SideOpt,
     ankle: str = AnkleOpt,
     joint_alignment: str = AlignOpt,
+    knee_contact_points: Optional[Path] = KneeContactOpt,
     json_output: bool = JsonOpt,
     mass: Optional[float] = MassOpt,
     height: Optional[float] = HeightOpt,
@@ -165,7 +184,8 @@ def kinematics(
     walk = _load(trial, mass, height, marker_map)
     static_trial = _load(static, None, None, marker_map) if static is not None else None
     settings = KinematicsSettings(
-        side=side, ankle=ankle, protocol=protocol, joint_alignment=joint_alignment  # type: ignore[arg-type]
+        side=side, ankle=ankle, protocol=protocol, joint_alignment=joint_alignment,  # type: ignore[arg-type]
+        knee_contact_points=_knee_contact(knee_contact_points),
     )
     summary = kinematics_summary(run_kinematics(walk, static=static_trial, settings=settings))
     if json_output:
@@ -201,6 +221,7 @@ def _analysis_settings(
     side: str, ankle: str, protocol: str, joint_alignment: str, solver: str, model: str,
     reaction_weight: float, reaction_columns: str, emg_map: Optional[Path] = None,
     contribution_metric: str = "subject_length",
+    knee_contact_points: Optional[Path] = None,
 ) -> Any:
     """The AnalysisSettings of ``analyse`` and ``batch`` from their options (checked)."""
     from musclecontrib.analysis import load_emg_mapping
@@ -220,7 +241,10 @@ def _analysis_settings(
     if emg_map is not None:
         load_emg_mapping(str(emg_map))  # an unreadable table fails here, before any trial is read
     return AnalysisSettings(
-        kinematics=KinematicsSettings(side=side, ankle=ankle, protocol=protocol, joint_alignment=joint_alignment),  # type: ignore[arg-type]
+        kinematics=KinematicsSettings(
+            side=side, ankle=ankle, protocol=protocol, joint_alignment=joint_alignment,  # type: ignore[arg-type]
+            knee_contact_points=_knee_contact(knee_contact_points),
+        ),
         optimisation=OptimisationSettings(solver=solver),  # type: ignore[arg-type]
         geometry=model,
         contributions=ContributionSettings(reaction_weight=reaction_weight, reaction_columns=reaction_columns,  # type: ignore[arg-type]
@@ -293,6 +317,7 @@ def analyse(
     model: str = GeometryOpt,
     ankle: str = AnkleOpt,
     joint_alignment: str = AlignOpt,
+    knee_contact_points: Optional[Path] = KneeContactOpt,
     solver: str = SolverOpt,
     reaction_weight: float = ReactionWeightOpt,
     reaction_columns: str = ReactionColumnsOpt,
@@ -309,7 +334,7 @@ def analyse(
 ) -> None:
     """Estimate musculo-tendon, joint contact, ligament and bone forces and each muscle's contributions; write DIR/results.nc and DIR/summary.json."""
     settings = _analysis_settings(side, ankle, protocol, joint_alignment, solver, model, reaction_weight,
-                                  reaction_columns, emg_map, contribution_metric)
+                                  reaction_columns, emg_map, contribution_metric, knee_contact_points)
     walk = _load(trial, mass, height, marker_map, emg)
     static_trial = _load(static, None, None, marker_map) if static is not None else None
     data = _run_analysis(walk, static_trial, settings, out, show_progress=not json_output, figures=figures or report)
@@ -360,6 +385,7 @@ def batch(
     model: str = GeometryOpt,
     ankle: str = AnkleOpt,
     joint_alignment: str = AlignOpt,
+    knee_contact_points: Optional[Path] = KneeContactOpt,
     solver: str = SolverOpt,
     reaction_weight: float = ReactionWeightOpt,
     reaction_columns: str = ReactionColumnsOpt,
@@ -385,7 +411,7 @@ def batch(
     if Path(protocol).suffix == ".json" and Path(protocol).exists():
         protocol = str(Path(protocol).absolute())  # the workers may run elsewhere
     settings = _analysis_settings(side, ankle, protocol, joint_alignment, solver, model, reaction_weight,
-                                  reaction_columns, emg_map, contribution_metric)
+                                  reaction_columns, emg_map, contribution_metric, knee_contact_points)
     if marker_map is not None and not marker_map.exists():
         raise MuscleContribError(f"--marker-map {marker_map}: no such file")
     paths = sorted(Path(p) for p in glob.glob(pattern, recursive=True) if Path(p).suffix.lower() in (".c3d", ".mat"))

@@ -176,7 +176,8 @@ def run_kinematics(
         if settings.side != "right":
             raise NoContactError(f"{walk.source}: the toolbox format holds a right limb only")
         subject, frames = build_subject_model_from_toolbox(
-            walk, ankle=settings.ankle, joint_alignment=settings.joint_alignment
+            walk, ankle=settings.ankle, joint_alignment=settings.joint_alignment,
+            joint_parameters=settings.joint_parameters(),
         )
         trial = walk
         cycles = cycles_from_events(walk, "right")
@@ -191,6 +192,7 @@ def run_kinematics(
             protocol=protocol,
             ankle=settings.ankle,
             joint_alignment=settings.joint_alignment,
+            joint_parameters=settings.joint_parameters(),
         )
         trial = as_right_limb(prepared, settings.side)
         cycles = _cycles(trial, protocol)

@@ -17,7 +17,8 @@ from numpy.typing import NDArray
 
 from musclecontrib.constants import DEFAULT_KINETICS_CUTOFF_HZ, DEFAULT_MARKER_CUTOFF_HZ, DEFAULT_MAX_GAP_FRAMES
 from musclecontrib.kinematics import KinematicsResult
-from musclecontrib.model.joints import AnkleModel
+from musclecontrib.model.joints import AnkleModel, JointParameters
+from musclecontrib.model.knee_contact import knee_contact_parameters
 from musclecontrib.model.subject import JointAlignment, SubjectModel
 from musclecontrib.optimisation import StaticResult
 from musclecontrib.signals import (
@@ -76,6 +77,9 @@ class KinematicsSettings:
         geometry the static optimisation then finds no feasible solution on 80 of its
         103 frames, not yet understood); see
         :data:`musclecontrib.model.subject.JointAlignment`.
+    knee_contact_points
+        JSON file of subject-specific tibiofemoral contact points and condyle centres
+        (:mod:`musclecontrib.model.knee_contact`); None: METHOD.md §3's.
     """
 
     side: Side = "right"
@@ -92,10 +96,17 @@ class KinematicsSettings:
     mko_tolerance: float = 1e-10
     protocol: str = "ior"
     joint_alignment: JointAlignment = "none"
+    knee_contact_points: str | None = None
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready settings."""
         return asdict(self)
+
+    def joint_parameters(self) -> JointParameters | None:
+        """The joint constants these settings ask for (None: METHOD.md §3's)."""
+        if self.knee_contact_points is None:
+            return None
+        return knee_contact_parameters(self.knee_contact_points)
 
 
 @dataclass(frozen=True, eq=False)

@@ -30,7 +30,7 @@ from numpy.typing import NDArray
 from musclecontrib.errors import MissingSubjectDataError, ModelError
 from musclecontrib.model import landmarks
 from musclecontrib.model.inertia import SegmentInertia, segment_inertia
-from musclecontrib.model.joints import AnkleModel, LowerLimbModel, joint_alignment_from_q
+from musclecontrib.model.joints import AnkleModel, JointParameters, LowerLimbModel, joint_alignment_from_q
 from musclecontrib.model.segments import SegmentGeometry, mean_n_from_positions
 from musclecontrib.model.toolbox_markers import toolbox_marker_roles
 from musclecontrib.preprocess import as_right_limb
@@ -193,6 +193,7 @@ def build_subject_model(
     ankle: AnkleModel = "parallel",
     sex: str | None = None,
     joint_alignment: JointAlignment = "none",
+    joint_parameters: JointParameters | None = None,
 ) -> tuple[SubjectModel, MarkerFrames]:
     """Build the subject model from labelled markers, and the walking trial's MKO inputs.
 
@@ -214,6 +215,9 @@ def build_subject_model(
     joint_alignment
         ``"none"`` (METHOD.md's constants as given) or ``"estimated"`` (see
         :data:`JointAlignment`).
+    joint_parameters
+        Joint constants (default METHOD.md §3), e.g. with subject-specific tibiofemoral
+        contact points (:func:`musclecontrib.model.knee_contact.knee_contact_parameters`).
 
     Returns
     -------
@@ -254,7 +258,8 @@ def build_subject_model(
         ]
     hip_n = mean_n_from_positions(ref_q["pelvis"], ref_q["thigh"][:, 3:6], label=f"{reference.source}: hip centre")
     model = LowerLimbModel.build(
-        segments, hip_n, markers, ankle=ankle, alignment=_alignment(joint_alignment, ref_q, segments)
+        segments, hip_n, markers, ankle=ankle, parameters=joint_parameters,
+        alignment=_alignment(joint_alignment, ref_q, segments),
     )
 
     walk_q = marker_built_q(right_walk, protocol) if reference is not right_walk else ref_q
@@ -293,6 +298,7 @@ def build_subject_model_from_toolbox(
     ankle: AnkleModel = "parallel",
     sex: str | None = None,
     joint_alignment: JointAlignment = "none",
+    joint_parameters: JointParameters | None = None,
 ) -> tuple[SubjectModel, MarkerFrames]:
     """Build the model from a trial in the authors' toolbox format (right limb).
 
@@ -322,7 +328,8 @@ def build_subject_model_from_toolbox(
         markers[segment] = [(f"{segment}.{role}", nk) for role, nk in zip(roles, n)]
     hip_n = mean_n_from_positions(trial.segment_q["pelvis"], trial.segment_q["thigh"][:, 3:6], label="hip centre")
     model = LowerLimbModel.build(
-        segments, hip_n, markers, ankle=ankle, alignment=_alignment(joint_alignment, trial.segment_q, segments)
+        segments, hip_n, markers, ankle=ankle, parameters=joint_parameters,
+        alignment=_alignment(joint_alignment, trial.segment_q, segments),
     )
     by_label = {
         label: trial.segment_markers_m[segment][:, k]
