@@ -13,9 +13,9 @@ subprocess, exactly as a user would), reads ``results.nc`` and computes the metr
 total; BW and N), the errors of the first and second stance peaks (BW and % of the
 cycle), Pearson r and R². It prints, per trial and as mean ± SD over trials, the
 default variant in full, then one table of the variants side by side; it writes
-``OUT/metrics.json`` and, for the default variant, one figure per participant
+``OUT/metrics.json`` and one figure per participant
 (measured vs estimated medial and lateral contact over the cycle, mean ± SD band of the
-trials) into ``--figures``. Without the data it says so and exits 0.
+trials, one curve per variant) into ``--figures``. Without the data it says so and exits 0.
 
 Goals of issue 13 (reported, never tuned for): medial and lateral RMSE ≤ 0.35 BW over
 the cycle (mean over trials), medial R² ≥ 0.8, first- and second-peak errors ≤ 0.3 BW.
@@ -147,18 +147,18 @@ def print_variant_table(results: dict[str, list[dict[str, float]]]) -> None:
             ("tot RMSE", "total.cycle.rmse_bw", 2), ("med R²", "medial.cycle.r2", 2), ("med r", "medial.cycle.r", 2),
             ("med P1 err", "medial.first_peak.error_bw", 2), ("med P2 err", "medial.second_peak.error_bw", 2),
             ("lat P1 err", "lateral.first_peak.error_bw", 2), ("lat P2 err", "lateral.second_peak.error_bw", 2)]
-    print(f"{'variant':<28}" + "".join(f"{k[0]:>14}" for k in keys))
+    print(f"{'variant':<28}" + "".join(f"{k[0]:>16}" for k in keys))
     for label, rows in results.items():
         cells = []
         for _, key, d in keys:
             m, s = _mean_sd(rows, key)
-            cells.append((f"{m:.{d}f}±{s:.{d}f}" if d else f"{m:.1f}±{s:.1f}").rjust(14))
+            cells.append((f"{m:.{d}f}±{s:.{d}f}" if d else f"{m:.1f}±{s:.1f}").rjust(16))
         print(f"{label:<28}" + "".join(cells))
 
 
-def participant_figure(name: str, metrics: list[dict[str, Any]], path: Path, label: str) -> Path:
-    """Measured vs estimated medial and lateral contact over the cycle, mean ± SD band
-    of the participant's trials (BW)."""
+def participant_figure(name: str, by_variant: dict[str, list[dict[str, Any]]], path: Path) -> Path:
+    """Measured vs estimated medial and lateral contact over the cycle (BW): mean ± SD
+    band over the participant's trials, the measured curve and each variant's estimate."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -166,23 +166,30 @@ def participant_figure(name: str, metrics: list[dict[str, Any]], path: Path, lab
 
     from musclecontrib.io.writers import write_atomic
 
-    pct = np.asarray(metrics[0]["cycle_percent"])
-    fig, axes = plt.subplots(1, 2, figsize=(10, 3.8), sharey=True)
+    first = next(iter(by_variant.values()))
+    pct = np.asarray(first[0]["cycle_percent"])
+    colours = ("tab:red", "tab:blue", "tab:green", "tab:orange", "tab:purple", "tab:brown")
+    fig, axes = plt.subplots(1, 2, figsize=(11, 4.2), sharey=True)
     for ax, contact in zip(axes, ("medial", "lateral")):
-        for kind, colour, text in (("measured_mean_bw", "black", "measured in vivo"), ("estimated_mean_bw", "tab:red", f"estimated ({label})")):
-            curves = np.array([m["contacts"][contact][kind] for m in metrics], dtype=float)
-            mean = np.nanmean(curves, axis=0)
-            sd = np.nanstd(curves, axis=0, ddof=1) if curves.shape[0] > 1 else np.zeros_like(mean)
-            ax.plot(pct, mean, color=colour, label=text)
-            ax.fill_between(pct, mean - sd, mean + sd, color=colour, alpha=0.2, linewidth=0)
-        ax.set_title(f"{name}: {contact} tibiofemoral contact ({len(metrics)} trials)")
+        curves_list = [("measured in vivo", "black", [m["contacts"][contact]["measured_mean_bw"] for m in first])]
+        curves_list += [(f"estimated: {label}", colours[k % len(colours)], [m["contacts"][contact]["estimated_mean_bw"] for m in group])
+                        for k, (label, group) in enumerate(by_variant.items())]
+        for text, colour, curves in curves_list:
+            values = np.array(curves, dtype=float)
+            mean = np.nanmean(values, axis=0)
+            sd = np.nanstd(values, axis=0, ddof=1) if values.shape[0] > 1 else np.zeros_like(mean)
+            ax.plot(pct, mean, color=colour, label=text, linewidth=2.0 if colour == "black" else 1.3)
+            ax.fill_between(pct, mean - sd, mean + sd, color=colour, alpha=0.15, linewidth=0)
+        ax.set_title(f"{name}: {contact} tibiofemoral contact ({len(first)} trials, mean ± SD)")
         ax.set_xlabel("gait cycle (%)")
         ax.grid(alpha=0.3)
     axes[0].set_ylabel("contact force (BW)")
-    axes[0].legend(loc="upper right", fontsize=8)
+    top = max(3.5, min(6.0, axes[0].get_ylim()[1]))
+    axes[0].set_ylim(-0.2, top)
+    axes[1].legend(loc="upper right", fontsize=7)
     fig.tight_layout()
     path.parent.mkdir(parents=True, exist_ok=True)
-    write_atomic(path, lambda tmp: fig.savefig(tmp, dpi=120, format="png"))
+    write_atomic(path, lambda tmp: fig.savefig(tmp, dpi=110, format="png"))
     plt.close(fig)
     return path
 
@@ -224,10 +231,10 @@ def main(argv: list[str] | None = None) -> int:
     for label in labels:
         print_trial_table(label, [t.stem for t in trials], flat[label])
     print_variant_table(flat)
-    first = labels[0]
     for name in sorted({participant_of(t) for t in trials}):
-        group = [m for m in everything["variants"][first]["trials"] if m["participant"] == name]
-        figure = participant_figure(name, group, Path(args.figures) / f"in_vivo_{name}.png", first)
+        by_variant = {label: [m for m in everything["variants"][label]["trials"] if m["participant"] == name]
+                      for label in labels}
+        figure = participant_figure(name, by_variant, Path(args.figures) / f"in_vivo_{name}.png")
         print(f"figure     {figure}")
     out.mkdir(parents=True, exist_ok=True)
     (out / "metrics.json").write_text(json.dumps(everything, indent=1, default=float))
