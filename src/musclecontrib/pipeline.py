@@ -180,6 +180,7 @@ def run_kinematics(
             raise NoContactError(f"{walk.source}: the toolbox format holds a right limb only")
         subject, frames = build_subject_model_from_toolbox(
             walk, ankle=settings.ankle, joint_alignment=settings.joint_alignment,
+            joint_parameters=settings.joint_parameters(),
             ankle_points=_built_ankle_points(settings),
         )
         trial = walk
@@ -195,6 +196,7 @@ def run_kinematics(
             protocol=protocol,
             ankle=settings.ankle,
             joint_alignment=settings.joint_alignment,
+            joint_parameters=settings.joint_parameters(),
             ankle_points=_built_ankle_points(settings),
         )
         trial = as_right_limb(prepared, settings.side)

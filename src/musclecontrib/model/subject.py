@@ -11,7 +11,8 @@ Two sources:
 - **the authors' toolbox format** (segments given by Q, markers grouped by segment
   without labels): :func:`build_subject_model_from_toolbox`. Segment parameters come
   from Q, marker coordinates from the markers' positions in the Q basis, the hip
-  centre from the thigh's rP in the pelvis basis.
+  centre from the thigh's rP in the pelvis basis, the markers' landmark roles from
+  their positions in their segment (:mod:`musclecontrib.model.toolbox_markers`).
 
 Both give a :class:`SubjectModel`: the :class:`~musclecontrib.model.joints.LowerLimbModel`,
 the subject's inertial parameters (Dumas et al. 2007) and the per-frame marker-built
@@ -38,6 +39,7 @@ from musclecontrib.model.joints import (
     joint_alignment_from_q,
 )
 from musclecontrib.model.segments import SegmentGeometry, mean_n_from_positions
+from musclecontrib.model.toolbox_markers import toolbox_marker_roles
 from musclecontrib.preprocess import as_right_limb
 from musclecontrib.protocol import Protocol, load_protocol
 from musclecontrib.trial import Side, Trial
@@ -198,6 +200,7 @@ def build_subject_model(
     ankle: AnkleModel = "parallel",
     sex: str | None = None,
     joint_alignment: JointAlignment = "none",
+    joint_parameters: JointParameters | None = None,
     ankle_points: AnklePoints = "method",
 ) -> tuple[SubjectModel, MarkerFrames]:
     """Build the subject model from labelled markers, and the walking trial's MKO inputs.
@@ -220,6 +223,9 @@ def build_subject_model(
     joint_alignment
         ``"none"`` (METHOD.md's constants as given) or ``"estimated"`` (see
         :data:`JointAlignment`).
+    joint_parameters
+        Joint constants (default METHOD.md §3), e.g. with subject-specific tibiofemoral
+        contact points (:func:`musclecontrib.model.knee_contact.knee_contact_parameters`).
     ankle_points
         ``"method"`` (METHOD.md's ankle points, from the mid-malleoli) or
         ``"authors_offset"`` (shifted to Delp's talus origin as the authors' toolbox
@@ -265,7 +271,7 @@ def build_subject_model(
     hip_n = mean_n_from_positions(ref_q["pelvis"], ref_q["thigh"][:, 3:6], label=f"{reference.source}: hip centre")
     model = LowerLimbModel.build(
         segments, hip_n, markers, ankle=ankle, alignment=_alignment(joint_alignment, ref_q, segments),
-        parameters=_joint_parameters(ankle_points, segments),
+        parameters=_joint_parameters(ankle_points, segments, joint_parameters),
     )
 
     walk_q = marker_built_q(right_walk, protocol) if reference is not right_walk else ref_q
@@ -286,25 +292,6 @@ def build_subject_model(
         },
     )
     return subject, MarkerFrames(segment_q=walk_q, markers_m=marker_array)
-
-
-#: Names given to the toolbox format's unlabelled markers, per segment, in file order
-#: (as described in ../shared/data/README.md for gait2.mat).
-TOOLBOX_MARKER_NAMES: dict[str, tuple[str, ...]] = {
-    "foot": ("calcaneus", "first_metatarsal_head", "fifth_metatarsal_head"),
-    "shank": ("fibular_head", "tibial_marker", "lateral_malleolus", "medial_malleolus"),
-    "thigh": ("greater_trochanter", "lateral_thigh", "lateral_epicondyle", "medial_epicondyle"),
-    "pelvis": ("mid_psis", "asis_right", "asis_left"),
-}
-
-
-def toolbox_marker_labels(segment: str, count: int) -> tuple[str, ...]:
-    """Labels of a toolbox segment's markers: the known names when the count matches,
-    otherwise ``segment_1``, ``segment_2`` …"""
-    names = TOOLBOX_MARKER_NAMES.get(segment, ())
-    if len(names) == count:
-        return tuple(f"{segment}.{n}" for n in names)
-    return tuple(f"{segment}.{k + 1}" for k in range(count))
 
 
 def _alignment(
@@ -338,10 +325,13 @@ def with_ankle_offset(subject: SubjectModel, offset_m: NDArray[np.float64]) -> S
     return replace(subject, model=model)
 
 
-def _joint_parameters(ankle_points: str, segments: dict[str, SegmentGeometry]) -> JointParameters:
-    """METHOD.md §3's joint constants, with the ankle points placed as ``ankle_points`` says."""
+def _joint_parameters(ankle_points: str, segments: dict[str, SegmentGeometry],
+                      base: JointParameters | None = None) -> JointParameters:
+    """The joint constants (``base``, default METHOD.md §3's) with the ankle points placed as
+    ``ankle_points`` says."""
     offset = ankle_points_offset(ankle_points, segments["shank"].length_m)
-    return replace(JointParameters(), ankle_points_offset_m=(float(offset[0]), float(offset[1]), float(offset[2])))
+    return replace(base or JointParameters(),
+                   ankle_points_offset_m=(float(offset[0]), float(offset[1]), float(offset[2])))
 
 
 def build_subject_model_from_toolbox(
@@ -350,13 +340,16 @@ def build_subject_model_from_toolbox(
     ankle: AnkleModel = "parallel",
     sex: str | None = None,
     joint_alignment: JointAlignment = "none",
+    joint_parameters: JointParameters | None = None,
     ankle_points: AnklePoints = "method",
 ) -> tuple[SubjectModel, MarkerFrames]:
     """Build the model from a trial in the authors' toolbox format (right limb).
 
     Segment parameters come from the file's Q (trial means), marker coordinates from
     the markers' positions in the Q basis (trial means), the hip centre from the
-    thigh's rP in the pelvis basis.
+    thigh's rP in the pelvis basis. Each marker's landmark role comes from where it
+    sits in its segment (:func:`~musclecontrib.model.toolbox_markers.toolbox_marker_roles`),
+    not from its column in the file; its label is ``"<segment>.<role>"``.
     """
     missing = [name for name in BUILT_SEGMENTS if name not in trial.segment_q]
     if missing:
@@ -370,15 +363,16 @@ def build_subject_model_from_toolbox(
         group = trial.segment_markers_m.get(segment)
         if group is None or group.shape[1] == 0:
             continue
-        labels = toolbox_marker_labels(segment, group.shape[1])
-        markers[segment] = [
-            (label, mean_n_from_positions(trial.segment_q[segment], group[:, k], label=f"{trial.source}: {label}"))
-            for k, label in enumerate(labels)
+        n = [
+            mean_n_from_positions(trial.segment_q[segment], group[:, k], label=f"{trial.source}: {segment} marker {k + 1}")
+            for k in range(group.shape[1])
         ]
+        roles = toolbox_marker_roles(segment, np.stack(n), segments[segment])
+        markers[segment] = [(f"{segment}.{role}", nk) for role, nk in zip(roles, n)]
     hip_n = mean_n_from_positions(trial.segment_q["pelvis"], trial.segment_q["thigh"][:, 3:6], label="hip centre")
     model = LowerLimbModel.build(
         segments, hip_n, markers, ankle=ankle, alignment=_alignment(joint_alignment, trial.segment_q, segments),
-        parameters=_joint_parameters(ankle_points, segments),
+        parameters=_joint_parameters(ankle_points, segments, joint_parameters),
     )
     by_label = {
         label: trial.segment_markers_m[segment][:, k]
