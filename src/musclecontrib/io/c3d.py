@@ -496,8 +496,8 @@ def _walk_parameters(
             known = groups.get(-gid)
             if known is not None and known != name:
                 raise corrupt(f"group id {-gid} names both {known} and {name}", pos)
-            if name in groups.values() and known is None:
-                raise corrupt(f"group {name} is defined twice", pos)
+            # A group name defined twice under two ids (Vicon writes PROCESSING twice in
+            # some files): ezc3d merges them, so do we (parameters are keyed by name).
             groups[-gid] = name
         if next_pos is None:
             break
