@@ -1060,7 +1060,11 @@ def _events(c3d: Any, point_rate: float, first_frame: int) -> tuple[Event, ...]:
     if not labels or times is None or isinstance(times, list):
         return ()
     times = np.asarray(times, dtype=float)
-    if times.ndim == 1:
+    if times.ndim == 1 and times.size == 2 * len(labels) and len(labels) > 1:
+        # TIMES (2, n) handed over flattened (ezc3d does for some Vicon files): the
+        # (minutes, seconds) pairs follow each other.
+        seconds = times[0::2] * 60.0 + times[1::2]
+    elif times.ndim == 1:
         seconds = times
     elif times.ndim == 2 and times.shape[0] >= 2:
         seconds = times[0] * 60.0 + times[1]  # (minutes, seconds) per event
