@@ -32,8 +32,11 @@ def test_default_protocol_has_the_ior_labels() -> None:
     assert "ior" in available_protocols()
     right = protocol.required_labels("right")
     assert right[:4] == ("R_IAS", "L_IAS", "R_IPS", "L_IPS")
-    for label in ("R_FTC", "R_FLE", "R_FME", "R_FAX", "R_TTC", "R_FAL", "R_TAM", "R_FCC", "R_FM1", "R_FM2", "R_FM5"):
+    for label in ("R_FTC", "R_FLE", "R_FME", "R_FAX", "R_TTC", "R_FAL", "R_TAM", "R_FCC", "R_FM1", "R_FM5"):
         assert label in right
+    assert "R_FM2" not in right  # optional: the forefoot is built from FM1 and FM5
+    assert "R_FM2" in protocol.segment_markers("foot", "right")
+    assert "first and fifth" in protocol.substitute("foot", "second_metatarsal_head")
     left = protocol.required_labels("left")
     assert "L_FLE" in left and "R_FLE" not in left
     assert protocol.label("foot", "calcaneus", "left") == "L_FCC"

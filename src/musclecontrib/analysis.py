@@ -265,6 +265,18 @@ def _finite_round(value: float, digits: int) -> float | None:
     return round(value, digits) if np.isfinite(value) else None
 
 
+def _landmark_summary(output: KinematicsOutput) -> dict[str, Any] | None:
+    """The landmark report with each reconstructed segment's fit residual per frame (mm)."""
+    if output.landmarks is None:
+        return None
+    data = output.landmarks.summary()
+    for entry, fit in zip(data["reconstructed_from_static"], output.landmarks.reconstructed):
+        entry["residual_mm_per_frame"] = [
+            None if not np.isfinite(v) else round(1000.0 * float(v), 3) for v in fit.residual_m
+        ]
+    return data
+
+
 def kinematics_summary(output: KinematicsOutput) -> dict[str, Any]:
     """JSON-ready report of the kinematics stage (``musclecontrib kinematics``).
 
@@ -324,6 +336,7 @@ def kinematics_summary(output: KinematicsOutput) -> dict[str, Any]:
         },
         "segment_lengths_m": {k: round(v, 5) for k, v in output.subject.segment_lengths_m.items()},
         "marker_spikes": None if output.spikes is None else [s.to_dict() for s in output.spikes.spikes],
+        "landmarks": _landmark_summary(output),
         "cycles": cycles,
         "settings": output.settings.to_dict(),
     }

@@ -49,7 +49,7 @@ TrialArg = typer.Argument(..., help="Trial file: .c3d, or the authors' toolbox .
 MassOpt = typer.Option(None, "--mass", help="Body mass, kg (overrides the file).")
 HeightOpt = typer.Option(None, "--height", help="Standing height, m (overrides the file).")
 MapOpt = typer.Option(None, "--marker-map", help="CSV or JSON file renaming the file's marker labels to the protocol's.")
-ProtocolOpt = typer.Option("ior", "--protocol", help="Marker protocol: a packaged name or a JSON file.")
+ProtocolOpt = typer.Option("ior", "--protocol", help="Marker protocol: a packaged name (ior, plug-in-gait) or a JSON file.")
 EmgOpt = typer.Option(None, "--emg", help="EMG envelopes (.mat) of a toolbox-format trial.")
 EmgMapOpt = typer.Option(
     None, "--emg-map",
@@ -57,13 +57,23 @@ EmgMapOpt = typer.Option(
     "labels matched case-insensitively without an R_/L_ prefix); default: the packaged table.",
 )
 JsonOpt = typer.Option(False, "--json", help="Print JSON instead of a table.")
+SexOpt = typer.Option(None, "--sex", help="Subject's sex, male or female (overrides the file; selects the inertial parameters).")
+LegLengthOpt = typer.Option(None, "--leg-length", help="Plug-in-Gait: leg length of both sides, m (overrides PROCESSING LLegLength/RLegLength).")
+KneeWidthOpt = typer.Option(None, "--knee-width", help="Plug-in-Gait: knee width of both sides, m (overrides PROCESSING LKneeWidth/RKneeWidth).")
+AnkleWidthOpt = typer.Option(None, "--ankle-width", help="Plug-in-Gait: ankle width of both sides, m (overrides PROCESSING LAnkleWidth/RAnkleWidth).")
 
 
-def _load(trial: Path, mass: Optional[float], height: Optional[float], marker_map: Optional[Path], emg: Optional[Path] = None):
+def _load(
+    trial: Path, mass: Optional[float], height: Optional[float], marker_map: Optional[Path],
+    emg: Optional[Path] = None, sex: Optional[str] = None,
+):
     from musclecontrib.io import read_trial
     from musclecontrib.protocol import read_label_mapping, rename_markers
 
     options: dict[str, Any] = {"mass_kg": mass, "height_m": height}
+    if sex is not None:
+        _check_choice(sex, ("male", "female"), "--sex")
+        options["sex"] = sex
     if emg is not None:
         options["emg_path"] = emg
     loaded = read_trial(trial, **options)
@@ -174,18 +184,25 @@ def kinematics(
     height: Optional[float] = HeightOpt,
     marker_map: Optional[Path] = MapOpt,
     protocol: str = ProtocolOpt,
+    sex: Optional[str] = SexOpt,
+    leg_length: Optional[float] = LegLengthOpt,
+    knee_width: Optional[float] = KneeWidthOpt,
+    ankle_width: Optional[float] = AnkleWidthOpt,
 ) -> None:
     """Build the subject model and solve the multibody kinematics optimisation."""
     from musclecontrib.pipeline import KinematicsSettings, kinematics_summary, run_kinematics
+    from musclecontrib.protocol import load_protocol
 
     _check_choice(side, ("right", "left"), "--side")
     _check_choice(ankle, ("parallel", "universal"), "--ankle")
     _check_choice(joint_alignment, ("none", "estimated"), "--joint-alignment")
-    walk = _load(trial, mass, height, marker_map)
+    load_protocol(protocol)
+    walk = _load(trial, mass, height, marker_map, sex=sex)
     static_trial = _load(static, None, None, marker_map) if static is not None else None
     settings = KinematicsSettings(
         side=side, ankle=ankle, protocol=protocol, joint_alignment=joint_alignment,  # type: ignore[arg-type]
         knee_contact_points=_knee_contact(knee_contact_points),
+        leg_length_m=leg_length, knee_width_m=knee_width, ankle_width_m=ankle_width,
     )
     summary = kinematics_summary(run_kinematics(walk, static=static_trial, settings=settings))
     if json_output:
@@ -222,6 +239,7 @@ def _analysis_settings(
     reaction_weight: float, reaction_columns: str, emg_map: Optional[Path] = None,
     contribution_metric: str = "subject_length",
     knee_contact_points: Optional[Path] = None,
+    measurements: tuple[Optional[float], Optional[float], Optional[float]] = (None, None, None),
 ) -> Any:
     """The AnalysisSettings of ``analyse`` and ``batch`` from their options (checked)."""
     from musclecontrib.analysis import load_emg_mapping
@@ -244,6 +262,7 @@ def _analysis_settings(
         kinematics=KinematicsSettings(
             side=side, ankle=ankle, protocol=protocol, joint_alignment=joint_alignment,  # type: ignore[arg-type]
             knee_contact_points=_knee_contact(knee_contact_points),
+            leg_length_m=measurements[0], knee_width_m=measurements[1], ankle_width_m=measurements[2],
         ),
         optimisation=OptimisationSettings(solver=solver),  # type: ignore[arg-type]
         geometry=model,
@@ -331,11 +350,19 @@ def analyse(
     figures: bool = typer.Option(False, "--figures", help="Also write the paper-style figures to DIR/figures/*.png."),
     report: bool = typer.Option(False, "--report", help="Also write the self-contained HTML report DIR/report.html (implies --figures)."),
     json_output: bool = JsonOpt,
+    sex: Optional[str] = SexOpt,
+    leg_length: Optional[float] = LegLengthOpt,
+    knee_width: Optional[float] = KneeWidthOpt,
+    ankle_width: Optional[float] = AnkleWidthOpt,
 ) -> None:
     """Estimate musculo-tendon, joint contact, ligament and bone forces and each muscle's contributions; write DIR/results.nc and DIR/summary.json."""
+    from musclecontrib.protocol import load_protocol
+
+    load_protocol(protocol)
     settings = _analysis_settings(side, ankle, protocol, joint_alignment, solver, model, reaction_weight,
-                                  reaction_columns, emg_map, contribution_metric, knee_contact_points)
-    walk = _load(trial, mass, height, marker_map, emg)
+                                  reaction_columns, emg_map, contribution_metric, knee_contact_points,
+                                  measurements=(leg_length, knee_width, ankle_width))
+    walk = _load(trial, mass, height, marker_map, emg, sex=sex)
     static_trial = _load(static, None, None, marker_map) if static is not None else None
     data = _run_analysis(walk, static_trial, settings, out, show_progress=not json_output, figures=figures or report)
     written = [out / "results.nc", out / "summary.json"]
@@ -393,6 +420,9 @@ def batch(
     emg_map: Optional[Path] = EmgMapOpt,
     protocol: str = ProtocolOpt,
     json_output: bool = JsonOpt,
+    leg_length: Optional[float] = LegLengthOpt,
+    knee_width: Optional[float] = KneeWidthOpt,
+    ankle_width: Optional[float] = AnkleWidthOpt,
 ) -> None:
     """Analyse many trials on Dask, each as analyse would (with its static trial and the marker map): one folder per trial, resumable, failures recorded; a group summary.
 
@@ -411,7 +441,8 @@ def batch(
     if Path(protocol).suffix == ".json" and Path(protocol).exists():
         protocol = str(Path(protocol).absolute())  # the workers may run elsewhere
     settings = _analysis_settings(side, ankle, protocol, joint_alignment, solver, model, reaction_weight,
-                                  reaction_columns, emg_map, contribution_metric, knee_contact_points)
+                                  reaction_columns, emg_map, contribution_metric, knee_contact_points,
+                                  measurements=(leg_length, knee_width, ankle_width))
     if marker_map is not None and not marker_map.exists():
         raise MuscleContribError(f"--marker-map {marker_map}: no such file")
     paths = sorted(Path(p) for p in glob.glob(pattern, recursive=True) if Path(p).suffix.lower() in (".c3d", ".mat"))

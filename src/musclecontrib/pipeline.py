@@ -28,10 +28,11 @@ from musclecontrib.model.subject import (
     SubjectModel,
     build_subject_model,
     build_subject_model_from_toolbox,
+    right_limb,
 )
+from musclecontrib.model.marker_set import complete_trial
 from musclecontrib.optimisation import build_problem, solve_problem
-from musclecontrib.preprocess import as_right_limb
-from musclecontrib.protocol import Protocol, load_protocol
+from musclecontrib.protocol import Protocol, SubjectMeasurements, load_protocol, subject_measurements
 from musclecontrib.settings import AnalysisSettings
 from musclecontrib.signals import (
     Cycle,
@@ -143,13 +144,26 @@ def _protocol(settings: KinematicsSettings) -> Protocol:
     return load_protocol(settings.protocol)
 
 
+def _foot_labels(trial: Trial, protocol: Protocol) -> dict[str, list[str]]:
+    """The protocol's foot markers of each side that the trial has."""
+    return {side: protocol.foot_labels(trial, side) for side in ("right", "left")}  # type: ignore[arg-type]
+
+
 def _cycles(trial: Trial, protocol: Protocol) -> list[Cycle]:
-    foot = {
-        side: [protocol.label("foot", role, side) for role in protocol.landmarks["foot"]]  # type: ignore[arg-type]
-        for side in ("right", "left")
-    }
-    pelvis = list(protocol.segment_labels("pelvis", "right").values())
-    return gait_cycles(trial, "right", foot_marker_labels=foot, pelvis_marker_labels=pelvis)
+    return gait_cycles(
+        trial, "right", foot_marker_labels=_foot_labels(trial, protocol), pelvis_marker_labels=protocol.pelvis_labels(trial)
+    )
+
+
+def _measurements(
+    walk: Trial, static: Trial | None, protocol: Protocol, settings: KinematicsSettings
+) -> SubjectMeasurements | None:
+    if protocol.kind != "plug-in-gait":
+        return None
+    return subject_measurements(
+        walk, static=static, leg_length_m=settings.leg_length_m, knee_width_m=settings.knee_width_m,
+        ankle_width_m=settings.ankle_width_m,
+    )
 
 
 def run_kinematics(
@@ -183,8 +197,10 @@ def run_kinematics(
         cycles = cycles_from_events(walk, "right")
     else:
         protocol = _protocol(settings)
-        prepared, spikes = prepare_markers_with_report(walk, settings)
-        prepared_static = prepare_static(static, settings) if static is not None else None
+        measurements = _measurements(walk, static, protocol, settings)
+        prepared, spikes = prepare_markers_with_report(protocol.select(walk), settings)
+        prepared_static = prepare_static(protocol.select(static), settings) if static is not None else None
+        prepared, landmarks = complete_trial(prepared, prepared_static, protocol, settings.side, measurements)
         subject, frames = build_subject_model(
             prepared,
             side=settings.side,
@@ -193,10 +209,11 @@ def run_kinematics(
             ankle=settings.ankle,
             joint_alignment=settings.joint_alignment,
             joint_parameters=settings.joint_parameters(),
+            measurements=measurements,
         )
-        trial = as_right_limb(prepared, settings.side)
+        trial = right_limb(prepared, settings.side, protocol)
         cycles = _cycles(trial, protocol)
-    return replace(_solve(trial, subject, frames, cycles, settings), spikes=spikes)
+    return replace(_solve(trial, subject, frames, cycles, settings), spikes=spikes, landmarks=landmarks)
 
 
 def prepare_static(static: Trial, settings: KinematicsSettings) -> Trial:
@@ -277,10 +294,7 @@ def foot_wrench(trial: Trial, protocol: Protocol | None) -> tuple[NDArray[np.flo
         from musclecontrib.signals import plate_contacts
 
         assert protocol is not None
-        foot = {
-            side: [protocol.label("foot", role, side) for role in protocol.landmarks["foot"]]  # type: ignore[arg-type]
-            for side in ("right", "left")
-        }
+        foot = _foot_labels(trial, protocol)
         spans = [
             (c.plate_index, c.start_frame, c.end_frame)
             for c in plate_contacts(trial, foot_marker_labels=foot)

@@ -15,16 +15,21 @@ import numpy as np
 from musclecontrib.trial import ForcePlate, Side, Trial
 
 
-def mediolateral_axis(trial: Trial) -> np.ndarray:
+#: Side prefixes of the marker labels (right, left) of the default protocol.
+DEFAULT_SIDE_PREFIXES: tuple[str, str] = ("R_", "L_")
+
+
+def mediolateral_axis(trial: Trial, asis_labels: tuple[str, str] = ("R_IAS", "L_IAS")) -> np.ndarray:
     """The horizontal lab axis (a unit basis vector) closest to the pelvis's left-right line.
 
-    Uses the anterior iliac spines when present, else the lab axis that is neither
-    vertical nor the main direction of travel of the markers.
+    Uses the anterior iliac spines ``asis_labels`` (right, left) when present, else the
+    lab axis that is neither vertical nor the main direction of travel of the markers.
     """
     vertical = np.asarray(trial.vertical, dtype=float)
     candidates = [np.eye(3)[i] for i in range(3) if abs(vertical[i]) < 0.5]
-    if trial.has_marker("R_IAS") and trial.has_marker("L_IAS"):
-        across = np.nanmean(trial.marker("R_IAS") - trial.marker("L_IAS"), axis=0)
+    right, left = asis_labels
+    if trial.has_marker(right) and trial.has_marker(left) and np.isfinite(trial.marker(right) - trial.marker(left)).any():
+        across = np.nanmean(trial.marker(right) - trial.marker(left), axis=0)
     else:
         travel = np.nanmean(np.diff(np.nanmean(trial.markers_m, axis=1), axis=0), axis=0)
         across = np.cross(vertical, travel)
@@ -32,23 +37,30 @@ def mediolateral_axis(trial: Trial) -> np.ndarray:
     return candidates[int(np.argmax(scores))]
 
 
-def _swap_side_label(label: str) -> str:
-    if label.startswith("R_"):
-        return "L_" + label[2:]
-    if label.startswith("L_"):
-        return "R_" + label[2:]
+def _swap_side_label(label: str, prefixes: tuple[str, str] = DEFAULT_SIDE_PREFIXES) -> str:
+    right, left = prefixes
+    if label.startswith(right):
+        return left + label[len(right):]
+    if label.startswith(left):
+        return right + label[len(left):]
     return label
 
 
-def mirror_trial(trial: Trial) -> Trial:
+def mirror_trial(
+    trial: Trial,
+    side_prefixes: tuple[str, str] = DEFAULT_SIDE_PREFIXES,
+    asis_labels: tuple[str, str] = ("R_IAS", "L_IAS"),
+) -> Trial:
     """Mirror a trial through the lab's sagittal plane and swap left/right labels.
 
     Positions and forces are reflected (``S·x``), moments as pseudo-vectors
     (``−S·M``), with ``S`` the reflection of the mediolateral lab axis
     (:func:`mediolateral_axis`). Events and EMG labels swap sides. Body-fixed data of
     the toolbox format (``segment_q``) are not mirrored: that format is right-limb only.
+    ``side_prefixes`` are the protocol's label prefixes (``("R", "L")`` for
+    Plug-in-Gait: ``RKNE`` ↔ ``LKNE``); ``asis_labels`` its anterior iliac spines.
     """
-    axis = mediolateral_axis(trial)
+    axis = mediolateral_axis(trial, asis_labels)
     reflection = np.eye(3) - 2.0 * np.outer(axis, axis)
     plates = tuple(
         ForcePlate(
@@ -67,15 +79,21 @@ def mirror_trial(trial: Trial) -> Trial:
     leg_length = {("left" if k == "right" else "right"): v for k, v in trial.subject.leg_length_m.items()}
     return replace(
         trial,
-        marker_labels=tuple(_swap_side_label(label) for label in trial.marker_labels),
+        marker_labels=tuple(_swap_side_label(label, side_prefixes) for label in trial.marker_labels),
         markers_m=trial.markers_m @ reflection.T,
         plates=plates,
         events=events,
-        emg_labels=tuple(_swap_side_label(label) for label in trial.emg_labels),
+        emg_labels=tuple(_swap_side_label(label, DEFAULT_SIDE_PREFIXES) for label in trial.emg_labels),
         subject=replace(trial.subject, leg_length_m=leg_length),
     )
 
 
-def as_right_limb(trial: Trial, side: Side) -> Trial:
-    """The trial seen so that the requested limb is a right limb (mirrored for ``"left"``)."""
-    return trial if side == "right" else mirror_trial(trial)
+def as_right_limb(
+    trial: Trial,
+    side: Side,
+    side_prefixes: tuple[str, str] = DEFAULT_SIDE_PREFIXES,
+    asis_labels: tuple[str, str] = ("R_IAS", "L_IAS"),
+) -> Trial:
+    """The trial seen so that the requested limb is a right limb (mirrored for ``"left"``;
+    arguments of :func:`mirror_trial`)."""
+    return trial if side == "right" else mirror_trial(trial, side_prefixes, asis_labels)

@@ -278,6 +278,7 @@ def summary(out: DynamicsOutput, ds: xr.Dataset, settings: AnalysisSettings, *, 
             "max_constraint_residual": kin_summary["max_constraint_residual"],
             "marker_rms_mm": kin_summary["marker_rms_mm"]["mean"],
             "marker_spikes": kin_summary.get("marker_spikes"),
+            "landmarks": kin.landmarks.summary() if kin.landmarks is not None else None,
         },
         "qp": {
             "solver": result.settings.solver,

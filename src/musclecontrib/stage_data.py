@@ -21,6 +21,7 @@ from musclecontrib.model.joints import AnkleModel, JointParameters
 from musclecontrib.model.knee_contact import knee_contact_parameters
 from musclecontrib.model.subject import JointAlignment, SubjectModel
 from musclecontrib.optimisation import StaticResult
+from musclecontrib.reconstruction import LandmarkReport
 from musclecontrib.signals import (
     DEFAULT_MAX_SPIKE_S,
     DEFAULT_SPIKE_NOISE_FACTOR,
@@ -80,6 +81,9 @@ class KinematicsSettings:
     knee_contact_points
         JSON file of subject-specific tibiofemoral contact points and condyle centres
         (:mod:`musclecontrib.model.knee_contact`); None: METHOD.md §3's.
+    leg_length_m, knee_width_m, ankle_width_m
+        Subject measurements of a Plug-in-Gait protocol (both sides), m; None reads them
+        from the trial (PROCESSING); :func:`musclecontrib.protocol.subject_measurements`.
     """
 
     side: Side = "right"
@@ -97,6 +101,9 @@ class KinematicsSettings:
     protocol: str = "ior"
     joint_alignment: JointAlignment = "none"
     knee_contact_points: str | None = None
+    leg_length_m: float | None = None
+    knee_width_m: float | None = None
+    ankle_width_m: float | None = None
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready settings."""
@@ -138,6 +145,10 @@ class KinematicsOutput:
     spikes
         The marker spikes removed before gap filling (frames of the trial as read),
         or None when not searched (``despike=False``, or the toolbox format).
+    landmarks
+        Landmarks reconstructed from the static trial (with the rigid-fit residual per
+        segment and frame), optional landmarks absent and their substitutes, the
+        subject measurements used; None for the toolbox format.
     """
 
     trial: Trial
@@ -151,6 +162,7 @@ class KinematicsOutput:
     knee_translation_m: NDArray[np.float64]
     settings: KinematicsSettings = field(default_factory=KinematicsSettings)
     spikes: SpikeReport | None = None
+    landmarks: LandmarkReport | None = None
 
 
 @dataclass(frozen=True, eq=False)

@@ -21,20 +21,20 @@ natural coordinates that start the kinematics optimisation.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Literal
 
 import numpy as np
 from numpy.typing import NDArray
 
 from musclecontrib.errors import MissingSubjectDataError, ModelError
-from musclecontrib.model import landmarks
+from musclecontrib.model import marker_set
 from musclecontrib.model.inertia import SegmentInertia, segment_inertia
 from musclecontrib.model.joints import AnkleModel, JointParameters, LowerLimbModel, joint_alignment_from_q
 from musclecontrib.model.segments import SegmentGeometry, mean_n_from_positions
 from musclecontrib.model.toolbox_markers import toolbox_marker_roles
 from musclecontrib.preprocess import as_right_limb
-from musclecontrib.protocol import Protocol, load_protocol
+from musclecontrib.protocol import Protocol, SubjectMeasurements, load_protocol, subject_measurements
 from musclecontrib.trial import Side, Trial
 
 #: Joint alignment choices. METHOD.md §3 gives the knee constants at a reference pose
@@ -76,6 +76,9 @@ class SubjectModel:
         ``{marker label: (segment, role)}``: which anatomical landmark each model marker
         is (roles as in the protocol files: ``"lateral_epicondyle"``, ``"asis_right"``…;
         toolbox markers that are not landmarks have roles like ``"lateral_thigh"``).
+    virtual_landmarks_n
+        ``{segment: {role: n (3,)}}`` landmarks the protocol does not mark but builds
+        (Plug-in-Gait's epicondyles and malleoli at ± half the measured widths).
     """
 
     model: LowerLimbModel
@@ -86,10 +89,12 @@ class SubjectModel:
     leg_length_m: float | None
     source: str
     landmark_roles: dict[str, tuple[str, str]]
+    virtual_landmarks_n: dict[str, dict[str, NDArray[np.float64]]] = field(default_factory=dict)
 
     def landmark_n(self, segment: str) -> dict[str, NDArray[np.float64]]:
-        """``{role: n-coordinates (3,)}`` of the model markers on one segment."""
-        out = {}
+        """``{role: n-coordinates (3,)}`` of the model markers on one segment, and of its
+        virtual landmarks (not tracked: Plug-in-Gait's epicondyles and malleoli)."""
+        out = {role: np.asarray(n, dtype=float) for role, n in self.virtual_landmarks_n.get(segment, {}).items()}
         for spec in self.model.markers:
             place = self.landmark_roles.get(spec.label)
             if place is not None and place[0] == segment:
@@ -120,49 +125,28 @@ class MarkerFrames:
     markers_m: NDArray[np.float64]
 
 
-def _protocol_markers(trial: Trial, protocol: Protocol) -> dict[str, dict[str, NDArray[np.float64]]]:
-    """``{segment: {label: (n, 3)}}`` of a right-limb trial (checks every label exists)."""
-    protocol.check(trial, "right")
-    return {
-        segment: {label: trial.marker(label) for label in protocol.segment_labels(segment, "right").values()}
-        for segment in ("pelvis", "thigh", "shank", "foot")
-    }
+def right_limb(trial: Trial, side: Side, protocol: Protocol) -> Trial:
+    """The trial as a right limb, mirrored with the protocol's side prefixes for ``"left"``."""
+    prefixes = (protocol.side_prefix["right"], protocol.side_prefix["left"])
+    asis = (protocol.label("pelvis", "asis_right", "right"), protocol.label("pelvis", "asis_left", "right"))
+    return as_right_limb(trial, side, prefixes, asis)
 
 
-def marker_built_q(trial: Trial, protocol: Protocol) -> dict[str, NDArray[np.float64]]:
+def marker_built_q(
+    trial: Trial,
+    protocol: Protocol,
+    measurements: SubjectMeasurements | None = None,
+    asis_distance_m: float | None = None,
+) -> dict[str, NDArray[np.float64]]:
     """Natural coordinates of foot, shank, thigh and pelvis built from a right-limb trial's
     markers, each ``(n_frames, 12)`` (NaN where a needed marker is missing).
 
-    The hip centres follow Harrington et al. (2007) with the pelvic width and depth of
-    each frame.
+    For an anatomical-landmark protocol the hip centres follow Harrington et al. (2007)
+    with the pelvic width and depth of each frame; for Plug-in-Gait the joint centres
+    follow the Conventional Gait Model rules (:mod:`musclecontrib.model.plug_in_gait`;
+    ``measurements`` and ``asis_distance_m`` then required).
     """
-    m = _protocol_markers(trial, protocol)
-    pel = protocol.segment_labels("pelvis", "right")
-    spines = (
-        m["pelvis"][pel["asis_right"]],
-        m["pelvis"][pel["asis_left"]],
-        m["pelvis"][pel["psis_right"]],
-        m["pelvis"][pel["psis_left"]],
-    )
-    try:
-        hip_r = landmarks.hip_joint_centre_harrington(*spines, side="right")
-    except ModelError as error:
-        labels = ", ".join(pel[k] for k in ("asis_right", "asis_left", "psis_right", "psis_left"))
-        raise ModelError(f"{trial.source}: {error} (markers {labels})") from None
-    hip_l = landmarks.hip_joint_centre_harrington(*spines, side="left")
-    thigh_l = protocol.segment_labels("thigh", "right")
-    shank_l = protocol.segment_labels("shank", "right")
-    foot_l = protocol.segment_labels("foot", "right")
-    thigh = landmarks.thigh_q(hip_r, m["thigh"][thigh_l["lateral_epicondyle"]], m["thigh"][thigh_l["medial_epicondyle"]])
-    shank = landmarks.shank_q(thigh[:, 6:9], m["shank"][shank_l["lateral_malleolus"]], m["shank"][shank_l["medial_malleolus"]])
-    foot = landmarks.foot_q(
-        shank[:, 6:9],
-        m["foot"][foot_l["calcaneus"]],
-        m["foot"][foot_l["first_metatarsal_head"]],
-        m["foot"][foot_l["fifth_metatarsal_head"]],
-    )
-    pelvis = landmarks.pelvis_q(*spines, hip_r, hip_l)
-    return {"foot": foot, "shank": shank, "thigh": thigh, "pelvis": pelvis}
+    return marker_set.built_q(marker_set.segment_landmarks(trial, protocol, measurements, asis_distance_m))
 
 
 def _inertia(sex: str, mass_kg: float, segments: dict[str, SegmentGeometry]) -> dict[str, SegmentInertia]:
@@ -194,6 +178,7 @@ def build_subject_model(
     sex: str | None = None,
     joint_alignment: JointAlignment = "none",
     joint_parameters: JointParameters | None = None,
+    measurements: SubjectMeasurements | None = None,
 ) -> tuple[SubjectModel, MarkerFrames]:
     """Build the subject model from labelled markers, and the walking trial's MKO inputs.
 
@@ -218,6 +203,13 @@ def build_subject_model(
     joint_parameters
         Joint constants (default METHOD.md §3), e.g. with subject-specific tibiofemoral
         contact points (:func:`musclecontrib.model.knee_contact.knee_contact_parameters`).
+    measurements
+        Subject measurements of a Plug-in-Gait protocol (original sides); None reads
+        them from the trials (:func:`musclecontrib.protocol.subject_measurements`).
+
+    The model tracks the protocol's markers present in both trials (an absent optional
+    landmark is left out); landmarks missing from the walking trial are reconstructed
+    upstream (:func:`musclecontrib.model.marker_set.complete_trial`).
 
     Returns
     -------
@@ -234,9 +226,18 @@ def build_subject_model(
     protocol = protocol or load_protocol()
     mass = walk.subject.require_mass(walk.source)
     chosen_sex = _sex(walk, sex)
-    right_walk = as_right_limb(walk, side)
-    reference = as_right_limb(static, side) if static is not None else right_walk
-    ref_q = marker_built_q(reference, protocol)
+    if protocol.kind == "plug-in-gait" and measurements is None:
+        measurements = subject_measurements(walk, static=static)
+    right_measurements = None
+    if measurements is not None:
+        right_measurements = measurements if side == "right" else measurements.mirrored()
+    right_walk = right_limb(walk, side, protocol)
+    reference = right_limb(static, side, protocol) if static is not None else right_walk
+    asis_distance = (
+        marker_set.inter_asis_m(reference, protocol, right_measurements) if protocol.kind == "plug-in-gait" else None
+    )
+    ref_marks = marker_set.segment_landmarks(reference, protocol, right_measurements, asis_distance)
+    ref_q = marker_set.built_q(ref_marks)
 
     segments: dict[str, SegmentGeometry] = {}
     for name in BUILT_SEGMENTS:
@@ -250,19 +251,30 @@ def build_subject_model(
             raise ModelError(f"{reference.source}: the {name} cannot be built from the markers in any frame{because}")
         segments[name] = SegmentGeometry.from_q(q[good], name=name)
 
+    tracked = marker_set.model_markers(protocol, reference, right_walk)
     markers: dict[str, list[tuple[str, NDArray[np.float64]]]] = {}
     for segment in ("pelvis", "thigh", "shank", "foot"):
         markers[segment] = [
             (label, mean_n_from_positions(ref_q[segment], reference.marker(label), label=f"{reference.source}: {label}"))
-            for label in protocol.segment_labels(segment, "right").values()
+            for label in tracked[segment]
         ]
+    virtual = {
+        segment: {
+            role: mean_n_from_positions(ref_q[segment], position, label=f"{reference.source}: virtual {role}")
+            for role, position in roles.items()
+        }
+        for segment, roles in ref_marks.virtual.items()
+    }
     hip_n = mean_n_from_positions(ref_q["pelvis"], ref_q["thigh"][:, 3:6], label=f"{reference.source}: hip centre")
     model = LowerLimbModel.build(
         segments, hip_n, markers, ankle=ankle, parameters=joint_parameters,
         alignment=_alignment(joint_alignment, ref_q, segments),
     )
 
-    walk_q = marker_built_q(right_walk, protocol) if reference is not right_walk else ref_q
+    if reference is not right_walk:
+        walk_q = marker_set.built_q(marker_set.segment_landmarks(right_walk, protocol, right_measurements, asis_distance))
+    else:
+        walk_q = ref_q
     marker_array = np.stack([right_walk.marker(label) for label in model.marker_labels], axis=1)
     what = f"{walk.source}" + (f" with static {static.source}" if static is not None else "")
     subject = SubjectModel(
@@ -273,11 +285,8 @@ def build_subject_model(
         inertia=_inertia(chosen_sex, mass, model.segments),
         leg_length_m=walk.subject.leg_length_m.get(side),
         source=what,
-        landmark_roles={
-            label: (segment, role)
-            for segment in ("pelvis", "thigh", "shank", "foot")
-            for role, label in protocol.segment_labels(segment, "right").items()
-        },
+        landmark_roles={label: place for segment in tracked.values() for label, place in segment.items()},
+        virtual_landmarks_n=virtual,
     )
     return subject, MarkerFrames(segment_q=walk_q, markers_m=marker_array)
 

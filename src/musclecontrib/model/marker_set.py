@@ -1,0 +1,297 @@
+"""From a protocol's markers to the model's landmarks, joint centres and natural
+coordinates (METHOD.md §2), for every kind of protocol.
+
+- :func:`complete_trial`: the walking trial's missing landmarks reconstructed from the
+  static trial (:mod:`musclecontrib.reconstruction`), optional landmarks that are
+  absent noted with their substitute, alternative markers noted;
+- :func:`segment_landmarks`: per frame, the iliac spines, both hip centres, the
+  epicondyles, the malleoli, the heel and the forefoot of a right (or mirrored) limb:
+  markers for an anatomical-landmark protocol (IOR: Harrington hip centre), joint
+  centres and virtual landmarks by the Conventional Gait Model rules for Plug-in-Gait
+  (:mod:`musclecontrib.model.plug_in_gait`);
+- :func:`built_q`: the natural coordinates of foot, shank, thigh and pelvis from them.
+
+Lab frame, metres; vectorised over frames.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from musclecontrib.errors import MissingMarkerError, MissingSubjectDataError, ModelError
+from musclecontrib.model import landmarks as lm
+from musclecontrib.model.plug_in_gait import foot_lateral_direction, pig_landmarks, davis_hip_centres
+from musclecontrib.protocol import MARKER_SEGMENTS, Protocol, SubjectMeasurements
+from musclecontrib.reconstruction import (
+    LandmarkReport,
+    SegmentReconstruction,
+    present_in,
+    reconstruct_segment,
+    with_markers_added,
+)
+from musclecontrib.trial import Side, Trial
+
+Array = NDArray[np.float64]
+
+#: Role given to an alternative marker in the model (SACR standing for both PSIS).
+ALTERNATIVE_ROLES: dict[str, str] = {"SACR": "sacrum"}
+
+
+def _pelvis_labels(trial: Trial, protocol: Protocol) -> dict[str, str]:
+    """``{role: label}`` of the four spines, an alternative marker where a spine is absent."""
+    out = {}
+    for role, label in protocol.segment_labels("pelvis", "right").items():
+        alternative = protocol.alternative_label("pelvis", role, "right")
+        if not present_in(trial, label) and alternative is not None and present_in(trial, alternative):
+            label = alternative
+        out[role] = label
+    return out
+
+
+def pelvis_spines(trial: Trial, protocol: Protocol) -> tuple[Array, Array, Array, Array]:
+    """ASIS right, ASIS left, PSIS right, PSIS left of the trial (lab sides), ``(n, 3)``."""
+    labels = _pelvis_labels(trial, protocol)
+    return tuple(trial.marker(labels[r]) for r in ("asis_right", "asis_left", "psis_right", "psis_left"))  # type: ignore[return-value]
+
+
+def inter_asis_m(reference: Trial, protocol: Protocol, measurements: SubjectMeasurements | None) -> float:
+    """ASIS distance for the Davis hip rule: measured, else the reference trial's mean, m."""
+    if measurements is not None and measurements.inter_asis_m is not None:
+        return measurements.inter_asis_m
+    ar, al, _, _ = pelvis_spines(reference, protocol)
+    distance = np.linalg.norm(ar - al, axis=1)
+    if not np.isfinite(distance).any():
+        raise ModelError(f"{reference.source}: no frame with both ASIS markers for the ASIS distance")
+    return float(np.nanmean(distance))
+
+
+def hip_centres(
+    trial: Trial, protocol: Protocol, measurements: SubjectMeasurements | None, asis_distance_m: float | None
+) -> tuple[Array, Array]:
+    """Right and left hip centres of the trial in the lab (sides as in the trial), m.
+
+    Harrington et al. (2007) for an anatomical-landmark protocol
+    (:func:`musclecontrib.model.landmarks.hip_joint_centre_harrington`, pelvic width
+    and depth per frame); Davis et al. (1991) for Plug-in-Gait.
+    """
+    spines = pelvis_spines(trial, protocol)
+    if protocol.kind == "plug-in-gait":
+        if measurements is None or asis_distance_m is None:
+            raise MissingSubjectDataError(f"{trial.source}: the Plug-in-Gait hip centre needs the subject measurements")
+        return davis_hip_centres(*spines, measurements, asis_distance_m)
+    try:
+        right = lm.hip_joint_centre_harrington(*spines, side="right")
+    except ModelError as error:
+        labels = ", ".join(_pelvis_labels(trial, protocol).values())
+        raise ModelError(f"{trial.source}: {error} (markers {labels})") from None
+    return right, lm.hip_joint_centre_harrington(*spines, side="left")
+
+
+def complete_trial(
+    walk: Trial,
+    static: Trial | None,
+    protocol: Protocol,
+    side: Side,
+    measurements: SubjectMeasurements | None = None,
+) -> tuple[Trial, LandmarkReport]:
+    """The walking trial with its missing landmarks reconstructed from the static trial.
+
+    A landmark of the protocol (pelvis and the analysed limb) that the walking trial
+    lacks (absent, or NaN in every frame) but the static trial has is carried by the
+    rigid motion of its segment's other points present in both trials: the segment's
+    other protocol markers (and its tracking markers), and for the thigh the hip centre,
+    computed from the (completed) pelvis. Required landmarks that can be neither found
+    nor reconstructed raise; absent optional ones are reported with their substitute.
+
+    Parameters
+    ----------
+    walk, static
+        The trials (original sides; markers prepared), static None when there is none.
+    protocol
+        The marker protocol.
+    side
+        The analysed limb.
+    measurements
+        Plug-in-Gait measurements (original sides), or None.
+
+    Returns
+    -------
+    Trial, LandmarkReport
+    """
+    reconstructed: list[SegmentReconstruction] = []
+    substitutes: list[dict[str, str]] = []
+    alternatives: list[dict[str, str]] = []
+    asis_distance = None
+    for segment in MARKER_SEGMENTS:
+        labels_side: Side = "right" if segment == "pelvis" else side
+        roles = protocol.segment_labels(segment, labels_side)
+        missing = [label for label in roles.values() if not present_in(walk, label)]
+        if static is not None:
+            to_rebuild = [label for label in missing if present_in(static, label)]
+        else:
+            to_rebuild = []
+        if to_rebuild:
+            walk_extra = static_extra = None
+            if segment == "thigh" and static is not None:
+                index = 0 if side == "right" else 1
+                if protocol.kind == "plug-in-gait":
+                    asis_distance = inter_asis_m(static, protocol, measurements)
+                walk_hip = hip_centres(walk, protocol, measurements, asis_distance)[index]
+                static_hip = hip_centres(static, protocol, measurements, asis_distance)[index]
+                walk_extra = {"hip centre": walk_hip}
+                static_extra = {"hip centre": np.nanmean(static_hip, axis=0)}
+            positions, report = reconstruct_segment(
+                walk, static, segment, to_rebuild, list(protocol.segment_markers(segment, labels_side)),
+                walk_extra=walk_extra, static_extra=static_extra,
+            )
+            walk = with_markers_added(walk, positions)
+            reconstructed.append(report)
+        for role, label in roles.items():
+            if present_in(walk, label):
+                continue
+            alternative = protocol.alternative_label(segment, role, labels_side)
+            if alternative is not None and present_in(walk, alternative):
+                alternatives.append({"label": label, "segment": segment, "role": role, "marker": alternative})
+            elif protocol.is_optional(segment, role):
+                substitutes.append(
+                    {"label": label, "segment": segment, "role": role, "substitute": protocol.substitute(segment, role)}
+                )
+    missing = protocol.missing_required(walk, side)
+    if missing:
+        because = "" if static is None else f" nor in the static trial {static.source} with enough other markers"
+        raise MissingMarkerError(
+            f"{walk.source}: the {protocol.name} protocol needs markers missing from the file{because}: "
+            f"{', '.join(missing)} (rename labels with --marker-map FILE, or give a static trial that has them)"
+        )
+    report = LandmarkReport(
+        reconstructed=tuple(reconstructed),
+        substitutes=tuple(substitutes),
+        alternatives=tuple(alternatives),
+        measurements=None if measurements is None else measurements.to_dict(),
+    )
+    return walk, report
+
+
+@dataclass(frozen=True, eq=False)
+class SegmentLandmarks:
+    """The landmarks that build the segments of a right (or mirrored) limb, lab frame,
+    m, each ``(n_frames, 3)``.
+
+    ``foot_lateral`` is None when the forefoot has two metatarsal heads (w from the
+    first to the fifth); for a heel–toe foot (Plug-in-Gait) it is None too and the foot
+    takes its w from the shank's ankle axis (:func:`built_q`). ``virtual`` holds the
+    virtual landmarks by segment (Plug-in-Gait's epicondyles and malleoli).
+    """
+
+    spines: tuple[Array, Array, Array, Array]
+    hip_right: Array
+    hip_left: Array
+    lateral_epicondyle: Array
+    medial_epicondyle: Array
+    lateral_malleolus: Array
+    medial_malleolus: Array
+    heel: Array
+    first_metatarsal: Array | None
+    fifth_metatarsal: Array | None
+    toe: Array | None
+    virtual: dict[str, dict[str, Array]]
+
+
+def segment_landmarks(
+    trial: Trial,
+    protocol: Protocol,
+    measurements: SubjectMeasurements | None = None,
+    asis_distance_m: float | None = None,
+) -> SegmentLandmarks:
+    """The landmarks of a right-limb trial (a left limb mirrored beforehand).
+
+    Raises
+    ------
+    MissingMarkerError
+        A required landmark is missing.
+    """
+    protocol.check(trial, "right")
+    spines = pelvis_spines(trial, protocol)
+    hip_r, hip_l = hip_centres(trial, protocol, measurements, asis_distance_m)
+    labels = {segment: protocol.segment_labels(segment, "right") for segment in MARKER_SEGMENTS}
+    marker = trial.marker
+    if protocol.kind == "plug-in-gait":
+        assert measurements is not None and asis_distance_m is not None
+        pig = pig_landmarks(
+            spines,
+            marker(labels["thigh"]["thigh_wand"]),
+            marker(labels["thigh"]["knee"]),
+            marker(labels["shank"]["tibia_wand"]),
+            marker(labels["shank"]["ankle"]),
+            measurements,
+            asis_distance_m,
+        )
+        return SegmentLandmarks(
+            spines=spines, hip_right=pig.hip_right, hip_left=pig.hip_left,
+            lateral_epicondyle=pig.lateral_epicondyle, medial_epicondyle=pig.medial_epicondyle,
+            lateral_malleolus=pig.lateral_malleolus, medial_malleolus=pig.medial_malleolus,
+            heel=marker(labels["foot"]["heel"]), first_metatarsal=None, fifth_metatarsal=None,
+            toe=marker(labels["foot"]["toe"]),
+            virtual={
+                "thigh": {"lateral_epicondyle": pig.lateral_epicondyle, "medial_epicondyle": pig.medial_epicondyle},
+                "shank": {"lateral_malleolus": pig.lateral_malleolus, "medial_malleolus": pig.medial_malleolus},
+            },
+        )
+    return SegmentLandmarks(
+        spines=spines, hip_right=hip_r, hip_left=hip_l,
+        lateral_epicondyle=marker(labels["thigh"]["lateral_epicondyle"]),
+        medial_epicondyle=marker(labels["thigh"]["medial_epicondyle"]),
+        lateral_malleolus=marker(labels["shank"]["lateral_malleolus"]),
+        medial_malleolus=marker(labels["shank"]["medial_malleolus"]),
+        heel=marker(labels["foot"]["calcaneus"]),
+        first_metatarsal=marker(labels["foot"]["first_metatarsal_head"]),
+        fifth_metatarsal=marker(labels["foot"]["fifth_metatarsal_head"]),
+        toe=None,
+        virtual={},
+    )
+
+
+def built_q(marks: SegmentLandmarks) -> dict[str, Array]:
+    """Natural coordinates ``{segment: (n_frames, 12)}`` of foot, shank, thigh and pelvis
+    (METHOD.md §2; NaN where a landmark is missing).
+
+    A heel–toe foot (Plug-in-Gait: no first and fifth metatarsal heads) has rD at the
+    toe marker (placed on the second metatarsal head, between the first and fifth),
+    u from the heel to the toe, and w the shank's ankle axis made perpendicular to u
+    (:func:`musclecontrib.model.plug_in_gait.foot_lateral_direction`).
+    """
+    thigh = lm.thigh_q(marks.hip_right, marks.lateral_epicondyle, marks.medial_epicondyle)
+    shank = lm.shank_q(thigh[:, 6:9], marks.lateral_malleolus, marks.medial_malleolus)
+    if marks.first_metatarsal is not None and marks.fifth_metatarsal is not None:
+        foot = lm.foot_q(shank[:, 6:9], marks.heel, marks.first_metatarsal, marks.fifth_metatarsal)
+    else:
+        assert marks.toe is not None
+        u = lm.unit(marks.toe - marks.heel)
+        w = foot_lateral_direction(u, shank[:, 9:12])
+        foot = lm.natural_q(u, shank[:, 6:9], marks.toe, w)
+    pelvis = lm.pelvis_q(*marks.spines, marks.hip_right, marks.hip_left)
+    return {"foot": foot, "shank": shank, "thigh": thigh, "pelvis": pelvis}
+
+
+def model_markers(protocol: Protocol, reference: Trial, walk: Trial) -> dict[str, dict[str, tuple[str, str]]]:
+    """``{segment: {label: (segment, role)}}`` of the markers the model tracks: the
+    protocol's markers of each segment present in both the reference and the walking
+    trial (right-limb labels), an alternative marker in place of an absent landmark."""
+    out: dict[str, dict[str, tuple[str, str]]] = {}
+    for segment in MARKER_SEGMENTS:
+        chosen: dict[str, tuple[str, str]] = {}
+        for role, label in protocol.segment_labels(segment, "right").items():
+            if present_in(reference, label) and present_in(walk, label):
+                chosen[label] = (segment, role)
+                continue
+            alternative = protocol.alternative_label(segment, role, "right")
+            if alternative is not None and present_in(reference, alternative) and present_in(walk, alternative):
+                chosen.setdefault(alternative, (segment, ALTERNATIVE_ROLES.get(alternative, alternative.lower())))
+        for label in protocol.tracking_labels(segment, "right"):
+            if present_in(reference, label) and present_in(walk, label):
+                chosen.setdefault(label, (segment, label.lower()))
+        out[segment] = chosen
+    return out
