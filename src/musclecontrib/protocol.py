@@ -52,7 +52,7 @@ KIND_ROLES: dict[str, dict[str, tuple[str, ...]]] = {
         "pelvis": ("asis_right", "asis_left", "psis_right", "psis_left"),
         "thigh": ("thigh_wand", "knee"),
         "shank": ("tibia_wand", "ankle"),
-        "foot": ("heel", "toe"),
+        "foot": ("calcaneus", "second_metatarsal_head"),
     },
 }
 

@@ -233,8 +233,8 @@ def segment_landmarks(
             spines=spines, hip_right=pig.hip_right, hip_left=pig.hip_left,
             lateral_epicondyle=pig.lateral_epicondyle, medial_epicondyle=pig.medial_epicondyle,
             lateral_malleolus=pig.lateral_malleolus, medial_malleolus=pig.medial_malleolus,
-            heel=marker(labels["foot"]["heel"]), first_metatarsal=None, fifth_metatarsal=None,
-            toe=marker(labels["foot"]["toe"]),
+            heel=marker(labels["foot"]["calcaneus"]), first_metatarsal=None, fifth_metatarsal=None,
+            toe=marker(labels["foot"]["second_metatarsal_head"]),
             virtual={
                 "thigh": {"lateral_epicondyle": pig.lateral_epicondyle, "medial_epicondyle": pig.medial_epicondyle},
                 "shank": {"lateral_malleolus": pig.lateral_malleolus, "medial_malleolus": pig.medial_malleolus},

@@ -1,0 +1,122 @@
+"""Landmarks reconstructed from the static trial (rigid fit) and optional landmarks."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+from scipy.spatial.transform import Rotation
+
+from musclecontrib.errors import MissingMarkerError
+from musclecontrib.io import read_trial
+from musclecontrib.pipeline import AnalysisSettings, run_kinematics, run_static_optimisation
+from musclecontrib.reconstruction import reconstruct_segment, rigid_fit
+from musclecontrib.results import peaks_bw, static_dataset
+from musclecontrib.trial import Trial
+
+
+def _drop(trial: Trial, labels: tuple[str, ...]) -> Trial:
+    keep = [k for k, label in enumerate(trial.marker_labels) if label not in labels]
+    return trial.replace(marker_labels=tuple(trial.marker_labels[k] for k in keep), markers_m=trial.markers_m[:, keep])
+
+
+def test_rigid_fit_recovers_a_known_motion_with_gaps() -> None:
+    rng = np.random.default_rng(3)
+    reference = rng.normal(scale=0.1, size=(4, 3))
+    rotation = Rotation.random(40, random_state=4).as_matrix()
+    translation = rng.normal(size=(40, 3))
+    moving = np.einsum("nij,kj->nki", rotation, reference) + translation[:, None]
+    moving[7, 2] = np.nan  # three points left: still a fit
+    moving[9, :2] = np.nan  # two points: no fit
+    r, t, rms = rigid_fit(reference, moving)
+    good = np.arange(40) != 9
+    assert np.allclose(r[good], rotation[good], atol=1e-10)
+    assert np.allclose(t[good], translation[good], atol=1e-10)
+    assert np.nanmax(rms) < 1e-10
+    assert np.isnan(rms[9]) and np.isnan(r[9]).all()
+    assert np.allclose(np.linalg.det(r[good]), 1.0)
+
+
+def test_rigid_fit_residual_is_the_rms_of_the_misfit() -> None:
+    reference = np.array([[0.0, 0, 0], [0.1, 0, 0], [0, 0.1, 0], [0, 0, 0.1]])
+    moving = reference[None].copy()
+    moving[0, 0, 2] += 0.004  # one point 4 mm off: the best fit spreads it
+    _, _, rms = rigid_fit(reference, moving)
+    assert 0.0 < rms[0] < 0.004
+
+
+def test_collinear_points_give_no_fit() -> None:
+    reference = np.array([[0.0, 0, 0], [0.1, 0, 0], [0.2, 0, 0]])
+    _, _, rms = rigid_fit(reference, reference[None])
+    assert np.isnan(rms[0])
+
+
+def test_too_few_points_is_a_clear_error(schreiber_walk: Path, schreiber_static: Path) -> None:
+    walk = _drop(read_trial(schreiber_walk), ("R_IAS", "L_IAS"))
+    with pytest.raises(MissingMarkerError, match=r"R_IAS, L_IAS.*at least 3 other points.*it has 2"):
+        reconstruct_segment(walk, read_trial(schreiber_static), "pelvis", ["R_IAS", "L_IAS"], ["R_IPS", "L_IPS"])
+
+
+@pytest.fixture(scope="module")
+def schreiber_full(schreiber_walk: Path, schreiber_static: Path):
+    kin = run_kinematics(read_trial(schreiber_walk), static=read_trial(schreiber_static))
+    return kin, run_static_optimisation(kin)
+
+
+def _peaks(dyn) -> dict[str, float]:
+    settings = AnalysisSettings(kinematics=dyn.kinematics.settings)
+    return {k: v["value"] for k, v in peaks_bw(static_dataset(dyn, settings)).items()}
+
+
+def test_iliac_spine_and_trochanter_from_the_static_trial(schreiber_walk: Path, schreiber_static: Path, schreiber_full) -> None:
+    """Issue 12 acceptance: the right ASIS and both trochanters removed from the walking
+    trial and reconstructed from the static trial (the pelvis from the other three spines,
+    the thigh from the epicondyles and the hip centre). Both ASIS cannot go at once: the
+    Schreiber pelvis has only four markers."""
+    removed = ("R_IAS", "R_FTC", "L_FTC")
+    kin_full, dyn_full = schreiber_full
+    kin = run_kinematics(_drop(read_trial(schreiber_walk), removed), static=read_trial(schreiber_static))
+    report = kin.landmarks.summary()["reconstructed_from_static"]
+    assert {tuple(r["reconstructed"]) for r in report} == {("R_IAS",), ("R_FTC",)}
+    thigh = next(r for r in report if r["segment"] == "thigh")
+    assert "hip centre" in thigh["from"] and thigh["frames_without_fit"] == 0
+    for fit in kin.landmarks.reconstructed:
+        assert fit.residual_m.shape == (kin.trial.n_frames,)
+    for label in ("R_IAS", "R_FTC"):
+        error = np.linalg.norm(kin.trial.marker(label) - kin_full.trial.marker(label), axis=1)
+        assert np.nanmean(error) < 0.005, (label, np.nanmean(error))
+    assert kin.result.converged.all()
+    dyn = run_static_optimisation(kin)
+    assert dyn.result.failed_frames.size == 0
+    full, rebuilt = _peaks(dyn_full), _peaks(dyn)
+    for key in ("hip_contact_superior_inferior", "tibiofemoral_total", "tibiofemoral_medial", "tibiofemoral_lateral"):
+        assert abs(rebuilt[key] - full[key]) <= 0.05 * abs(full[key]), (key, full[key], rebuilt[key])
+
+
+def test_left_iliac_spine_from_the_static_trial(schreiber_walk: Path, schreiber_static: Path, schreiber_full) -> None:
+    kin_full, _ = schreiber_full
+    kin = run_kinematics(_drop(read_trial(schreiber_walk), ("L_IAS",)), static=read_trial(schreiber_static))
+    error = np.linalg.norm(kin.trial.marker("L_IAS") - kin_full.trial.marker("L_IAS"), axis=1)
+    assert np.nanmean(error) < 0.005
+
+
+def test_missing_second_metatarsal_runs_and_states_the_substitute(schreiber_walk: Path, schreiber_static: Path, schreiber_full) -> None:
+    """Issue 12 acceptance: without FM2 in either trial, the forefoot comes from FM1/FM5."""
+    removed = ("R_FM2", "L_FM2")
+    kin = run_kinematics(_drop(read_trial(schreiber_walk), removed), static=_drop(read_trial(schreiber_static), removed))
+    absent = kin.landmarks.summary()["optional_absent"]
+    assert [a["label"] for a in absent] == ["R_FM2"]
+    assert "first and fifth metatarsal heads" in absent[0]["substitute"]
+    assert "R_FM2" not in kin.result.marker_labels
+    dyn = run_static_optimisation(kin)
+    assert dyn.result.failed_frames.size == 0
+    # FM2 is only a tracking marker: the segments are built the same way.
+    kin_full, _ = schreiber_full
+    assert abs(kin.subject.segment_lengths_m["foot"] - kin_full.subject.segment_lengths_m["foot"]) < 1e-9
+
+
+def test_a_required_landmark_missing_everywhere_is_named(schreiber_walk: Path, schreiber_static: Path) -> None:
+    removed = ("R_FM1",)
+    with pytest.raises(MissingMarkerError, match="R_FM1"):
+        run_kinematics(_drop(read_trial(schreiber_walk), removed), static=_drop(read_trial(schreiber_static), removed))
