@@ -1,0 +1,98 @@
+"""Plug-in-Gait / CGM joint-centre rules and the packaged protocol."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from musclecontrib.errors import MissingSubjectDataError
+from musclecontrib.io import read_trial
+from musclecontrib.model.plug_in_gait import (
+    asis_trochanter_distance_m,
+    chord_joint_centre,
+    davis_hip_offsets_m,
+    pig_landmarks,
+    virtual_pair,
+)
+from musclecontrib.protocol import SubjectMeasurements, load_protocol, subject_measurements
+
+PIG = Path(__file__).resolve().parents[1] / ".." / "shared" / "data" / "c3d_corpus"
+WALK = PIG / "PiG__PiG_Motion-FlatFoot-Full.c3d"
+STATIC = PIG / "PiG__PiG_Calibration-FlatFoot-Full.c3d"
+needs_pig = pytest.mark.skipif(not WALK.is_file(), reason="Plug-in-Gait pair of ../shared/data/c3d_corpus absent")
+
+
+def test_chord_function_geometry() -> None:
+    rng = np.random.default_rng(1)
+    wand, hip, knee_marker = rng.normal(size=(3, 20, 3))
+    delta = 0.06
+    hip = knee_marker + 0.4 * (hip - knee_marker) / np.linalg.norm(hip - knee_marker, axis=1, keepdims=True)
+    centre = chord_joint_centre(wand, hip, knee_marker, delta)
+    assert np.allclose(np.linalg.norm(centre - knee_marker, axis=1), delta)
+    assert np.allclose(np.sum((hip - centre) * (knee_marker - centre), axis=1), 0.0, atol=1e-12)  # right angle
+    normal = np.cross(wand - knee_marker, hip - knee_marker)
+    assert np.allclose(np.sum((centre - knee_marker) * normal, axis=1), 0.0, atol=1e-12)  # in the plane
+    # on the side of the line hip–marker away from the wand
+    e1 = (hip - knee_marker) / np.linalg.norm(hip - knee_marker, axis=1, keepdims=True)
+    off = lambda p: (p - knee_marker) - np.sum((p - knee_marker) * e1, axis=1, keepdims=True) * e1  # noqa: E731
+    assert (np.sum(off(centre) * off(wand), axis=1) < 0).all()
+
+
+def test_virtual_pair_is_centred_on_the_joint() -> None:
+    centre = np.zeros((1, 3))
+    lateral, medial = virtual_pair(centre, np.array([[0.0, 0.0, 0.06]]), 0.1)
+    assert np.allclose(lateral, [[0, 0, 0.05]]) and np.allclose(medial, [[0, 0, -0.05]])
+
+
+def test_davis_offsets_by_hand() -> None:
+    # LL 800 mm, ASIS 200 mm, AT by the regression, radius 7 mm (numbers of the PiG file)
+    at = asis_trochanter_distance_m(0.8)
+    assert at == pytest.approx((0.1288 * 800 - 48.56) / 1000)
+    c = 0.115 * 800 - 15.3
+    x = c * np.cos(0.5) * np.sin(0.314) - (1000 * at + 7) * np.cos(0.314)
+    up = -(1000 * at + 7) * np.sin(0.314) - c * np.cos(0.5) * np.cos(0.314)
+    lateral = 100 - c * np.sin(0.5)
+    assert davis_hip_offsets_m(0.8, 0.2, at, 0.007, "right") * 1000 == pytest.approx([x, up, lateral])
+    assert davis_hip_offsets_m(0.8, 0.2, at, 0.007, "left")[2] == pytest.approx(-lateral / 1000)
+
+
+def test_missing_widths_are_named(schreiber_static: Path) -> None:
+    with pytest.raises(MissingSubjectDataError, match=r"RKNEEWIDTH \(--knee-width\).*LANKLEWIDTH \(--ankle-width\)"):
+        subject_measurements(read_trial(schreiber_static))
+    given = subject_measurements(read_trial(schreiber_static), leg_length_m=0.85, knee_width_m=0.1, ankle_width_m=0.07)
+    assert given.knee_width_m == {"right": 0.1, "left": 0.1} and given.source == "options"
+    with pytest.raises(MissingSubjectDataError, match="unit"):
+        subject_measurements(read_trial(schreiber_static), leg_length_m=850, knee_width_m=0.1, ankle_width_m=0.07)
+
+
+def test_packaged_protocol() -> None:
+    protocol = load_protocol("plug-in-gait")
+    assert protocol.kind == "plug-in-gait"
+    assert protocol.required_labels("left") == ("RASI", "LASI", "RPSI", "LPSI", "LTHI", "LKNE", "LTIB", "LANK", "LHEE", "LTOE")
+    assert protocol.alternative_label("pelvis", "psis_left", "right") == "SACR"
+
+
+@needs_pig
+def test_joint_centres_match_the_files_own_plug_in_gait_outputs() -> None:
+    """Our CGM rules against the file's Plug-in-Gait outputs: RFEP (hip), RFEO (knee),
+    RTIO (ankle). Measured 1.0, 1.0 and 1.0 mm (mean over frames)."""
+    trial = read_trial(WALK)
+    measurements = subject_measurements(trial)
+    assert measurements.knee_width_m["right"] == pytest.approx(0.105)
+    assert measurements.inter_asis_m == pytest.approx(0.1999, abs=1e-4)
+    m = trial.marker
+    marks = pig_landmarks(
+        (m("RASI"), m("LASI"), m("RPSI"), m("LPSI")), m("RTHI"), m("RKNE"), m("RTIB"), m("RANK"),
+        measurements, measurements.inter_asis_m,
+    )
+    for ours, theirs in ((marks.hip_right, "RFEP"), (marks.knee, "RFEO"), (marks.ankle, "RTIO")):
+        assert np.nanmean(np.linalg.norm(ours - m(theirs), axis=1)) < 0.002, theirs
+
+
+@needs_pig
+def test_static_measurements_and_sacrum_alternative() -> None:
+    static = read_trial(STATIC)  # PROCESSING is defined twice in this file
+    assert subject_measurements(static).ankle_width_m["left"] == pytest.approx(0.055)
+    assert SubjectMeasurements(leg_length_m={"right": 1.0}, knee_width_m={}, ankle_width_m={}).mirrored().leg_length_m == {"left": 1.0}
