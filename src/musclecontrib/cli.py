@@ -60,6 +60,11 @@ JsonOpt = typer.Option(False, "--json", help="Print JSON instead of a table.")
 SexOpt = typer.Option(None, "--sex", help="Subject's sex, male or female (overrides the file; selects the inertial parameters).")
 LegLengthOpt = typer.Option(None, "--leg-length", help="Plug-in-Gait: leg length of both sides, m (overrides PROCESSING LLegLength/RLegLength).")
 KneeWidthOpt = typer.Option(None, "--knee-width", help="Plug-in-Gait: knee width of both sides, m (overrides PROCESSING LKneeWidth/RKneeWidth).")
+HipCentreOpt = typer.Option(
+    "protocol", "--hip-centre",
+    help="protocol: the protocol's hip rule (Harrington 2007 for ior, Davis 1991 for plug-in-gait); "
+    "harrington: Harrington for every protocol (the most accurate against imaging, Sangeux 2014).",
+)
 AnkleWidthOpt = typer.Option(None, "--ankle-width", help="Plug-in-Gait: ankle width of both sides, m (overrides PROCESSING LAnkleWidth/RAnkleWidth).")
 
 
@@ -188,6 +193,7 @@ def kinematics(
     leg_length: Optional[float] = LegLengthOpt,
     knee_width: Optional[float] = KneeWidthOpt,
     ankle_width: Optional[float] = AnkleWidthOpt,
+    hip_centre: str = HipCentreOpt,
 ) -> None:
     """Build the subject model and solve the multibody kinematics optimisation."""
     from musclecontrib.pipeline import KinematicsSettings, kinematics_summary, run_kinematics
@@ -196,6 +202,7 @@ def kinematics(
     _check_choice(side, ("right", "left"), "--side")
     _check_choice(ankle, ("parallel", "universal"), "--ankle")
     _check_choice(joint_alignment, ("none", "estimated"), "--joint-alignment")
+    _check_choice(hip_centre, ("protocol", "harrington"), "--hip-centre")
     load_protocol(protocol)
     walk = _load(trial, mass, height, marker_map, sex=sex)
     static_trial = _load(static, None, None, marker_map) if static is not None else None
@@ -203,6 +210,7 @@ def kinematics(
         side=side, ankle=ankle, protocol=protocol, joint_alignment=joint_alignment,  # type: ignore[arg-type]
         knee_contact_points=_knee_contact(knee_contact_points),
         leg_length_m=leg_length, knee_width_m=knee_width, ankle_width_m=ankle_width,
+        hip_centre=hip_centre,  # type: ignore[arg-type]
     )
     summary = kinematics_summary(run_kinematics(walk, static=static_trial, settings=settings))
     if json_output:
@@ -240,6 +248,7 @@ def _analysis_settings(
     contribution_metric: str = "subject_length",
     knee_contact_points: Optional[Path] = None,
     measurements: tuple[Optional[float], Optional[float], Optional[float]] = (None, None, None),
+    hip_centre: str = "protocol",
 ) -> Any:
     """The AnalysisSettings of ``analyse`` and ``batch`` from their options (checked)."""
     from musclecontrib.analysis import load_emg_mapping
@@ -256,6 +265,7 @@ def _analysis_settings(
     _check_choice(solver, available_solvers(), "--solver")
     _check_choice(reaction_columns, REACTION_COLUMNS, "--reaction-columns")
     _check_choice(contribution_metric, METRICS, "--contribution-metric")
+    _check_choice(hip_centre, ("protocol", "harrington"), "--hip-centre")
     if emg_map is not None:
         load_emg_mapping(str(emg_map))  # an unreadable table fails here, before any trial is read
     return AnalysisSettings(
@@ -263,6 +273,7 @@ def _analysis_settings(
             side=side, ankle=ankle, protocol=protocol, joint_alignment=joint_alignment,  # type: ignore[arg-type]
             knee_contact_points=_knee_contact(knee_contact_points),
             leg_length_m=measurements[0], knee_width_m=measurements[1], ankle_width_m=measurements[2],
+            hip_centre=hip_centre,  # type: ignore[arg-type]
         ),
         optimisation=OptimisationSettings(solver=solver),  # type: ignore[arg-type]
         geometry=model,
@@ -354,6 +365,7 @@ def analyse(
     leg_length: Optional[float] = LegLengthOpt,
     knee_width: Optional[float] = KneeWidthOpt,
     ankle_width: Optional[float] = AnkleWidthOpt,
+    hip_centre: str = HipCentreOpt,
 ) -> None:
     """Estimate musculo-tendon, joint contact, ligament and bone forces and each muscle's contributions; write DIR/results.nc and DIR/summary.json."""
     from musclecontrib.protocol import load_protocol
@@ -361,7 +373,7 @@ def analyse(
     load_protocol(protocol)
     settings = _analysis_settings(side, ankle, protocol, joint_alignment, solver, model, reaction_weight,
                                   reaction_columns, emg_map, contribution_metric, knee_contact_points,
-                                  measurements=(leg_length, knee_width, ankle_width))
+                                  measurements=(leg_length, knee_width, ankle_width), hip_centre=hip_centre)
     walk = _load(trial, mass, height, marker_map, emg, sex=sex)
     static_trial = _load(static, None, None, marker_map) if static is not None else None
     data = _run_analysis(walk, static_trial, settings, out, show_progress=not json_output, figures=figures or report)
@@ -423,6 +435,7 @@ def batch(
     leg_length: Optional[float] = LegLengthOpt,
     knee_width: Optional[float] = KneeWidthOpt,
     ankle_width: Optional[float] = AnkleWidthOpt,
+    hip_centre: str = HipCentreOpt,
 ) -> None:
     """Analyse many trials on Dask, each as analyse would (with its static trial and the marker map): one folder per trial, resumable, failures recorded; a group summary.
 
@@ -442,7 +455,7 @@ def batch(
         protocol = str(Path(protocol).absolute())  # the workers may run elsewhere
     settings = _analysis_settings(side, ankle, protocol, joint_alignment, solver, model, reaction_weight,
                                   reaction_columns, emg_map, contribution_metric, knee_contact_points,
-                                  measurements=(leg_length, knee_width, ankle_width))
+                                  measurements=(leg_length, knee_width, ankle_width), hip_centre=hip_centre)
     if marker_map is not None and not marker_map.exists():
         raise MuscleContribError(f"--marker-map {marker_map}: no such file")
     paths = sorted(Path(p) for p in glob.glob(pattern, recursive=True) if Path(p).suffix.lower() in (".c3d", ".mat"))

@@ -186,6 +186,7 @@ def run_kinematics(
     """
     settings = settings or KinematicsSettings()
     spikes = None
+    landmarks = None
     if walk.segment_q:
         if settings.side != "right":
             raise NoContactError(f"{walk.source}: the toolbox format holds a right limb only")
@@ -200,7 +201,9 @@ def run_kinematics(
         measurements = _measurements(walk, static, protocol, settings)
         prepared, spikes = prepare_markers_with_report(protocol.select(walk), settings)
         prepared_static = prepare_static(protocol.select(static), settings) if static is not None else None
-        prepared, landmarks = complete_trial(prepared, prepared_static, protocol, settings.side, measurements)
+        prepared, landmarks = complete_trial(
+            prepared, prepared_static, protocol, settings.side, measurements, settings.hip_centre
+        )
         subject, frames = build_subject_model(
             prepared,
             side=settings.side,
@@ -210,6 +213,7 @@ def run_kinematics(
             joint_alignment=settings.joint_alignment,
             joint_parameters=settings.joint_parameters(),
             measurements=measurements,
+            hip_rule=settings.hip_centre,
         )
         trial = right_limb(prepared, settings.side, protocol)
         cycles = _cycles(trial, protocol)

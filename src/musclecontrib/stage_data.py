@@ -19,6 +19,7 @@ from musclecontrib.constants import DEFAULT_KINETICS_CUTOFF_HZ, DEFAULT_MARKER_C
 from musclecontrib.kinematics import KinematicsResult
 from musclecontrib.model.joints import AnkleModel, JointParameters
 from musclecontrib.model.knee_contact import knee_contact_parameters
+from musclecontrib.model.marker_set import HipCentreRule
 from musclecontrib.model.subject import JointAlignment, SubjectModel
 from musclecontrib.optimisation import StaticResult
 from musclecontrib.reconstruction import LandmarkReport
@@ -84,6 +85,9 @@ class KinematicsSettings:
     leg_length_m, knee_width_m, ankle_width_m
         Subject measurements of a Plug-in-Gait protocol (both sides), m; None reads them
         from the trial (PROCESSING); :func:`musclecontrib.protocol.subject_measurements`.
+    hip_centre
+        ``"protocol"`` (the protocol's hip rule: Harrington for IOR, Davis for
+        Plug-in-Gait) or ``"harrington"``; :data:`musclecontrib.model.marker_set.HipCentreRule`.
     """
 
     side: Side = "right"
@@ -104,6 +108,7 @@ class KinematicsSettings:
     leg_length_m: float | None = None
     knee_width_m: float | None = None
     ankle_width_m: float | None = None
+    hip_centre: HipCentreRule = "protocol"
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready settings."""

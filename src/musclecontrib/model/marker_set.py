@@ -17,6 +17,7 @@ Lab frame, metres; vectorised over frames.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Literal
 
 import numpy as np
 from numpy.typing import NDArray
@@ -68,17 +69,30 @@ def inter_asis_m(reference: Trial, protocol: Protocol, measurements: SubjectMeas
     return float(np.nanmean(distance))
 
 
+#: Hip-centre rules: ``"protocol"`` (the protocol's own: Harrington et al. 2007 for an
+#: anatomical-landmark protocol, Davis et al. 1991 for Plug-in-Gait) or ``"harrington"``
+#: (Harrington for every protocol: of the predictive methods the most accurate against
+#: imaging, Sangeux et al. 2014, Gait Posture 40:20–25, where Davis's was less so).
+HipCentreRule = Literal["protocol", "harrington"]
+
+
 def hip_centres(
-    trial: Trial, protocol: Protocol, measurements: SubjectMeasurements | None, asis_distance_m: float | None
+    trial: Trial,
+    protocol: Protocol,
+    measurements: SubjectMeasurements | None,
+    asis_distance_m: float | None,
+    rule: HipCentreRule = "protocol",
 ) -> tuple[Array, Array]:
     """Right and left hip centres of the trial in the lab (sides as in the trial), m.
 
-    Harrington et al. (2007) for an anatomical-landmark protocol
-    (:func:`musclecontrib.model.landmarks.hip_joint_centre_harrington`, pelvic width
-    and depth per frame); Davis et al. (1991) for Plug-in-Gait.
+    Harrington et al. (2007) for an anatomical-landmark protocol or ``rule =
+    "harrington"`` (:func:`musclecontrib.model.landmarks.hip_joint_centre_harrington`,
+    pelvic width and depth per frame); Davis et al. (1991) for Plug-in-Gait.
     """
+    if rule not in ("protocol", "harrington"):
+        raise ModelError(f"unknown hip-centre rule {rule!r}; expected 'protocol' or 'harrington'")
     spines = pelvis_spines(trial, protocol)
-    if protocol.kind == "plug-in-gait":
+    if protocol.kind == "plug-in-gait" and rule == "protocol":
         if measurements is None or asis_distance_m is None:
             raise MissingSubjectDataError(f"{trial.source}: the Plug-in-Gait hip centre needs the subject measurements")
         return davis_hip_centres(*spines, measurements, asis_distance_m)
@@ -96,6 +110,7 @@ def complete_trial(
     protocol: Protocol,
     side: Side,
     measurements: SubjectMeasurements | None = None,
+    hip_rule: HipCentreRule = "protocol",
 ) -> tuple[Trial, LandmarkReport]:
     """The walking trial with its missing landmarks reconstructed from the static trial.
 
@@ -116,6 +131,8 @@ def complete_trial(
         The analysed limb.
     measurements
         Plug-in-Gait measurements (original sides), or None.
+    hip_rule
+        The hip-centre rule (:data:`HipCentreRule`).
 
     Returns
     -------
@@ -139,8 +156,8 @@ def complete_trial(
                 index = 0 if side == "right" else 1
                 if protocol.kind == "plug-in-gait":
                     asis_distance = inter_asis_m(static, protocol, measurements)
-                walk_hip = hip_centres(walk, protocol, measurements, asis_distance)[index]
-                static_hip = hip_centres(static, protocol, measurements, asis_distance)[index]
+                walk_hip = hip_centres(walk, protocol, measurements, asis_distance, hip_rule)[index]
+                static_hip = hip_centres(static, protocol, measurements, asis_distance, hip_rule)[index]
                 walk_extra = {"hip centre": walk_hip}
                 static_extra = {"hip centre": np.nanmean(static_hip, axis=0)}
             positions, report = reconstruct_segment(
@@ -205,6 +222,7 @@ def segment_landmarks(
     protocol: Protocol,
     measurements: SubjectMeasurements | None = None,
     asis_distance_m: float | None = None,
+    hip_rule: HipCentreRule = "protocol",
 ) -> SegmentLandmarks:
     """The landmarks of a right-limb trial (a left limb mirrored beforehand).
 
@@ -215,7 +233,7 @@ def segment_landmarks(
     """
     protocol.check(trial, "right")
     spines = pelvis_spines(trial, protocol)
-    hip_r, hip_l = hip_centres(trial, protocol, measurements, asis_distance_m)
+    hip_r, hip_l = hip_centres(trial, protocol, measurements, asis_distance_m, hip_rule)
     labels = {segment: protocol.segment_labels(segment, "right") for segment in MARKER_SEGMENTS}
     marker = trial.marker
     if protocol.kind == "plug-in-gait":
@@ -228,6 +246,7 @@ def segment_landmarks(
             marker(labels["shank"]["ankle"]),
             measurements,
             asis_distance_m,
+            hips=(hip_r, hip_l),
         )
         return SegmentLandmarks(
             spines=spines, hip_right=pig.hip_right, hip_left=pig.hip_left,

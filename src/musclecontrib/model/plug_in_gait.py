@@ -172,6 +172,7 @@ def pig_landmarks(
     ankle_marker: NDArray[np.float64],
     measurements: SubjectMeasurements,
     inter_asis_m: float,
+    hips: tuple[NDArray[np.float64], NDArray[np.float64]] | None = None,
 ) -> PigLandmarks:
     """The Plug-in-Gait lower-body joint centres of the right limb and its virtual
     epicondyles and malleoli (module docstring for the rules and references).
@@ -186,11 +187,14 @@ def pig_landmarks(
         The subject's measurements (right = the analysed limb).
     inter_asis_m
         ASIS distance used by the hip rule, m.
+    hips
+        Right and left hip centres from another rule (``--hip-centre harrington``);
+        None: Davis et al. (1991), the Plug-in-Gait rule.
     """
     for name, table in (("knee width", measurements.knee_width_m), ("ankle width", measurements.ankle_width_m)):
         if "right" not in table:
             raise ModelError(f"Plug-in-Gait needs the {name} of the analysed limb")
-    hip_r, hip_l = davis_hip_centres(*pelvis, measurements, inter_asis_m)
+    hip_r, hip_l = hips if hips is not None else davis_hip_centres(*pelvis, measurements, inter_asis_m)
     radius = 0.5 * measurements.marker_diameter_m
     knee_width = measurements.knee_width_m["right"]
     ankle_width = measurements.ankle_width_m["right"]

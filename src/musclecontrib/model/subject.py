@@ -179,6 +179,7 @@ def build_subject_model(
     joint_alignment: JointAlignment = "none",
     joint_parameters: JointParameters | None = None,
     measurements: SubjectMeasurements | None = None,
+    hip_rule: marker_set.HipCentreRule = "protocol",
 ) -> tuple[SubjectModel, MarkerFrames]:
     """Build the subject model from labelled markers, and the walking trial's MKO inputs.
 
@@ -206,6 +207,8 @@ def build_subject_model(
     measurements
         Subject measurements of a Plug-in-Gait protocol (original sides); None reads
         them from the trials (:func:`musclecontrib.protocol.subject_measurements`).
+    hip_rule
+        Hip-centre rule (:data:`musclecontrib.model.marker_set.HipCentreRule`).
 
     The model tracks the protocol's markers present in both trials (an absent optional
     landmark is left out); landmarks missing from the walking trial are reconstructed
@@ -236,7 +239,7 @@ def build_subject_model(
     asis_distance = (
         marker_set.inter_asis_m(reference, protocol, right_measurements) if protocol.kind == "plug-in-gait" else None
     )
-    ref_marks = marker_set.segment_landmarks(reference, protocol, right_measurements, asis_distance)
+    ref_marks = marker_set.segment_landmarks(reference, protocol, right_measurements, asis_distance, hip_rule)
     ref_q = marker_set.built_q(ref_marks)
 
     segments: dict[str, SegmentGeometry] = {}
@@ -272,7 +275,9 @@ def build_subject_model(
     )
 
     if reference is not right_walk:
-        walk_q = marker_set.built_q(marker_set.segment_landmarks(right_walk, protocol, right_measurements, asis_distance))
+        walk_q = marker_set.built_q(
+            marker_set.segment_landmarks(right_walk, protocol, right_measurements, asis_distance, hip_rule)
+        )
     else:
         walk_q = ref_q
     marker_array = np.stack([right_walk.marker(label) for label in model.marker_labels], axis=1)
