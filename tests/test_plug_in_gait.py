@@ -96,3 +96,83 @@ def test_static_measurements_and_sacrum_alternative() -> None:
     static = read_trial(STATIC)  # PROCESSING is defined twice in this file
     assert subject_measurements(static).ankle_width_m["left"] == pytest.approx(0.055)
     assert SubjectMeasurements(leg_length_m={"right": 1.0}, knee_width_m={}, ankle_width_m={}).mirrored().leg_length_m == {"left": 1.0}
+
+
+@pytest.fixture(scope="module")
+def pig_kinematics():
+    from musclecontrib.pipeline import run_kinematics
+    from musclecontrib.stage_data import KinematicsSettings
+
+    walk = read_trial(WALK, sex="female")  # the file has no sex: an assumption
+    settings = KinematicsSettings(side="left", protocol="plug-in-gait", ankle="universal", hip_centre="harrington")
+    return run_kinematics(walk, static=read_trial(STATIC), settings=settings)
+
+
+@needs_pig
+def test_plug_in_gait_pair_kinematics_with_and_without_static(pig_kinematics) -> None:
+    from musclecontrib.pipeline import run_kinematics
+    from musclecontrib.stage_data import KinematicsSettings
+
+    assert pig_kinematics.result.converged.all()
+    assert np.nanmean(pig_kinematics.result.marker_rms_m) < 0.015  # measured 10.0 mm
+    assert set(pig_kinematics.subject.virtual_landmarks_n["thigh"]) == {"lateral_epicondyle", "medial_epicondyle"}
+    assert "RKNE" in pig_kinematics.result.marker_labels  # the left limb, mirrored
+    assert pig_kinematics.landmarks.measurements["knee_width_mm"]["right"] == 105.0
+    alone = run_kinematics(read_trial(WALK, sex="female"), settings=KinematicsSettings(side="left", protocol="plug-in-gait"))
+    assert alone.result.converged.all()
+
+
+@needs_pig
+def test_plug_in_gait_pair_analysis(pig_kinematics) -> None:
+    """The PiG pair's left stance (the right heel is off plate 1). With the universal
+    ankle and the Harrington hip: 0 failed QP frames, tibiofemoral peak 4.40 BW
+    (docs/protocols.md has the other variants, including the defaults' 59 failures)."""
+    from musclecontrib.pipeline import run_static_optimisation
+    from musclecontrib.results import peaks_bw, static_dataset
+    from musclecontrib.settings import AnalysisSettings
+
+    settings = AnalysisSettings(kinematics=pig_kinematics.settings)
+    dyn = run_static_optimisation(pig_kinematics, settings)
+    assert dyn.result.failed_frames.size == 0
+    peak = peaks_bw(static_dataset(dyn, settings))["tibiofemoral_total"]["value"]
+    assert 1.5 <= peak <= 5.0
+
+
+def test_cli_names_the_missing_measurements(schreiber_walk: Path) -> None:
+    from typer.testing import CliRunner
+
+    from musclecontrib.cli import app
+
+    result = CliRunner().invoke(app, ["kinematics", str(schreiber_walk), "--protocol", "plug-in-gait"])
+    assert result.exit_code == 2
+    assert "RKNEEWIDTH (--knee-width)" in result.output and "Traceback" not in result.output
+    result = CliRunner().invoke(
+        app, ["kinematics", str(schreiber_walk), "--protocol", "plug-in-gait", "--knee-width", "0.1",
+              "--ankle-width", "0.07", "--hip-centre", "davis"],
+    )
+    assert result.exit_code == 2 and "--hip-centre" in result.output
+    result = CliRunner().invoke(
+        app, ["kinematics", str(schreiber_walk), "--protocol", "plug-in-gait", "--knee-width", "0.1", "--ankle-width", "0.07"],
+    )
+    assert result.exit_code == 2 and "RASI" in result.output  # now the markers are what is missing
+
+
+@needs_pig
+def test_plug_in_gait_asis_from_the_static_trial(pig_kinematics) -> None:
+    from dataclasses import replace
+
+    from musclecontrib.pipeline import run_kinematics
+
+    walk = read_trial(WALK, sex="female")
+    keep = [k for k, label in enumerate(walk.marker_labels) if label != "LASI"]
+    reduced = walk.replace(marker_labels=tuple(walk.marker_labels[k] for k in keep), markers_m=walk.markers_m[:, keep])
+    kin = run_kinematics(reduced, static=read_trial(STATIC), settings=replace(pig_kinematics.settings))
+    [fit] = kin.landmarks.reconstructed
+    assert fit.labels == ("LASI",) and set(fit.points) == {"RASI", "RPSI", "LPSI"}
+    # mirrored left limb: the file's LASI is RASI in the analysed trial
+    error = np.linalg.norm(kin.trial.marker("RASI") - pig_kinematics.trial.marker("RASI"), axis=1)
+    # measured: 7.1 mm mean (max 17.9), fit residual 1.6 mm
+    assert np.nanmean(error) < 0.015
+    # measured: frame 60 of 315 does not converge, outside the cycles
+    for cycle in kin.cycles:
+        assert kin.result.converged[cycle.frames].all()
