@@ -127,3 +127,18 @@ def test_a_required_landmark_missing_everywhere_is_named(schreiber_walk: Path, s
     removed = ("R_FM1",)
     with pytest.raises(MissingMarkerError, match="R_FM1"):
         run_kinematics(_drop(read_trial(schreiber_walk), removed), static=_drop(read_trial(schreiber_static), removed))
+
+
+
+def test_cli_states_the_substitute(schreiber_walk: Path, schreiber_static: Path, tmp_path: Path) -> None:
+    from typer.testing import CliRunner
+
+    from musclecontrib.cli import app
+
+    mapping = tmp_path / "map.csv"
+    mapping.write_text("R_FM2,R_FM2_unused\nL_FM2,L_FM2_unused\n", encoding="utf-8")
+    result = CliRunner().invoke(
+        app, ["kinematics", str(schreiber_walk), "--static", str(schreiber_static), "--marker-map", str(mapping)]
+    )
+    assert result.exit_code == 0, result.output
+    assert "landmarks  R_FM2 absent: the forefoot from the first and fifth metatarsal heads" in result.output

@@ -164,6 +164,7 @@ def _format_kinematics(summary: dict[str, Any]) -> str:
         lines.append(
             f"spikes     {len(found)} removed and treated as gaps: {shown}" if found else "spikes     none found"
         )
+    lines += _landmark_lines(summary.get("landmarks"))
     for k, cycle in enumerate(summary["cycles"], start=1):
         r = cycle["angle_ranges_deg"]
         lines.append(
@@ -314,6 +315,21 @@ def _run_analysis(
         return analyse(trial, static_trial, settings, out, synthetic=synthetic, figures=figures, progress=on_progress)
 
 
+def _landmark_lines(report: dict[str, Any] | None) -> list[str]:
+    """Lines on the landmarks rebuilt from the static trial, absent optional ones and
+    alternatives (nothing when every landmark was measured)."""
+    if not report:
+        return []
+    lines = [
+        f"landmarks  {', '.join(r['reconstructed'])} rebuilt from the static trial through "
+        f"{', '.join(r['from'])} (fit residual {r['residual_mm']['mean']} mm mean, {r['residual_mm']['max']} max)"
+        for r in report["reconstructed_from_static"]
+    ]
+    lines += [f"landmarks  {a['label']} absent: {a['substitute']}" for a in report["optional_absent"]]
+    lines += [f"landmarks  {a['label']} absent: {a['marker']} stands in" for a in report["alternatives"]]
+    return lines
+
+
 def _format_analysis(data: dict[str, Any]) -> str:
     qp = data["qp"]
     lines = [
@@ -322,6 +338,7 @@ def _format_analysis(data: dict[str, Any]) -> str:
         f"qp         {qp['frames']} frames with {qp['solver']}, failed {len(qp['failed'])}, "
         f"max equality residual {qp['max_equality_residual']:.1e} N, median {qp['median_solve_ms']:.2f} ms/frame",
     ]
+    lines += _landmark_lines(data.get("kinematics", {}).get("landmarks"))
     closure = data.get("closure")
     if closure:
         lines.append(
