@@ -16,7 +16,11 @@ from musclecontrib.model.plug_in_gait import (
     pig_landmarks,
     virtual_pair,
 )
-from musclecontrib.protocol import SubjectMeasurements, load_protocol, subject_measurements
+from musclecontrib.protocol import (
+    SubjectMeasurements,
+    load_protocol,
+    subject_measurements,
+)
 
 PIG = Path(__file__).resolve().parents[1] / ".." / "shared" / "data" / "c3d_corpus"
 WALK = PIG / "PiG__PiG_Motion-FlatFoot-Full.c3d"
@@ -36,7 +40,7 @@ def test_chord_function_geometry() -> None:
     assert np.allclose(np.sum((centre - knee_marker) * normal, axis=1), 0.0, atol=1e-12)  # in the plane
     # on the side of the line hip–marker away from the wand
     e1 = (hip - knee_marker) / np.linalg.norm(hip - knee_marker, axis=1, keepdims=True)
-    off = lambda p: (p - knee_marker) - np.sum((p - knee_marker) * e1, axis=1, keepdims=True) * e1  # noqa: E731
+    off = lambda p: (p - knee_marker) - np.sum((p - knee_marker) * e1, axis=1, keepdims=True) * e1
     assert (np.sum(off(centre) * off(wand), axis=1) < 0).all()
 
 

@@ -10,7 +10,11 @@ from scipy.spatial.transform import Rotation
 
 from musclecontrib.errors import MissingMarkerError
 from musclecontrib.io import read_trial
-from musclecontrib.pipeline import AnalysisSettings, run_kinematics, run_static_optimisation
+from musclecontrib.pipeline import (
+    AnalysisSettings,
+    run_kinematics,
+    run_static_optimisation,
+)
 from musclecontrib.reconstruction import reconstruct_segment, rigid_fit
 from musclecontrib.results import peaks_bw, static_dataset
 from musclecontrib.trial import Trial

@@ -18,7 +18,7 @@ Lab frame, metres. The static trial is used as its per-marker mean (NaN-aware).
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -141,7 +141,6 @@ class LandmarkReport:
     substitutes: tuple[dict[str, str], ...] = ()
     alternatives: tuple[dict[str, str], ...] = ()
     measurements: dict[str, Any] | None = None
-    notes: tuple[str, ...] = field(default=())
 
     def summary(self) -> dict[str, Any]:
         """JSON-ready report."""

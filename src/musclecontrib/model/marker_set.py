@@ -24,7 +24,11 @@ from numpy.typing import NDArray
 
 from musclecontrib.errors import MissingMarkerError, MissingSubjectDataError, ModelError
 from musclecontrib.model import landmarks as lm
-from musclecontrib.model.plug_in_gait import foot_lateral_direction, pig_landmarks, davis_hip_centres
+from musclecontrib.model.plug_in_gait import (
+    davis_hip_centres,
+    foot_lateral_direction,
+    pig_landmarks,
+)
 from musclecontrib.protocol import MARKER_SEGMENTS, Protocol, SubjectMeasurements
 from musclecontrib.reconstruction import (
     LandmarkReport,
