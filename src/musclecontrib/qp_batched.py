@@ -1,0 +1,340 @@
+"""Batched QP solver: every frame's static-optimisation QP at once (METHOD.md §6).
+
+Each frame k solves ``min ½·xᵀWx  s.t.  A_k·x = b_k,  l ≤ x ≤ u`` with a diagonal,
+positive W shared by all frames (≈ 185 unknowns and 24 equality rows with TLEM 2.0).
+
+Algorithm (documented with its measurements in ``docs/qp_solver.md``):
+
+1. **Scaling.** With ``y = W^½·x`` and ``B = A·W^-½``, rows of B (and b) scaled to unit
+   norm: the problem becomes ``min ½‖y‖², B·y = b, W^½·l ≤ y ≤ W^½·u`` with the same
+   solution.
+2. **Semismooth Newton on the dual.** The dual function
+   ``g(μ) = bᵀμ − min_y∈box(½‖y‖² − μᵀB·y)`` is concave, piecewise quadratic and C¹,
+   with maximiser ``y(μ) = clip(Bᵀμ, bounds)`` and gradient ``b − B·y(μ)``. A Newton
+   step solves ``(B·D·Bᵀ + ρI)·d = b − B·y(μ)`` (D: indicator of the variables strictly
+   inside their bounds; ρ a tiny regularisation for active sets that leave B·D rank
+   deficient). The full step is taken when it passes Armijo's test on g; otherwise an
+   exact line search maximises g along d (g is piecewise quadratic along a line: its
+   derivative is piecewise linear, with breakpoints where variables meet their bounds).
+   All frames iterate together as stacked NumPy arrays; a frame leaves the stack once
+   finished. The generalised Hessian is updated by the columns whose state changed.
+3. **Exact active-set finish.** Once the active set is stable (unchanged by a full
+   Newton step), the equality-constrained QP on that set is solved by the corrected
+   semi-normal equations (Cholesky of ``B_F·B_Fᵀ``, then refinement steps that
+   accumulate y, so that the equality residual reaches rounding level despite the
+   cancellation in ``Bᵀμ`` that the 1e-6 weights cause), and KKT is verified: the free
+   variables within their bounds and the multipliers of the bounded ones of the right
+   sign. Bounds are then exact (free values are clipped by at most the verification
+   tolerance).
+4. **Failure.** A frame that does not verify within ``max_iterations``, whose dual is
+   unbounded along an ascent direction (primal infeasible) or whose active-set system is
+   ill-conditioned is returned unconverged with the reason: the caller hands it to DAQP.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+#: Regularisation of the generalised Hessian (its diagonal is ≤ 1 after scaling).
+HESSIAN_REGULARISATION = 1e-13
+#: Relative regularisation of the active-set system of the finish (refinement removes it).
+FINISH_REGULARISATION = 1e-15
+#: Armijo's sufficient-increase constant for the full Newton step.
+ARMIJO = 1e-4
+#: Relative tolerance of the KKT verification (bounds and multiplier signs).
+KKT_TOLERANCE = 1e-9
+#: Relative equality residual (against the size of the terms of A·x and b) accepted.
+RESIDUAL_TOLERANCE = 1e-13
+#: Reciprocal condition estimate of the active-set system below which a frame is failed.
+MIN_RECIPROCAL_CONDITION = 1e-15
+#: Refinement steps of the active-set finish.
+REFINEMENT_STEPS = 6
+
+
+@dataclass(frozen=True, eq=False)
+class BatchedSolution:
+    """Result of :func:`solve_batched`.
+
+    Attributes
+    ----------
+    x
+        ``(n_frames, n_x)`` solutions, in the unknowns' units (N); NaN where not solved.
+    solved
+        ``(n_frames,)`` True where KKT was verified.
+    reason
+        ``(n_frames,)`` ``"solved"`` or why the frame was not solved.
+    iterations
+        ``(n_frames,)`` Newton iterations (finishing attempts included).
+    multipliers
+        ``(n_frames, n_eq)`` dual multipliers of the scaled equality rows (warm start).
+    """
+
+    x: NDArray[np.float64]
+    solved: NDArray[np.bool_]
+    reason: NDArray[np.str_]
+    iterations: NDArray[np.int_]
+    multipliers: NDArray[np.float64]
+
+
+def _matvec(m: NDArray[np.float64], v: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Stacked matrix–vector product ``m[k] @ v[k]``."""
+    return (m @ v[..., None])[..., 0]
+
+
+def exact_line_search(
+    c: NDArray[np.float64],
+    g: NDArray[np.float64],
+    lower: NDArray[np.float64],
+    upper: NDArray[np.float64],
+    slope0: NDArray[np.float64],
+) -> NDArray[np.float64]:
+    """Maximiser ``t > 0`` of the dual along a direction, per frame.
+
+    Along ``μ + t·d`` the dual's derivative is ``φ'(t) = dᵀb − Σᵢ gᵢ·clip(cᵢ + t·gᵢ)``
+    with ``c = Bᵀμ`` and ``g = Bᵀd``: piecewise linear and non-increasing.
+
+    Parameters
+    ----------
+    c, g
+        ``(n_frames, n)``.
+    lower, upper
+        ``(n,)`` bounds of y.
+    slope0
+        ``(n_frames,)`` ``φ'(0) > 0``.
+
+    Returns
+    -------
+    ndarray
+        ``(n_frames,)`` step; ``inf`` where φ' stays positive (the dual is unbounded:
+        the primal is infeasible).
+    """
+    nf = c.shape[0]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t_low = (lower - c) / g
+        t_up = (upper - c) / g
+    moving = g != 0
+    enter = np.where(moving, np.where(g > 0, t_low, t_up), -np.inf)  # free on (enter, leave)
+    leave = np.where(moving, np.where(g > 0, t_up, t_low), np.inf)
+    q = g * g
+    free0 = (enter <= 0) & (leave > 0)
+    s0 = -np.einsum("fi,fi->f", free0, q)
+    events = np.concatenate([np.where(enter > 0, enter, np.inf), np.where((leave > 0) & np.isfinite(leave), leave, np.inf)], axis=1)
+    change = np.concatenate([-q, q], axis=1)
+    order = np.argsort(events, axis=1)
+    events = np.take_along_axis(events, order, 1)
+    finite = np.isfinite(events)
+    change = np.where(finite, np.take_along_axis(change, order, 1), 0.0)
+    zero = np.zeros((nf, 1))
+    slopes = s0[:, None] + np.concatenate([zero, np.cumsum(change, axis=1)], axis=1)  # on segment k
+    starts = np.concatenate([zero, np.where(finite, events, 0.0)], axis=1)
+    lengths = np.where(finite, events - starts[:, :-1], 0.0)
+    derivative = slope0[:, None] + np.concatenate([zero, np.cumsum(slopes[:, :-1] * lengths, axis=1)], axis=1)
+    crossing = np.concatenate([finite & (derivative[:, 1:] <= 0), ~finite[:, -1:] | True], axis=1)
+    # The segment where φ' reaches zero: before the first event at which φ' ≤ 0, or
+    # the last (unbounded) segment after the last finite event.
+    last = np.sum(finite, axis=1)
+    k = np.minimum(np.argmax(crossing, axis=1), last)
+    rows = np.arange(nf)
+    slope = slopes[rows, k]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return np.where(slope < 0, starts[rows, k] + derivative[rows, k] / -slope, np.inf)
+
+
+def solve_batched(
+    a: NDArray[np.float64],
+    b: NDArray[np.float64],
+    weights: NDArray[np.float64],
+    lower: NDArray[np.float64],
+    upper: NDArray[np.float64],
+    *,
+    max_iterations: int = 50,
+    multipliers: NDArray[np.float64] | None = None,
+) -> BatchedSolution:
+    """Solve ``min ½xᵀWx, a[k]·x = b[k], lower ≤ x ≤ upper`` for every frame k at once.
+
+    Parameters
+    ----------
+    a
+        ``(n_frames, n_eq, n_x)`` equality matrices (finite).
+    b
+        ``(n_frames, n_eq)`` right-hand sides (finite), N.
+    weights
+        ``(n_x,)`` diagonal of W (> 0).
+    lower, upper
+        ``(n_x,)`` bounds (``±inf`` where free), N.
+    max_iterations
+        Newton iterations before a frame is given up.
+    multipliers
+        Optional ``(n_frames, n_eq)`` warm start (``BatchedSolution.multipliers``).
+
+    Returns
+    -------
+    BatchedSolution
+    """
+    a = np.asarray(a, dtype=float)
+    b = np.asarray(b, dtype=float)
+    nf, m, n = a.shape
+    root = np.sqrt(weights)
+    bmat = a / root
+    norm = np.linalg.norm(bmat, axis=2)
+    norm[norm == 0] = 1.0
+    bmat /= norm[:, :, None]
+    bs = b / norm
+    bt = np.ascontiguousarray(np.swapaxes(bmat, 1, 2))
+    ly, uy = lower * root, upper * root
+    eye = np.eye(m)
+
+    x = np.full((nf, n), np.nan)
+    solved = np.zeros(nf, dtype=bool)
+    reason = np.full(nf, f"batched: not converged in {max_iterations} iterations", dtype=object)
+    iterations = np.zeros(nf, dtype=int)
+    if multipliers is None:
+        mu = np.linalg.solve(bmat @ bt + HESSIAN_REGULARISATION * eye, bs[..., None])[..., 0]
+    else:
+        mu = np.array(multipliers, dtype=float)
+
+    mu_all = np.full((nf, m), np.nan)
+    active = np.arange(nf)
+    c = _matvec(bt, mu)
+    free = (c > ly) & (c < uy)
+    hessian = (bmat * free[:, None, :]) @ bt
+    stable = np.zeros(nf, dtype=bool)  # the last step was a full step that kept the active set
+    for _ in range(max_iterations + 1):
+        if active.size == 0:
+            break
+        # --- exact finish where the active set is stable
+        if stable.any():
+            frames = active[stable]
+            mu_s = mu[stable]
+            done, xs, why = _finish(bmat[frames], bs[frames], free[stable], mu_s, ly, uy, eye)
+            x[frames[done]] = xs[done] / root
+            mu_all[frames] = mu_s
+            solved[frames[done]] = True
+            reason[frames[done]] = "solved"
+            hard = why != ""
+            reason[frames[hard]] = why[hard]
+            leave = np.zeros(active.size, dtype=bool)
+            leave[np.flatnonzero(stable)[done | hard]] = True
+            keep = ~leave
+            active, c, free, hessian, mu_a = active[keep], c[keep], free[keep], hessian[keep], mu[keep]
+            mu = mu_a
+            if active.size == 0:
+                break
+        iterations[active] += 1
+        if np.all(iterations[active] > max_iterations):
+            break
+        ba, bta, bsa = bmat[active], bt[active], bs[active]
+        y = np.clip(c, ly, uy)
+        r = bsa - _matvec(ba, y)
+        d = np.linalg.solve(hessian + HESSIAN_REGULARISATION * eye, r[..., None])[..., 0]
+        g = _matvec(bta, d)
+        slope0 = np.einsum("fi,fi->f", d, r)
+        # Armijo's test of the full step on the dual g(μ) = bᵀμ + ½‖y‖² − cᵀy.
+        c1 = c + g
+        y1 = np.clip(c1, ly, uy)
+        dual0 = np.einsum("fi,fi->f", bsa, mu) + np.einsum("fi,fi->f", y, 0.5 * y - c)
+        dual1 = np.einsum("fi,fi->f", bsa, mu + d) + np.einsum("fi,fi->f", y1, 0.5 * y1 - c1)
+        full = dual1 >= dual0 + ARMIJO * slope0
+        step = np.ones(active.size)
+        if not full.all():
+            search = ~full
+            step[search] = exact_line_search(c[search], g[search], ly, uy, slope0[search])
+        unbounded = ~np.isfinite(step)
+        step[unbounded] = 0.0
+        mu = mu + step[:, None] * d
+        c = np.where(full[:, None], c1, c + step[:, None] * g)
+        new_free = (c > ly) & (c < uy)
+        changed = new_free != free
+        stable = full & ~changed.any(axis=1)
+        hessian = _update_hessian(hessian, ba, changed, new_free)
+        free = new_free
+        if unbounded.any():
+            reason[active[unbounded]] = "batched: dual unbounded (infeasible)"
+            keep = ~unbounded
+            active, c, free, hessian, mu, stable = active[keep], c[keep], free[keep], hessian[keep], mu[keep], stable[keep]
+    left = ~solved & np.isnan(mu_all[:, 0])
+    mu_all[active] = mu
+    return BatchedSolution(x, solved, reason.astype(str), iterations, mu_all)
+
+
+def _update_hessian(
+    hessian: NDArray[np.float64], bmat: NDArray[np.float64], changed: NDArray[np.bool_], free: NDArray[np.bool_]
+) -> NDArray[np.float64]:
+    """``B·D·Bᵀ`` updated by the columns whose free state changed (added or removed)."""
+    counts = changed.sum(axis=1)
+    width = int(counts.max()) if counts.size else 0
+    if width == 0:
+        return hessian
+    if width > bmat.shape[2] // 3:
+        return (bmat * free[:, None, :]) @ np.swapaxes(bmat, 1, 2)
+    columns = np.argsort(~changed, axis=1, kind="stable")[:, :width]
+    sign = np.where(np.take_along_axis(changed, columns, 1), np.where(np.take_along_axis(free, columns, 1), 1.0, -1.0), 0.0)
+    picked = np.take_along_axis(bmat, columns[:, None, :], 2)
+    return hessian + (picked * sign[:, None, :]) @ np.swapaxes(picked, 1, 2)
+
+
+def _finish(
+    bmat: NDArray[np.float64],
+    bs: NDArray[np.float64],
+    free: NDArray[np.bool_],
+    mu: NDArray[np.float64],
+    ly: NDArray[np.float64],
+    uy: NDArray[np.float64],
+    eye: NDArray[np.float64],
+) -> tuple[NDArray[np.bool_], NDArray[np.float64], NDArray[np.str_]]:
+    """Exact solution on the active set, with KKT verification.
+
+    Returns ``(verified, y, hard_failure)``: ``hard_failure`` is a reason where the
+    frame must go to the fallback (ill-conditioned), ``""`` where it may iterate on.
+    """
+    bt = np.swapaxes(bmat, 1, 2)
+    bf = bmat * free[:, None, :]
+    hess = bf @ bt  # recomputed, not the updated one
+    scale = np.max(np.abs(np.diagonal(hess, axis1=1, axis2=2)), axis=1)
+    factor = np.linalg.cholesky(hess + (FINISH_REGULARISATION * np.maximum(scale, 1e-300))[:, None, None] * eye)
+    diag = np.abs(np.diagonal(factor, axis1=1, axis2=2))
+    rcond = (diag.min(axis=1) / diag.max(axis=1)) ** 2
+    bounded = ~free
+    # A bounded variable sits at the bound its unconstrained value crossed.
+    # Start from the Newton iterate: y = clip(Bᵀμ), whose residual is already small.
+    y = np.clip(_matvec(bt, mu), ly, uy)
+    total = mu.copy()
+    absb = np.abs(bmat)
+    for _ in range(REFINEMENT_STEPS):
+        r = bs - _matvec(bmat, y)
+        terms = np.abs(bs) + _matvec(absb, np.abs(y))
+        accurate = np.all(np.abs(r) <= RESIDUAL_TOLERANCE * terms, axis=1)
+        if accurate.all():
+            break
+        step = _cholesky_solve(factor, r)
+        total += step
+        y = y + np.where(free, _matvec(bt, step), 0.0)
+    else:
+        r = bs - _matvec(bmat, y)
+        terms = np.abs(bs) + _matvec(absb, np.abs(y))
+        accurate = np.all(np.abs(r) <= RESIDUAL_TOLERANCE * terms, axis=1)
+    size = np.maximum(np.max(np.abs(y), axis=1), 1e-300)
+    feasible = np.all(~free | ((y >= ly - KKT_TOLERANCE * size[:, None]) & (y <= uy + KKT_TOLERANCE * size[:, None])), axis=1)
+    c = _matvec(bt, total)
+    at_lower = bounded & (y <= ly)
+    at_upper = bounded & (y >= uy)
+    csize = np.maximum(np.max(np.abs(c), axis=1), 1e-300)[:, None]
+    signs = np.all(~at_lower | (c <= ly + KKT_TOLERANCE * csize), axis=1) & np.all(~at_upper | (c >= uy - KKT_TOLERANCE * csize), axis=1)
+    conditioned = rcond >= MIN_RECIPROCAL_CONDITION
+    verified = feasible & signs & accurate & conditioned
+    y = np.clip(y, ly, uy)
+    mu[:] = total
+    why = np.where(conditioned, "", "batched: ill-conditioned active set").astype(object)
+    why[conditioned & feasible & signs & ~accurate] = "batched: active-set finish not accurate"
+    return verified, y, why.astype(str)
+
+
+def _cholesky_solve(factor: NDArray[np.float64], rhs: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Solve ``L·Lᵀ·x = rhs`` for stacked lower-triangular L."""
+    # NumPy has no stacked triangular solve: solve with L, then with Lᵀ (LU on a
+    # triangular matrix does no pivoting work beyond the triangle).
+    z = np.linalg.solve(factor, rhs[..., None])
+    return np.linalg.solve(np.swapaxes(factor, 1, 2), z)[..., 0]
