@@ -35,8 +35,12 @@ import numpy as np
 from numpy.typing import NDArray
 
 from musclecontrib.errors import MuscleContribError
+from musclecontrib.qp_batched import solve_batched
 
-SolverName = Literal["daqp", "quadprog", "proxsuite", "clarabel", "slsqp"]
+SolverName = Literal["batched", "daqp", "quadprog", "proxsuite", "clarabel", "slsqp"]
+
+#: Solver of the frames that the batched solver hands over (then ``fallback_solver``).
+BATCHED_FALLBACK: SolverName = "daqp"
 
 #: The paper's weights of the forces of interest (METHOD.md §6), by constraint row name.
 PAPER_FORCE_WEIGHTS: dict[str, float] = {
@@ -105,8 +109,10 @@ class OptimisationSettings:
     Attributes
     ----------
     solver
-        QP solver: ``"daqp"`` (default), ``"quadprog"``, ``"proxsuite"``, ``"clarabel"``
-        or ``"slsqp"`` (SciPy; the baseline that resembles the authors' SQP).
+        QP solver: ``"daqp"`` (default), ``"batched"`` (every frame at once, semismooth
+        Newton on the dual, :mod:`musclecontrib.qp_batched`; the frames it does not verify
+        go to DAQP, then to ``fallback_solver``), ``"quadprog"``, ``"proxsuite"``,
+        ``"clarabel"`` or ``"slsqp"`` (SciPy; the baseline that resembles the authors' SQP).
     muscle_weight
         Weight of every musculo-tendon force in W.
     force_weights
@@ -122,6 +128,8 @@ class OptimisationSettings:
         success is recorded in the frame's status (``"solved by quadprog (daqp: …)"``
         counts as solved); DAQP stalls on a few ill-conditioned frames near toe-off with
         the Delp geometry, where quadprog (Goldfarb–Idnani) converges.
+    batched_iterations
+        Newton iterations of the batched solver before a frame goes to DAQP.
     """
 
     solver: SolverName = "daqp"
@@ -131,6 +139,7 @@ class OptimisationSettings:
     equality_tolerance_n: float = 1e-6
     warm_start: bool = True
     fallback_solver: SolverName | None = "quadprog"
+    batched_iterations: int = 50
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready settings."""
@@ -433,7 +442,7 @@ _SOLVERS: dict[str, type[_Solver]] = {
 
 def available_solvers() -> tuple[str, ...]:
     """Names of the QP solvers that can be chosen."""
-    return tuple(_SOLVERS)
+    return ("batched", *_SOLVERS)
 
 
 def solve_problem(
@@ -458,14 +467,44 @@ def solve_problem(
     """
     settings = settings or OptimisationSettings()
     for name in (settings.solver, settings.fallback_solver):
-        if name is not None and name not in _SOLVERS:
-            raise MuscleContribError(f"unknown QP solver {name!r}; available: {', '.join(_SOLVERS)}")
-    solver = _SOLVERS[settings.solver](problem)
-    fallback = (
-        _SOLVERS[settings.fallback_solver](problem)
-        if settings.fallback_solver not in (None, settings.solver)
-        else None
-    )
+        if name is not None and name not in available_solvers():
+            raise MuscleContribError(f"unknown QP solver {name!r}; available: {', '.join(available_solvers())}")
+    n, n_x = problem.n_frames, problem.weights.size
+    x = np.full((n, n_x), np.nan)
+    status = np.full(n, "non-finite input", dtype=object)
+    iterations = np.zeros(n, dtype=int)
+    residual = np.full(n, np.nan)
+    times = np.zeros(n)
+    finite = np.all(np.isfinite(problem.a_eq), axis=(1, 2)) & np.all(np.isfinite(problem.b_eq), axis=1)
+    first, chain = settings.solver, [settings.fallback_solver]
+    if settings.solver == "batched":
+        # Every finite frame at once; its time is shared equally among them.
+        tic = time.perf_counter()
+        frames = np.flatnonzero(finite)
+        batch = solve_batched(
+            problem.a_eq[frames], problem.b_eq[frames], problem.weights, problem.lower, problem.upper,
+            max_iterations=settings.batched_iterations,
+        )
+        times[frames] = (time.perf_counter() - tic) / max(frames.size, 1)
+        ok = frames[batch.solved]
+        x[ok] = batch.x[batch.solved]
+        iterations[frames] = batch.iterations
+        residual[ok] = np.max(np.abs(np.einsum("fij,fj->fi", problem.a_eq[ok], x[ok]) - problem.b_eq[ok]), axis=1)
+        status[ok] = "solved"
+        high = ok[residual[ok] > settings.equality_tolerance_n]
+        for k in high:
+            status[k] = f"equality residual {residual[k]:.2e} N above {settings.equality_tolerance_n:.0e} N"
+        x[high] = np.nan
+        status[frames[~batch.solved]] = batch.reason[~batch.solved]
+        first, chain = BATCHED_FALLBACK, [settings.fallback_solver]
+        todo = np.zeros(n, dtype=bool)
+        todo[frames] = True
+        todo[ok] = False
+        todo[high] = True
+    else:
+        todo = finite.copy()
+    chain = [name for name in dict.fromkeys([first, *chain]) if name is not None]
+    solvers = {name: _SOLVERS[name](problem) for name in chain} if todo.any() else {}
 
     def attempt(chosen: _Solver, a: NDArray[np.float64], b: NDArray[np.float64], start: Any) -> tuple[Any, str, int, float]:
         xk, word, its = chosen.solve(a, b, start)
@@ -473,39 +512,34 @@ def solve_problem(
         if word == "solved" and res > settings.equality_tolerance_n:
             word = f"equality residual {res:.2e} N above {settings.equality_tolerance_n:.0e} N"
         return xk, word, its, res
-    n, n_x = problem.n_frames, problem.weights.size
-    x = np.full((n, n_x), np.nan)
-    status = np.empty(n, dtype=object)
-    iterations = np.zeros(n, dtype=int)
-    residual = np.full(n, np.nan)
-    times = np.zeros(n)
+
     previous: NDArray[np.float64] | None = None
     for k in range(n):
-        a, b = problem.a_eq[k], problem.b_eq[k]
-        if not (np.all(np.isfinite(a)) and np.all(np.isfinite(b))):
-            status[k] = "non-finite input"
-            previous = None
-        else:
+        if todo[k]:
+            a, b = problem.a_eq[k], problem.b_eq[k]
             start = previous if settings.warm_start else None
             tic = time.perf_counter()
-            xk, word, its, res = attempt(solver, a, b, start)
-            if word != "solved" and fallback is not None:
-                xk2, word2, its2, res2 = attempt(fallback, a, b, None)
-                if word2 == "solved":
-                    xk, its, res = xk2, its + its2, res2
-                    word = f"solved by {settings.fallback_solver} ({settings.solver}: {word})"
-                else:
-                    word = f"{settings.solver}: {word}; {settings.fallback_solver}: {word2}"
-            times[k] = time.perf_counter() - tic
-            iterations[k] = its
+            # Each solver of the chain in turn until one solves the frame; the
+            # reasons of the earlier ones are kept in the status.
+            failures = [] if first == settings.solver else [f"{settings.solver}: {status[k].removeprefix('batched: ')}"]
+            for index, name in enumerate(chain):
+                xk, word, its, res = attempt(solvers[name], a, b, start if index == 0 else None)
+                iterations[k] += its
+                if word == "solved":
+                    break
+                failures.append(f"{name}: {word}")
+            times[k] += time.perf_counter() - tic
             residual[k] = res
-            status[k] = word
-            if word.startswith("solved"):
+            if word == "solved":
+                status[k] = f"solved by {name} ({'; '.join(failures)})" if failures else "solved"
                 x[k] = xk
-                previous = xk
             else:
-                previous = None
-        if progress is not None:
+                status[k] = "; ".join(failures)
+        if status[k].startswith("solved"):
+            previous = x[k]
+        elif status[k] == "non-finite input" or todo[k]:
+            previous = None
+        if progress is not None and (settings.solver != "batched" or todo[k] or k == n - 1):
             progress(k + 1, n)
     return StaticResult(
         muscle_forces_n=x[:, : problem.n_lines],

@@ -44,6 +44,8 @@ HESSIAN_REGULARISATION = 1e-13
 FINISH_REGULARISATION = 1e-15
 #: Armijo's sufficient-increase constant for the full Newton step.
 ARMIJO = 1e-4
+#: A full step gaining more than (1 − this)·φ'(0) sees no curvature: searched instead.
+LINEAR_GAIN = 1e-3
 #: Relative tolerance of the KKT verification (bounds and multiplier signs).
 KKT_TOLERANCE = 1e-9
 #: Relative equality residual (against the size of the terms of A·x and b) accepted.
@@ -237,7 +239,12 @@ def solve_batched(
         y1 = np.clip(c1, ly, uy)
         dual0 = np.einsum("fi,fi->f", bsa, mu) + np.einsum("fi,fi->f", y, 0.5 * y - c)
         dual1 = np.einsum("fi,fi->f", bsa, mu + d) + np.einsum("fi,fi->f", y1, 0.5 * y1 - c1)
-        full = dual1 >= dual0 + ARMIJO * slope0
+        # The full step is taken where it passes Armijo's test and the dual is seen to
+        # curve along d (increase < slope0; a Newton step on the right active set gains
+        # slope0 / 2). Where g is linear along d (a rank-deficient active set), the
+        # exact search goes to the next breakpoint or finds the dual unbounded.
+        gain = dual1 - dual0
+        full = (gain >= ARMIJO * slope0) & (gain <= (1.0 - LINEAR_GAIN) * slope0)
         step = np.ones(active.size)
         if not full.all():
             search = ~full
@@ -293,10 +300,10 @@ def _finish(
     bt = np.swapaxes(bmat, 1, 2)
     bf = bmat * free[:, None, :]
     hess = bf @ bt  # recomputed, not the updated one
-    scale = np.max(np.abs(np.diagonal(hess, axis1=1, axis2=2)), axis=1)
-    factor = np.linalg.cholesky(hess + (FINISH_REGULARISATION * np.maximum(scale, 1e-300))[:, None, None] * eye)
-    diag = np.abs(np.diagonal(factor, axis1=1, axis2=2))
-    rcond = (diag.min(axis=1) / diag.max(axis=1)) ** 2
+    # The rows of B have unit norm: the Hessian with every variable free has a unit
+    # diagonal, the scale of the regularisation and of the condition estimate.
+    factor = np.linalg.cholesky(hess + FINISH_REGULARISATION * eye)
+    rcond = np.min(np.diagonal(factor, axis1=1, axis2=2), axis=1) ** 2
     bounded = ~free
     # A bounded variable sits at the bound its unconstrained value crossed.
     # Start from the Newton iterate: y = clip(Bᵀμ), whose residual is already small.

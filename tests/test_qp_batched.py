@@ -1,0 +1,187 @@
+"""Batched QP solver (musclecontrib.qp_batched): same solutions as DAQP, failures handed over."""
+
+from __future__ import annotations
+
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from conftest import shared_data_dir
+from musclecontrib.errors import MuscleContribError
+from musclecontrib.optimisation import (
+    OptimisationSettings,
+    StaticProblem,
+    StaticResult,
+    build_problem,
+    solve_problem,
+)
+from musclecontrib.qp_batched import exact_line_search, solve_batched
+
+#: Acceptance of issue #15: agreement with DAQP, equality residual, N.
+AGREEMENT_N = 1e-6
+RESIDUAL_N = 1e-9
+
+
+def _x(result: StaticResult) -> np.ndarray:
+    return np.concatenate([result.muscle_forces_n, result.forces_n], axis=1)
+
+
+def _residual(problem: StaticProblem, x: np.ndarray) -> np.ndarray:
+    return np.max(np.abs(np.einsum("fij,fj->fi", problem.a_eq, x) - problem.b_eq), axis=1)
+
+
+def _quadprog(problem: StaticProblem, frame: int) -> np.ndarray:
+    import quadprog
+
+    n = problem.weights.size
+    bounded = np.flatnonzero(np.isfinite(problem.lower))
+    c = np.vstack([problem.a_eq[frame], np.eye(n)[bounded]]).T
+    rhs = np.concatenate([problem.b_eq[frame], problem.lower[bounded]])
+    return quadprog.solve_qp(np.diag(problem.weights), np.zeros(n), c, rhs, problem.a_eq.shape[1])[0]
+
+
+def assert_same_as_daqp(problem: StaticProblem, *, require_no_fallback: bool = True) -> StaticResult:
+    """The batched solution equals DAQP's on every frame (issue #15's acceptance).
+
+    Where DAQP's own solution is less exact than the batched one (its equality residual
+    above 1e-10 N: rounding in its factorisation), the frame is also checked against
+    quadprog, an independent solver, and passes if the batched solution agrees with the
+    better of the two references to 1e-6 N.
+    """
+    daqp = solve_problem(problem, OptimisationSettings(solver="daqp", fallback_solver=None))
+    batched = solve_problem(problem, OptimisationSettings(solver="batched", fallback_solver=None))
+    assert daqp.failed_frames.size == 0, daqp.status[daqp.failed_frames]
+    assert batched.failed_frames.size == 0, batched.status[batched.failed_frames]
+    if require_no_fallback:
+        assert batched.fallback_frames.size == 0, batched.status[batched.fallback_frames]
+    x, x_ref = _x(batched), _x(daqp)
+    assert _residual(problem, x).max() <= RESIDUAL_N
+    assert np.nanmax(batched.equality_residual_n) <= RESIDUAL_N
+    assert np.all(x >= problem.lower) and np.all(x <= problem.upper)  # exact, no tolerance
+    diff = np.max(np.abs(x - x_ref), axis=1)
+    for frame in np.flatnonzero(diff > AGREEMENT_N):
+        assert daqp.equality_residual_n[frame] > 1e-10, (frame, diff[frame])
+        assert np.max(np.abs(x[frame] - _quadprog(problem, frame))) <= AGREEMENT_N, frame
+    return batched
+
+
+# --------------------------------------------------------------- real trials
+def _real_problem(trial: Path, static: Path | None, geometry: str) -> StaticProblem:
+    from musclecontrib.io import read_trial
+    from musclecontrib.pipeline import AnalysisSettings, run_kinematics, run_static_optimisation
+
+    kin = run_kinematics(read_trial(trial), static=read_trial(static) if static else None)
+    settings = AnalysisSettings(kinematics=kin.settings, geometry=geometry)
+    dyn = run_static_optimisation(kin, replace(settings, optimisation=OptimisationSettings(solver="daqp")))
+    return build_problem(
+        dyn.lever_arms, dyn.k1, dyn.z, dyn.mass_matrix, kin.qddot[dyn.frames], dyn.gravity, dyn.ground,
+        kin.subject.model.forces_of_interest,
+    )
+
+
+@pytest.mark.parametrize("geometry", ["tlem2", "delp1990"])
+def test_gait2_every_frame_as_daqp(moissenet_gait: Path, geometry: str) -> None:
+    assert_same_as_daqp(_real_problem(moissenet_gait, None, geometry))
+
+
+@pytest.mark.parametrize("geometry", ["tlem2", "delp1990"])
+def test_schreiber_every_frame_as_daqp(schreiber_walk: Path, schreiber_static: Path, geometry: str) -> None:
+    assert_same_as_daqp(_real_problem(schreiber_walk, schreiber_static, geometry))
+
+
+def _grand_challenge_trials() -> list[Path]:
+    folder = shared_data_dir() / "grand_challenge"
+    return sorted(folder.glob("*.mat")) if folder.exists() else []
+
+
+@pytest.mark.parametrize("geometry", ["tlem2", "delp1990"])
+@pytest.mark.parametrize("trial", _grand_challenge_trials() or [None], ids=lambda p: p.name if p else "absent")
+def test_grand_challenge_every_frame_as_daqp(trial: Path | None, geometry: str) -> None:
+    if trial is None:
+        pytest.skip(f"Grand Challenge trials absent under {shared_data_dir() / 'grand_challenge'}")
+    from musclecontrib.io import read_trial
+
+    try:
+        read_trial(trial)
+    except MuscleContribError as error:
+        pytest.skip(f"the trial reader cannot read the Grand Challenge files yet (branch toolbox-gc): {error}")
+    # Other labs' trials: frames may go to the fallback, but the result must still agree.
+    assert_same_as_daqp(_real_problem(trial, None, geometry), require_no_fallback=False)
+
+
+# --------------------------------------------------------------- synthetic problems
+def _random_problem(rng: np.random.Generator, n_frames: int, n_lines: int, n_forces: int, n_eq: int) -> StaticProblem:
+    """Random feasible QPs of the static optimisation's structure: muscle columns with
+    lever-arm-like entries, forces of interest with the paper's weight spread (1e-6 to
+    4), sign-bounded or free, rows of very different norms."""
+    weights = np.concatenate([np.ones(n_lines), rng.choice([1e-6, 1.0, 2.0, 4.0], n_forces)])
+    lower = np.concatenate([np.zeros(n_lines), np.where(rng.random(n_forces) < 0.5, 0.0, -np.inf)])
+    a = np.concatenate(
+        [rng.normal(scale=0.05, size=(n_frames, n_eq, n_lines)), rng.normal(size=(n_frames, n_eq, n_forces))], axis=2
+    )
+    a *= rng.uniform(0.1, 10.0, size=(n_frames, n_eq, 1))
+    x_true = np.where(np.isfinite(lower), np.abs(rng.normal(scale=300, size=(n_frames, lower.size))), rng.normal(scale=300, size=(n_frames, lower.size)))
+    x_true[:, :n_lines] *= rng.random((n_frames, n_lines)) < 0.6  # some muscles silent
+    b = np.einsum("fij,fj->fi", a, x_true)
+    names = tuple(f"force{k}" for k in range(n_forces))
+    return StaticProblem(a, b, weights, lower, np.full(lower.shape, np.inf), n_lines, names)
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_random_problems_as_daqp(seed: int) -> None:
+    rng = np.random.default_rng(seed)
+    shape = [(40, 120, 19, 24), (30, 43, 19, 24), (25, 60, 6, 12)][seed % 3]
+    problem = _random_problem(rng, *shape)
+    assert_same_as_daqp(problem, require_no_fallback=False)
+
+
+def test_infeasible_frame_is_handed_to_the_fallback() -> None:
+    problem = _random_problem(np.random.default_rng(7), 5, 30, 4, 8)
+    # Frame 2 infeasible: the forces of interest cannot act on the equations and every
+    # muscle (≥ 0) pushes the first row's left-hand side up, its right-hand side < 0.
+    problem.a_eq[2, :, problem.n_lines :] = 0.0
+    problem.a_eq[2, 0, : problem.n_lines] = np.abs(problem.a_eq[2, 0, : problem.n_lines]) + 0.01
+    problem.b_eq[2, 0] = -100.0
+    raw = solve_batched(problem.a_eq, problem.b_eq, problem.weights, problem.lower, problem.upper)
+    assert not raw.solved[2] and "infeasible" in raw.reason[2]
+    assert raw.solved[[0, 1, 3, 4]].all()
+    result = solve_problem(problem, OptimisationSettings(solver="batched"))
+    assert list(result.failed_frames) == [2]
+    # Handed to DAQP, then quadprog: each failure reported in the frame's status.
+    assert result.status[2].startswith("batched: dual unbounded (infeasible); daqp: ")
+    assert "; quadprog: " in result.status[2]
+    assert np.isnan(result.muscle_forces_n[2]).all()
+    assert (result.status[[0, 1, 3, 4]] == "solved").all()
+
+
+def test_unconverged_frames_are_solved_by_daqp() -> None:
+    problem = _random_problem(np.random.default_rng(3), 6, 60, 8, 16)
+    problem.b_eq[4, 0] = np.nan
+    # No Newton iteration allowed: no frame can finish, every finite one goes to DAQP.
+    result = solve_problem(problem, OptimisationSettings(solver="batched", batched_iterations=0))
+    assert result.status[4] == "non-finite input"
+    finite = [0, 1, 2, 3, 5]
+    assert all(s == "solved by daqp (batched: not converged in 0 iterations)" for s in result.status[finite])
+    reference = solve_problem(problem, OptimisationSettings(solver="daqp"))
+    np.testing.assert_allclose(_x(result)[finite], _x(reference)[finite], atol=1e-9)
+
+
+def test_exact_line_search_finds_the_root_of_the_derivative() -> None:
+    rng = np.random.default_rng(0)
+    c, g = rng.normal(size=(50, 30)), rng.normal(size=(50, 30))
+    g[:, :3] = 0.0
+    lower = np.where(rng.random(30) < 0.7, 0.0, -np.inf)
+    upper = np.where(rng.random(30) < 0.2, 1.0, np.inf)
+    db = rng.uniform(1, 10, 50)
+
+    slope0 = db - np.sum(g * np.clip(c, lower, upper), axis=1)
+    ok = slope0 > 0
+    t = exact_line_search(c[ok], g[ok], lower, upper, slope0[ok])
+    finite = np.isfinite(t)
+    assert finite.any()
+    cf, gf = c[ok][finite], g[ok][finite]
+    at_t = db[ok][finite] - np.sum(gf * np.clip(cf + t[finite, None] * gf, lower, upper), axis=1)
+    np.testing.assert_allclose(at_t, 0.0, atol=1e-9)
+    assert (t[finite] > 0).all()
