@@ -86,6 +86,11 @@ def _matvec(m: NDArray[np.float64], v: NDArray[np.float64]) -> NDArray[np.float6
     return (m @ v[..., None])[..., 0]
 
 
+def _rmatvec(m: NDArray[np.float64], v: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Stacked ``m[k]ᵀ @ v[k]``."""
+    return (v[:, None, :] @ m)[:, 0, :]
+
+
 def exact_line_search(
     c: NDArray[np.float64],
     g: NDArray[np.float64],
@@ -114,31 +119,41 @@ def exact_line_search(
         the primal is infeasible).
     """
     nf = c.shape[0]
-    with np.errstate(divide="ignore", invalid="ignore"):
-        t_low = (lower - c) / g
-        t_up = (upper - c) / g
-    moving = g != 0
-    enter = np.where(moving, np.where(g > 0, t_low, t_up), -np.inf)  # free on (enter, leave)
-    leave = np.where(moving, np.where(g > 0, t_up, t_low), np.inf)
     q = g * g
-    free0 = (enter <= 0) & (leave > 0)
+    # Variables free just after t = 0 (inside, or on a bound and moving inwards).
+    free0 = ((c > lower) | ((c == lower) & (g > 0))) & ((c < upper) | ((c == upper) & (g < 0)))
     s0 = -np.einsum("fi,fi->f", free0, q)
-    events = np.concatenate([np.where(enter > 0, enter, np.inf), np.where((leave > 0) & np.isfinite(leave), leave, np.inf)], axis=1)
-    change = np.concatenate([-q, q], axis=1)
+    # One event per finite bound: where the variable meets it at t > 0, entering the
+    # free range (slope of φ' decreases by gᵢ²) or leaving it (increases by gᵢ²).
+    parts, changes = [], []
+    for bound, inward in ((lower, g > 0), (upper, g < 0)):
+        columns = np.flatnonzero(np.isfinite(bound))
+        if columns.size == 0:
+            continue
+        gc = g[:, columns]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            t = (bound[columns] - c[:, columns]) / gc
+        parts.append(np.where((t > 0) & (gc != 0), t, np.inf))
+        changes.append(np.where(inward[:, columns], -q[:, columns], q[:, columns]))
+    if not parts:
+        with np.errstate(divide="ignore", invalid="ignore"):
+            return np.where(s0 < 0, slope0 / -s0, np.inf)
+    events = np.concatenate(parts, axis=1) if len(parts) > 1 else parts[0]
+    change = np.concatenate(changes, axis=1) if len(changes) > 1 else changes[0]
     order = np.argsort(events, axis=1)
     events = np.take_along_axis(events, order, 1)
     finite = np.isfinite(events)
     change = np.where(finite, np.take_along_axis(change, order, 1), 0.0)
+    events = np.where(finite, events, 0.0)
     zero = np.zeros((nf, 1))
     slopes = s0[:, None] + np.concatenate([zero, np.cumsum(change, axis=1)], axis=1)  # on segment k
-    starts = np.concatenate([zero, np.where(finite, events, 0.0)], axis=1)
-    lengths = np.where(finite, events - starts[:, :-1], 0.0)
+    starts = np.concatenate([zero, events], axis=1)
+    lengths = np.where(finite, np.diff(starts, axis=1), 0.0)
     derivative = slope0[:, None] + np.concatenate([zero, np.cumsum(slopes[:, :-1] * lengths, axis=1)], axis=1)
-    crossing = np.concatenate([finite & (derivative[:, 1:] <= 0), ~finite[:, -1:] | True], axis=1)
-    # The segment where φ' reaches zero: before the first event at which φ' ≤ 0, or
-    # the last (unbounded) segment after the last finite event.
+    # The segment where φ' reaches zero: the first one at whose end φ' ≤ 0, or the
+    # last (unbounded) one after the last finite event.
     last = np.sum(finite, axis=1)
-    k = np.minimum(np.argmax(crossing, axis=1), last)
+    k = np.minimum(np.argmax(np.concatenate([finite & (derivative[:, 1:] <= 0), ~zero.astype(bool)], axis=1), axis=1), last)
     rows = np.arange(nf)
     slope = slopes[rows, k]
     with np.errstate(divide="ignore", invalid="ignore"):
@@ -185,7 +200,6 @@ def solve_batched(
     norm[norm == 0] = 1.0
     bmat /= norm[:, :, None]
     bs = b / norm
-    bt = np.ascontiguousarray(np.swapaxes(bmat, 1, 2))
     ly, uy = lower * root, upper * root
     eye = np.eye(m)
 
@@ -193,57 +207,56 @@ def solve_batched(
     solved = np.zeros(nf, dtype=bool)
     reason = np.full(nf, f"batched: not converged in {max_iterations} iterations", dtype=object)
     iterations = np.zeros(nf, dtype=int)
+    mu_out = np.full((nf, m), np.nan)
     if multipliers is None:
-        mu = np.linalg.solve(bmat @ bt + HESSIAN_REGULARISATION * eye, bs[..., None])[..., 0]
+        # Start: the multipliers of the problem without bounds.
+        mu = np.linalg.solve(bmat @ np.swapaxes(bmat, 1, 2) + HESSIAN_REGULARISATION * eye, bs[..., None])[..., 0]
     else:
         mu = np.array(multipliers, dtype=float)
 
-    mu_all = np.full((nf, m), np.nan)
+    # Working set: the frames still iterating, compacted whenever some leave.
+    # (Bᵀ is kept, n_x × n_eq per frame: its rows are gathered for the Hessian updates.)
     active = np.arange(nf)
-    c = _matvec(bt, mu)
+    bsa = bs
+    bta = np.ascontiguousarray(np.swapaxes(bmat, 1, 2))
+    c = _matvec(bta, mu)
     free = (c > ly) & (c < uy)
-    hessian = (bmat * free[:, None, :]) @ bt
+    hessian = (bmat * free[:, None, :]) @ bta
+    del bmat
     stable = np.zeros(nf, dtype=bool)  # the last step was a full step that kept the active set
-    for _ in range(max_iterations + 1):
-        if active.size == 0:
-            break
+    for it in range(max_iterations + 1):
+        leave = np.zeros(active.size, dtype=bool)
         # --- exact finish where the active set is stable
         if stable.any():
-            frames = active[stable]
-            mu_s = mu[stable]
-            done, xs, why = _finish(bmat[frames], bs[frames], free[stable], mu_s, ly, uy, eye)
+            rows = np.flatnonzero(stable)
+            done, xs, why, mu_f = _finish(bta[rows], bsa[rows], free[rows], hessian[rows], mu[rows], ly, uy, eye)
+            frames = active[rows]
             x[frames[done]] = xs[done] / root
-            mu_all[frames] = mu_s
+            mu_out[frames] = mu_f
             solved[frames[done]] = True
             reason[frames[done]] = "solved"
             hard = why != ""
             reason[frames[hard]] = why[hard]
-            leave = np.zeros(active.size, dtype=bool)
-            leave[np.flatnonzero(stable)[done | hard]] = True
+            leave[rows[done | hard]] = True
+        if leave.any():
             keep = ~leave
-            active, c, free, hessian, mu_a = active[keep], c[keep], free[keep], hessian[keep], mu[keep]
-            mu = mu_a
-            if active.size == 0:
-                break
-        iterations[active] += 1
-        if np.all(iterations[active] > max_iterations):
+            active, bta, bsa, c, free, hessian, mu = (v[keep] for v in (active, bta, bsa, c, free, hessian, mu))
+        if active.size == 0 or it == max_iterations:
             break
-        ba, bta, bsa = bmat[active], bt[active], bs[active]
+        iterations[active] += 1
         y = np.clip(c, ly, uy)
-        r = bsa - _matvec(ba, y)
+        r = bsa - _rmatvec(bta, y)
         d = np.linalg.solve(hessian + HESSIAN_REGULARISATION * eye, r[..., None])[..., 0]
         g = _matvec(bta, d)
         slope0 = np.einsum("fi,fi->f", d, r)
         # Armijo's test of the full step on the dual g(μ) = bᵀμ + ½‖y‖² − cᵀy.
         c1 = c + g
         y1 = np.clip(c1, ly, uy)
-        dual0 = np.einsum("fi,fi->f", bsa, mu) + np.einsum("fi,fi->f", y, 0.5 * y - c)
-        dual1 = np.einsum("fi,fi->f", bsa, mu + d) + np.einsum("fi,fi->f", y1, 0.5 * y1 - c1)
+        gain = np.einsum("fi,fi->f", bsa, d) + np.einsum("fi,fi->f", y1, 0.5 * y1 - c1) - np.einsum("fi,fi->f", y, 0.5 * y - c)
         # The full step is taken where it passes Armijo's test and the dual is seen to
-        # curve along d (increase < slope0; a Newton step on the right active set gains
-        # slope0 / 2). Where g is linear along d (a rank-deficient active set), the
-        # exact search goes to the next breakpoint or finds the dual unbounded.
-        gain = dual1 - dual0
+        # curve along d (gain < slope0; a Newton step on the right active set gains
+        # slope0 / 2). Where the dual is linear along d (a rank-deficient active set),
+        # the exact search goes to the next breakpoint or finds the dual unbounded.
         full = (gain >= ARMIJO * slope0) & (gain <= (1.0 - LINEAR_GAIN) * slope0)
         step = np.ones(active.size)
         if not full.all():
@@ -256,92 +269,97 @@ def solve_batched(
         new_free = (c > ly) & (c < uy)
         changed = new_free != free
         stable = full & ~changed.any(axis=1)
-        hessian = _update_hessian(hessian, ba, changed, new_free)
+        hessian = _update_hessian(hessian, bta, changed, new_free)
         free = new_free
         if unbounded.any():
             reason[active[unbounded]] = "batched: dual unbounded (infeasible)"
             keep = ~unbounded
-            active, c, free, hessian, mu, stable = active[keep], c[keep], free[keep], hessian[keep], mu[keep], stable[keep]
-    left = ~solved & np.isnan(mu_all[:, 0])
-    mu_all[active] = mu
-    return BatchedSolution(x, solved, reason.astype(str), iterations, mu_all)
+            active, bta, bsa, c, free, hessian, mu, stable = (
+                v[keep] for v in (active, bta, bsa, c, free, hessian, mu, stable)
+            )
+    mu_out[active] = mu
+    return BatchedSolution(x, solved, reason.astype(str), iterations, mu_out)
+
+
+def _gather_rows(rows: NDArray[np.float64], mask: NDArray[np.bool_]) -> tuple[NDArray[np.float64], NDArray[np.intp], NDArray[np.intp]]:
+    """Rows of ``rows`` (``(n_frames, n_x, n_eq)``) where ``mask``, packed to the left
+    per frame and zero-padded: ``(n_frames, max count, n_eq)``, with the frame and
+    column index of each picked row."""
+    nf, n, m = rows.shape
+    frame, column = np.nonzero(mask)
+    counts = np.bincount(frame, minlength=nf)
+    position = np.arange(frame.size) - (np.cumsum(counts) - counts)[frame]
+    packed = np.zeros((nf, int(counts.max()), m))
+    packed[frame, position] = np.take(rows.reshape(nf * n, m), frame * n + column, axis=0)
+    return packed, frame, position
 
 
 def _update_hessian(
-    hessian: NDArray[np.float64], bmat: NDArray[np.float64], changed: NDArray[np.bool_], free: NDArray[np.bool_]
+    hessian: NDArray[np.float64], rows: NDArray[np.float64], changed: NDArray[np.bool_], free: NDArray[np.bool_]
 ) -> NDArray[np.float64]:
-    """``B·D·Bᵀ`` updated by the columns whose free state changed (added or removed)."""
-    counts = changed.sum(axis=1)
-    width = int(counts.max()) if counts.size else 0
+    """``B·D·Bᵀ`` updated by the columns of B whose free state changed (``rows`` is
+    ``Bᵀ``, ``(n_frames, n_x, n_eq)``): recomputed from the free columns when as many
+    changed as are free."""
+    width = int(changed.sum(axis=1).max())
     if width == 0:
         return hessian
-    if width > bmat.shape[2] // 3:
-        return (bmat * free[:, None, :]) @ np.swapaxes(bmat, 1, 2)
-    columns = np.argsort(~changed, axis=1, kind="stable")[:, :width]
-    sign = np.where(np.take_along_axis(changed, columns, 1), np.where(np.take_along_axis(free, columns, 1), 1.0, -1.0), 0.0)
-    picked = np.take_along_axis(bmat, columns[:, None, :], 2)
-    return hessian + (picked * sign[:, None, :]) @ np.swapaxes(picked, 1, 2)
+    if width >= int(free.sum(axis=1).max()):
+        picked, _, _ = _gather_rows(rows, free)
+        return np.swapaxes(picked, 1, 2) @ picked
+    picked, frame, position = _gather_rows(rows, changed)
+    sign = np.zeros(picked.shape[:2])
+    sign[frame, position] = np.where(free[changed], 1.0, -1.0)
+    return hessian + np.swapaxes(picked * sign[..., None], 1, 2) @ picked
 
 
 def _finish(
-    bmat: NDArray[np.float64],
+    bt: NDArray[np.float64],
     bs: NDArray[np.float64],
     free: NDArray[np.bool_],
+    hessian: NDArray[np.float64],
     mu: NDArray[np.float64],
     ly: NDArray[np.float64],
     uy: NDArray[np.float64],
     eye: NDArray[np.float64],
-) -> tuple[NDArray[np.bool_], NDArray[np.float64], NDArray[np.str_]]:
-    """Exact solution on the active set, with KKT verification.
+) -> tuple[NDArray[np.bool_], NDArray[np.float64], NDArray[np.str_], NDArray[np.float64]]:
+    """Exact solution on the active set (corrected semi-normal equations), KKT verified.
 
-    Returns ``(verified, y, hard_failure)``: ``hard_failure`` is a reason where the
-    frame must go to the fallback (ill-conditioned), ``""`` where it may iterate on.
+    Returns ``(verified, y, hard_failure, μ)``: ``hard_failure`` is a reason where the
+    frame must go to the fallback (ill-conditioned active set, or a finish that does not
+    reach rounding level), ``""`` where it may iterate on.
     """
-    bt = np.swapaxes(bmat, 1, 2)
-    bf = bmat * free[:, None, :]
-    hess = bf @ bt  # recomputed, not the updated one
     # The rows of B have unit norm: the Hessian with every variable free has a unit
-    # diagonal, the scale of the regularisation and of the condition estimate.
-    factor = np.linalg.cholesky(hess + FINISH_REGULARISATION * eye)
-    rcond = np.min(np.diagonal(factor, axis1=1, axis2=2), axis=1) ** 2
-    bounded = ~free
-    # A bounded variable sits at the bound its unconstrained value crossed.
-    # Start from the Newton iterate: y = clip(Bᵀμ), whose residual is already small.
+    # diagonal, the scale of the regularisation and of the condition estimate
+    # (λ_min ≤ 1 / max diag(H⁻¹) ≤ m·λ_min).
+    inverse = np.linalg.inv(hessian + FINISH_REGULARISATION * eye)
+    rcond = 1.0 / np.max(np.diagonal(inverse, axis1=1, axis2=2), axis=1)
+    # Start from the Newton iterate y = clip(Bᵀμ), whose residual is already small, and
+    # refine: the corrections accumulate in y (not recomputed as Bᵀμ, which loses the
+    # small free values of the 1e-6-weighted forces to cancellation).
     y = np.clip(_matvec(bt, mu), ly, uy)
     total = mu.copy()
-    absb = np.abs(bmat)
-    for _ in range(REFINEMENT_STEPS):
-        r = bs - _matvec(bmat, y)
-        terms = np.abs(bs) + _matvec(absb, np.abs(y))
-        accurate = np.all(np.abs(r) <= RESIDUAL_TOLERANCE * terms, axis=1)
+    absb = np.abs(bt)
+    for _ in range(REFINEMENT_STEPS + 1):
+        r = bs - _rmatvec(bt, y)
+        accurate = np.all(np.abs(r) <= RESIDUAL_TOLERANCE * (np.abs(bs) + _rmatvec(absb, np.abs(y))), axis=1)
         if accurate.all():
             break
-        step = _cholesky_solve(factor, r)
+        step = _matvec(inverse, r)
         total += step
         y = y + np.where(free, _matvec(bt, step), 0.0)
-    else:
-        r = bs - _matvec(bmat, y)
-        terms = np.abs(bs) + _matvec(absb, np.abs(y))
-        accurate = np.all(np.abs(r) <= RESIDUAL_TOLERANCE * terms, axis=1)
-    size = np.maximum(np.max(np.abs(y), axis=1), 1e-300)
-    feasible = np.all(~free | ((y >= ly - KKT_TOLERANCE * size[:, None]) & (y <= uy + KKT_TOLERANCE * size[:, None])), axis=1)
+    size = np.max(np.abs(y), axis=1, keepdims=True)
+    feasible = np.all(~free | ((y >= ly - KKT_TOLERANCE * size) & (y <= uy + KKT_TOLERANCE * size)), axis=1)
+    # Multipliers of the bounded variables: c = Bᵀμ beyond the bound that holds them.
     c = _matvec(bt, total)
-    at_lower = bounded & (y <= ly)
-    at_upper = bounded & (y >= uy)
-    csize = np.maximum(np.max(np.abs(c), axis=1), 1e-300)[:, None]
-    signs = np.all(~at_lower | (c <= ly + KKT_TOLERANCE * csize), axis=1) & np.all(~at_upper | (c >= uy - KKT_TOLERANCE * csize), axis=1)
+    csize = np.max(np.abs(c), axis=1, keepdims=True)
+    bounded = ~free
+    signs = np.all(~(bounded & (y <= ly)) | (c <= ly + KKT_TOLERANCE * csize), axis=1) & np.all(
+        ~(bounded & (y >= uy)) | (c >= uy - KKT_TOLERANCE * csize), axis=1
+    )
     conditioned = rcond >= MIN_RECIPROCAL_CONDITION
     verified = feasible & signs & accurate & conditioned
-    y = np.clip(y, ly, uy)
-    mu[:] = total
     why = np.where(conditioned, "", "batched: ill-conditioned active set").astype(object)
     why[conditioned & feasible & signs & ~accurate] = "batched: active-set finish not accurate"
-    return verified, y, why.astype(str)
+    return verified, np.clip(y, ly, uy), why.astype(str), total
 
 
-def _cholesky_solve(factor: NDArray[np.float64], rhs: NDArray[np.float64]) -> NDArray[np.float64]:
-    """Solve ``L·Lᵀ·x = rhs`` for stacked lower-triangular L."""
-    # NumPy has no stacked triangular solve: solve with L, then with Lᵀ (LU on a
-    # triangular matrix does no pivoting work beyond the triangle).
-    z = np.linalg.solve(factor, rhs[..., None])
-    return np.linalg.solve(np.swapaxes(factor, 1, 2), z)[..., 0]
