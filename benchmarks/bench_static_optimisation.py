@@ -2,13 +2,17 @@
 
 Run on demand (not a test):
 
-    python benchmarks/bench_static_optimisation.py [--data ../shared/data] [--frames N]
+    python benchmarks/bench_static_optimisation.py [--data ../shared/data] [--repeat 3] [--slsqp-frames 10]
 
 For each trial and geometry it builds the per-frame QPs once, then solves all frames
-with every candidate solver (warm-started along the frames, as the pipeline does),
-and prints the per-frame solve time (median, p95) with its ratio against SciPy's
-SLSQP measured in the same run, plus the agreement of each solution with DAQP's. It
-then times the whole analysis split by stage.
+with every candidate solver (warm-started along the frames, as the pipeline does; the
+``batched`` solver takes all frames at once), and prints the mean and median solve time
+per frame (the best of ``--repeat`` runs of each solver, interleaved), its ratio
+against DAQP and against SciPy's SLSQP measured in the same run, the iterations per
+frame, the frames handed to a fallback, and the agreement of each solution with DAQP's
+(max |x − x_DAQP| and max equality residual, N). The batched solver's time per frame
+is its whole call (the frames it hands to DAQP included) divided by the frames. It then
+times the whole analysis split by stage.
 """
 
 from __future__ import annotations
@@ -49,31 +53,41 @@ def _problem(dyn):  # type: ignore[no-untyped-def]
     )
 
 
-def bench_solvers(dyn, slsqp_frames: int) -> None:  # type: ignore[no-untyped-def]
+def bench_solvers(dyn, slsqp_frames: int, repeat: int = 3) -> None:  # type: ignore[no-untyped-def]
     """Every solver on every frame, except SLSQP (seconds per frame) on the first few."""
     from dataclasses import replace
 
     problem = _problem(dyn)
-    results = {}
-    for solver in available_solvers():
-        subset = problem
-        if solver == "slsqp":
-            subset = replace(problem, a_eq=problem.a_eq[:slsqp_frames], b_eq=problem.b_eq[:slsqp_frames])
-        results[solver] = solve_problem(subset, OptimisationSettings(solver=solver, fallback_solver=None))
-    base = np.median(results["slsqp"].solve_time_s)
+    subsets = {
+        solver: replace(problem, a_eq=problem.a_eq[:slsqp_frames], b_eq=problem.b_eq[:slsqp_frames])
+        if solver == "slsqp" else problem
+        for solver in available_solvers()
+    }
+    results, best = {}, {}
+    for run in range(repeat):
+        for solver in available_solvers():
+            if solver == "slsqp" and run > 0:
+                continue
+            res = solve_problem(subsets[solver], OptimisationSettings(solver=solver, fallback_solver=None))
+            total = float(np.sum(res.solve_time_s))
+            if solver not in best or total < best[solver]:
+                results[solver], best[solver] = res, total
     reference = np.concatenate([results["daqp"].muscle_forces_n, results["daqp"].forces_n], axis=1)
+    daqp_mean = np.mean(results["daqp"].solve_time_s)
+    slsqp_median = np.median(results["slsqp"].solve_time_s)
     print(
-        f"  {'solver':<10} {'frames':>6} {'median ms':>10} {'p95 ms':>8} {'vs SLSQP':>9} {'failed':>7} "
-        f"{'max |dx| N':>11} {'max resid N':>12}"
+        f"  {'solver':<10} {'frames':>6} {'mean ms':>8} {'median ms':>10} {'vs DAQP':>8} {'vs SLSQP':>9} "
+        f"{'iter mean':>9} {'iter med':>8} {'fallback':>8} {'failed':>6} {'max |dx| N':>11} {'max resid N':>12}"
     )
     for solver, res in results.items():
         times = res.solve_time_s
         x = np.concatenate([res.muscle_forces_n, res.forces_n], axis=1)
         diff = np.nanmax(np.abs(x - reference[: x.shape[0]])) if np.isfinite(x).any() else float("nan")
         print(
-            f"  {solver:<10} {times.size:>6d} {1e3 * np.median(times):>10.3f} {1e3 * np.percentile(times, 95):>8.3f} "
-            f"{base / np.median(times):>8.1f}x {res.failed_frames.size:>7d} {diff:>11.2e} "
-            f"{np.nanmax(res.equality_residual_n):>12.2e}"
+            f"  {solver:<10} {times.size:>6d} {1e3 * np.mean(times):>8.3f} {1e3 * np.median(times):>10.3f} "
+            f"{daqp_mean / np.mean(times):>7.1f}x {slsqp_median / np.median(times):>8.1f}x "
+            f"{np.mean(res.iterations):>9.1f} {np.median(res.iterations):>8.0f} {res.fallback_frames.size:>8d} "
+            f"{res.failed_frames.size:>6d} {diff:>11.2e} {np.nanmax(res.equality_residual_n):>12.2e}"
         )
 
 
@@ -110,6 +124,7 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--data", type=Path, default=ROOT.parent / "shared" / "data")
     parser.add_argument("--slsqp-frames", type=int, default=10, help="frames solved by SLSQP (about 6 s each)")
+    parser.add_argument("--repeat", type=int, default=3, help="runs of each solver (the best is kept)")
     args = parser.parse_args(argv)
     trials = _trials(args.data)
     if not trials:
@@ -120,7 +135,7 @@ def main(argv: list[str] | None = None) -> int:
             print(f"{name}, {geometry}:")
             kin = run_kinematics(read_trial(path), static=read_trial(static) if static else None)
             dyn = run_static_optimisation(kin, AnalysisSettings(geometry=geometry))
-            bench_solvers(dyn, args.slsqp_frames)
+            bench_solvers(dyn, args.slsqp_frames, args.repeat)
             bench_stages(path, static, geometry)
     return 0
 

@@ -35,7 +35,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from musclecontrib.errors import MuscleContribError
-from musclecontrib.qp_batched import solve_batched
+from musclecontrib.qp_batched import solve_sequence
 
 SolverName = Literal["batched", "daqp", "quadprog", "proxsuite", "clarabel", "slsqp"]
 
@@ -130,6 +130,10 @@ class OptimisationSettings:
         the Delp geometry, where quadprog (Goldfarb–Idnani) converges.
     batched_iterations
         Newton iterations of the batched solver before a frame goes to DAQP.
+    batched_levels
+        The batched solver solves every ``2**batched_levels``-th frame cold, then the
+        frames between them warm-started from a solved neighbour's active set
+        (:func:`musclecontrib.qp_batched.solve_sequence`; 0 when ``warm_start`` is off).
     """
 
     solver: SolverName = "daqp"
@@ -140,6 +144,7 @@ class OptimisationSettings:
     warm_start: bool = True
     fallback_solver: SolverName | None = "quadprog"
     batched_iterations: int = 50
+    batched_levels: int = 2
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready settings."""
@@ -481,9 +486,9 @@ def solve_problem(
         # Every finite frame at once; its time is shared equally among them.
         tic = time.perf_counter()
         frames = np.flatnonzero(finite)
-        batch = solve_batched(
+        batch = solve_sequence(
             problem.a_eq[frames], problem.b_eq[frames], problem.weights, problem.lower, problem.upper,
-            max_iterations=settings.batched_iterations,
+            levels=settings.batched_levels if settings.warm_start else 0, max_iterations=settings.batched_iterations,
         )
         times[frames] = (time.perf_counter() - tic) / max(frames.size, 1)
         ok = frames[batch.solved]

@@ -169,6 +169,7 @@ def solve_batched(
     *,
     max_iterations: int = 50,
     multipliers: NDArray[np.float64] | None = None,
+    free_start: NDArray[np.bool_] | None = None,
 ) -> BatchedSolution:
     """Solve ``min ½xᵀWx, a[k]·x = b[k], lower ≤ x ≤ upper`` for every frame k at once.
 
@@ -186,6 +187,11 @@ def solve_batched(
         Newton iterations before a frame is given up.
     multipliers
         Optional ``(n_frames, n_eq)`` warm start (``BatchedSolution.multipliers``).
+    free_start
+        Optional ``(n_frames, n_x)`` warm start by an active set (True: strictly inside
+        its bounds), e.g. a neighbouring frame's solution: the first iterate solves the
+        equality-constrained problem on that set. Unlike the multipliers of the reduced
+        rows, an active set carries over between frames whose null-space bases differ.
 
     Returns
     -------
@@ -208,11 +214,15 @@ def solve_batched(
     reason = np.full(nf, f"batched: not converged in {max_iterations} iterations", dtype=object)
     iterations = np.zeros(nf, dtype=int)
     mu_out = np.full((nf, m), np.nan)
-    if multipliers is None:
-        # Start: the multipliers of the problem without bounds.
-        mu = np.linalg.solve(bmat @ np.swapaxes(bmat, 1, 2) + HESSIAN_REGULARISATION * eye, bs[..., None])[..., 0]
-    else:
+    if multipliers is not None:
         mu = np.array(multipliers, dtype=float)
+    else:
+        # Start: the multipliers of the problem on the given active set (bounded
+        # variables at their finite bound), or without bounds.
+        start = np.ones((nf, n), dtype=bool) if free_start is None else np.asarray(free_start, dtype=bool)
+        at = np.where(np.isfinite(ly), ly, np.where(np.isfinite(uy), uy, 0.0))
+        rhs = bs - _matvec(bmat, np.where(start, 0.0, at))
+        mu = np.linalg.solve((bmat * start[:, None, :]) @ np.swapaxes(bmat, 1, 2) + HESSIAN_REGULARISATION * eye, rhs[..., None])[..., 0]
 
     # Working set: the frames still iterating, compacted whenever some leave.
     # (Bᵀ is kept, n_x × n_eq per frame: its rows are gathered for the Hessian updates.)
@@ -292,6 +302,55 @@ def _gather_rows(rows: NDArray[np.float64], mask: NDArray[np.bool_]) -> tuple[ND
     packed = np.zeros((nf, int(counts.max()), m))
     packed[frame, position] = np.take(rows.reshape(nf * n, m), frame * n + column, axis=0)
     return packed, frame, position
+
+
+def solve_sequence(
+    a: NDArray[np.float64],
+    b: NDArray[np.float64],
+    weights: NDArray[np.float64],
+    lower: NDArray[np.float64],
+    upper: NDArray[np.float64],
+    *,
+    levels: int = 2,
+    max_iterations: int = 50,
+) -> BatchedSolution:
+    """:func:`solve_batched` on a sequence of frames, warm-started from neighbours.
+
+    Successive frames of a trial have nearly the same active set. Every
+    ``2**levels``-th frame is solved cold; then, level by level, the frames halfway
+    between already solved ones are solved at once, each started from the active set of
+    its solved neighbour ``2**j`` frames earlier (a neighbour that was not solved gives
+    no warm start). With ``levels=0`` every frame starts cold.
+
+    Parameters and result as :func:`solve_batched` (``iterations`` counts each frame's
+    own iterations).
+    """
+    nf, m = a.shape[:2]
+    n = weights.size
+    x = np.full((nf, n), np.nan)
+    solved = np.zeros(nf, dtype=bool)
+    reason = np.empty(nf, dtype=object)
+    iterations = np.zeros(nf, dtype=int)
+    mu = np.full((nf, m), np.nan)
+    stride = 2 ** max(int(levels), 0)
+    frames = np.arange(0, nf, stride)
+    start: NDArray[np.bool_] | None = None
+    while True:
+        if frames.size:
+            out = solve_batched(
+                a[frames], b[frames], weights, lower, upper, max_iterations=max_iterations, free_start=start
+            )
+            x[frames], solved[frames], reason[frames] = out.x, out.solved, out.reason
+            iterations[frames], mu[frames] = out.iterations, out.multipliers
+        if stride == 1:
+            break
+        stride //= 2
+        frames = np.arange(stride, nf, 2 * stride)
+        neighbour = frames - stride
+        start = np.where(
+            solved[neighbour][:, None], (x[neighbour] > lower) & (x[neighbour] < upper), True
+        )
+    return BatchedSolution(x, solved, reason.astype(str), iterations, mu)
 
 
 def _update_hessian(
