@@ -70,7 +70,7 @@ def test_failed_frames_are_reported_and_nan() -> None:
     problem.a_eq[1, :, problem.n_lines :] = 0.0
     problem.b_eq[1] = -1.0
     problem.b_eq[2, 0] = np.nan
-    result = solve_problem(problem)
+    result = solve_problem(problem, OptimisationSettings(solver="daqp"))
     assert list(result.failed_frames) == [1, 2]
     assert np.isnan(result.muscle_forces_n[[1, 2]]).all()
     assert result.status[2] == "non-finite input"

@@ -221,7 +221,10 @@ def kinematics(
 
 
 GeometryOpt = typer.Option("tlem2", "--model", help="Muscle geometry: tlem2 (the paper's structure) or delp1990.")
-SolverOpt = typer.Option("daqp", "--solver", help="QP solver: daqp, quadprog, proxsuite, clarabel or slsqp.")
+SolverOpt = typer.Option(
+    "batched", "--solver",
+    help="QP solver: batched (all frames at once; unverified frames to daqp), daqp, quadprog, proxsuite, clarabel or slsqp.",
+)
 OutOpt = typer.Option(..., "--out", help="Output folder (results.nc, summary.json).")
 ReactionWeightOpt = typer.Option(
     1e-2, "--reaction-weight",

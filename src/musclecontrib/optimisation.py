@@ -17,10 +17,13 @@ hip and ankle contact; 2 (medial) and 4 (lateral) tibiofemoral contact. Bounds:
 ``f ≥ 0``; the normal (Y) components of hip and ankle contact, both tibiofemoral
 contacts and every ligament ≥ 0; patellofemoral contact and bone forces are free.
 
-The QP is strictly convex and small (≈ 185 unknowns and 24 equalities for TLEM 2.0);
-it is solved frame by frame, warm-started from the previous frame, by a dense
-dual active-set solver (DAQP, chosen by the benchmark in ``benchmarks/``).
-A frame whose solve fails is reported with its status and left NaN, never replaced.
+The QP is strictly convex and small (≈ 185 unknowns and 24 equalities for TLEM 2.0).
+By default all frames are solved at once by a semismooth Newton method on the dual
+(:mod:`musclecontrib.qp_batched`, ``docs/qp_solver.md``); a frame it does not verify is
+handed to DAQP (a dense dual active-set solver, frame by frame, warm-started from the
+previous frame), then to quadprog. The other solvers can be chosen by name; the
+benchmark is ``benchmarks/bench_static_optimisation.py``. A frame whose solve fails is
+reported with its status and left NaN, never replaced.
 """
 
 from __future__ import annotations
@@ -109,10 +112,12 @@ class OptimisationSettings:
     Attributes
     ----------
     solver
-        QP solver: ``"daqp"`` (default), ``"batched"`` (every frame at once, semismooth
-        Newton on the dual, :mod:`musclecontrib.qp_batched`; the frames it does not verify
-        go to DAQP, then to ``fallback_solver``), ``"quadprog"``, ``"proxsuite"``,
-        ``"clarabel"`` or ``"slsqp"`` (SciPy; the baseline that resembles the authors' SQP).
+        QP solver: ``"batched"`` (default: every frame at once, semismooth Newton on the
+        dual with an exact active-set finish, :mod:`musclecontrib.qp_batched`; the frames
+        it does not verify go to DAQP, then to ``fallback_solver``; the same solutions as
+        DAQP to 1e-6 N at a fraction of its time, ``docs/qp_solver.md``), ``"daqp"``,
+        ``"quadprog"``, ``"proxsuite"``, ``"clarabel"`` or ``"slsqp"`` (SciPy; the
+        baseline that resembles the authors' SQP).
     muscle_weight
         Weight of every musculo-tendon force in W.
     force_weights
@@ -136,7 +141,7 @@ class OptimisationSettings:
         (:func:`musclecontrib.qp_batched.solve_sequence`; 0 when ``warm_start`` is off).
     """
 
-    solver: SolverName = "daqp"
+    solver: SolverName = "batched"
     muscle_weight: float = 1.0
     force_weights: dict[str, float] = field(default_factory=lambda: dict(PAPER_FORCE_WEIGHTS))
     nonnegative_forces: tuple[str, ...] = PAPER_NONNEGATIVE_FORCES

@@ -201,10 +201,12 @@ def solve_batched(
     b = np.asarray(b, dtype=float)
     nf, m, n = a.shape
     root = np.sqrt(weights)
-    bmat = a / root
-    norm = np.linalg.norm(bmat, axis=2)
+    # Bᵀ (n_x × n_eq per frame) is the one copy kept: its rows are gathered for the
+    # Hessian updates, and B·v is computed as vᵀ·Bᵀ.
+    bta = np.swapaxes(a, 1, 2) / root[:, None]
+    norm = np.sqrt(np.einsum("fij,fij->fj", bta, bta))
     norm[norm == 0] = 1.0
-    bmat /= norm[:, :, None]
+    bta /= norm[:, None, :]
     bs = b / norm
     ly, uy = lower * root, upper * root
     eye = np.eye(m)
@@ -216,23 +218,25 @@ def solve_batched(
     mu_out = np.full((nf, m), np.nan)
     if multipliers is not None:
         mu = np.array(multipliers, dtype=float)
+        start = None
     else:
         # Start: the multipliers of the problem on the given active set (bounded
         # variables at their finite bound), or without bounds.
         start = np.ones((nf, n), dtype=bool) if free_start is None else np.asarray(free_start, dtype=bool)
         at = np.where(np.isfinite(ly), ly, np.where(np.isfinite(uy), uy, 0.0))
-        rhs = bs - _matvec(bmat, np.where(start, 0.0, at))
-        mu = np.linalg.solve((bmat * start[:, None, :]) @ np.swapaxes(bmat, 1, 2) + HESSIAN_REGULARISATION * eye, rhs[..., None])[..., 0]
+        rhs = bs - _rmatvec(bta, np.where(start, 0.0, at))
+        hessian = _update_hessian(np.zeros((nf, m, m)), bta, start, start)
+        mu = np.linalg.solve(hessian + HESSIAN_REGULARISATION * eye, rhs[..., None])[..., 0]
 
     # Working set: the frames still iterating, compacted whenever some leave.
-    # (Bᵀ is kept, n_x × n_eq per frame: its rows are gathered for the Hessian updates.)
     active = np.arange(nf)
     bsa = bs
-    bta = np.ascontiguousarray(np.swapaxes(bmat, 1, 2))
     c = _matvec(bta, mu)
     free = (c > ly) & (c < uy)
-    hessian = (bmat * free[:, None, :]) @ bta
-    del bmat
+    if start is None:
+        hessian = _update_hessian(np.zeros((nf, m, m)), bta, free, free)
+    else:
+        hessian = _update_hessian(hessian, bta, free != start, free)
     stable = np.zeros(nf, dtype=bool)  # the last step was a full step that kept the active set
     for it in range(max_iterations + 1):
         leave = np.zeros(active.size, dtype=bool)
