@@ -134,7 +134,7 @@ def test_random_problems_as_daqp(seed: int) -> None:
     rng = np.random.default_rng(seed)
     shape = [(40, 120, 19, 24), (30, 43, 19, 24), (25, 60, 6, 12)][seed % 3]
     problem = _random_problem(rng, *shape)
-    assert_same_as_daqp(problem, require_no_fallback=False)
+    assert_same_as_daqp(problem)
 
 
 def test_infeasible_frame_is_handed_to_the_fallback() -> None:
@@ -185,3 +185,16 @@ def test_exact_line_search_finds_the_root_of_the_derivative() -> None:
     at_t = db[ok][finite] - np.sum(gf * np.clip(cf + t[finite, None] * gf, lower, upper), axis=1)
     np.testing.assert_allclose(at_t, 0.0, atol=1e-9)
     assert (t[finite] > 0).all()
+
+
+def test_warm_start_from_the_solution_finishes_at_once() -> None:
+    problem = _random_problem(np.random.default_rng(11), 8, 50, 8, 16)
+    args = (problem.a_eq, problem.b_eq, problem.weights, problem.lower, problem.upper)
+    cold = solve_batched(*args)
+    assert cold.solved.all() and cold.iterations.min() >= 1
+    by_multipliers = solve_batched(*args, multipliers=cold.multipliers)
+    by_active_set = solve_batched(*args, free_start=(cold.x > problem.lower) & (cold.x < problem.upper))
+    for warm in (by_multipliers, by_active_set):
+        assert warm.solved.all()
+        assert warm.iterations.max() <= 1
+        np.testing.assert_allclose(warm.x, cold.x, atol=1e-9)

@@ -20,13 +20,16 @@ Algorithm (documented with its measurements in ``docs/qp_solver.md``):
    finished. The generalised Hessian is updated by the columns whose state changed.
 3. **Exact active-set finish.** Once the active set is stable (unchanged by a full
    Newton step), the equality-constrained QP on that set is solved by the corrected
-   semi-normal equations (Cholesky of ``B_F·B_Fᵀ``, then refinement steps that
+   semi-normal equations (the inverse of ``B_F·B_Fᵀ + ρ'I``, then refinement steps that
    accumulate y, so that the equality residual reaches rounding level despite the
    cancellation in ``Bᵀμ`` that the 1e-6 weights cause), and KKT is verified: the free
    variables within their bounds and the multipliers of the bounded ones of the right
    sign. Bounds are then exact (free values are clipped by at most the verification
    tolerance).
-4. **Failure.** A frame that does not verify within ``max_iterations``, whose dual is
+4. **Warm start along the trial** (:func:`solve_sequence`): every 4th frame cold (from
+   the multipliers of the problem without bounds), the others from the active set of a
+   solved neighbour.
+5. **Failure.** A frame that does not verify within ``max_iterations``, whose dual is
    unbounded along an ascent direction (primal infeasible) or whose active-set system is
    ill-conditioned is returned unconverged with the reason: the caller hands it to DAQP.
 """
@@ -271,7 +274,8 @@ def solve_batched(
         # curve along d (gain < slope0; a Newton step on the right active set gains
         # slope0 / 2). Where the dual is linear along d (a rank-deficient active set),
         # the exact search goes to the next breakpoint or finds the dual unbounded.
-        full = (gain >= ARMIJO * slope0) & (gain <= (1.0 - LINEAR_GAIN) * slope0)
+        # (slope0 ≤ 0: r at rounding level, nothing left to search for.)
+        full = ((gain >= ARMIJO * slope0) & (gain <= (1.0 - LINEAR_GAIN) * slope0)) | (slope0 <= 0)
         step = np.ones(active.size)
         if not full.all():
             search = ~full
