@@ -266,10 +266,16 @@ def solve_batched(
         d = np.linalg.solve(hessian + HESSIAN_REGULARISATION * eye, r[..., None])[..., 0]
         g = _matvec(bta, d)
         slope0 = np.einsum("fi,fi->f", d, r)
-        # Armijo's test of the full step on the dual g(μ) = bᵀμ + ½‖y‖² − cᵀy.
+        # Armijo's test of the full step on the dual g(μ) = bᵀμ + Σ h(cᵢ), h(c) = ½y² − c·y:
+        # its gain g(μ + d) − g(μ) = φ'(0) + Σ [h(cᵢ + gᵢ) − h(cᵢ) + gᵢ·yᵢ], summed per
+        # variable without the cancellation of two dual values of order 1e6 (−½gᵢ² for a
+        # variable free before and after, 0 for one held at the same bound).
         c1 = c + g
         y1 = np.clip(c1, ly, uy)
-        gain = np.einsum("fi,fi->f", bsa, d) + np.einsum("fi,fi->f", y1, 0.5 * y1 - c1) - np.einsum("fi,fi->f", y, 0.5 * y - c)
+        free1 = (c1 > ly) & (c1 < uy)
+        same = (free & free1) | ((c <= ly) & (c1 <= ly)) | ((c >= uy) & (c1 >= uy))
+        crossing = np.where(same, 0.0, (0.5 * y1 - c1) * y1 - (0.5 * y - c) * y + g * y)
+        gain = slope0 + np.sum(np.where(free & free1, -0.5 * g * g, crossing), axis=1)
         # The full step is taken where it passes Armijo's test and the dual is seen to
         # curve along d (gain < slope0; a Newton step on the right active set gains
         # slope0 / 2). Where the dual is linear along d (a rank-deficient active set),
