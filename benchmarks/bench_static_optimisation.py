@@ -26,7 +26,8 @@ import numpy as np
 
 from musclecontrib.io import read_trial
 from musclecontrib.optimisation import OptimisationSettings, available_solvers, solve_problem
-from musclecontrib.pipeline import AnalysisSettings, run_kinematics, run_static_optimisation
+from musclecontrib.pipeline import run_kinematics, run_static_optimisation
+from musclecontrib.settings import AnalysisSettings
 
 ROOT = Path(__file__).resolve().parents[1]
 

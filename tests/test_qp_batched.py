@@ -70,7 +70,8 @@ def assert_same_as_daqp(problem: StaticProblem, *, require_no_fallback: bool = T
 # --------------------------------------------------------------- real trials
 def _real_problem(trial: Path, static: Path | None, geometry: str) -> StaticProblem:
     from musclecontrib.io import read_trial
-    from musclecontrib.pipeline import AnalysisSettings, run_kinematics, run_static_optimisation
+    from musclecontrib.pipeline import run_kinematics, run_static_optimisation
+    from musclecontrib.settings import AnalysisSettings
 
     kin = run_kinematics(read_trial(trial), static=read_trial(static) if static else None)
     settings = AnalysisSettings(kinematics=kin.settings, geometry=geometry)
