@@ -113,6 +113,9 @@ for name in ("iliacus", "soleus"):
     j = muscles.index(name)
     for k in (30, 40, 49):  # analysed frames (gait2.mat: one cycle, frame ≈ % of the cycle)
         force, moment = muscles.wrench[k, j, :3], muscles.wrench[k, j, 3:]
+        if not force @ force:  # the muscle is silent (its force at its bound, 0 N): no line
+            print(f"  {name:8s} frame {dyn.frames[k]:3d}: silent (0 N), no share")
+            continue
 
         def line_distance(point: np.ndarray) -> float:
             m = moment + np.cross(cop[k] - point, force)

@@ -125,6 +125,10 @@ def test_each_contribution_satisfies_the_equations_of_motion(gait2_dyn, gait2_co
     soleus = [j for j, name in enumerate(contrib.contributor_names) if name.startswith("soleus")][0]
     for row, k in enumerate(frames):
         for c, b in ((soleus, dyn.lever_arms[k][:, soleus] * dyn.result.muscle_forces_n[k, soleus]), (-2, dyn.gravity)):
+            if not np.any(b):
+                # A silent muscle (force exactly at its bound, 0 N) contributes nothing.
+                assert not np.any(contrib.forces_n[k, c]) and not np.any(contrib.wrench[k, c]), (k, c)
+                continue
             inertia = op.lg[k] @ contrib.inertial_wrench[k, c]
             r = inertia - op.h[k] @ contrib.wrench[k, c] - b - k1[row].T @ contrib.forces_n[k, c]
             mu, *_ = np.linalg.lstsq(k2[row].T, r, rcond=None)
