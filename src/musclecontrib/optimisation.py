@@ -458,7 +458,12 @@ def available_solvers() -> tuple[str, ...]:
 def solve_problem(
     problem: StaticProblem, settings: OptimisationSettings | None = None, *, progress: Any = None
 ) -> StaticResult:
-    """Solve every frame's QP; frames are warm-started from the previous solution.
+    """Solve every frame's QP.
+
+    ``"batched"`` solves all finite frames at once (:func:`musclecontrib.qp_batched.solve_sequence`,
+    each frame's ``solve_time_s`` is an equal share of the call) and hands the frames it
+    does not verify to DAQP, then ``fallback_solver``; the other solvers go frame by
+    frame, warm-started from the previous solution, then ``fallback_solver``.
 
     Parameters
     ----------
@@ -467,7 +472,9 @@ def solve_problem(
     settings
         Solver choice and tolerances.
     progress
-        Optional callable ``progress(frames_done, frames_total)`` called after each frame.
+        Optional callable ``progress(frames_done, frames_total)`` called after each frame
+        solved one by one (with ``"batched"``: after the batch, and after each frame
+        handed over).
 
     Returns
     -------
