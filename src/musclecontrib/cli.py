@@ -49,7 +49,7 @@ TrialArg = typer.Argument(..., help="Trial file: .c3d, or the authors' toolbox .
 MassOpt = typer.Option(None, "--mass", help="Body mass, kg (overrides the file).")
 HeightOpt = typer.Option(None, "--height", help="Standing height, m (overrides the file).")
 MapOpt = typer.Option(None, "--marker-map", help="CSV or JSON file renaming the file's marker labels to the protocol's.")
-ProtocolOpt = typer.Option("ior", "--protocol", help="Marker protocol: a packaged name or a JSON file.")
+ProtocolOpt = typer.Option("ior", "--protocol", help="Marker protocol: a packaged name (ior, plug-in-gait) or a JSON file.")
 EmgOpt = typer.Option(None, "--emg", help="EMG envelopes (.mat) of a toolbox-format trial.")
 EmgMapOpt = typer.Option(
     None, "--emg-map",
@@ -57,13 +57,28 @@ EmgMapOpt = typer.Option(
     "labels matched case-insensitively without an R_/L_ prefix); default: the packaged table.",
 )
 JsonOpt = typer.Option(False, "--json", help="Print JSON instead of a table.")
+SexOpt = typer.Option(None, "--sex", help="Subject's sex, male or female (overrides the file; selects the inertial parameters).")
+LegLengthOpt = typer.Option(None, "--leg-length", help="Plug-in-Gait: leg length of both sides, m (overrides PROCESSING LLegLength/RLegLength).")
+KneeWidthOpt = typer.Option(None, "--knee-width", help="Plug-in-Gait: knee width of both sides, m (overrides PROCESSING LKneeWidth/RKneeWidth).")
+HipCentreOpt = typer.Option(
+    "protocol", "--hip-centre",
+    help="protocol: the protocol's hip rule (Harrington 2007 for ior, Davis 1991 for plug-in-gait); "
+    "harrington: Harrington for every protocol (the most accurate against imaging, Sangeux 2014).",
+)
+AnkleWidthOpt = typer.Option(None, "--ankle-width", help="Plug-in-Gait: ankle width of both sides, m (overrides PROCESSING LAnkleWidth/RAnkleWidth).")
 
 
-def _load(trial: Path, mass: Optional[float], height: Optional[float], marker_map: Optional[Path], emg: Optional[Path] = None):
+def _load(
+    trial: Path, mass: Optional[float], height: Optional[float], marker_map: Optional[Path],
+    emg: Optional[Path] = None, sex: Optional[str] = None,
+):
     from musclecontrib.io import read_trial
     from musclecontrib.protocol import read_label_mapping, rename_markers
 
     options: dict[str, Any] = {"mass_kg": mass, "height_m": height}
+    if sex is not None:
+        _check_choice(sex, ("male", "female"), "--sex")
+        options["sex"] = sex
     if emg is not None:
         options["emg_path"] = emg
     loaded = read_trial(trial, **options)
@@ -157,6 +172,7 @@ def _format_kinematics(summary: dict[str, Any]) -> str:
         lines.append(
             f"spikes     {len(found)} removed and treated as gaps: {shown}" if found else "spikes     none found"
         )
+    lines += _landmark_lines(summary.get("landmarks"))
     for k, cycle in enumerate(summary["cycles"], start=1):
         r = cycle["angle_ranges_deg"]
         lines.append(
@@ -183,19 +199,29 @@ def kinematics(
     height: Optional[float] = HeightOpt,
     marker_map: Optional[Path] = MapOpt,
     protocol: str = ProtocolOpt,
+    sex: Optional[str] = SexOpt,
+    leg_length: Optional[float] = LegLengthOpt,
+    knee_width: Optional[float] = KneeWidthOpt,
+    ankle_width: Optional[float] = AnkleWidthOpt,
+    hip_centre: str = HipCentreOpt,
 ) -> None:
     """Build the subject model and solve the multibody kinematics optimisation."""
     from musclecontrib.pipeline import KinematicsSettings, kinematics_summary, run_kinematics
+    from musclecontrib.protocol import load_protocol
 
     _check_choice(side, ("right", "left"), "--side")
     _check_choice(ankle, ("parallel", "universal"), "--ankle")
     _check_choice(joint_alignment, ("none", "estimated"), "--joint-alignment")
     _check_choice(ankle_points, ("method", "authors_offset", "tlem_talocrural"), "--ankle-points")
-    walk = _load(trial, mass, height, marker_map)
+    _check_choice(hip_centre, ("protocol", "harrington"), "--hip-centre")
+    load_protocol(protocol)
+    walk = _load(trial, mass, height, marker_map, sex=sex)
     static_trial = _load(static, None, None, marker_map) if static is not None else None
     settings = KinematicsSettings(
         side=side, ankle=ankle, protocol=protocol, joint_alignment=joint_alignment,  # type: ignore[arg-type]
         knee_contact_points=_knee_contact(knee_contact_points),
+        leg_length_m=leg_length, knee_width_m=knee_width, ankle_width_m=ankle_width,
+        hip_centre=hip_centre,  # type: ignore[arg-type]
         ankle_points=ankle_points,  # type: ignore[arg-type]
     )
     summary = kinematics_summary(run_kinematics(walk, static=static_trial, settings=settings))
@@ -206,7 +232,10 @@ def kinematics(
 
 
 GeometryOpt = typer.Option("tlem2", "--model", help="Muscle geometry: tlem2 (the paper's structure) or delp1990.")
-SolverOpt = typer.Option("daqp", "--solver", help="QP solver: daqp, quadprog, proxsuite, clarabel or slsqp.")
+SolverOpt = typer.Option(
+    "batched", "--solver",
+    help="QP solver: batched (all frames at once; unverified frames to daqp), daqp, quadprog, proxsuite, clarabel or slsqp.",
+)
 OutOpt = typer.Option(..., "--out", help="Output folder (results.nc, summary.json).")
 ReactionWeightOpt = typer.Option(
     1e-2, "--reaction-weight",
@@ -233,6 +262,8 @@ def _analysis_settings(
     reaction_weight: float, reaction_columns: str, emg_map: Optional[Path] = None,
     contribution_metric: str = "subject_length",
     knee_contact_points: Optional[Path] = None,
+    measurements: tuple[Optional[float], Optional[float], Optional[float]] = (None, None, None),
+    hip_centre: str = "protocol",
     ankle_points: str = "method",
 ) -> Any:
     """The AnalysisSettings of ``analyse`` and ``batch`` from their options (checked)."""
@@ -251,12 +282,15 @@ def _analysis_settings(
     _check_choice(solver, available_solvers(), "--solver")
     _check_choice(reaction_columns, REACTION_COLUMNS, "--reaction-columns")
     _check_choice(contribution_metric, METRICS, "--contribution-metric")
+    _check_choice(hip_centre, ("protocol", "harrington"), "--hip-centre")
     if emg_map is not None:
         load_emg_mapping(str(emg_map))  # an unreadable table fails here, before any trial is read
     return AnalysisSettings(
         kinematics=KinematicsSettings(
             side=side, ankle=ankle, protocol=protocol, joint_alignment=joint_alignment,  # type: ignore[arg-type]
-            knee_contact_points=_knee_contact(knee_contact_points), ankle_points=ankle_points,  # type: ignore[arg-type]
+            knee_contact_points=_knee_contact(knee_contact_points),
+            leg_length_m=measurements[0], knee_width_m=measurements[1], ankle_width_m=measurements[2],
+            hip_centre=hip_centre, ankle_points=ankle_points,  # type: ignore[arg-type]
         ),
         optimisation=OptimisationSettings(solver=solver),  # type: ignore[arg-type]
         geometry=model,
@@ -297,6 +331,21 @@ def _run_analysis(
         return analyse(trial, static_trial, settings, out, synthetic=synthetic, figures=figures, progress=on_progress)
 
 
+def _landmark_lines(report: dict[str, Any] | None) -> list[str]:
+    """Lines on the landmarks rebuilt from the static trial, absent optional ones and
+    alternatives (nothing when every landmark was measured)."""
+    if not report:
+        return []
+    lines = [
+        f"landmarks  {', '.join(r['reconstructed'])} rebuilt from the static trial through "
+        f"{', '.join(r['from'])} (fit residual {r['residual_mm']['mean']} mm mean, {r['residual_mm']['max']} max)"
+        for r in report["reconstructed_from_static"]
+    ]
+    lines += [f"landmarks  {a['label']} absent: {a['substitute']}" for a in report["optional_absent"]]
+    lines += [f"landmarks  {a['label']} absent: {a['marker']} stands in" for a in report["alternatives"]]
+    return lines
+
+
 def _format_analysis(data: dict[str, Any]) -> str:
     qp = data["qp"]
     lines = [
@@ -305,6 +354,7 @@ def _format_analysis(data: dict[str, Any]) -> str:
         f"qp         {qp['frames']} frames with {qp['solver']}, failed {len(qp['failed'])}, "
         f"max equality residual {qp['max_equality_residual']:.1e} N, median {qp['median_solve_ms']:.2f} ms/frame",
     ]
+    lines += _landmark_lines(data.get("kinematics", {}).get("landmarks"))
     closure = data.get("closure")
     if closure:
         lines.append(
@@ -345,11 +395,21 @@ def analyse(
     figures: bool = typer.Option(False, "--figures", help="Also write the paper-style figures to DIR/figures/*.png."),
     report: bool = typer.Option(False, "--report", help="Also write the self-contained HTML report DIR/report.html (implies --figures)."),
     json_output: bool = JsonOpt,
+    sex: Optional[str] = SexOpt,
+    leg_length: Optional[float] = LegLengthOpt,
+    knee_width: Optional[float] = KneeWidthOpt,
+    ankle_width: Optional[float] = AnkleWidthOpt,
+    hip_centre: str = HipCentreOpt,
 ) -> None:
     """Estimate musculo-tendon, joint contact, ligament and bone forces and each muscle's contributions; write DIR/results.nc and DIR/summary.json."""
+    from musclecontrib.protocol import load_protocol
+
+    load_protocol(protocol)
     settings = _analysis_settings(side, ankle, protocol, joint_alignment, solver, model, reaction_weight,
-                                  reaction_columns, emg_map, contribution_metric, knee_contact_points, ankle_points=ankle_points)
-    walk = _load(trial, mass, height, marker_map, emg)
+                                  reaction_columns, emg_map, contribution_metric, knee_contact_points,
+                                  measurements=(leg_length, knee_width, ankle_width), hip_centre=hip_centre,
+                                  ankle_points=ankle_points)
+    walk = _load(trial, mass, height, marker_map, emg, sex=sex)
     static_trial = _load(static, None, None, marker_map) if static is not None else None
     data = _run_analysis(walk, static_trial, settings, out, show_progress=not json_output, figures=figures or report)
     written = [out / "results.nc", out / "summary.json"]
@@ -408,6 +468,10 @@ def batch(
     emg_map: Optional[Path] = EmgMapOpt,
     protocol: str = ProtocolOpt,
     json_output: bool = JsonOpt,
+    leg_length: Optional[float] = LegLengthOpt,
+    knee_width: Optional[float] = KneeWidthOpt,
+    ankle_width: Optional[float] = AnkleWidthOpt,
+    hip_centre: str = HipCentreOpt,
 ) -> None:
     """Analyse many trials on Dask, each as analyse would (with its static trial and the marker map): one folder per trial, resumable, failures recorded; a group summary.
 
@@ -426,7 +490,9 @@ def batch(
     if Path(protocol).suffix == ".json" and Path(protocol).exists():
         protocol = str(Path(protocol).absolute())  # the workers may run elsewhere
     settings = _analysis_settings(side, ankle, protocol, joint_alignment, solver, model, reaction_weight,
-                                  reaction_columns, emg_map, contribution_metric, knee_contact_points, ankle_points=ankle_points)
+                                  reaction_columns, emg_map, contribution_metric, knee_contact_points,
+                                  measurements=(leg_length, knee_width, ankle_width), hip_centre=hip_centre,
+                                  ankle_points=ankle_points)
     if marker_map is not None and not marker_map.exists():
         raise MuscleContribError(f"--marker-map {marker_map}: no such file")
     paths = sorted(Path(p) for p in glob.glob(pattern, recursive=True) if Path(p).suffix.lower() in (".c3d", ".mat"))

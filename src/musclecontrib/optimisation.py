@@ -17,10 +17,13 @@ hip and ankle contact; 2 (medial) and 4 (lateral) tibiofemoral contact. Bounds:
 ``f ≥ 0``; the normal (Y) components of hip and ankle contact, both tibiofemoral
 contacts and every ligament ≥ 0; patellofemoral contact and bone forces are free.
 
-The QP is strictly convex and small (≈ 185 unknowns and 24 equalities for TLEM 2.0);
-it is solved frame by frame, warm-started from the previous frame, by a dense
-dual active-set solver (DAQP, chosen by the benchmark in ``benchmarks/``).
-A frame whose solve fails is reported with its status and left NaN, never replaced.
+The QP is strictly convex and small (≈ 185 unknowns and 24 equalities for TLEM 2.0).
+By default all frames are solved at once by a semismooth Newton method on the dual
+(:mod:`musclecontrib.qp_batched`, ``docs/qp_solver.md``); a frame it does not verify is
+handed to DAQP (a dense dual active-set solver, frame by frame, warm-started from the
+previous frame), then to quadprog. The other solvers can be chosen by name; the
+benchmark is ``benchmarks/bench_static_optimisation.py``. A frame whose solve fails is
+reported with its status and left NaN, never replaced.
 """
 
 from __future__ import annotations
@@ -35,8 +38,12 @@ import numpy as np
 from numpy.typing import NDArray
 
 from musclecontrib.errors import MuscleContribError
+from musclecontrib.qp_batched import solve_sequence
 
-SolverName = Literal["daqp", "quadprog", "proxsuite", "clarabel", "slsqp"]
+SolverName = Literal["batched", "daqp", "quadprog", "proxsuite", "clarabel", "slsqp"]
+
+#: Solver of the frames that the batched solver hands over (then ``fallback_solver``).
+BATCHED_FALLBACK: SolverName = "daqp"
 
 #: The paper's weights of the forces of interest (METHOD.md §6), by constraint row name.
 PAPER_FORCE_WEIGHTS: dict[str, float] = {
@@ -105,8 +112,12 @@ class OptimisationSettings:
     Attributes
     ----------
     solver
-        QP solver: ``"daqp"`` (default), ``"quadprog"``, ``"proxsuite"``, ``"clarabel"``
-        or ``"slsqp"`` (SciPy; the baseline that resembles the authors' SQP).
+        QP solver: ``"batched"`` (default: every frame at once, semismooth Newton on the
+        dual with an exact active-set finish, :mod:`musclecontrib.qp_batched`; the frames
+        it does not verify go to DAQP, then to ``fallback_solver``; the same solutions as
+        DAQP to 1e-6 N at a fraction of its time, ``docs/qp_solver.md``), ``"daqp"``,
+        ``"quadprog"``, ``"proxsuite"``, ``"clarabel"`` or ``"slsqp"`` (SciPy; the
+        baseline that resembles the authors' SQP).
     muscle_weight
         Weight of every musculo-tendon force in W.
     force_weights
@@ -122,15 +133,23 @@ class OptimisationSettings:
         success is recorded in the frame's status (``"solved by quadprog (daqp: …)"``
         counts as solved); DAQP stalls on a few ill-conditioned frames near toe-off with
         the Delp geometry, where quadprog (Goldfarb–Idnani) converges.
+    batched_iterations
+        Newton iterations of the batched solver before a frame goes to DAQP.
+    batched_levels
+        The batched solver solves every ``2**batched_levels``-th frame cold, then the
+        frames between them warm-started from a solved neighbour's active set
+        (:func:`musclecontrib.qp_batched.solve_sequence`; 0 when ``warm_start`` is off).
     """
 
-    solver: SolverName = "daqp"
+    solver: SolverName = "batched"
     muscle_weight: float = 1.0
     force_weights: dict[str, float] = field(default_factory=lambda: dict(PAPER_FORCE_WEIGHTS))
     nonnegative_forces: tuple[str, ...] = PAPER_NONNEGATIVE_FORCES
     equality_tolerance_n: float = 1e-6
     warm_start: bool = True
     fallback_solver: SolverName | None = "quadprog"
+    batched_iterations: int = 50
+    batched_levels: int = 2
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready settings."""
@@ -433,13 +452,18 @@ _SOLVERS: dict[str, type[_Solver]] = {
 
 def available_solvers() -> tuple[str, ...]:
     """Names of the QP solvers that can be chosen."""
-    return tuple(_SOLVERS)
+    return ("batched", *_SOLVERS)
 
 
 def solve_problem(
     problem: StaticProblem, settings: OptimisationSettings | None = None, *, progress: Any = None
 ) -> StaticResult:
-    """Solve every frame's QP; frames are warm-started from the previous solution.
+    """Solve every frame's QP.
+
+    ``"batched"`` solves all finite frames at once (:func:`musclecontrib.qp_batched.solve_sequence`,
+    each frame's ``solve_time_s`` is an equal share of the call) and hands the frames it
+    does not verify to DAQP, then ``fallback_solver``; the other solvers go frame by
+    frame, warm-started from the previous solution, then ``fallback_solver``.
 
     Parameters
     ----------
@@ -448,7 +472,9 @@ def solve_problem(
     settings
         Solver choice and tolerances.
     progress
-        Optional callable ``progress(frames_done, frames_total)`` called after each frame.
+        Optional callable ``progress(frames_done, frames_total)`` called after each frame
+        solved one by one (with ``"batched"``: after the batch, and after each frame
+        handed over).
 
     Returns
     -------
@@ -458,14 +484,44 @@ def solve_problem(
     """
     settings = settings or OptimisationSettings()
     for name in (settings.solver, settings.fallback_solver):
-        if name is not None and name not in _SOLVERS:
-            raise MuscleContribError(f"unknown QP solver {name!r}; available: {', '.join(_SOLVERS)}")
-    solver = _SOLVERS[settings.solver](problem)
-    fallback = (
-        _SOLVERS[settings.fallback_solver](problem)
-        if settings.fallback_solver not in (None, settings.solver)
-        else None
-    )
+        if name is not None and name not in available_solvers():
+            raise MuscleContribError(f"unknown QP solver {name!r}; available: {', '.join(available_solvers())}")
+    n, n_x = problem.n_frames, problem.weights.size
+    x = np.full((n, n_x), np.nan)
+    status = np.full(n, "non-finite input", dtype=object)
+    iterations = np.zeros(n, dtype=int)
+    residual = np.full(n, np.nan)
+    times = np.zeros(n)
+    finite = np.all(np.isfinite(problem.a_eq), axis=(1, 2)) & np.all(np.isfinite(problem.b_eq), axis=1)
+    first, chain = settings.solver, [settings.fallback_solver]
+    if settings.solver == "batched":
+        # Every finite frame at once; its time is shared equally among them.
+        tic = time.perf_counter()
+        frames = np.flatnonzero(finite)
+        batch = solve_sequence(
+            problem.a_eq[frames], problem.b_eq[frames], problem.weights, problem.lower, problem.upper,
+            levels=settings.batched_levels if settings.warm_start else 0, max_iterations=settings.batched_iterations,
+        )
+        times[frames] = (time.perf_counter() - tic) / max(frames.size, 1)
+        ok = frames[batch.solved]
+        x[ok] = batch.x[batch.solved]
+        iterations[frames] = batch.iterations
+        residual[ok] = np.max(np.abs(np.einsum("fij,fj->fi", problem.a_eq[ok], x[ok]) - problem.b_eq[ok]), axis=1)
+        status[ok] = "solved"
+        high = ok[residual[ok] > settings.equality_tolerance_n]
+        for k in high:
+            status[k] = f"equality residual {residual[k]:.2e} N above {settings.equality_tolerance_n:.0e} N"
+        x[high] = np.nan
+        status[frames[~batch.solved]] = batch.reason[~batch.solved]
+        first, chain = BATCHED_FALLBACK, [settings.fallback_solver]
+        todo = np.zeros(n, dtype=bool)
+        todo[frames] = True
+        todo[ok] = False
+        todo[high] = True
+    else:
+        todo = finite.copy()
+    chain = [name for name in dict.fromkeys([first, *chain]) if name is not None]
+    solvers = {name: _SOLVERS[name](problem) for name in chain} if todo.any() else {}
 
     def attempt(chosen: _Solver, a: NDArray[np.float64], b: NDArray[np.float64], start: Any) -> tuple[Any, str, int, float]:
         xk, word, its = chosen.solve(a, b, start)
@@ -473,39 +529,34 @@ def solve_problem(
         if word == "solved" and res > settings.equality_tolerance_n:
             word = f"equality residual {res:.2e} N above {settings.equality_tolerance_n:.0e} N"
         return xk, word, its, res
-    n, n_x = problem.n_frames, problem.weights.size
-    x = np.full((n, n_x), np.nan)
-    status = np.empty(n, dtype=object)
-    iterations = np.zeros(n, dtype=int)
-    residual = np.full(n, np.nan)
-    times = np.zeros(n)
+
     previous: NDArray[np.float64] | None = None
     for k in range(n):
-        a, b = problem.a_eq[k], problem.b_eq[k]
-        if not (np.all(np.isfinite(a)) and np.all(np.isfinite(b))):
-            status[k] = "non-finite input"
-            previous = None
-        else:
+        if todo[k]:
+            a, b = problem.a_eq[k], problem.b_eq[k]
             start = previous if settings.warm_start else None
             tic = time.perf_counter()
-            xk, word, its, res = attempt(solver, a, b, start)
-            if word != "solved" and fallback is not None:
-                xk2, word2, its2, res2 = attempt(fallback, a, b, None)
-                if word2 == "solved":
-                    xk, its, res = xk2, its + its2, res2
-                    word = f"solved by {settings.fallback_solver} ({settings.solver}: {word})"
-                else:
-                    word = f"{settings.solver}: {word}; {settings.fallback_solver}: {word2}"
-            times[k] = time.perf_counter() - tic
-            iterations[k] = its
+            # Each solver of the chain in turn until one solves the frame; the
+            # reasons of the earlier ones are kept in the status.
+            failures = [] if first == settings.solver else [f"{settings.solver}: {status[k].removeprefix('batched: ')}"]
+            for index, name in enumerate(chain):
+                xk, word, its, res = attempt(solvers[name], a, b, start if index == 0 else None)
+                iterations[k] += its
+                if word == "solved":
+                    break
+                failures.append(f"{name}: {word}")
+            times[k] += time.perf_counter() - tic
             residual[k] = res
-            status[k] = word
-            if word.startswith("solved"):
+            if word == "solved":
+                status[k] = f"solved by {name} ({'; '.join(failures)})" if failures else "solved"
                 x[k] = xk
-                previous = xk
             else:
-                previous = None
-        if progress is not None:
+                status[k] = "; ".join(failures)
+        if status[k].startswith("solved"):
+            previous = x[k]
+        elif status[k] == "non-finite input" or todo[k]:
+            previous = None
+        if progress is not None and (settings.solver != "batched" or todo[k] or k == n - 1):
             progress(k + 1, n)
     return StaticResult(
         muscle_forces_n=x[:, : problem.n_lines],

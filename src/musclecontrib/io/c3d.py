@@ -496,8 +496,8 @@ def _walk_parameters(
             known = groups.get(-gid)
             if known is not None and known != name:
                 raise corrupt(f"group id {-gid} names both {known} and {name}", pos)
-            if name in groups.values() and known is None:
-                raise corrupt(f"group {name} is defined twice", pos)
+            # A group name defined twice under two ids (Vicon writes PROCESSING twice in
+            # some files): ezc3d merges them, so do we (parameters are keyed by name).
             groups[-gid] = name
         if next_pos is None:
             break
@@ -1060,7 +1060,11 @@ def _events(c3d: Any, point_rate: float, first_frame: int) -> tuple[Event, ...]:
     if not labels or times is None or isinstance(times, list):
         return ()
     times = np.asarray(times, dtype=float)
-    if times.ndim == 1:
+    if times.ndim == 1 and times.size == 2 * len(labels) and len(labels) > 1:
+        # TIMES (2, n) handed over flattened (ezc3d does for some Vicon files): the
+        # (minutes, seconds) pairs follow each other.
+        seconds = times[0::2] * 60.0 + times[1::2]
+    elif times.ndim == 1:
         seconds = times
     elif times.ndim == 2 and times.shape[0] >= 2:
         seconds = times[0] * 60.0 + times[1]  # (minutes, seconds) per event
