@@ -381,15 +381,74 @@ def project_to_constraints(
 _PATELLA_ROWS = ("patella.", "patellofemoral.", "patellar_tendon")
 
 
+def _null_space(k: NDArray[np.float64], m: int) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
+    """Complete QR of ``Kᵀ = [Y Z]·[R; 0]``: ``Y (n, 48, m)`` spans range(Kᵀ), ``Z (n, 48,
+    48 − m)`` is an orthonormal basis of null(K), ``R (n, m, m)`` upper triangular."""
+    basis, r = np.linalg.qr(np.swapaxes(k, 1, 2), mode="complete")
+    return basis[:, :, :m], basis[:, :, m:], r[:, :m, :]
+
+
+def _reduced(z: NDArray[np.float64], hess: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Symmetrised reduced Hessian ``Zᵀ·hess·Z``."""
+    reduced = np.swapaxes(z, 1, 2) @ hess @ z
+    return 0.5 * (reduced + np.swapaxes(reduced, 1, 2))
+
+
+def _extreme_eigenvalues(reduced: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """Smallest eigenvalue and largest |eigenvalue| of symmetric ``reduced``."""
+    eig = np.linalg.eigvalsh(reduced)
+    return eig[:, 0], np.maximum(np.abs(eig).max(axis=1), np.finfo(float).tiny)
+
+
 def _reduced_extreme_eigenvalues(
     k: NDArray[np.float64], hess: NDArray[np.float64], m: int
 ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     """Smallest and largest |eigenvalue| of ``Zᵀ·hess·Z``, Z = null-space basis of ``k``."""
-    basis, _r = np.linalg.qr(np.swapaxes(k, 1, 2), mode="complete")
-    z = basis[:, :, m:]  # (n, 48, 48 − m): orthonormal complement of range(Kᵀ)
-    reduced = np.swapaxes(z, 1, 2) @ hess @ z
-    eig = np.linalg.eigvalsh(0.5 * (reduced + np.swapaxes(reduced, 1, 2)))
-    return eig[:, 0], np.maximum(np.abs(eig).max(axis=1), np.finfo(float).tiny)
+    return _extreme_eigenvalues(_reduced(_null_space(k, m)[1], hess))
+
+
+#: Smallest ``|R_ii| / max |R_jj|`` of the QR of Kᵀ for which the null-space step is
+#: taken; below it (K nearly rank deficient) the full KKT system is solved instead.
+_RANK_RTOL: float = 1e-12
+
+
+def _newton_step(
+    y: NDArray[np.float64], z: NDArray[np.float64], r: NDArray[np.float64], hess: NDArray[np.float64],
+    reduced: NDArray[np.float64], f: NDArray[np.float64],
+) -> tuple[NDArray[np.float64], NDArray[np.bool_]]:
+    """The Newton step ``[ΔQ; Δλ]`` of the KKT system ``[[H, Kᵀ], [K, 0]]·x = −F`` by the
+    null-space method, with ``Kᵀ = Y·R`` and ``Z`` from :func:`_null_space`:
+    ``ΔQ = −Y·R⁻ᵀφ + Z·p``, ``(ZᵀHZ)·p = −Zᵀ(F_Q + H·ΔQ_y)``, ``R·Δλ = −Yᵀ(F_Q + H·ΔQ)``.
+
+    The same step as the full ``(48 + m)²`` LU solve in exact arithmetic, at the cost of
+    two ``m × m`` and one ``(48 − m)²`` solve (the QR is needed anyway for the curvature
+    test). ``ok`` is False where ``R`` or ``ZᵀHZ`` is (nearly) singular: those frames need
+    the full system.
+    """
+    n_q = hess.shape[1]
+    f_q, phi = f[:, :n_q], f[:, n_q:]
+    diag = np.abs(np.diagonal(r, axis1=1, axis2=2))
+    ok = diag.min(axis=1) > _RANK_RTOL * np.maximum(diag.max(axis=1), np.finfo(float).tiny)
+    step = np.full(f.shape, np.nan)
+    if not ok.any():
+        return step, ok
+    if not ok.all():
+        y, z, r, hess, reduced, f_q, phi = (a[ok] for a in (y, z, r, hess, reduced, f_q, phi))
+    with np.errstate(all="ignore"):
+        try:
+            dq = -(y @ np.linalg.solve(np.swapaxes(r, 1, 2), phi[..., None]))[..., 0]
+            rhs = -(np.swapaxes(z, 1, 2) @ (f_q + (hess @ dq[..., None])[..., 0])[..., None])
+            dq = dq + (z @ np.linalg.solve(reduced, rhs))[..., 0]
+            rest = -(f_q + (hess @ dq[..., None])[..., 0])
+            dlam = np.linalg.solve(r, (np.swapaxes(y, 1, 2) @ rest[..., None]))[..., 0]
+        except np.linalg.LinAlgError:  # an exactly singular reduced Hessian: full system
+            ok[:] = False
+            return step, ok
+    good = np.all(np.isfinite(dq), axis=1) & np.all(np.isfinite(dlam), axis=1)
+    rows = np.flatnonzero(ok)
+    step[rows, :n_q], step[rows, n_q:] = dq, dlam
+    ok[rows[~good]] = False
+    return step, ok
 
 
 def assemble(model: LowerLimbModel, q0: ArrayLike, pelvis_q: ArrayLike) -> NDArray[np.float64]:
@@ -491,7 +550,7 @@ def solve_kinematics(
 
     def residual(idx: NDArray[np.intp], qq: NDArray[np.float64], ll: NDArray[np.float64]):
         phi, k = cons.phi_and_jacobian(qq, p[idx])
-        grad = np.einsum("nij,nj->ni", ntn[idx], qq) - nty[idx] + np.einsum("nki,nk->ni", k, ll)
+        grad = (ntn[idx] @ qq[..., None])[..., 0] - nty[idx] + (ll[:, None, :] @ k)[:, 0]
         return np.concatenate([grad, phi], axis=1), k
 
     # feasible start (see assemble), then least-squares multipliers
@@ -518,14 +577,21 @@ def solve_kinematics(
         hess = ntn[idx] + cons.hessian_sum(lam[idx])
         # away from a minimum (reduced Hessian not positive definite) use the Gauss-Newton
         # Hessian NᵀWN and a full step, which heads for a minimum rather than a saddle
-        eig_min, eig_scale = _reduced_extreme_eigenvalues(k, hess, m)
+        y_basis, z_basis, r_factor = _null_space(k, m)
+        reduced = _reduced(z_basis, hess)
+        eig_min, eig_scale = _extreme_eigenvalues(reduced)
         gauss_newton = eig_min <= _CURVATURE_RTOL * eig_scale
-        hess[gauss_newton] = ntn[idx[gauss_newton]]
-        kkt = np.zeros((idx.size, size, size))
-        kkt[:, :N_Q, :N_Q] = hess
-        kkt[:, :N_Q, N_Q:] = np.swapaxes(k, 1, 2)
-        kkt[:, N_Q:, :N_Q] = k
-        step, ok = _solve_batch(kkt, -f)
+        if gauss_newton.any():
+            hess[gauss_newton] = ntn[idx[gauss_newton]]
+            reduced[gauss_newton] = _reduced(z_basis[gauss_newton], hess[gauss_newton])
+        step, ok = _newton_step(y_basis, z_basis, r_factor, hess, reduced, f)
+        if not ok.all():  # K or ZᵀHZ (nearly) singular: the full KKT system, LU
+            full = np.flatnonzero(~ok)
+            kkt = np.zeros((full.size, size, size))
+            kkt[:, :N_Q, :N_Q] = hess[full]
+            kkt[:, :N_Q, N_Q:] = np.swapaxes(k[full], 1, 2)
+            kkt[:, N_Q:, :N_Q] = k[full]
+            step[full], ok[full] = _solve_batch(kkt, -f[full])
         failed[idx[~ok]] = True
         idx, step, f, fnorm = idx[ok], step[ok], f[ok], fnorm[ok]
         gauss_newton = gauss_newton[ok]

@@ -137,8 +137,8 @@ class QuadraticConstraints:
     n_q: int
     n_p: int
     _index: dict[str, int] = field(init=False, repr=False)
-    _M2: sparse.csr_matrix = field(init=False, repr=False)
-    _H2T: sparse.csr_matrix = field(init=False, repr=False)
+    _M2T: sparse.csc_matrix = field(init=False, repr=False)
+    _H2: sparse.csc_matrix = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
         n_z = self.n_q + self.n_p + 1
@@ -151,10 +151,13 @@ class QuadraticConstraints:
             dup = sorted({x for x in names if names.count(x) > 1})
             raise ModelError(f"duplicate constraint row names: {', '.join(dup)}")
         object.__setattr__(self, "_index", index)
-        # the forms are very sparse (≈ 1.5 % non-zero): products go through CSR matrices
-        object.__setattr__(self, "_M2", sparse.csr_matrix(self.M.reshape(-1, n_z)))
+        # The forms are very sparse (≈ 1.5 % non-zero): products go through sparse
+        # matrices, multiplied from the right of the frame-major dense operand
+        # (``z @ Mᵀ``) so that the result comes out frame-major without a transpose copy
+        # (2.5× faster than ``(M @ zᵀ)ᵀ`` made contiguous, same values).
+        object.__setattr__(self, "_M2T", sparse.csc_matrix(self.M.reshape(-1, n_z).T))
         h = self.M[:, : self.n_q, : self.n_q].reshape(len(self.rows), -1)
-        object.__setattr__(self, "_H2T", sparse.csr_matrix(h.T))
+        object.__setattr__(self, "_H2", sparse.csc_matrix(h))
 
     # ----------------------------------------------------------------- metadata
     @property
@@ -206,7 +209,7 @@ class QuadraticConstraints:
     def _mz(self, z: NDArray[np.float64]) -> NDArray[np.float64]:
         """``M_k z`` for every frame and row: ``(n_frames, m, n_z)``."""
         n_z = z.shape[1]
-        return np.ascontiguousarray((self._M2 @ z.T).T).reshape(len(z), self.n_rows, n_z)
+        return np.asarray(z @ self._M2T).reshape(len(z), self.n_rows, n_z)
 
     def phi(self, q: ArrayLike, p: ArrayLike) -> NDArray[np.float64]:
         """Constraint values ``φ(Q, P)``, ``(n_frames, m)``."""
@@ -256,7 +259,7 @@ class QuadraticConstraints:
         lam2 = np.atleast_2d(lam)
         if lam2.shape[1] != self.n_rows:
             raise ModelError(f"multipliers must have {self.n_rows} columns, got {lam.shape}")
-        out = np.ascontiguousarray((self._H2T @ lam2.T).T).reshape(len(lam2), self.n_q, self.n_q)
+        out = np.asarray(lam2 @ self._H2).reshape(len(lam2), self.n_q, self.n_q)
         return out[0] if single else out
 
     def jdot_qdot(self, qdot: ArrayLike, pdot: ArrayLike | None = None) -> NDArray[np.float64]:
