@@ -207,9 +207,23 @@ def measured_peaks_bw(ds: xr.Dataset, stance_percent: float) -> dict[str, Any] |
     return out
 
 
-def write_dataset(ds: xr.Dataset, path: str | Path) -> Path:
-    """Write a dataset to netCDF-4 (h5netcdf) atomically."""
-    return write_atomic(path, lambda tmp: ds.to_netcdf(tmp, engine="h5netcdf"))
+def netcdf_engine() -> str:
+    """The xarray engine that writes netCDF-4 files: ``"netcdf4"`` (the Unidata library,
+    about 6× faster than h5netcdf on ``results.nc``, whose cost is per variable; see
+    docs/performance.md) when installed, else ``"h5netcdf"``. Both write the same
+    netCDF-4/HDF5 format: the files read back identical with either engine (tested)."""
+    try:
+        import netCDF4  # noqa: F401
+    except ImportError:  # pragma: no cover - netCDF4 is a dependency; h5netcdf as the fallback
+        return "h5netcdf"
+    return "netcdf4"
+
+
+def write_dataset(ds: xr.Dataset, path: str | Path, *, engine: str | None = None) -> Path:
+    """Write a dataset to netCDF-4 atomically (``engine``: :func:`netcdf_engine` by
+    default; ``"h5netcdf"`` or ``"netcdf4"``)."""
+    chosen = engine or netcdf_engine()
+    return write_atomic(path, lambda tmp: ds.to_netcdf(tmp, engine=chosen))
 
 
 def peaks_bw(ds: xr.Dataset) -> dict[str, dict[str, float]]:
