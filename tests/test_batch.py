@@ -374,3 +374,42 @@ def test_group_results_pool_all_cycles(tmp_path: Path, moissenet_gait: Path, sch
     assert dataset is not None and int(dataset.attrs["n_trials"]) == 1
     assert "differ" in skipped[str(other / "gait2" / "results.nc")]
     assert "unreadable" in skipped[str(tmp_path / "nowhere.nc")]
+
+
+def test_group_step_uses_the_workers_mean_cycles(tmp_path: Path, moissenet_gait: Path, monkeypatch) -> None:
+    """The trials analysed now are pooled from what their task returned (no results.nc
+    or summary.json read back); the result equals pooling the files, and a resumed
+    batch (trials skipped) reads the files instead."""
+    import xarray as xr
+
+    from musclecontrib import results
+    from musclecontrib.results import group_dataset
+
+    trials = [Path(shutil.copy(moissenet_gait, tmp_path / name)) for name in ("a.mat", "b.mat")]
+    out = tmp_path / "out"
+    opened: list[str] = []
+    real_open = xr.open_dataset
+
+    def spy(path, *args, **kwargs):  # type: ignore[no-untyped-def]
+        opened.append(str(path))
+        return real_open(path, *args, **kwargs)
+
+    monkeypatch.setattr(results.xr, "open_dataset", spy)
+    report = run_batch(trials, out, scheduler="synchronous", progress=False)
+    assert [t.status for t in report.trials] == ["done", "done"]
+    assert not [p for p in opened if p.endswith("results.nc")]
+    with real_open(out / "group_results.nc") as pooled:
+        pooled = pooled.load()
+    from_files, skipped = group_dataset([out / "a" / "results.nc", out / "b" / "results.nc"])
+    assert skipped == {} and from_files is not None
+    for name in results.GROUP_VARIABLES:
+        np.testing.assert_allclose(pooled[name].values, from_files[name].values, atol=1e-12, equal_nan=True)
+    first = json.loads((out / "group_summary.json").read_text(encoding="utf-8"))
+    # Resumed: both skipped, pooled from their files, the same group summary.
+    opened.clear()
+    report = run_batch(trials, out, scheduler="synchronous", progress=False)
+    assert [t.status for t in report.trials] == ["skipped", "skipped"]
+    assert len([p for p in opened if p.endswith("results.nc")]) == 2
+    again = json.loads((out / "group_summary.json").read_text(encoding="utf-8"))
+    assert again["top_contributors_of_group_mean"] == first["top_contributors_of_group_mean"]
+    assert again["peaks_bw"] == first["peaks_bw"]

@@ -410,15 +410,19 @@ def analyse_one(
     -------
     dict
         ``{"file", "output", "status": "done"|"failed", "static", "error", "seconds"}``
-        (``static`` as a string or None; ``seconds`` the wall time, s).
+        (``static`` as a string or None; ``seconds`` the wall time, s); a done trial
+        also carries its ``summary`` (summary.json's content) and ``group_means``
+        (:func:`musclecontrib.results.group_means` of its results), which the group
+        step uses instead of reading the files back.
     """
     start = time.perf_counter()
     path, out_dir = Path(path), Path(out_dir)
     static_path = None if static is None else Path(static)
     result = {"file": str(path), "output": str(out_dir), "static": None if static_path is None else str(static_path)}
     try:
-        from musclecontrib.pipeline import analyse
+        from musclecontrib.pipeline import analyse_with_dataset
         from musclecontrib.protocol import read_label_mapping
+        from musclecontrib.results import group_means
 
         settings = settings_from_dict(settings_dict)
         mapping = read_label_mapping(marker_map) if marker_map is not None else None
@@ -433,7 +437,8 @@ def analyse_one(
                 if not text.startswith(str(static_path)):
                     text = f"{static_path}: {text}"
                 raise MuscleContribError(f"static trial {text}") from None
-        analyse(trial, static_trial, settings, out_dir)
+        data, dataset = analyse_with_dataset(trial, static_trial, settings, out_dir)
+        carried = {"summary": data, "group_means": group_means(dataset)}
         write_json(out_dir / "inputs.json", {
             "file": str(path),
             "static": result["static"],
@@ -445,7 +450,7 @@ def analyse_one(
         _fail(out_dir, message, None if isinstance(error, MuscleContribError) else traceback.format_exc())
         return result | {"status": "failed", "error": message, "seconds": time.perf_counter() - start}
     (out_dir / "error.txt").unlink(missing_ok=True)
-    return result | {"status": "done", "error": None, "seconds": time.perf_counter() - start}
+    return result | {"status": "done", "error": None, "seconds": time.perf_counter() - start} | carried
 
 
 def _recorded_static(out_dir: Path) -> Path | None:
@@ -508,7 +513,7 @@ def group_summary(summaries: dict[str, dict[str, Any]]) -> dict[str, Any]:
     }
 
 
-def _group_results(out: Path, results: list[Path]) -> dict[str, Any]:
+def _group_results(out: Path, results: list[Path], carried: dict[Path, Any] | None = None) -> dict[str, Any]:
     """Write ``OUT/group_results.nc`` (the mean cycles pooled over all the trials'
     cycles, :func:`musclecontrib.results.group_dataset`) and return what
     ``group_summary.json`` says of it: the file, the cycles pooled, the trials left out,
@@ -516,7 +521,7 @@ def _group_results(out: Path, results: list[Path]) -> dict[str, Any]:
     from musclecontrib.results import group_dataset, group_top_contributors, write_dataset
 
     target = out / GROUP_RESULTS
-    dataset, skipped = group_dataset(results)
+    dataset, skipped = group_dataset(results, carried)
     if dataset is None:
         target.unlink(missing_ok=True)  # a stale file would describe other trials
         return {"group_results": None, "group_results_skipped": skipped}
@@ -671,7 +676,11 @@ def run_batch(
         else:
             todo.append(i)
 
+    carried: dict[int, dict[str, Any]] = {}  # the summaries and mean cycles the workers sent back
+
     def record(i: int, result: dict[str, Any]) -> None:
+        if result["status"] == "done" and "summary" in result:
+            carried[i] = {"summary": result["summary"], "group_means": result["group_means"]}
         outcomes[i] = TrialOutcome(
             paths[i], folders[i], result["status"], result["error"], result["seconds"], static=statics[i]
         )
@@ -719,15 +728,20 @@ def run_batch(
 
     trials = [o for o in outcomes if o is not None]
     summaries = {}
-    for outcome in trials:
-        if outcome.status in ("done", "skipped"):
-            try:
-                summaries[outcome.output.name] = json.loads((outcome.output / "summary.json").read_text(encoding="utf-8"))
-            except (OSError, ValueError) as error:
-                outcome.status, outcome.error = "failed", f"{outcome.output / 'summary.json'}: unreadable ({error})"
+    for i, outcome in enumerate(outcomes):
+        if outcome is None or outcome.status not in ("done", "skipped"):
+            continue
+        if i in carried:  # analysed now: the worker sent its summary back
+            summaries[outcome.output.name] = carried[i]["summary"]
+            continue
+        try:  # done by an earlier run (resumed): read its files
+            summaries[outcome.output.name] = json.loads((outcome.output / "summary.json").read_text(encoding="utf-8"))
+        except (OSError, ValueError) as error:
+            outcome.status, outcome.error = "failed", f"{outcome.output / 'summary.json'}: unreadable ({error})"
     group = group_summary(summaries)
+    in_memory = {o.output / "results.nc": carried[i]["group_means"] for i, o in enumerate(outcomes) if i in carried}
     group.update(_group_results(out, [o.output / "results.nc" for o in trials
-                                      if o.status in ("done", "skipped") and o.output.name in summaries]))
+                                      if o.status in ("done", "skipped") and o.output.name in summaries], in_memory))
     report = BatchReport(
         out=out, trials=trials, elapsed_s=time.perf_counter() - start, workers=n_workers, group_summary=group,
         marker_map=marker_map, static_trials=static_only,

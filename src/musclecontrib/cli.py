@@ -296,6 +296,7 @@ def _run_analysis(
     synthetic: bool = False,
     show_progress: bool = True,
     figures: bool = False,
+    timer: Any = None,
 ) -> dict[str, Any]:
     """:func:`musclecontrib.pipeline.analyse` with a progress bar on the terminal."""
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
@@ -315,7 +316,8 @@ def _run_analysis(
         def on_progress(stage: str, done: int | None, total: int | None) -> None:
             progress.update(task, description=stage, completed=done or 0, total=total)
 
-        return analyse(trial, static_trial, settings, out, synthetic=synthetic, figures=figures, progress=on_progress)
+        return analyse(trial, static_trial, settings, out, synthetic=synthetic, figures=figures, progress=on_progress,
+                       timer=timer)
 
 
 def _landmark_lines(report: dict[str, Any] | None) -> list[str]:
@@ -380,6 +382,7 @@ def analyse(
     emg_map: Optional[Path] = EmgMapOpt,
     figures: bool = typer.Option(False, "--figures", help="Also write the paper-style figures to DIR/figures/*.png."),
     report: bool = typer.Option(False, "--report", help="Also write the self-contained HTML report DIR/report.html (implies --figures)."),
+    timings: bool = typer.Option(False, "--timings", help="Print the time of each stage (also stored in summary.json → timings)."),
     json_output: bool = JsonOpt,
     sex: Optional[str] = SexOpt,
     leg_length: Optional[float] = LegLengthOpt,
@@ -389,14 +392,19 @@ def analyse(
 ) -> None:
     """Estimate musculo-tendon, joint contact, ligament and bone forces and each muscle's contributions; write DIR/results.nc and DIR/summary.json."""
     from musclecontrib.protocol import load_protocol
+    from musclecontrib.timing import StageTimer, format_timings
 
     load_protocol(protocol)
     settings = _analysis_settings(side, ankle, protocol, joint_alignment, solver, model, reaction_weight,
                                   reaction_columns, emg_map, contribution_metric, knee_contact_points,
                                   measurements=(leg_length, knee_width, ankle_width), hip_centre=hip_centre)
-    walk = _load(trial, mass, height, marker_map, emg, sex=sex)
-    static_trial = _load(static, None, None, marker_map) if static is not None else None
-    data = _run_analysis(walk, static_trial, settings, out, show_progress=not json_output, figures=figures or report)
+    timer = StageTimer() if timings else None
+    clock = timer or StageTimer()
+    with clock.stage("read"):
+        walk = _load(trial, mass, height, marker_map, emg, sex=sex)
+        static_trial = _load(static, None, None, marker_map) if static is not None else None
+    data = _run_analysis(walk, static_trial, settings, out, show_progress=not json_output, figures=figures or report,
+                         timer=timer)
     written = [out / "results.nc", out / "summary.json"]
     if report:
         from musclecontrib.report.html import write_report
@@ -406,6 +414,8 @@ def analyse(
         _print_json(data)
     else:
         typer.echo(_format_analysis(data))
+        if timer is not None:
+            typer.echo(format_timings(data["timings"]))
         typer.echo("wrote " + ", ".join(str(p) for p in written))
 
 

@@ -44,6 +44,7 @@ from musclecontrib.signals import (
     remove_spikes,
 )
 from musclecontrib.stage_data import DynamicsOutput, KinematicsOutput, KinematicsSettings
+from musclecontrib.timing import StageTimer, null_timer
 from musclecontrib.trial import Trial
 
 __all__ = [
@@ -167,7 +168,8 @@ def _measurements(
 
 
 def run_kinematics(
-    walk: Trial, *, static: Trial | None = None, settings: KinematicsSettings | None = None
+    walk: Trial, *, static: Trial | None = None, settings: KinematicsSettings | None = None,
+    timer: StageTimer | None = None,
 ) -> KinematicsOutput:
     """Preprocess, build the subject model, and solve the kinematics of a walking trial.
 
@@ -179,12 +181,26 @@ def run_kinematics(
         Optional static trial (C3D) for the segment parameters and marker coordinates.
     settings
         Stage settings (defaults: the paper's).
+    timer
+        Optional :class:`~musclecontrib.timing.StageTimer`: records ``preprocess`` and
+        ``kinematics``.
 
     Returns
     -------
     KinematicsOutput
     """
     settings = settings or KinematicsSettings()
+    timer = timer or null_timer()
+    with timer.stage("preprocess"):
+        trial, subject, frames, cycles, spikes, landmarks = _prepare(walk, static, settings)
+    with timer.stage("kinematics"):
+        return replace(_solve(trial, subject, frames, cycles, settings), spikes=spikes, landmarks=landmarks)
+
+
+def _prepare(
+    walk: Trial, static: Trial | None, settings: KinematicsSettings
+) -> tuple[Trial, SubjectModel, MarkerFrames, list[Cycle], SpikeReport | None, LandmarkReport | None]:
+    """Preprocessing, subject model and gait cycles of :func:`run_kinematics`."""
     spikes = None
     landmarks = None
     if walk.segment_q:
@@ -217,7 +233,7 @@ def run_kinematics(
         )
         trial = right_limb(prepared, settings.side, protocol)
         cycles = _cycles(trial, protocol)
-    return replace(_solve(trial, subject, frames, cycles, settings), spikes=spikes, landmarks=landmarks)
+    return trial, subject, frames, cycles, spikes, landmarks
 
 
 def prepare_static(static: Trial, settings: KinematicsSettings) -> Trial:
@@ -327,7 +343,8 @@ def foot_wrench(trial: Trial, protocol: Protocol | None) -> tuple[NDArray[np.flo
 
 
 def run_static_optimisation(
-    kin: KinematicsOutput, settings: AnalysisSettings | None = None, *, progress: Any = None
+    kin: KinematicsOutput, settings: AnalysisSettings | None = None, *, progress: Any = None,
+    timer: StageTimer | None = None,
 ) -> DynamicsOutput:
     """Static optimisation on the full cycles whose stance lands on a plate (METHOD.md §§5–6).
 
@@ -339,6 +356,9 @@ def run_static_optimisation(
         Analysis settings (geometry, weights, solver).
     progress
         Optional callable ``progress(frames_done, frames_total)``.
+    timer
+        Optional :class:`~musclecontrib.timing.StageTimer`: records ``lever_arms``,
+        ``dynamics`` and ``qp``.
 
     Raises
     ------
@@ -370,21 +390,25 @@ def run_static_optimisation(
     q, pelvis_q, qddot = kin.result.q[frames], kin.pelvis_q[frames], kin.qddot[frames]
     wrench, cop, stance = wrench_all[frames], cop_all[frames], loaded_all[frames]
 
-    paths = muscle_paths(subject, load_geometry(settings.geometry))
-    lever = lever_arms(q, pelvis_q, paths)
-    g = dynamics.mass_matrix(model, subject.inertia)
-    p = dynamics.gravity_forces(model, subject.inertia, trial.gravity_m_s2)
-    corrupt = stance & ~np.all(np.isfinite(wrench), axis=1)
-    r = dynamics.ground_reaction_forces(
-        q, np.where(corrupt[:, None], np.nan, cop), np.nan_to_num(wrench[:, :3]), np.nan_to_num(wrench[:, 3:])
-    )
-    r[corrupt] = np.nan  # reported per frame as non-finite input
-    k1, k2, _, _ = dynamics.split_constraints(model, q, pelvis_q)
-    z, _ = dynamics.null_space(k2)
-    problem = build_problem(lever, k1, z, g, qddot, p, r, model.forces_of_interest, settings.optimisation)
-    if bad.size:
-        problem.a_eq[np.isin(frames, bad)] = np.nan  # kinematics failed: report, never solve
-    result = solve_problem(problem, settings.optimisation, progress=progress)
+    timer = timer or null_timer()
+    with timer.stage("lever_arms"):
+        paths = muscle_paths(subject, load_geometry(settings.geometry))
+        lever = lever_arms(q, pelvis_q, paths)
+    with timer.stage("dynamics"):
+        g = dynamics.mass_matrix(model, subject.inertia)
+        p = dynamics.gravity_forces(model, subject.inertia, trial.gravity_m_s2)
+        corrupt = stance & ~np.all(np.isfinite(wrench), axis=1)
+        r = dynamics.ground_reaction_forces(
+            q, np.where(corrupt[:, None], np.nan, cop), np.nan_to_num(wrench[:, :3]), np.nan_to_num(wrench[:, 3:])
+        )
+        r[corrupt] = np.nan  # reported per frame as non-finite input
+        k1, k2, _, _ = dynamics.split_constraints(model, q, pelvis_q)
+        z, _ = dynamics.null_space(k2)
+        problem = build_problem(lever, k1, z, g, qddot, p, r, model.forces_of_interest, settings.optimisation)
+        if bad.size:
+            problem.a_eq[np.isin(frames, bad)] = np.nan  # kinematics failed: report, never solve
+    with timer.stage("qp"):
+        result = solve_problem(problem, settings.optimisation, progress=progress)
     return DynamicsOutput(
         kinematics=kin,
         paths=paths,
@@ -414,6 +438,7 @@ def analyse(
     synthetic: bool = False,
     figures: bool = False,
     progress: ProgressCallback | None = None,
+    timer: StageTimer | None = None,
 ) -> dict[str, Any]:
     """The whole analysis of one trial, written to ``out``; returns its summary.
 
@@ -438,7 +463,29 @@ def analyse(
         Also draw the paper's Figs. 1–7.
     progress
         Optional :data:`ProgressCallback`.
+    timer
+        Optional :class:`~musclecontrib.timing.StageTimer`: when given, every stage's
+        wall time is recorded in it (:data:`musclecontrib.timing.STAGES`; ``read`` if
+        the caller timed the reading there) and the split is stored in
+        ``summary.json`` → ``timings`` (``summary.json``'s own writing excluded).
     """
+    return analyse_with_dataset(trial, static_trial, settings, out, synthetic=synthetic, figures=figures,
+                                progress=progress, timer=timer)[0]
+
+
+def analyse_with_dataset(
+    trial: Trial,
+    static_trial: Trial | None,
+    settings: AnalysisSettings,
+    out: Path,
+    *,
+    synthetic: bool = False,
+    figures: bool = False,
+    progress: ProgressCallback | None = None,
+    timer: StageTimer | None = None,
+) -> tuple[dict[str, Any], Any]:
+    """:func:`analyse`, also returning the :class:`xarray.Dataset` written to
+    ``results.nc`` (a batch worker sends its mean cycles back from it)."""
     from musclecontrib.contributions import compute_contributions
     from musclecontrib.results import (
         contribution_curves,
@@ -454,28 +501,35 @@ def analyse(
         if progress is not None:
             progress(stage, done, total)
 
+    clock = timer if timer is not None else StageTimer()
     report("kinematics")
-    kin = run_kinematics(trial, static=static_trial, settings=settings.kinematics)
+    kin = run_kinematics(trial, static=static_trial, settings=settings.kinematics, timer=clock)
     report("static optimisation")
     dyn = run_static_optimisation(
-        kin, settings, progress=lambda done, total: report("static optimisation", done, total)
+        kin, settings, progress=lambda done, total: report("static optimisation", done, total), timer=clock
     )
     report("contributions")
-    contrib = compute_contributions(dyn, settings.contributions)
+    with clock.stage("contributions"):
+        contrib = compute_contributions(dyn, settings.contributions)
     report("writing results")
-    curves = contribution_curves(dyn, contrib)  # ranked in the summary, stored in results.nc
-    ds = with_contributions(static_dataset(dyn, settings, synthetic=synthetic), dyn, contrib, curves)
-    data = summary(dyn, ds, settings, synthetic=synthetic) | contribution_summary(dyn, contrib, curves)
+    with clock.stage("results"):
+        curves = contribution_curves(dyn, contrib)  # ranked in the summary, stored in results.nc
+        ds = with_contributions(static_dataset(dyn, settings, synthetic=synthetic), dyn, contrib, curves)
+        data = summary(dyn, ds, settings, synthetic=synthetic) | contribution_summary(dyn, contrib, curves)
     out.mkdir(parents=True, exist_ok=True)
-    write_dataset(ds, out / "results.nc")
-    write_summary(data, out / "summary.json")
+    with clock.stage("write"):
+        write_dataset(ds, out / "results.nc")
     if figures:
         from musclecontrib.contributions import muscle_contributions
         from musclecontrib.report.figures import plot_comparison_panels, plot_paper_figures, save_figure
 
         report("figures")
-        pooled = muscle_contributions(contrib, dyn)
-        save_figure(plot_comparison_panels(pooled, dyn), out / "figures" / "comparison.png", dpi=120)
-        for group, fig in plot_paper_figures(pooled, dyn).items():
-            save_figure(fig, out / "figures" / f"{group}.png", dpi=120)
-    return data
+        with clock.stage("figures"):
+            pooled = muscle_contributions(contrib, dyn)
+            save_figure(plot_comparison_panels(pooled, dyn), out / "figures" / "comparison.png", dpi=120)
+            for group, fig in plot_paper_figures(pooled, dyn).items():
+                save_figure(fig, out / "figures" / f"{group}.png", dpi=120)
+    if timer is not None:
+        data["timings"] = clock.to_dict(frames=int(dyn.frames.size))
+    write_summary(data, out / "summary.json")
+    return data, ds

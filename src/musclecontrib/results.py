@@ -509,7 +509,22 @@ GROUP_VARIABLES: dict[str, str | None] = {
 }
 
 
-def group_dataset(paths: list[Path]) -> tuple[xr.Dataset | None, dict[str, str]]:
+def group_means(ds: xr.Dataset) -> xr.Dataset:
+    """What :func:`group_dataset` pools of one trial's results dataset: the
+    :data:`GROUP_VARIABLES` present, their coordinates, the ``cycle`` coordinate (its
+    size weights the pooling) and the ``geometry`` attribute. A batch worker returns it
+    with its trial, so that the group step does not re-read every ``results.nc``."""
+    names = [n for v, sd in GROUP_VARIABLES.items() for n in (v, sd) if n is not None and n in ds]
+    out = ds[names]
+    if "cycle" in ds.coords:
+        out = out.assign_coords(cycle=ds["cycle"])
+    out.attrs = {"geometry": ds.attrs.get("geometry", "")}
+    return out
+
+
+def group_dataset(
+    paths: list[Path], datasets: dict[Path, xr.Dataset] | None = None
+) -> tuple[xr.Dataset | None, dict[str, str]]:
     """Mean ± SD over **all the cycles of several trials** of the mean-cycle variables
     of their ``results.nc`` (:data:`GROUP_VARIABLES`), as the paper averages its
     participant's five cycles (METHOD.md §8).
@@ -523,6 +538,9 @@ def group_dataset(paths: list[Path]) -> tuple[xr.Dataset | None, dict[str, str]]
     ----------
     paths
         ``results.nc`` files of ``musclecontrib analyse``.
+    datasets
+        ``{path: dataset}`` already in memory for some of ``paths`` (the dataset
+        written there, or its :func:`group_means`): those files are not read.
 
     Returns
     -------
@@ -536,12 +554,15 @@ def group_dataset(paths: list[Path]) -> tuple[xr.Dataset | None, dict[str, str]]
     loaded: list[tuple[Path, xr.Dataset]] = []
     reference: xr.Dataset | None = None
     for path in paths:
-        try:
-            with xr.open_dataset(path, engine="h5netcdf") as opened:
-                ds = opened.load()
-        except (OSError, ValueError) as error:
-            skipped[str(path)] = f"unreadable ({error})"
-            continue
+        if datasets is not None and path in datasets:
+            ds = datasets[path]
+        else:
+            try:
+                with xr.open_dataset(path, engine="h5netcdf") as opened:
+                    ds = group_means(opened).load()
+            except (OSError, ValueError) as error:
+                skipped[str(path)] = f"unreadable ({error})"
+                continue
         missing = [v for v, sd in GROUP_VARIABLES.items() for name in (v, sd) if name is not None and name not in ds]
         if missing:
             skipped[str(path)] = f"no {', '.join(sorted(set(missing)))} (written by an older version?)"
