@@ -283,3 +283,30 @@ def test_derivatives_skip_frames_without_coordinates() -> None:
     np.testing.assert_array_equal(qdd[3:-2], alone_dd)
     with pytest.raises(MuscleContribError):
         derivatives(np.full((10, 48), np.nan), 100.0)
+
+
+def test_continuation_finds_the_same_solution_in_fewer_iterations() -> None:
+    """Warm starts from solved neighbours (coarse to fine) give the same KKT point as
+    the marker-built start on every frame, with fewer Newton iterations; a frame whose
+    marker-built start is not finite stays failed exactly as in the plain solve."""
+    from musclecontrib.kinematics import initial_q, solve_kinematics, solve_kinematics_continuation
+    from musclecontrib.model.subject import build_subject_model
+    from musclecontrib.synthetic import make_walking_trial
+
+    subject, frames = build_subject_model(make_walking_trial())
+    model = subject.model
+    sl = slice(40, 140)
+    q0 = initial_q(model, frames.segment_q["foot"][sl], frames.segment_q["shank"][sl], frames.segment_q["thigh"][sl])
+    q0[33] = np.nan  # no marker-built start in one frame
+    markers, pelvis = frames.markers_m[sl], frames.segment_q["pelvis"][sl]
+    plain = solve_kinematics(model, markers, pelvis, q0)
+    warm = solve_kinematics_continuation(model, markers, pelvis, q0, stride=8)
+    np.testing.assert_array_equal(warm.converged, plain.converged)
+    assert not warm.converged[33] and warm.converged.sum() == 99
+    ok = plain.converged
+    np.testing.assert_allclose(warm.q[ok], plain.q[ok], atol=1e-8)
+    np.testing.assert_allclose(warm.multipliers[ok], plain.multipliers[ok], atol=1e-6 * np.abs(plain.multipliers).max())
+    assert (warm.kkt_norm[ok] < 1e-10).all()
+    assert warm.iterations.sum() < 0.6 * plain.iterations.sum()
+    with pytest.raises(MuscleContribError):
+        solve_kinematics_continuation(model, markers, pelvis, q0, stride=3)

@@ -496,6 +496,7 @@ def solve_kinematics(
     *,
     tol: float = 1e-10,
     max_iter: int = 50,
+    lam0: ArrayLike | None = None,
 ) -> KinematicsResult:
     """Multibody kinematics optimisation, all frames at once (see the module docstring).
 
@@ -515,6 +516,10 @@ def solve_kinematics(
         Convergence threshold on ``‖F‖₂``.
     max_iter
         Maximum Newton iterations per frame.
+    lam0
+        ``(n_frames, m)`` starting multipliers with ``q0`` as it is (a warm start from
+        solved neighbouring frames, :func:`solve_kinematics_continuation`); None: ``q0``
+        is assembled first and the multipliers fitted by least squares.
 
     Returns
     -------
@@ -553,9 +558,14 @@ def solve_kinematics(
         grad = (ntn[idx] @ qq[..., None])[..., 0] - nty[idx] + (ll[:, None, :] @ k)[:, 0]
         return np.concatenate([grad, phi], axis=1), k
 
-    # feasible start (see assemble), then least-squares multipliers
+    # feasible start (see assemble), then least-squares multipliers; or the warm start
     idx = np.flatnonzero(usable)
-    if idx.size:
+    if lam0 is not None:
+        lam = np.array(np.broadcast_to(np.atleast_2d(np.asarray(lam0, dtype=float)), (n, m)))
+        usable &= np.all(np.isfinite(lam), axis=1)
+        failed = ~usable
+        lam[failed] = 0.0
+    elif idx.size:
         q[idx] = assemble(model, q[idx], p[idx])
         _phi, k = cons.phi_and_jacobian(q[idx], p[idx])
         grad = np.einsum("nij,nj->ni", ntn[idx], q[idx]) - nty[idx]
@@ -760,6 +770,106 @@ def _differentiate_runs(x: NDArray[np.float64], finite: NDArray[np.bool_], rate_
     return xd, xdd
 
 
+_RESULT_FIELDS = ("q", "converged", "iterations", "constraint_residual", "marker_residual_m", "kkt_norm",
+                  "multipliers", "min_curvature")
+
+
+def _merged(base: KinematicsResult, rows: NDArray[np.intp], other: KinematicsResult,
+            other_rows: NDArray[np.intp] | slice = slice(None)) -> KinematicsResult:
+    """``base`` with its ``rows`` replaced by ``other``'s ``other_rows``."""
+    from dataclasses import replace
+
+    merged = {}
+    for name in _RESULT_FIELDS:
+        values = np.array(getattr(base, name), copy=True)
+        values[rows] = np.asarray(getattr(other, name))[other_rows]
+        merged[name] = values
+    return replace(base, **merged)
+
+
+def solve_kinematics_continuation(
+    model: LowerLimbModel,
+    markers_m: Mapping[str, ArrayLike] | ArrayLike,
+    pelvis_q: ArrayLike,
+    q0: ArrayLike,
+    *,
+    tol: float = 1e-10,
+    max_iter: int = 50,
+    stride: int = 16,
+) -> KinematicsResult:
+    """:func:`solve_kinematics` on every frame, most of them warm-started from solved
+    neighbours (continuation along time, coarse to fine).
+
+    Every ``stride``-th frame (and the last) is solved from ``q0`` as
+    :func:`solve_kinematics` does (assembled marker-built start). Then, halving the
+    stride down to 1, each frame half-way between two solved frames starts from the
+    linear interpolation of their converged ``Q`` and multipliers, which is a few
+    millimetres from its solution: Newton converges in about 3 iterations instead of
+    about 8.5 from the marker-built start (gait2.mat tiled 5×: 1625 iterations instead
+    of 4338 for 511 frames, 2.8× less CPU time; docs/performance.md).
+    The solution is the same KKT point to the tolerance (a strict local minimum of the
+    fit; tested against :func:`solve_kinematics`); a warm-started frame that does not
+    converge is solved again from ``q0``. Frames whose ``q0`` is not finite, or without
+    two converged neighbours, take ``q0`` as :func:`solve_kinematics` does; the
+    ``iterations`` of a frame count the solve whose result it keeps.
+
+    Parameters
+    ----------
+    model, markers_m, pelvis_q, q0, tol, max_iter
+        As :func:`solve_kinematics`.
+    stride
+        Spacing of the frames solved from ``q0`` (a power of two; 1: all of them).
+    """
+    q0 = np.array(np.atleast_2d(q0), dtype=float)
+    n = q0.shape[0]
+    if stride < 1 or stride & (stride - 1):
+        raise ModelError(f"kinematics: the continuation stride must be a power of two, got {stride}")
+    measured = _marker_array(model, markers_m, n)
+    pelvis = np.atleast_2d(np.asarray(pelvis_q, dtype=float))
+    if n <= 2 or stride == 1:
+        return solve_kinematics(model, measured, pelvis, q0, tol=tol, max_iter=max_iter)
+    coarse = np.unique(np.concatenate([np.arange(0, n, stride), [n - 1]]))
+    start_ok = np.all(np.isfinite(q0), axis=1)
+    cold = np.zeros(n, dtype=bool)
+    cold[coarse] = True
+    cold |= ~start_ok
+    first = np.flatnonzero(cold)
+    solved = solve_kinematics(model, measured[first], pelvis[first], q0[first], tol=tol, max_iter=max_iter)
+    # a full-size result, filled wave by wave
+    m = model.constraints.n_rows
+    empty = KinematicsResult(
+        np.full((n, N_Q), np.nan), np.zeros(n, dtype=bool), np.zeros(n, dtype=int), np.full(n, np.nan),
+        np.full((n, measured.shape[1]), np.nan), np.full(n, np.nan), model.marker_labels, np.full((n, m), np.nan),
+        np.full(n, np.nan),
+    )
+    result = _merged(empty, first, solved)
+    done = cold.copy()
+    step = stride // 2
+    while step >= 1:
+        wave = np.flatnonzero(~done & (np.arange(n) % step == 0))
+        if wave.size:
+            conv = np.flatnonzero(result.converged)
+            # the nearest converged frame on each side
+            right = np.searchsorted(conv, wave)
+            has = (right > 0) & (right < conv.size)
+            warm, left_f, right_f = wave[has], conv[np.maximum(right - 1, 0)][has], conv[np.minimum(right, conv.size - 1)][has]
+            if warm.size:
+                w = ((warm - left_f) / (right_f - left_f))[:, None]
+                q_start = (1.0 - w) * result.q[left_f] + w * result.q[right_f]
+                lam_start = (1.0 - w) * result.multipliers[left_f] + w * result.multipliers[right_f]
+                hot = solve_kinematics(model, measured[warm], pelvis[warm], q_start, tol=tol, max_iter=max_iter,
+                                       lam0=lam_start)
+                result = _merged(result, warm, hot)
+            retry = np.setdiff1d(wave, warm[result.converged[warm]] if warm.size else warm)
+            if retry.size:  # no two converged neighbours, or the warm start failed: from q0
+                again = solve_kinematics(model, measured[retry], pelvis[retry], q0[retry], tol=tol, max_iter=max_iter)
+                keep = again.converged | ~result.converged[retry]
+                result = _merged(result, retry[keep], again, np.flatnonzero(keep))
+            done[wave] = True
+        step //= 2
+    return result
+
+
 def solve_kinematics_with_restarts(
     model: LowerLimbModel,
     markers_m: Mapping[str, ArrayLike] | ArrayLike,
@@ -768,8 +878,10 @@ def solve_kinematics_with_restarts(
     *,
     tol: float = 1e-10,
     max_iter: int = 50,
+    continuation: bool = False,
 ) -> KinematicsResult:
-    """:func:`solve_kinematics`, then a second try for the frames that did not converge,
+    """:func:`solve_kinematics` (:func:`solve_kinematics_continuation` with
+    ``continuation=True``), then a second try for the frames that did not converge,
     started from the solution of the nearest frame that did (continuation along time).
 
     A marker-built start can sit in the basin of a saddle point of the fit in an odd
@@ -778,7 +890,10 @@ def solve_kinematics_with_restarts(
     """
     from dataclasses import replace
 
-    first = solve_kinematics(model, markers_m, pelvis_q, q0, tol=tol, max_iter=max_iter)
+    if continuation:
+        first = solve_kinematics_continuation(model, markers_m, pelvis_q, q0, tol=tol, max_iter=max_iter)
+    else:
+        first = solve_kinematics(model, markers_m, pelvis_q, q0, tol=tol, max_iter=max_iter)
     failed = first.failed_frames
     good = np.flatnonzero(first.converged)
     if failed.size == 0 or good.size == 0:

@@ -253,7 +253,8 @@ def _solve(
     model = subject.model
     pelvis_q = frames.segment_q["pelvis"]
     q0 = initial_q(model, frames.segment_q["foot"], frames.segment_q["shank"], frames.segment_q["thigh"])
-    result = solve_kinematics_with_restarts(model, frames.markers_m, pelvis_q, q0, tol=settings.mko_tolerance)
+    result = solve_kinematics_with_restarts(model, frames.markers_m, pelvis_q, q0, tol=settings.mko_tolerance,
+                                            continuation=True)
     qdot, qddot = derivatives(
         result.q,
         trial.point_rate_hz,

@@ -1,0 +1,256 @@
+"""Benchmark: the whole ``analyse`` per marginal frame, by stage, beside OpenSim's
+StaticOptimization, and the batch throughput.
+
+Run on demand (not a test):
+
+    python benchmarks/bench_pipeline.py [--data ../shared/data] [--copies 1 2 5] [--repeats 2]
+                                        [--batch-trials 8] [--workers 1 2] [--no-opensim] [--no-batch]
+
+What it measures, in one process (the machine's load average is printed before and
+after: on a shared machine only the ratios measured in the same run are comparable):
+
+* **Marginal ms per frame.** gait2.mat's one cycle (103 frames), and the same cycle
+  tiled 2×, 5×, … (:func:`tile_trial`: the cycle's frames repeated, each copy shifted
+  forward by the stride so that the walk stays continuous, one more cycle per copy).
+  Each is analysed end to end as ``musclecontrib analyse`` does
+  (:func:`musclecontrib.cli.analyse_trial`: kinematics, lever arms, dynamics, QP,
+  contributions, datasets and summary, ``results.nc`` and ``summary.json`` written into
+  a temporary folder), TLEM 2.0, default settings, after one warm-up run; the fastest
+  of ``--repeats`` runs per stage is kept. The slope of the least-squares line of wall
+  time against analysed frames is the cost of one more frame (ms/frame), the
+  intercept the fixed cost per trial; per stage and in total.
+* **The results writer**, h5netcdf against netCDF4 on the 1× ``results.nc`` dataset,
+  as a ratio.
+* **OpenSim** (when ``import opensim`` works): StaticOptimization on gait2392
+  (``benchmarks/bench_opensim.py``'s :func:`bench_opensim`: its marginal frame cost,
+  ``(T_full − T_two) / (N_full − 2)``) and the ratio against the whole ``analyse``'s
+  marginal frame.
+* **Batch**: :func:`musclecontrib.batch.run_batch` on ``--batch-trials`` links of
+  gait2.mat (one cycle each) with 1 and 2 local Dask workers; trials per minute over
+  the wall time, cluster start and group step included.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+import tempfile
+import time
+from dataclasses import replace
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+
+def _load() -> str:
+    return ", ".join(f"{x:.2f}" for x in os.getloadavg())
+
+
+def tile_trial(trial: Any, copies: int) -> Any:
+    """A toolbox-format trial whose first cycle (first to last right foot strike) is
+    repeated ``copies`` times, each copy shifted horizontally by the stride (the pelvis
+    origin's displacement over the cycle) so that positions stay continuous; the last
+    strike's frame closes the last cycle. Plates, CoP and events follow. For
+    benchmarking only."""
+    from musclecontrib.trial import Event
+
+    rate = trial.point_rate_hz
+    strikes = np.round(trial.events_of("right", "foot_strike") * rate).astype(int)
+    offs = trial.events_of("right", "foot_off")
+    start, end = int(strikes[0]), int(strikes[1])
+    period = end - start
+    stride = trial.segment_q["pelvis"][end, 3:6] - trial.segment_q["pelvis"][start, 3:6]
+    vertical = np.asarray(trial.vertical, dtype=float)
+    stride = stride - (stride @ vertical) * vertical
+    index = np.concatenate([np.arange(start, end)] * copies + [[end]])
+    copy = np.concatenate([np.full(period, k) for k in range(copies)] + [[copies - 1]])
+    shift = copy[:, None] * stride  # (n, 3)
+
+    def moved(values: np.ndarray, columns: tuple[int, ...] | None = None) -> np.ndarray:
+        out = np.array(values[index], dtype=float)
+        if columns is None:
+            out += shift.reshape((len(index),) + (1,) * (out.ndim - 2) + (3,))
+        else:
+            for c in columns:
+                out[:, c:c + 3] += shift
+        return out
+
+    segment_q = {name: moved(q, (3, 6)) for name, q in trial.segment_q.items()}  # rP, rD
+    segment_markers = {name: moved(m) for name, m in trial.segment_markers_m.items()}
+    plates = tuple(
+        replace(p, force_n=p.force_n[index], cop_m=moved(p.cop_m), free_moment_nm=p.free_moment_nm[index])
+        for p in trial.plates
+    )
+    offs_in = [float(o) - start / rate for o in offs if start / rate < o < end / rate]
+    events = [Event((start + k * period) / rate, "right", "foot_strike") for k in range(copies + 1)]
+    events += [Event((start + k * period) / rate + o, "right", "foot_off") for k in range(copies) for o in offs_in]
+    markers = trial.markers_m[index] if trial.markers_m.size else np.zeros((len(index), 0, 3))
+    return trial.replace(
+        segment_q=segment_q, segment_markers_m=segment_markers, plates=plates,
+        events=tuple(sorted(events, key=lambda e: e.time_s)), markers_m=markers,
+    )
+
+
+def time_analysis(trial: Any, settings: Any, repeats: int) -> tuple[dict[str, float], int, Any]:
+    """Fastest of ``repeats`` runs per stage, s; analysed frames; the dataset written."""
+    from musclecontrib.cli import analyse_trial
+    from musclecontrib.timing import StageTimer
+
+    best: dict[str, float] = {}
+    frames, dataset = 0, None
+    for _ in range(max(repeats, 1)):
+        timer = StageTimer()
+        with tempfile.TemporaryDirectory(prefix="bench_pipeline_") as tmp:
+            data, dataset = analyse_trial(trial, None, settings, Path(tmp), show_progress=False, timer=timer)
+        frames = int(data["timings"]["frames"])
+        for stage, seconds in timer.seconds.items():
+            best[stage] = min(best.get(stage, np.inf), seconds)
+    return best, frames, dataset
+
+
+def bench_writers(dataset: Any, repeats: int = 3) -> dict[str, float]:
+    """Seconds to write ``dataset`` with each netCDF-4 engine (fastest of ``repeats``)."""
+    from musclecontrib.results import write_dataset
+
+    out = {}
+    with tempfile.TemporaryDirectory(prefix="bench_writers_") as tmp:
+        for engine in ("h5netcdf", "netcdf4"):
+            times = []
+            for _ in range(repeats):
+                tic = time.perf_counter()
+                write_dataset(dataset, Path(tmp) / f"{engine}.nc", engine=engine)
+                times.append(time.perf_counter() - tic)
+            out[engine] = min(times)
+    return out
+
+
+def bench_batch(gait2: Path, n_trials: int, workers: list[int]) -> dict[int, dict[str, float]]:
+    """Trials per minute of run_batch on ``n_trials`` links of gait2.mat."""
+    from musclecontrib.batch import run_batch
+
+    out = {}
+    for w in workers:
+        with tempfile.TemporaryDirectory(prefix="bench_batch_") as tmp:
+            paths = []
+            for k in range(n_trials):
+                link = Path(tmp) / f"gait2_{k}.mat"
+                link.symlink_to(gait2)
+                paths.append(link)
+            tic = time.perf_counter()
+            report = run_batch(paths, Path(tmp) / "out", workers=w, progress=False)
+            wall = time.perf_counter() - tic
+            tasks = [t.seconds for t in report.done if t.seconds is not None]
+            out[w] = {
+                "done": len(report.done), "failed": len(report.failed), "wall_s": wall,
+                "trials_per_min": 60.0 * len(report.done) / wall,
+                "mean_task_s": float(np.mean(tasks)) if tasks else float("nan"),
+            }
+    return out
+
+
+def _fit(frames: list[int], seconds: list[float]) -> tuple[float, float]:
+    """Slope (s/frame) and intercept (s) of the least-squares line."""
+    if len(frames) < 2:
+        return float("nan"), float("nan")
+    slope, intercept = np.polyfit(np.asarray(frames, float), np.asarray(seconds, float), 1)
+    return float(slope), float(intercept)
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--data", type=Path, default=ROOT.parent / "shared" / "data")
+    parser.add_argument("--copies", type=int, nargs="+", default=[1, 2, 5])
+    parser.add_argument("--repeats", type=int, default=2, help="runs per trial length (fastest kept per stage)")
+    parser.add_argument("--geometry", default="tlem2")
+    parser.add_argument("--batch-trials", type=int, default=8)
+    parser.add_argument("--workers", type=int, nargs="+", default=[1, 2])
+    parser.add_argument("--no-opensim", action="store_true")
+    parser.add_argument("--no-batch", action="store_true")
+    parser.add_argument("--json", type=Path, default=None, help="also write the numbers to this JSON file")
+    args = parser.parse_args(argv)
+
+    gait2 = args.data / "moissenet_example" / "gait2.mat"
+    if not gait2.exists():
+        print(f"reference data absent ({gait2}): nothing to benchmark")
+        return 0
+    from musclecontrib.io import read_trial
+    from musclecontrib.pipeline import AnalysisSettings
+    from musclecontrib.timing import STAGES
+
+    print(f"{os.cpu_count()} CPUs, load average {_load()} (start)")
+    settings = AnalysisSettings(geometry=args.geometry)
+    walk = read_trial(gait2)
+    time_analysis(walk, settings, 1)  # warm-up: imports, caches, first-use costs
+    rows: dict[int, dict[str, float]] = {}
+    frames: dict[int, int] = {}
+    base_dataset = None
+    for copies in args.copies:
+        seconds, n, dataset = time_analysis(tile_trial(walk, copies), settings, args.repeats)
+        rows[copies], frames[copies] = seconds, n
+        base_dataset = dataset if base_dataset is None else base_dataset
+    stages = [s for s in STAGES if any(s in r for r in rows.values())]
+    copies = list(args.copies)
+    n_frames = [frames[c] for c in copies]
+    result: dict[str, Any] = {"load_start": os.getloadavg(), "frames": n_frames, "stages": {}}
+    print(f"\nanalyse, {args.geometry}, gait2.mat cycle tiled {copies}× = {n_frames} analysed frames "
+          f"(fastest of {args.repeats} per stage), seconds:")
+    head = "".join(f"{f'{c}×':>9}" for c in copies)
+    print(f"  {'stage':<14}{head} {'marginal ms/frame':>18} {'fixed s':>8}")
+    total = [sum(rows[c].values()) for c in copies]
+    for stage in stages + ["total"]:
+        values = total if stage == "total" else [rows[c].get(stage, 0.0) for c in copies]
+        slope, intercept = _fit(n_frames, values)
+        result["stages"][stage] = {"seconds": values, "marginal_ms_per_frame": 1e3 * slope, "fixed_s": intercept}
+        cells = "".join(f"{v:9.3f}" for v in values)
+        print(f"  {stage:<14}{cells} {1e3 * slope:18.3f} {intercept:8.3f}")
+    marginal = result["stages"]["total"]["marginal_ms_per_frame"] / 1e3
+
+    if base_dataset is not None:
+        writers = bench_writers(base_dataset)
+        result["writers_s"] = writers
+        print(f"\nresults.nc writer ({len(base_dataset.data_vars)} variables, {frames[copies[0]]} frames): "
+              f"h5netcdf {1e3 * writers['h5netcdf']:.1f} ms, netCDF4 {1e3 * writers['netcdf4']:.1f} ms "
+              f"({writers['h5netcdf'] / writers['netcdf4']:.1f}× faster)")
+
+    if not args.no_opensim:
+        try:
+            import opensim as osim
+        except ImportError:
+            print("\nopensim not installed: no OpenSim ratio (pip install opensim)")
+        else:
+            from bench_opensim import bench_opensim
+
+            osim.Logger.setLevelString("error")
+            timing = bench_opensim(osim, args.data / "opensim_gait2392")
+            result["opensim"] = {"version": osim.__version__, "marginal_ms_per_frame": 1e3 * timing.marginal_per_frame_s,
+                                 "per_frame_ms": 1e3 * timing.per_frame_s, "frames": timing.frames,
+                                 "ratio_marginal": timing.marginal_per_frame_s / marginal}
+            print(f"\nOpenSim {osim.__version__} StaticOptimization, gait2392 ({timing.n_muscles} muscles + "
+                  f"{timing.n_other_actuators} reserves), {timing.frames} frames: marginal "
+                  f"{1e3 * timing.marginal_per_frame_s:.1f} ms/frame, run()/frames {1e3 * timing.per_frame_s:.1f} ms/frame")
+            print(f"  whole analyse marginal {1e3 * marginal:.2f} ms/frame: OpenSim SO alone is "
+                  f"{timing.marginal_per_frame_s / marginal:.1f}× slower per marginal frame (goal ≥ 60×)")
+
+    if not args.no_batch:
+        batch = bench_batch(gait2, args.batch_trials, args.workers)
+        result["batch"] = batch
+        print(f"\nbatch of {args.batch_trials} one-cycle trials (gait2.mat links), local Dask cluster, "
+              "wall time incl. cluster start and group step:")
+        for w, b in batch.items():
+            print(f"  {w} worker(s): {b['done']} done, {b['failed']} failed in {b['wall_s']:.1f} s = "
+                  f"{b['trials_per_min']:.1f} trials/min (mean task {b['mean_task_s']:.2f} s)")
+    result["load_end"] = os.getloadavg()
+    print(f"\nload average {_load()} (end)")
+    if args.json is not None:
+        args.json.write_text(json.dumps(result, indent=2, default=float) + "\n", encoding="utf-8")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
