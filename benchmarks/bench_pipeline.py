@@ -25,6 +25,11 @@ after: on a shared machine only the ratios measured in the same run are comparab
   (``benchmarks/bench_opensim.py``'s :func:`bench_opensim`: its marginal frame cost,
   ``(T_full − T_two) / (N_full − 2)``) and the ratio against the whole ``analyse``'s
   marginal frame.
+* **Against a baseline source tree** (``--baseline DIR``, e.g. an export of ``main``'s
+  ``src``): the whole ``analyse`` (``musclecontrib.cli.run_analysis``, the API both
+  trees have) on the same tiled trials, timed in subprocesses that alternate between
+  the baseline and this tree (``PYTHONPATH``), fastest of ``--repeats`` each; marginal
+  ms/frame of each and their ratio.
 * **Batch**: :func:`musclecontrib.batch.run_batch` on ``--batch-trials`` links of
   gait2.mat (one cycle each) with 1 and 2 local Dask workers; trials per minute over
   the wall time, cluster start and group step included.
@@ -154,6 +159,51 @@ def bench_batch(gait2: Path, n_trials: int, workers: list[int]) -> dict[int, dic
     return out
 
 
+_TOTAL_SCRIPT = """
+import json, sys, tempfile, time
+from pathlib import Path
+sys.path.insert(0, {bench!r})
+from bench_pipeline import tile_trial
+from musclecontrib.cli import run_analysis
+from musclecontrib.io import read_trial
+from musclecontrib.pipeline import AnalysisSettings
+walk, settings = read_trial({gait2!r}), AnalysisSettings(geometry={geometry!r})
+out = {{}}
+with tempfile.TemporaryDirectory() as tmp:
+    run_analysis(walk, None, settings, Path(tmp) / "warm", show_progress=False)
+    for copies in {copies!r}:
+        trial, best = tile_trial(walk, copies), float("inf")
+        for k in range({repeats!r}):
+            tic = time.perf_counter()
+            data = run_analysis(trial, None, settings, Path(tmp) / f"{{copies}}_{{k}}", show_progress=False)
+            best = min(best, time.perf_counter() - tic)
+        out[copies] = (data["qp"]["frames"], best)
+print("RESULT" + json.dumps(out))
+"""
+
+
+def bench_baseline(baseline: Path, gait2: Path, geometry: str, copies: list[int], repeats: int,
+                   rounds: int = 2) -> dict[str, dict[int, tuple[int, float]]]:
+    """Whole-analyse seconds per tiled trial for the baseline tree and this one, in
+    alternating subprocesses (fastest over ``rounds``)."""
+    import subprocess
+
+    script = _TOTAL_SCRIPT.format(bench=str(Path(__file__).resolve().parent), gait2=str(gait2), geometry=geometry,
+                                  copies=list(copies), repeats=repeats)
+    trees = {"baseline": Path(baseline).resolve(), "this": ROOT / "src"}
+    best: dict[str, dict[int, tuple[int, float]]] = {name: {} for name in trees}
+    for _ in range(rounds):
+        for name, tree in trees.items():
+            env = dict(os.environ, PYTHONPATH=str(tree))
+            done = subprocess.run([sys.executable, "-c", script], env=env, capture_output=True, text=True, check=True)
+            line = [x for x in done.stdout.splitlines() if x.startswith("RESULT")][-1]
+            for key, (frames, seconds) in json.loads(line[len("RESULT"):]).items():
+                old = best[name].get(int(key))
+                if old is None or seconds < old[1]:
+                    best[name][int(key)] = (int(frames), float(seconds))
+    return best
+
+
 def _fit(frames: list[int], seconds: list[float]) -> tuple[float, float]:
     """Slope (s/frame) and intercept (s) of the least-squares line."""
     if len(frames) < 2:
@@ -172,6 +222,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--workers", type=int, nargs="+", default=[1, 2])
     parser.add_argument("--no-opensim", action="store_true")
     parser.add_argument("--no-batch", action="store_true")
+    parser.add_argument("--baseline", type=Path, default=None,
+                        help="a source tree (the folder holding musclecontrib/) to compare the whole analyse with")
     parser.add_argument("--json", type=Path, default=None, help="also write the numbers to this JSON file")
     args = parser.parse_args(argv)
 
@@ -217,6 +269,20 @@ def main(argv: list[str] | None = None) -> int:
         print(f"\nresults.nc writer ({len(base_dataset.data_vars)} variables, {frames[copies[0]]} frames): "
               f"h5netcdf {1e3 * writers['h5netcdf']:.1f} ms, netCDF4 {1e3 * writers['netcdf4']:.1f} ms "
               f"({writers['h5netcdf'] / writers['netcdf4']:.1f}× faster)")
+
+    if args.baseline is not None:
+        runs = bench_baseline(args.baseline, gait2, args.geometry, copies, args.repeats)
+        result["baseline"] = {name: {str(c): v for c, v in r.items()} for name, r in runs.items()}
+        print(f"\nwhole analyse (run_analysis), baseline {args.baseline} vs this tree, alternating subprocesses, seconds:")
+        slopes = {}
+        for name, r in runs.items():
+            fr, sec = [r[c][0] for c in copies], [r[c][1] for c in copies]
+            slopes[name], intercept = _fit(fr, sec)
+            cells = "".join(f"{v:9.3f}" for v in sec)
+            print(f"  {name:<14}{cells} {1e3 * slopes[name]:18.3f} {intercept:8.3f}")
+        print(f"  marginal frame: this tree is {slopes['baseline'] / slopes['this']:.2f}× faster than the baseline; "
+              f"one cycle ({runs['this'][copies[0]][0]} frames): "
+              f"{runs['baseline'][copies[0]][1] / runs['this'][copies[0]][1]:.2f}× faster")
 
     if not args.no_opensim:
         try:
