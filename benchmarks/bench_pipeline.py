@@ -13,7 +13,7 @@ after: on a shared machine only the ratios measured in the same run are comparab
   tiled 2×, 5×, … (:func:`tile_trial`: the cycle's frames repeated, each copy shifted
   forward by the stride so that the walk stays continuous, one more cycle per copy).
   Each is analysed end to end as ``musclecontrib analyse`` does
-  (:func:`musclecontrib.cli.analyse_trial`: kinematics, lever arms, dynamics, QP,
+  (:func:`musclecontrib.pipeline.analyse_with_dataset`: kinematics, lever arms, dynamics, QP,
   contributions, datasets and summary, ``results.nc`` and ``summary.json`` written into
   a temporary folder), TLEM 2.0, default settings, after one warm-up run; the fastest
   of ``--repeats`` runs per stage is kept. The slope of the least-squares line of wall
@@ -26,8 +26,8 @@ after: on a shared machine only the ratios measured in the same run are comparab
   ``(T_full − T_two) / (N_full − 2)``) and the ratio against the whole ``analyse``'s
   marginal frame.
 * **Against a baseline source tree** (``--baseline DIR``, e.g. an export of ``main``'s
-  ``src``): the whole ``analyse`` (``musclecontrib.cli.run_analysis``, the API both
-  trees have) on the same tiled trials, timed in subprocesses that alternate between
+  ``src``): the whole ``analyse`` (``musclecontrib.pipeline.analyse``, or the older
+  ``musclecontrib.cli.run_analysis``) on the same tiled trials, timed in subprocesses that alternate between
   the baseline and this tree (``PYTHONPATH``), fastest of ``--repeats`` each; marginal
   ms/frame of each and their ratio.
 * **Batch**: :func:`musclecontrib.batch.run_batch` on ``--batch-trials`` links of
@@ -104,7 +104,7 @@ def tile_trial(trial: Any, copies: int) -> Any:
 
 def time_analysis(trial: Any, settings: Any, repeats: int) -> tuple[dict[str, float], int, Any]:
     """Fastest of ``repeats`` runs per stage, s; analysed frames; the dataset written."""
-    from musclecontrib.cli import analyse_trial
+    from musclecontrib.pipeline import analyse_with_dataset
     from musclecontrib.timing import StageTimer
 
     best: dict[str, float] = {}
@@ -112,7 +112,7 @@ def time_analysis(trial: Any, settings: Any, repeats: int) -> tuple[dict[str, fl
     for _ in range(max(repeats, 1)):
         timer = StageTimer()
         with tempfile.TemporaryDirectory(prefix="bench_pipeline_") as tmp:
-            data, dataset = analyse_trial(trial, None, settings, Path(tmp), show_progress=False, timer=timer)
+            data, dataset = analyse_with_dataset(trial, None, settings, Path(tmp), timer=timer)
         frames = int(data["timings"]["frames"])
         for stage, seconds in timer.seconds.items():
             best[stage] = min(best.get(stage, np.inf), seconds)
@@ -164,7 +164,11 @@ import json, sys, tempfile, time
 from pathlib import Path
 sys.path.insert(0, {bench!r})
 from bench_pipeline import tile_trial
-from musclecontrib.cli import run_analysis
+try:
+    from musclecontrib.pipeline import analyse as _analyse
+    run_analysis = lambda *a, show_progress=False, **k: _analyse(*a, **k)
+except ImportError:  # trees before the pipeline owned the analysis
+    from musclecontrib.cli import run_analysis
 from musclecontrib.io import read_trial
 from musclecontrib.pipeline import AnalysisSettings
 walk, settings = read_trial({gait2!r}), AnalysisSettings(geometry={geometry!r})
@@ -273,7 +277,7 @@ def main(argv: list[str] | None = None) -> int:
     if args.baseline is not None:
         runs = bench_baseline(args.baseline, gait2, args.geometry, copies, args.repeats)
         result["baseline"] = {name: {str(c): v for c, v in r.items()} for name, r in runs.items()}
-        print(f"\nwhole analyse (run_analysis), baseline {args.baseline} vs this tree, alternating subprocesses, seconds:")
+        print(f"\nwhole analyse, baseline {args.baseline} vs this tree, alternating subprocesses, seconds:")
         slopes = {}
         for name, r in runs.items():
             fr, sec = [r[c][0] for c in copies], [r[c][1] for c in copies]

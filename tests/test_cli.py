@@ -214,3 +214,22 @@ def test_analyse_emg_map(tmp_path: Path, moissenet_gait: Path) -> None:
     bad.write_text('{"labels": {}}')
     refused = runner.invoke(app, ["analyse", str(moissenet_gait), "--emg-map", str(bad), "--out", str(tmp_path / "x")])
     assert refused.exit_code == 2 and "bad.json" in refused.output and not (tmp_path / "x").exists()
+
+
+def test_analyse_timings(tmp_path: Path, moissenet_gait: Path) -> None:
+    """--timings prints the stage split and stores it in summary.json; without it the
+    summary has no timings."""
+    from musclecontrib.timing import STAGES
+
+    result = runner.invoke(app, ["analyse", str(moissenet_gait), "--out", str(tmp_path / "t"), "--timings"])
+    assert result.exit_code == 0, result.output
+    assert "timings" in result.output and "ms/frame" in result.output
+    split = json.loads((tmp_path / "t" / "summary.json").read_text())["timings"]
+    expected = ["read", "preprocess", "kinematics", "lever_arms", "dynamics", "qp", "contributions", "results", "write"]
+    assert list(split["seconds"]) == expected and all(s in STAGES for s in expected)
+    assert split["frames"] == 103
+    assert all(v >= 0 for v in split["seconds"].values())
+    assert abs(sum(split["seconds"].values()) - split["total_s"]) < 1e-5
+    assert split["ms_per_frame"]["qp"] == pytest.approx(1e3 * split["seconds"]["qp"] / 103, rel=1e-3, abs=1e-4)
+    plain = runner.invoke(app, ["analyse", str(moissenet_gait), "--out", str(tmp_path / "p"), "--json"])
+    assert plain.exit_code == 0 and "timings" not in json.loads(plain.stdout)
