@@ -27,9 +27,9 @@ after: on a shared machine only the ratios measured in the same run are comparab
   marginal frame.
 * **Against a baseline source tree** (``--baseline DIR``, e.g. an export of ``main``'s
   ``src``): the whole ``analyse`` (``musclecontrib.pipeline.analyse``, or the older
-  ``musclecontrib.cli.run_analysis``) on the same tiled trials, timed in subprocesses that alternate between
-  the baseline and this tree (``PYTHONPATH``), fastest of ``--repeats`` each; marginal
-  ms/frame of each and their ratio.
+  ``musclecontrib.cli.run_analysis``) on the same tiled trials, timed in subprocesses
+  that alternate between the baseline and this tree (``PYTHONPATH``), fastest of
+  ``--repeats`` each; marginal ms/frame of each and their ratio.
 * **Batch**: :func:`musclecontrib.batch.run_batch` on ``--batch-trials`` links of
   gait2.mat (one cycle each) with 1 and 2 local Dask workers; trials per minute over
   the wall time, cluster start and group step included.
@@ -266,6 +266,10 @@ def main(argv: list[str] | None = None) -> int:
         cells = "".join(f"{v:9.3f}" for v in values)
         print(f"  {stage:<14}{cells} {1e3 * slope:18.3f} {intercept:8.3f}")
     marginal = result["stages"]["total"]["marginal_ms_per_frame"] / 1e3
+    others = [sum(v for k, v in rows[c].items() if k != "qp") for c in copies]
+    slope, intercept = _fit(n_frames, others)
+    result["stages"]["all_but_qp"] = {"seconds": others, "marginal_ms_per_frame": 1e3 * slope, "fixed_s": intercept}
+    print(f"  {'all but qp':<14}{''.join(f'{v:9.3f}' for v in others)} {1e3 * slope:18.3f} {intercept:8.3f}")
 
     if base_dataset is not None:
         writers = bench_writers(base_dataset)
