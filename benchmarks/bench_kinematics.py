@@ -9,7 +9,8 @@ walk with its static trial (387 frames), it runs ``pipeline.run_kinematics`` wit
 MKO solved on every frame from its marker-built start
 (:func:`~musclecontrib.kinematics.solve_kinematics`, the path before continuation) and
 with :func:`~musclecontrib.kinematics.solve_kinematics_continuation` (strides 8, 16,
-32), alternately in this process, and prints the CPU time of the whole stage
+32), alternately in this process (the restart of frames that fail,
+``solve_kinematics_with_restarts``, is left out of all four), and prints the CPU time of the whole stage
 (``time.process_time``, fastest of ``--repeats``; preprocessing included), the Newton
 iterations summed over frames, the frames converged and the largest difference of Q
 from the plain solve.
@@ -50,18 +51,16 @@ def main(argv: list[str] | None = None) -> int:
         "schreiber2019 walk": (read_trial(walk), read_trial(static)),
     }
     original = pipeline.solve_kinematics_with_restarts
-    variants = {"plain": (False, 1), "stride 8": (True, 8), "stride 16 (default)": (True, 16), "stride 32": (True, 32)}
+    variants = {"plain": 1, "stride 8": 8, "stride 16 (default)": 16, "stride 32": 32}
     print(f"{os.cpu_count()} CPUs, load average {', '.join(f'{x:.2f}' for x in os.getloadavg())}")
     for name, (trial, still) in cases.items():
         best = {label: np.inf for label in variants}
         results = {}
         for _ in range(max(args.repeats, 1)):
-            for label, (continuation, stride) in variants.items():
-                def solver(*a, continuation=continuation, stride=stride, **k):  # type: ignore[no-untyped-def]
-                    if not continuation:
-                        return original(*a, **k, continuation=False)
-                    first = kinematics.solve_kinematics_continuation(*a, **{**k, "stride": stride})
-                    return first
+            for label, stride in variants.items():
+                def solver(*a, _stride=stride, **k):  # type: ignore[no-untyped-def]
+                    k.pop("continuation", None)  # the pipeline's choice is replaced by the variant's
+                    return kinematics.solve_kinematics_continuation(*a, **k, stride=_stride)
                 pipeline.solve_kinematics_with_restarts = solver
                 tic = time.process_time()
                 out = pipeline.run_kinematics(trial, static=still)
