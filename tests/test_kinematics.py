@@ -310,3 +310,27 @@ def test_continuation_finds_the_same_solution_in_fewer_iterations() -> None:
     assert warm.iterations.sum() < 0.6 * plain.iterations.sum()
     with pytest.raises(MuscleContribError):
         solve_kinematics_continuation(model, markers, pelvis, q0, stride=3)
+
+
+@pytest.mark.parametrize("trial", ["gait2", "schreiber"])
+def test_pipeline_kinematics_equal_the_plain_solve_on_real_trials(trial, request) -> None:
+    """On the reference trials the pipeline's MKO (continuation) gives the plain
+    solve's Q on every frame to the solver tolerance, and the same converged frames."""
+    from musclecontrib.io import read_trial
+    from musclecontrib.kinematics import initial_q, solve_kinematics_with_restarts
+    from musclecontrib.pipeline import KinematicsSettings, _prepare, run_kinematics
+
+    if trial == "gait2":
+        walk, static = read_trial(request.getfixturevalue("moissenet_gait")), None
+    else:
+        walk = read_trial(request.getfixturevalue("schreiber_walk"))
+        static = read_trial(request.getfixturevalue("schreiber_static"))
+    kin = run_kinematics(walk, static=static)
+    _trial, subject, frames, _cycles, _spikes = _prepare(walk, static, KinematicsSettings())
+    seg = frames.segment_q
+    q0 = initial_q(subject.model, seg["foot"], seg["shank"], seg["thigh"])
+    plain = solve_kinematics_with_restarts(subject.model, frames.markers_m, seg["pelvis"], q0, continuation=False)
+    np.testing.assert_array_equal(kin.result.converged, plain.converged)
+    assert kin.result.converged.all()
+    np.testing.assert_allclose(kin.result.q, plain.q, atol=1e-8)
+    assert kin.result.iterations.sum() < 0.6 * plain.iterations.sum()
