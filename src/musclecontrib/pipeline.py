@@ -33,6 +33,7 @@ from musclecontrib.model.subject import (
 from musclecontrib.model.marker_set import complete_trial
 from musclecontrib.optimisation import build_problem, solve_problem
 from musclecontrib.protocol import Protocol, SubjectMeasurements, load_protocol, subject_measurements
+from musclecontrib.reconstruction import LandmarkReport
 from musclecontrib.settings import AnalysisSettings
 from musclecontrib.signals import (
     Cycle,
