@@ -551,8 +551,11 @@ def _client(workers: int, scheduler: str | None) -> tuple[Any, Any]:
 
     if scheduler is not None:
         return Client(scheduler), None
+    # The scheduler's HTTP server (dashboard, /metrics) takes any free port: with the
+    # default (8787, also used when the dashboard is off) a second batch on the same
+    # machine fails to start while another holds the port.
     cluster = LocalCluster(
-        n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=None,
+        n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=":0",
         silence_logs=logging.ERROR,
     )
     return Client(cluster), cluster
