@@ -283,3 +283,54 @@ def test_derivatives_skip_frames_without_coordinates() -> None:
     np.testing.assert_array_equal(qdd[3:-2], alone_dd)
     with pytest.raises(MuscleContribError):
         derivatives(np.full((10, 48), np.nan), 100.0)
+
+
+def test_continuation_finds_the_same_solution_in_fewer_iterations() -> None:
+    """Warm starts from solved neighbours (coarse to fine) give the same KKT point as
+    the marker-built start on every frame, with fewer Newton iterations; a frame whose
+    marker-built start is not finite stays failed exactly as in the plain solve."""
+    from musclecontrib.kinematics import initial_q, solve_kinematics, solve_kinematics_continuation
+    from musclecontrib.model.subject import build_subject_model
+    from musclecontrib.synthetic import make_walking_trial
+
+    subject, frames = build_subject_model(make_walking_trial())
+    model = subject.model
+    sl = slice(40, 140)
+    q0 = initial_q(model, frames.segment_q["foot"][sl], frames.segment_q["shank"][sl], frames.segment_q["thigh"][sl])
+    q0[33] = np.nan  # no marker-built start in one frame
+    markers, pelvis = frames.markers_m[sl], frames.segment_q["pelvis"][sl]
+    plain = solve_kinematics(model, markers, pelvis, q0)
+    warm = solve_kinematics_continuation(model, markers, pelvis, q0, stride=8)
+    np.testing.assert_array_equal(warm.converged, plain.converged)
+    assert not warm.converged[33] and warm.converged.sum() == 99
+    ok = plain.converged
+    np.testing.assert_allclose(warm.q[ok], plain.q[ok], atol=1e-8)
+    np.testing.assert_allclose(warm.multipliers[ok], plain.multipliers[ok], atol=1e-6 * np.abs(plain.multipliers).max())
+    assert (warm.kkt_norm[ok] < 1e-10).all()
+    assert warm.iterations.sum() < 0.6 * plain.iterations.sum()
+    with pytest.raises(MuscleContribError):
+        solve_kinematics_continuation(model, markers, pelvis, q0, stride=3)
+
+
+@pytest.mark.parametrize("trial", ["gait2", "schreiber"])
+def test_pipeline_kinematics_equal_the_plain_solve_on_real_trials(trial, request) -> None:
+    """On the reference trials the pipeline's MKO (continuation) gives the plain
+    solve's Q on every frame to the solver tolerance, and the same converged frames."""
+    from musclecontrib.io import read_trial
+    from musclecontrib.kinematics import initial_q, solve_kinematics_with_restarts
+    from musclecontrib.pipeline import KinematicsSettings, _prepare, run_kinematics
+
+    if trial == "gait2":
+        walk, static = read_trial(request.getfixturevalue("moissenet_gait")), None
+    else:
+        walk = read_trial(request.getfixturevalue("schreiber_walk"))
+        static = read_trial(request.getfixturevalue("schreiber_static"))
+    kin = run_kinematics(walk, static=static)
+    _trial, subject, frames, _cycles, _spikes, _landmarks = _prepare(walk, static, KinematicsSettings())
+    seg = frames.segment_q
+    q0 = initial_q(subject.model, seg["foot"], seg["shank"], seg["thigh"])
+    plain = solve_kinematics_with_restarts(subject.model, frames.markers_m, seg["pelvis"], q0, continuation=False)
+    np.testing.assert_array_equal(kin.result.converged, plain.converged)
+    assert kin.result.converged.all()
+    np.testing.assert_allclose(kin.result.q, plain.q, atol=1e-8)
+    assert kin.result.iterations.sum() < 0.6 * plain.iterations.sum()

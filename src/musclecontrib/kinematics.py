@@ -27,9 +27,9 @@ that no marker determines), is reported in :attr:`KinematicsResult.converged`. S
 ``q0`` is first brought onto ``φ = 0`` by :func:`assemble` and the multipliers are
 initialised by least squares.
 
-:func:`derivatives` gives ``Q̇`` and ``Q̈`` by central differences and a zero-lag
-Butterworth low-pass (the authors: 5 Hz on ``Q̇`` and ``Q̈``), optionally projected on
-the velocity and acceleration constraints.
+:func:`derivatives` (from :mod:`musclecontrib.kinematic_derivatives`) gives ``Q̇`` and
+``Q̈`` by central differences and a zero-lag Butterworth low-pass, optionally projected
+on the velocity and acceleration constraints.
 """
 
 from __future__ import annotations
@@ -41,9 +41,9 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from musclecontrib.errors import ConvergenceError, MissingMarkerError, ModelError
+from musclecontrib.kinematic_derivatives import derivatives, solve_batch as _solve_batch
 from musclecontrib.model.joints import N_P, N_Q, LowerLimbModel
 from musclecontrib.model.segments import RD, RP, q_from_frame, scs_axes, segment_slice
-from musclecontrib.signals import lowpass
 
 
 #: Relative threshold on the reduced Hessian's smallest eigenvalue (see KinematicsResult).
@@ -294,26 +294,6 @@ def reference_q(model: LowerLimbModel, hip_centre: ArrayLike, thigh_axes: ArrayL
 
 
 # ------------------------------------------------------------------------ solvers
-def _solve_batch(
-    a: NDArray[np.float64], b: NDArray[np.float64]
-) -> tuple[NDArray[np.float64], NDArray[np.bool_]]:
-    """Batched ``a x = b``; singular systems get NaN and ``ok = False``."""
-    try:
-        x = np.linalg.solve(a, b[..., None])[..., 0]
-        ok = np.all(np.isfinite(x), axis=1)
-        return x, ok
-    except np.linalg.LinAlgError:
-        x = np.full(b.shape, np.nan)
-        ok = np.zeros(len(a), dtype=bool)
-        for i in range(len(a)):  # rare path: isolate the singular frames
-            try:
-                x[i] = np.linalg.solve(a[i], b[i])
-                ok[i] = bool(np.all(np.isfinite(x[i])))
-            except np.linalg.LinAlgError:
-                pass
-        return x, ok
-
-
 def project_to_constraints(
     model: LowerLimbModel, q: ArrayLike, pelvis_q: ArrayLike, *, tol: float = 1e-12,
     max_iter: int = 50, rows: ArrayLike | None = None,
@@ -381,15 +361,74 @@ def project_to_constraints(
 _PATELLA_ROWS = ("patella.", "patellofemoral.", "patellar_tendon")
 
 
+def _null_space(k: NDArray[np.float64], m: int) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
+    """Complete QR of ``Kᵀ = [Y Z]·[R; 0]``: ``Y (n, 48, m)`` spans range(Kᵀ), ``Z (n, 48,
+    48 − m)`` is an orthonormal basis of null(K), ``R (n, m, m)`` upper triangular."""
+    basis, r = np.linalg.qr(np.swapaxes(k, 1, 2), mode="complete")
+    return basis[:, :, :m], basis[:, :, m:], r[:, :m, :]
+
+
+def _reduced(z: NDArray[np.float64], hess: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Symmetrised reduced Hessian ``Zᵀ·hess·Z``."""
+    reduced = np.swapaxes(z, 1, 2) @ hess @ z
+    return 0.5 * (reduced + np.swapaxes(reduced, 1, 2))
+
+
+def _extreme_eigenvalues(reduced: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """Smallest eigenvalue and largest |eigenvalue| of symmetric ``reduced``."""
+    eig = np.linalg.eigvalsh(reduced)
+    return eig[:, 0], np.maximum(np.abs(eig).max(axis=1), np.finfo(float).tiny)
+
+
 def _reduced_extreme_eigenvalues(
     k: NDArray[np.float64], hess: NDArray[np.float64], m: int
 ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     """Smallest and largest |eigenvalue| of ``Zᵀ·hess·Z``, Z = null-space basis of ``k``."""
-    basis, _r = np.linalg.qr(np.swapaxes(k, 1, 2), mode="complete")
-    z = basis[:, :, m:]  # (n, 48, 48 − m): orthonormal complement of range(Kᵀ)
-    reduced = np.swapaxes(z, 1, 2) @ hess @ z
-    eig = np.linalg.eigvalsh(0.5 * (reduced + np.swapaxes(reduced, 1, 2)))
-    return eig[:, 0], np.maximum(np.abs(eig).max(axis=1), np.finfo(float).tiny)
+    return _extreme_eigenvalues(_reduced(_null_space(k, m)[1], hess))
+
+
+#: Smallest ``|R_ii| / max |R_jj|`` of the QR of Kᵀ for which the null-space step is
+#: taken; below it (K nearly rank deficient) the full KKT system is solved instead.
+_RANK_RTOL: float = 1e-12
+
+
+def _newton_step(
+    y: NDArray[np.float64], z: NDArray[np.float64], r: NDArray[np.float64], hess: NDArray[np.float64],
+    reduced: NDArray[np.float64], f: NDArray[np.float64],
+) -> tuple[NDArray[np.float64], NDArray[np.bool_]]:
+    """The Newton step ``[ΔQ; Δλ]`` of the KKT system ``[[H, Kᵀ], [K, 0]]·x = −F`` by the
+    null-space method, with ``Kᵀ = Y·R`` and ``Z`` from :func:`_null_space`:
+    ``ΔQ = −Y·R⁻ᵀφ + Z·p``, ``(ZᵀHZ)·p = −Zᵀ(F_Q + H·ΔQ_y)``, ``R·Δλ = −Yᵀ(F_Q + H·ΔQ)``.
+
+    The same step as the full ``(48 + m)²`` LU solve in exact arithmetic, at the cost of
+    two ``m × m`` and one ``(48 − m)²`` solve (the QR is needed anyway for the curvature
+    test). ``ok`` is False where ``R`` or ``ZᵀHZ`` is (nearly) singular: those frames need
+    the full system.
+    """
+    n_q = hess.shape[1]
+    f_q, phi = f[:, :n_q], f[:, n_q:]
+    diag = np.abs(np.diagonal(r, axis1=1, axis2=2))
+    ok = diag.min(axis=1) > _RANK_RTOL * np.maximum(diag.max(axis=1), np.finfo(float).tiny)
+    step = np.full(f.shape, np.nan)
+    if not ok.any():
+        return step, ok
+    if not ok.all():
+        y, z, r, hess, reduced, f_q, phi = (a[ok] for a in (y, z, r, hess, reduced, f_q, phi))
+    with np.errstate(all="ignore"):
+        try:
+            dq = -(y @ np.linalg.solve(np.swapaxes(r, 1, 2), phi[..., None]))[..., 0]
+            rhs = -(np.swapaxes(z, 1, 2) @ (f_q + (hess @ dq[..., None])[..., 0])[..., None])
+            dq = dq + (z @ np.linalg.solve(reduced, rhs))[..., 0]
+            rest = -(f_q + (hess @ dq[..., None])[..., 0])
+            dlam = np.linalg.solve(r, (np.swapaxes(y, 1, 2) @ rest[..., None]))[..., 0]
+        except np.linalg.LinAlgError:  # an exactly singular reduced Hessian: full system
+            ok[:] = False
+            return step, ok
+    good = np.all(np.isfinite(dq), axis=1) & np.all(np.isfinite(dlam), axis=1)
+    rows = np.flatnonzero(ok)
+    step[rows, :n_q], step[rows, n_q:] = dq, dlam
+    ok[rows[~good]] = False
+    return step, ok
 
 
 def assemble(model: LowerLimbModel, q0: ArrayLike, pelvis_q: ArrayLike) -> NDArray[np.float64]:
@@ -437,6 +476,7 @@ def solve_kinematics(
     *,
     tol: float = 1e-10,
     max_iter: int = 50,
+    lam0: ArrayLike | None = None,
 ) -> KinematicsResult:
     """Multibody kinematics optimisation, all frames at once (see the module docstring).
 
@@ -456,6 +496,10 @@ def solve_kinematics(
         Convergence threshold on ``‖F‖₂``.
     max_iter
         Maximum Newton iterations per frame.
+    lam0
+        ``(n_frames, m)`` starting multipliers with ``q0`` as it is (a warm start from
+        solved neighbouring frames, :func:`solve_kinematics_continuation`); None: ``q0``
+        is assembled first and the multipliers fitted by least squares.
 
     Returns
     -------
@@ -491,12 +535,17 @@ def solve_kinematics(
 
     def residual(idx: NDArray[np.intp], qq: NDArray[np.float64], ll: NDArray[np.float64]):
         phi, k = cons.phi_and_jacobian(qq, p[idx])
-        grad = np.einsum("nij,nj->ni", ntn[idx], qq) - nty[idx] + np.einsum("nki,nk->ni", k, ll)
+        grad = (ntn[idx] @ qq[..., None])[..., 0] - nty[idx] + (ll[:, None, :] @ k)[:, 0]
         return np.concatenate([grad, phi], axis=1), k
 
-    # feasible start (see assemble), then least-squares multipliers
+    # feasible start (see assemble), then least-squares multipliers; or the warm start
     idx = np.flatnonzero(usable)
-    if idx.size:
+    if lam0 is not None:
+        lam = np.array(np.broadcast_to(np.atleast_2d(np.asarray(lam0, dtype=float)), (n, m)))
+        usable &= np.all(np.isfinite(lam), axis=1)
+        failed = ~usable
+        lam[failed] = 0.0
+    elif idx.size:
         q[idx] = assemble(model, q[idx], p[idx])
         _phi, k = cons.phi_and_jacobian(q[idx], p[idx])
         grad = np.einsum("nij,nj->ni", ntn[idx], q[idx]) - nty[idx]
@@ -518,14 +567,21 @@ def solve_kinematics(
         hess = ntn[idx] + cons.hessian_sum(lam[idx])
         # away from a minimum (reduced Hessian not positive definite) use the Gauss-Newton
         # Hessian NᵀWN and a full step, which heads for a minimum rather than a saddle
-        eig_min, eig_scale = _reduced_extreme_eigenvalues(k, hess, m)
+        y_basis, z_basis, r_factor = _null_space(k, m)
+        reduced = _reduced(z_basis, hess)
+        eig_min, eig_scale = _extreme_eigenvalues(reduced)
         gauss_newton = eig_min <= _CURVATURE_RTOL * eig_scale
-        hess[gauss_newton] = ntn[idx[gauss_newton]]
-        kkt = np.zeros((idx.size, size, size))
-        kkt[:, :N_Q, :N_Q] = hess
-        kkt[:, :N_Q, N_Q:] = np.swapaxes(k, 1, 2)
-        kkt[:, N_Q:, :N_Q] = k
-        step, ok = _solve_batch(kkt, -f)
+        if gauss_newton.any():
+            hess[gauss_newton] = ntn[idx[gauss_newton]]
+            reduced[gauss_newton] = _reduced(z_basis[gauss_newton], hess[gauss_newton])
+        step, ok = _newton_step(y_basis, z_basis, r_factor, hess, reduced, f)
+        if not ok.all():  # K or ZᵀHZ (nearly) singular: the full KKT system, LU
+            full = np.flatnonzero(~ok)
+            kkt = np.zeros((full.size, size, size))
+            kkt[:, :N_Q, :N_Q] = hess[full]
+            kkt[:, :N_Q, N_Q:] = np.swapaxes(k[full], 1, 2)
+            kkt[:, N_Q:, :N_Q] = k[full]
+            step[full], ok[full] = _solve_batch(kkt, -f[full])
         failed[idx[~ok]] = True
         idx, step, f, fnorm = idx[ok], step[ok], f[ok], fnorm[ok]
         gauss_newton = gauss_newton[ok]
@@ -582,116 +638,104 @@ def solve_kinematics(
                             kkt_norm, model.marker_labels, lam, min_curvature)
 
 
-# ----------------------------------------------------------------- derivatives
-def _differentiate(x: NDArray[np.float64], rate_hz: float, cutoff_hz: float | None,
-                   order: int) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-    dt = 1.0 / rate_hz
-    xd = np.gradient(x, dt, axis=0)
-    if cutoff_hz is not None:
-        xd = lowpass(xd, rate_hz, cutoff_hz, order=order)
-    xdd = np.gradient(xd, dt, axis=0)
-    if cutoff_hz is not None:
-        xdd = lowpass(xdd, rate_hz, cutoff_hz, order=order)
-    return xd, xdd
+_RESULT_FIELDS = ("q", "converged", "iterations", "constraint_residual", "marker_residual_m", "kkt_norm",
+                  "multipliers", "min_curvature")
 
 
-def derivatives(
-    q: ArrayLike,
-    rate_hz: float,
+def _merged(base: KinematicsResult, rows: NDArray[np.intp], other: KinematicsResult,
+            other_rows: NDArray[np.intp] | slice = slice(None)) -> KinematicsResult:
+    """``base`` with its ``rows`` replaced by ``other``'s ``other_rows``."""
+    from dataclasses import replace
+
+    merged = {}
+    for name in _RESULT_FIELDS:
+        values = np.array(getattr(base, name), copy=True)
+        values[rows] = np.asarray(getattr(other, name))[other_rows]
+        merged[name] = values
+    return replace(base, **merged)
+
+
+def solve_kinematics_continuation(
+    model: LowerLimbModel,
+    markers_m: Mapping[str, ArrayLike] | ArrayLike,
+    pelvis_q: ArrayLike,
+    q0: ArrayLike,
     *,
-    cutoff_hz: float | None = 5.0,
-    filter_order: int = 4,
-    project: bool = False,
-    model: LowerLimbModel | None = None,
-    pelvis_q: ArrayLike | None = None,
-) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-    """Generalised velocities and accelerations.
+    tol: float = 1e-10,
+    max_iter: int = 50,
+    stride: int = 16,
+) -> KinematicsResult:
+    """:func:`solve_kinematics` on every frame, most of them warm-started from solved
+    neighbours (continuation along time, coarse to fine).
 
-    ``Q̇`` = central differences of ``Q`` (second-order one-sided at the ends), low-pass
-    filtered; ``Q̈`` = central differences of the filtered ``Q̇``, low-pass filtered. The
-    filter is :func:`musclecontrib.signals.lowpass`: a zero-lag Butterworth whose whole
-    (forward + backward) order is ``filter_order`` and whose −3 dB point is at
-    ``cutoff_hz`` (the project's one convention for "4th-order zero-lag").
-
-    With ``project=True``, each frame's ``Q̇`` and ``Q̈`` receive the minimal-norm
-    correction that satisfies the velocity and acceleration constraints
-    ``K·Q̇ = −K_P·Ṗ`` and ``K·Q̈ = −K_P·P̈ − żᵀM_kż`` (``ż = [Q̇; Ṗ; 0]``); the pelvis
-    terms vanish for a pelvis at rest (then ``K·Q̇ = 0``, ``K·Q̈ = −K̇·Q̇``). The pelvis
-    velocity and acceleration are differentiated and filtered like ``Q``.
+    Every ``stride``-th frame (and the last) is solved from ``q0`` as
+    :func:`solve_kinematics` does (assembled marker-built start). Then, halving the
+    stride down to 1, each frame half-way between two solved frames starts from the
+    linear interpolation of their converged ``Q`` and multipliers, which is a few
+    millimetres from its solution: Newton converges in about 3 iterations instead of
+    about 8.5 from the marker-built start (gait2.mat tiled 5×: 1625 iterations instead
+    of 4338 for 511 frames, 2.8× less CPU time; docs/performance.md).
+    The solution is the same KKT point to the tolerance (a strict local minimum of the
+    fit; tested against :func:`solve_kinematics`); a warm-started frame that does not
+    converge is solved again from ``q0``. Frames whose ``q0`` is not finite, or without
+    two converged neighbours, take ``q0`` as :func:`solve_kinematics` does; the
+    ``iterations`` of a frame count the solve whose result it keeps.
 
     Parameters
     ----------
-    q
-        ``(n_frames, 48)`` natural coordinates (converged MKO output), m. Frames that are
-        not finite (markers missing at the trial's start or end) are skipped: each
-        finite run of frames is differentiated and filtered on its own, and the others
-        are NaN in the outputs.
-    rate_hz
-        Sampling rate, Hz.
-    cutoff_hz
-        Low-pass cut-off, Hz (None: no filtering).
-    filter_order
-        Order of the whole zero-lag filter (even).
-    project
-        Project onto the constraint manifold's tangent conditions (needs ``model`` and
-        ``pelvis_q``).
-    model
-        The lower-limb model.
-    pelvis_q
-        ``(n_frames, 12)`` prescribed pelvis.
-
-    Returns
-    -------
-    qdot, qddot
-        ``(n_frames, 48)`` in m/s and m/s².
+    model, markers_m, pelvis_q, q0, tol, max_iter
+        As :func:`solve_kinematics`.
+    stride
+        Spacing of the frames solved from ``q0`` (a power of two; 1: all of them).
     """
-    q = np.atleast_2d(np.asarray(q, dtype=float))
-    if rate_hz <= 0:
-        raise ModelError(f"derivatives: sampling rate must be positive, got {rate_hz}")
-    finite = np.all(np.isfinite(q), axis=1)
-    if not finite.any():
-        raise ModelError("derivatives: natural coordinates are not finite at any frame")
-    qd, qdd = _differentiate_runs(q, finite, rate_hz, cutoff_hz, filter_order)
-    if not project:
-        return qd, qdd
-    if model is None or pelvis_q is None:
-        raise ModelError("derivatives: project=True needs the model and pelvis_q")
-    p = np.atleast_2d(np.asarray(pelvis_q, dtype=float))
-    if p.shape != (len(q), N_P):
-        raise ModelError(f"derivatives: pelvis_q must have shape ({len(q)}, {N_P}), got {p.shape}")
-    finite &= np.all(np.isfinite(qd), axis=1) & np.all(np.isfinite(p), axis=1)
-    pd, pdd = _differentiate_runs(p, finite, rate_hz, cutoff_hz, filter_order)
-    cons = model.constraints
-    rows = np.flatnonzero(finite)
-    k = cons.jacobian(q[rows], p[rows])
-    kp = cons.jacobian_prescribed(q[rows], p[rows])
-    kkt = k @ np.swapaxes(k, 1, 2)
-
-    def correct(x: NDArray[np.float64], rhs: NDArray[np.float64]) -> NDArray[np.float64]:
-        err = np.einsum("nki,ni->nk", k, x) - rhs
-        y, ok = _solve_batch(kkt, err)
-        if not ok.all():
-            bad = rows[np.flatnonzero(~ok)][:10].tolist()
-            raise ModelError(f"derivatives: singular constraint Jacobian at frames {bad}")
-        return x - np.einsum("nki,nk->ni", k, y)
-
-    qd_rows = correct(qd[rows], -np.einsum("nkj,nj->nk", kp, pd[rows]))
-    qdd_rows = correct(qdd[rows], -np.einsum("nkj,nj->nk", kp, pdd[rows]) - cons.velocity_product(qd_rows, pd[rows]))
-    qd_out, qdd_out = np.full(q.shape, np.nan), np.full(q.shape, np.nan)
-    qd_out[rows], qdd_out[rows] = qd_rows, qdd_rows
-    return qd_out, qdd_out
-
-
-def _differentiate_runs(x: NDArray[np.float64], finite: NDArray[np.bool_], rate_hz: float,
-                        cutoff_hz: float | None, order: int) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-    """:func:`_differentiate` on each run of ``finite`` frames of at least 3 samples;
-    NaN elsewhere (a frame whose markers are missing, at a trial's start or end)."""
-    xd, xdd = np.full(x.shape, np.nan), np.full(x.shape, np.nan)
-    edges = np.diff(np.concatenate([[0], finite.astype(np.int8), [0]]))
-    for start, stop in zip(np.flatnonzero(edges == 1), np.flatnonzero(edges == -1)):
-        if stop - start >= 3:
-            xd[start:stop], xdd[start:stop] = _differentiate(x[start:stop], rate_hz, cutoff_hz, order)
-    return xd, xdd
+    q0 = np.array(np.atleast_2d(q0), dtype=float)
+    n = q0.shape[0]
+    if stride < 1 or stride & (stride - 1):
+        raise ModelError(f"kinematics: the continuation stride must be a power of two, got {stride}")
+    measured = _marker_array(model, markers_m, n)
+    pelvis = np.atleast_2d(np.asarray(pelvis_q, dtype=float))
+    if n <= 2 or stride == 1:
+        return solve_kinematics(model, measured, pelvis, q0, tol=tol, max_iter=max_iter)
+    coarse = np.unique(np.concatenate([np.arange(0, n, stride), [n - 1]]))
+    start_ok = np.all(np.isfinite(q0), axis=1)
+    cold = np.zeros(n, dtype=bool)
+    cold[coarse] = True
+    cold |= ~start_ok
+    first = np.flatnonzero(cold)
+    solved = solve_kinematics(model, measured[first], pelvis[first], q0[first], tol=tol, max_iter=max_iter)
+    # a full-size result, filled wave by wave
+    m = model.constraints.n_rows
+    empty = KinematicsResult(
+        np.full((n, N_Q), np.nan), np.zeros(n, dtype=bool), np.zeros(n, dtype=int), np.full(n, np.nan),
+        np.full((n, measured.shape[1]), np.nan), np.full(n, np.nan), model.marker_labels, np.full((n, m), np.nan),
+        np.full(n, np.nan),
+    )
+    result = _merged(empty, first, solved)
+    done = cold.copy()
+    step = stride // 2
+    while step >= 1:
+        wave = np.flatnonzero(~done & (np.arange(n) % step == 0))
+        if wave.size:
+            conv = np.flatnonzero(result.converged)
+            # the nearest converged frame on each side
+            right = np.searchsorted(conv, wave)
+            has = (right > 0) & (right < conv.size)
+            warm, left_f, right_f = wave[has], conv[np.maximum(right - 1, 0)][has], conv[np.minimum(right, conv.size - 1)][has]
+            if warm.size:
+                w = ((warm - left_f) / (right_f - left_f))[:, None]
+                q_start = (1.0 - w) * result.q[left_f] + w * result.q[right_f]
+                lam_start = (1.0 - w) * result.multipliers[left_f] + w * result.multipliers[right_f]
+                hot = solve_kinematics(model, measured[warm], pelvis[warm], q_start, tol=tol, max_iter=max_iter,
+                                       lam0=lam_start)
+                result = _merged(result, warm, hot)
+            retry = np.setdiff1d(wave, warm[result.converged[warm]] if warm.size else warm)
+            if retry.size:  # no two converged neighbours, or the warm start failed: from q0
+                again = solve_kinematics(model, measured[retry], pelvis[retry], q0[retry], tol=tol, max_iter=max_iter)
+                keep = again.converged | ~result.converged[retry]
+                result = _merged(result, retry[keep], again, np.flatnonzero(keep))
+            done[wave] = True
+        step //= 2
+    return result
 
 
 def solve_kinematics_with_restarts(
@@ -702,8 +746,10 @@ def solve_kinematics_with_restarts(
     *,
     tol: float = 1e-10,
     max_iter: int = 50,
+    continuation: bool = False,
 ) -> KinematicsResult:
-    """:func:`solve_kinematics`, then a second try for the frames that did not converge,
+    """:func:`solve_kinematics` (:func:`solve_kinematics_continuation` with
+    ``continuation=True``), then a second try for the frames that did not converge,
     started from the solution of the nearest frame that did (continuation along time).
 
     A marker-built start can sit in the basin of a saddle point of the fit in an odd
@@ -712,7 +758,10 @@ def solve_kinematics_with_restarts(
     """
     from dataclasses import replace
 
-    first = solve_kinematics(model, markers_m, pelvis_q, q0, tol=tol, max_iter=max_iter)
+    if continuation:
+        first = solve_kinematics_continuation(model, markers_m, pelvis_q, q0, tol=tol, max_iter=max_iter)
+    else:
+        first = solve_kinematics(model, markers_m, pelvis_q, q0, tol=tol, max_iter=max_iter)
     failed = first.failed_frames
     good = np.flatnonzero(first.converged)
     if failed.size == 0 or good.size == 0:
@@ -732,3 +781,17 @@ def solve_kinematics_with_restarts(
         merged[name] = values
     merged["iterations"][rows] += np.asarray(first.iterations)[rows]
     return replace(first, **merged)
+
+
+__all__ = [
+    "KinematicsResult",
+    "assemble",
+    "derivatives",
+    "initial_patella_q",
+    "initial_q",
+    "project_to_constraints",
+    "reference_q",
+    "solve_kinematics",
+    "solve_kinematics_continuation",
+    "solve_kinematics_with_restarts",
+]

@@ -207,9 +207,23 @@ def measured_peaks_bw(ds: xr.Dataset, stance_percent: float) -> dict[str, Any] |
     return out
 
 
-def write_dataset(ds: xr.Dataset, path: str | Path) -> Path:
-    """Write a dataset to netCDF-4 (h5netcdf) atomically."""
-    return write_atomic(path, lambda tmp: ds.to_netcdf(tmp, engine="h5netcdf"))
+def netcdf_engine() -> str:
+    """The xarray engine that writes netCDF-4 files: ``"netcdf4"`` (the Unidata library,
+    about 6× faster than h5netcdf on ``results.nc``, whose cost is per variable; see
+    docs/performance.md) when installed, else ``"h5netcdf"``. Both write the same
+    netCDF-4/HDF5 format: the files read back identical with either engine (tested)."""
+    try:
+        import netCDF4  # noqa: F401
+    except ImportError:  # pragma: no cover - netCDF4 is a dependency; h5netcdf as the fallback
+        return "h5netcdf"
+    return "netcdf4"
+
+
+def write_dataset(ds: xr.Dataset, path: str | Path, *, engine: str | None = None) -> Path:
+    """Write a dataset to netCDF-4 atomically (``engine``: :func:`netcdf_engine` by
+    default; ``"h5netcdf"`` or ``"netcdf4"``)."""
+    chosen = engine or netcdf_engine()
+    return write_atomic(path, lambda tmp: ds.to_netcdf(tmp, engine=chosen))
 
 
 def peaks_bw(ds: xr.Dataset) -> dict[str, dict[str, float]]:
@@ -496,7 +510,22 @@ GROUP_VARIABLES: dict[str, str | None] = {
 }
 
 
-def group_dataset(paths: list[Path]) -> tuple[xr.Dataset | None, dict[str, str]]:
+def group_means(ds: xr.Dataset) -> xr.Dataset:
+    """What :func:`group_dataset` pools of one trial's results dataset: the
+    :data:`GROUP_VARIABLES` present, their coordinates, the ``cycle`` coordinate (its
+    size weights the pooling) and the ``geometry`` attribute. A batch worker returns it
+    with its trial, so that the group step does not re-read every ``results.nc``."""
+    names = [n for v, sd in GROUP_VARIABLES.items() for n in (v, sd) if n is not None and n in ds]
+    out = ds[names]
+    if "cycle" in ds.coords:
+        out = out.assign_coords(cycle=ds["cycle"])
+    out.attrs = {"geometry": ds.attrs.get("geometry", "")}
+    return out
+
+
+def group_dataset(
+    paths: list[Path], datasets: dict[Path, xr.Dataset] | None = None
+) -> tuple[xr.Dataset | None, dict[str, str]]:
     """Mean ± SD over **all the cycles of several trials** of the mean-cycle variables
     of their ``results.nc`` (:data:`GROUP_VARIABLES`), as the paper averages its
     participant's five cycles (METHOD.md §8).
@@ -510,6 +539,9 @@ def group_dataset(paths: list[Path]) -> tuple[xr.Dataset | None, dict[str, str]]
     ----------
     paths
         ``results.nc`` files of ``musclecontrib analyse``.
+    datasets
+        ``{path: dataset}`` already in memory for some of ``paths`` (the dataset
+        written there, or its :func:`group_means`): those files are not read.
 
     Returns
     -------
@@ -523,12 +555,15 @@ def group_dataset(paths: list[Path]) -> tuple[xr.Dataset | None, dict[str, str]]
     loaded: list[tuple[Path, xr.Dataset]] = []
     reference: xr.Dataset | None = None
     for path in paths:
-        try:
-            with xr.open_dataset(path, engine="h5netcdf") as opened:
-                ds = opened.load()
-        except (OSError, ValueError) as error:
-            skipped[str(path)] = f"unreadable ({error})"
-            continue
+        if datasets is not None and path in datasets:
+            ds = datasets[path]
+        else:
+            try:
+                with xr.open_dataset(path, engine="h5netcdf") as opened:
+                    ds = group_means(opened).load()
+            except (OSError, ValueError) as error:
+                skipped[str(path)] = f"unreadable ({error})"
+                continue
         missing = [v for v, sd in GROUP_VARIABLES.items() for name in (v, sd) if name is not None and name not in ds]
         if missing:
             skipped[str(path)] = f"no {', '.join(sorted(set(missing)))} (written by an older version?)"
