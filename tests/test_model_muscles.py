@@ -29,7 +29,7 @@ from musclecontrib.model.muscles import (
 )
 from musclecontrib.model.registration import source_origin_in
 from musclecontrib.model.segments import scs_axes, segment_slice
-from musclecontrib.model.subject import SubjectModel, build_subject_model
+from musclecontrib.model.subject import SubjectModel, build_subject_model, build_subject_model_from_toolbox
 from musclecontrib.model.wrapping import wrap_cylinder
 from musclecontrib.report import geometry_summary, plot_moment_arms
 
@@ -556,3 +556,46 @@ def test_geometry_summary_and_figure(subject: SubjectModel, paths, cycle) -> Non
     assert len(Gcf.get_all_fig_managers()) == before  # no pyplot figure was created
     with pytest.raises(ModelError, match="unknown muscles"):
         plot_moment_arms(arms, muscles=["nope"])
+
+
+@pytest.mark.parametrize("fixture", ["synthetic", "moissenet_gait", "grand_challenge/JW_GC1_ngait2.mat",
+                                     "grand_challenge/DM_GC2_dm_ngait4.mat"])
+def test_tlem_iliopsoas_is_a_hip_flexor_over_the_gait_range(subject: SubjectModel, fixture: str,
+                                                            request) -> None:
+    """Psoas and iliacus stay flexors from 20° of hip extension to 40° of flexion.
+
+    Published (Arnold et al. 2000, Delp et al. 1990, Dostal et al. 1986): the iliopsoas
+    flexes the hip over the gait range. With the pelvis tilted about the hip centre by
+    a position fit of the spines (``pelvis_fit="points"``), TLEM's psoas went round the
+    other side of its cylinder on the Grand Challenge subjects (−17 to −42 mm)."""
+    if fixture == "synthetic":
+        subj = subject
+    elif fixture == "moissenet_gait":
+        subj = build_subject_model_from_toolbox(read_trial(request.getfixturevalue(fixture)))[0]
+    else:
+        from conftest import shared_data_dir
+
+        path = shared_data_dir() / fixture
+        if not path.exists():
+            pytest.skip(f"reference data {path} is absent")
+        subj = build_subject_model_from_toolbox(read_trial(path))[0]
+    p = muscle_paths(subj, TLEM)
+    hip = np.radians(np.linspace(-20.0, 40.0, 13))
+    q, pelvis_q = pose_at_angles(subj.model, {"hip_flexion": hip})
+    arms = moment_arms(q, pelvis_q, p)
+    for m in ("psoas_major", "iliacus"):
+        assert np.all(arms.of_muscle(m, "hip_flexion") > 0.005), m
+    for m in ("rectus_femoris", "tensor_fasciae_latae"):  # flexors from about 15° of extension
+        r = arms.of_muscle(m, "hip_flexion")
+        assert np.all(r[hip >= np.radians(-10.0)] > 0.0), m
+        assert np.all(np.diff(r) > 0.0), m  # TLEM's straight lines: the arm grows with flexion
+    # the length is continuous (C¹) along the sweep, across the wrap onset and the reduced radius
+    fine = np.radians(np.linspace(-20.0, 40.0, 241))
+    qf, pf = pose_at_angles(subj.model, {"hip_flexion": fine})
+    af = moment_arms(qf, pf, p)
+    lengths = af.lengths
+    for line in ("psoas_major_1", "iliacus_mid_1"):
+        i = p.line_names.index(line)
+        dl = np.diff(lengths[:, i]) / np.diff(fine)
+        mid = 0.5 * (af.of_line(line, "hip_flexion")[1:] + af.of_line(line, "hip_flexion")[:-1])
+        assert np.max(np.abs(-dl - mid)) < 1e-3, line  # r = −dℓ/dθ by finite differences

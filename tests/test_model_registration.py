@@ -233,3 +233,24 @@ def test_unknown_geometry_and_bad_weights(synthetic_subject: SubjectModel) -> No
         register_geometry(synthetic_subject, replace(TLEM, name="custom"))
     with pytest.raises(ModelError, match="joint_weight"):
         register_geometry(synthetic_subject, TLEM, joint_weight=0.0)
+
+
+def test_tlem_pelvis_keeps_the_subject_pelvic_frame_when_the_hip_centre_differs(moissenet_gait) -> None:
+    """The pelvis is oriented by the spines' directions, not tilted about the hip centre.
+
+    The toolbox file's hip centre lies 25 mm behind the mid-ASIS (TLEM's acetabulum lies
+    further back): fitting the spines' positions about the anchored hip centre tilts
+    TLEM's pelvis 9° posteriorly (``pelvis_fit="points"``); the default keeps the spines'
+    frame (the pelvic frame of the markers) to within a degree.
+    """
+    subject, _ = build_subject_model_from_toolbox(read_trial(moissenet_gait))
+    default = register_geometry(subject, TLEM).bones["pelvis"]
+    points = register_geometry(subject, TLEM, pelvis_fit="points").bones["pelvis"]
+    assert default.rotation_deg < 1.0
+    assert points.rotation_deg > 5.0
+    residuals = {c.label: c for c in default.correspondences}
+    assert residuals["PSIS → ASIS"].residual < np.radians(2.0)
+    assert residuals["mid_psis"].kind == "report" and residuals["mid_psis"].weight == 0.0
+    assert default.joint_residual_mm < 1.0
+    with pytest.raises(ModelError, match="pelvis_fit"):
+        register_geometry(subject, TLEM, pelvis_fit="spines")  # type: ignore[arg-type]

@@ -118,6 +118,11 @@ __all__ = [
 ]
 
 CorrespondenceKind = Literal["joint", "landmark", "direction", "report"]
+#: How the TLEM pelvis is oriented about the anchored right hip centre (see
+#: :func:`register_geometry`): ``"directions"`` (default) the directions of the
+#: anterior superior iliac spines' axis and of the posterior → anterior spines; ``"points"``
+#: the spines' positions (least squares about the hip centre; before 2026-12).
+PelvisFit = Literal["directions", "points"]
 
 #: Length that turns a direction correspondence into the equivalent of a landmark at
 #: this distance from the anchor (m).
@@ -544,11 +549,26 @@ class _Recipe:
     prior_twist: bool = False  # twist (about twist_axis) undoes the prior's axial rotation distally
 
 
-def _tlem_recipes(g: MuscleGeometry) -> list[_Recipe]:
+def _tlem_recipes(g: MuscleGeometry, pelvis_fit: PelvisFit = "directions") -> list[_Recipe]:
     recipes: list[_Recipe] = []
     # pelvis: right hip centre at the origin; left hip mirrored about the ASIS mid-plane
     r_asis, l_asis = _landmark(g, "pelvis", "right_asis"), _landmark(g, "pelvis", "left_asis")
     r_psis, l_psis = _landmark(g, "pelvis", "right_psis"), _landmark(g, "pelvis", "left_psis")
+    spines = [
+        ("asis_right", r_asis, "asis_right"), ("asis_left", l_asis, "asis_left"),
+        ("psis_right", r_psis, "psis_right"), ("psis_left", l_psis, "psis_left"),
+        ("mid_psis", 0.5 * (r_psis + l_psis), "mid_psis"),
+    ]
+    if pelvis_fit == "points":
+        pelvis_pairs = [_Pair(label, "landmark", src, tgt) for label, src, tgt in spines]
+    else:  # the orientation of the spines' frame; their positions only reported
+        pelvis_pairs = [
+            _Pair("ASIS axis (left → right)", "direction", _unit(r_asis - l_asis),
+                  ("asis_right", "asis_left")),
+            _Pair("PSIS → ASIS", "direction",
+                  _unit(0.5 * (r_asis + l_asis) - 0.5 * (r_psis + l_psis)), ("mid_asis", "mid_psis")),
+            *[_Pair(label, "report", src, tgt) for label, src, tgt in spines],
+        ]
     hip = _joint_centre(g, "pelvis", "hip")
     mid_z = 0.5 * (r_asis[2] + l_asis[2])
     hip_left = hip * np.array([1.0, 1.0, -1.0]) + np.array([0.0, 0.0, 2.0 * mid_z])
@@ -557,11 +577,7 @@ def _tlem_recipes(g: MuscleGeometry) -> list[_Recipe]:
         (hip, hip_left), ("hip_right", "hip_left"), None, "distance between the hip centres",
         [
             _Pair("left hip centre", "joint", hip_left, "hip_left"),
-            _Pair("asis_right", "landmark", r_asis, "asis_right"),
-            _Pair("asis_left", "landmark", l_asis, "asis_left"),
-            _Pair("psis_right", "landmark", r_psis, "psis_right"),
-            _Pair("psis_left", "landmark", l_psis, "psis_left"),
-            _Pair("mid_psis", "landmark", 0.5 * (r_psis + l_psis), "mid_psis"),
+            *pelvis_pairs,
         ],
     ))
     # femur -> thigh
@@ -641,7 +657,7 @@ def _tlem_recipes(g: MuscleGeometry) -> list[_Recipe]:
     return recipes
 
 
-def _delp_recipes(g: MuscleGeometry) -> list[_Recipe]:
+def _delp_recipes(g: MuscleGeometry, pelvis_fit: PelvisFit = "directions") -> list[_Recipe]:
     hip = _joint_centre(g, "pelvis", "hip")
     hip_left = _joint_centre(g, "pelvis", "hip_left")
     knee = source_origin_in(g, "tibia_r", "femur_r")
@@ -831,6 +847,7 @@ def register_geometry(
     *,
     joint_weight: float = 100.0,
     rotation_prior_m2: float = 1e-4,
+    pelvis_fit: PelvisFit = "directions",
 ) -> GeometryRegistration:
     """Register every source bone of ``geometry`` onto the subject's segments.
 
@@ -845,6 +862,16 @@ def register_geometry(
     rotation_prior_m2
         Weight of the prior towards the source axes, m² (1e-4 ≈ one landmark 14 mm from
         the anchor): only decides rotations that no correspondence constrains.
+    pelvis_fit
+        ``"directions"`` (default): the TLEM pelvis is turned about the subject's right
+        hip centre so that its ASIS axis and its PSIS → ASIS direction match the
+        subject's (the pelvic frame of the markers); the spines' positions are reported.
+        ``"points"``: least squares on the spines' positions about the hip centre. When
+        the subject's hip centre sits elsewhere relative to the spines than TLEM's
+        acetabulum (hip-centre regressions differ by 2–4 cm), ``"points"`` tilts the
+        whole TLEM pelvis about the hip (9–16° posteriorly on the example and Grand
+        Challenge files) and turns the hip flexors' origins behind the hip: see
+        docs/in_vivo.md, "Hip flexors on GC1".
 
     Returns
     -------
@@ -863,10 +890,12 @@ def register_geometry(
         )
     if not (joint_weight > 0 and rotation_prior_m2 >= 0):
         raise ModelError("registration: joint_weight must be > 0 and rotation_prior_m2 >= 0")
+    if pelvis_fit not in ("directions", "points"):
+        raise ModelError(f"registration: pelvis_fit must be 'directions' or 'points', not {pelvis_fit!r}")
     targets = subject_targets(subject)
     bones: dict[str, BoneRegistration] = {}
     host_of: dict[str, str] = {}
-    for recipe in recipe_fn(geometry):
+    for recipe in recipe_fn(geometry, pelvis_fit):
         prior = (np.asarray(subject.model.alignment[recipe.prior], dtype=float).T
                  if recipe.prior else np.eye(3))
         bone = _fit(recipe, geometry, targets[recipe.model_segment], joint_weight,
