@@ -340,20 +340,72 @@ def test_wrap_cylinder_clear_onset_and_winding() -> None:
     assert np.max(np.linalg.norm(np.diff(fixed.e_in, axis=0), axis=1)) < 0.05
 
 
-def test_wrap_cylinder_reduced_radius_keeps_an_exact_gradient() -> None:
-    axis, centre, radius = np.array([0.0, 0.0, 1.0]), np.zeros(3), 1.0
-    s = np.array([-3.0, 0.4, 0.5])
-    for x in (1.03, 1.0, 0.9, 0.7):  # from just outside to well inside the surface
-        p = np.array([x, 0.3, 0.0])
-        wrap = wrap_cylinder(p, s, centre, axis, radius)
-        assert wrap.wrapped and wrap.radius < np.hypot(x, 0.3)
-        h = 1e-7
-        for k in range(3):
-            d = np.eye(3)[k] * h
-            fd = (wrap_cylinder(p + d, s, centre, axis, radius).length
-                  - wrap_cylinder(p - d, s, centre, axis, radius).length) / (2 * h)
-            analytic = -wrap.e_in[k] + wrap.dl_ddp * wrap.radial_p[k]
+@pytest.mark.parametrize("inside", ["lift", "shrink"])
+def test_wrap_cylinder_near_the_surface_keeps_an_exact_gradient(inside: str) -> None:
+    """∂ℓ/∂P = −e_in + grad_p and ∂ℓ/∂S = e_out + grad_s (finite differences), from just
+    outside to well inside the surface, on the wrapped and the straight side."""
+    axis, centre, radius = np.array([0.1, 0.2, 1.0]), np.array([0.05, -0.02, 0.1]), 1.0
+    for s in (np.array([-3.0, 0.4, 0.5]), np.array([0.6, 2.5, 0.5])):  # wraps; clears
+        for x in (1.03, 1.0, 0.9, 0.7):
+            p = np.array([x, 0.3, 0.0])
+            wrap = wrap_cylinder(p, s, centre, axis, radius, inside=inside)
+            if s[0] < 0:
+                assert wrap.wrapped and wrap.shrunk
+            if inside == "shrink":
+                assert wrap.radius < np.hypot(x, 0.3)
+            else:
+                assert wrap.radius == radius
+            h = 1e-7
+            for k in range(3):
+                d = np.eye(3)[k] * h
+                fd_p = (wrap_cylinder(p + d, s, centre, axis, radius, inside=inside).length
+                        - wrap_cylinder(p - d, s, centre, axis, radius, inside=inside).length) / (2 * h)
+                fd_s = (wrap_cylinder(p, s + d, centre, axis, radius, inside=inside).length
+                        - wrap_cylinder(p, s - d, centre, axis, radius, inside=inside).length) / (2 * h)
+                assert fd_p == pytest.approx(-wrap.e_in[k] + wrap.grad_p[k], abs=1e-6)
+                assert fd_s == pytest.approx(wrap.e_out[k] + wrap.grad_s[k], abs=1e-6)
+            # a rigid motion of the cylinder (tangent points fixed on it): translation δC, turn δΩ
+            rng = np.random.default_rng(7)
+            d_c, d_o = rng.normal(size=3), rng.normal(size=3)
+            unit = axis / np.linalg.norm(axis)
+
+            def moved(t: float) -> float:
+                angle = np.linalg.norm(d_o) * t
+                k_ = d_o / np.linalg.norm(d_o)
+                turned = (unit * np.cos(angle) + np.cross(k_, unit) * np.sin(angle)
+                          + k_ * (k_ @ unit) * (1 - np.cos(angle)))
+                return float(wrap_cylinder(p, s, centre + t * d_c, turned, radius, inside=inside).length)
+
+            fd = (moved(1e-6) - moved(-1e-6)) / 2e-6
+            analytic = (wrap.e_in @ (d_c + np.cross(d_o, wrap.t1 - centre))
+                        - wrap.e_out @ (d_c + np.cross(d_o, wrap.t2 - centre))
+                        - (wrap.grad_p + wrap.grad_s) @ d_c + wrap.grad_axis @ np.cross(d_o, unit))
             assert fd == pytest.approx(analytic, abs=1e-6)
+
+
+def test_wrap_cylinder_lift_is_continuous_and_keeps_the_pulley_radius() -> None:
+    """An end point moving into the cylinder: the lifted path's length is C¹ and the
+    arm of the length about the axis (−∂ℓ/∂φ turning the cylinder) stays ≈ R, where the
+    reduced radius lets it fall with the point's distance."""
+    axis, centre, radius = np.array([0.0, 0.0, 1.0]), np.zeros(3), 1.0
+    s = np.array([-3.0, 0.4, 0.0])
+    xs = np.linspace(1.3, 0.6, 701)
+    p = np.stack([xs, np.full_like(xs, 0.3), np.zeros_like(xs)], axis=1)
+    lift = wrap_cylinder(p, s, centre, axis, radius, inside="lift")
+    dl = np.diff(lift.length)
+    assert np.max(np.abs(np.diff(dl))) < 1e-4  # no kink (C¹)
+    # turning the cylinder with S fixed on it about its axis by δφ moves S: the length's
+    # rate is the pulley arm; compare the two treatments with P deep inside (d = 0.67 R)
+    def arm(inside: str) -> float:
+        p0 = np.array([0.6, 0.3, 0.0])
+        h = 1e-6
+        rot = np.array([[np.cos(h), -np.sin(h), 0.0], [np.sin(h), np.cos(h), 0.0], [0.0, 0.0, 1.0]])
+        return float((wrap_cylinder(p0, rot @ s, centre, axis, radius, inside=inside).length
+                      - wrap_cylinder(p0, rot.T @ s, centre, axis, radius, inside=inside).length) / (2 * h))
+    assert abs(arm("lift")) == pytest.approx(radius / 0.99, rel=0.02)
+    assert abs(arm("shrink")) < 0.75 * radius
+    with pytest.raises(ValueError, match="inside"):
+        wrap_cylinder(p[0], s, centre, axis, radius, inside="none")  # type: ignore[arg-type]
 
 
 # ------------------------------------------------------------------ moment arms

@@ -25,8 +25,9 @@ constrained motions):
   ``L`` is continuous at the onset of wrapping and equals the METHOD.md pair formula
   whenever the segment does not wrap; the difference from dropping same-segment pairs
   lies in the rows of the rigid-body Jacobian (it moves only the rigid-body
-  multipliers). Where an end point comes near or inside the cylinder the radius is
-  reduced smoothly and the length's dependence on it is added (exact gradient). Each
+  multipliers). Where an end point comes near or inside the cylinder it is lifted
+  smoothly onto the surface (``wrap_inside="lift"``; ``"shrink"`` reduces the radius
+  instead) and the length's extra dependence on it is added (exact gradient). Each
   wrapped segment keeps the side of its cylinder that it passes at the neutral pose,
   so that a path wound by more than half a turn (TLEM's psoas in hip extension) does
   not flip to the other side;
@@ -96,7 +97,7 @@ from musclecontrib.model.joints import N_P, N_Q, LowerLimbModel
 from musclecontrib.model.registration import GeometryRegistration, register_geometry
 from musclecontrib.model.segments import DYNAMIC_SEGMENTS, n_from_positions, q_from_frame, segment_slice
 from musclecontrib.model.subject import SubjectModel
-from musclecontrib.model.wrapping import wrap_cylinder
+from musclecontrib.model.wrapping import InsideTreatment, wrap_cylinder
 
 __all__ = [
     "ANGLE_LABELS",
@@ -395,6 +396,9 @@ class MusclePaths:
         ``'patella'`` (Delp quadriceps re-routed to the patella) or ``'tibia'``.
     wrapping
         Whether the wrapping cylinders are used.
+    wrap_inside
+        ``'lift'`` or ``'shrink'``: end points near or inside a cylinder
+        (:mod:`musclecontrib.model.wrapping`).
     notes
         What was done to the source paths.
     """
@@ -407,6 +411,7 @@ class MusclePaths:
     switch_band_deg: float
     quadriceps: QuadricepsRouting
     wrapping: bool
+    wrap_inside: InsideTreatment
     notes: tuple[str, ...]
     _pt_seg: NDArray[np.intp] = field(repr=False)
     _pt_coef: NDArray[np.float64] = field(repr=False)
@@ -564,7 +569,8 @@ class MusclePaths:
             cyl = self._sp_cyl[cyl_spans]
             centre, axis = self._cylinder_frames(blocks, cyl_spans)
             wrap = wrap_cylinder(ra[:, cyl_spans], rb[:, cyl_spans], centre, axis,
-                                 self._cyl_radius[cyl][None, :], self._sp_side[cyl_spans][None, :])
+                                 self._cyl_radius[cyl][None, :], self._sp_side[cyl_spans][None, :],
+                                 inside=self.wrap_inside)
             span_len = span_len.copy()
             span_len[:, cyl_spans] = wrap.length
             e_in, e_out = e.copy(), e.copy()
@@ -601,12 +607,11 @@ class MusclePaths:
             span_t = cyl_spans[tw]
             dirs += [-e_in[:, span_t], e_out[:, span_t]]
             coefs += [_point_coefficients(n1), _point_coefficients(n2)]
-            # reduced radius near the surface: −(∂ℓ/∂dP)∇dP − (∂ℓ/∂dS)∇dS
-            gp = wrap.dl_ddp[..., None] * wrap.radial_p  # (n, W, 3)
-            gs = wrap.dl_dds[..., None] * wrap.radial_s
+            # end points near the surface: reduced radius −(∂ℓ/∂dP)∇dP − (∂ℓ/∂dS)∇dS
+            # (or lifted end points): the length's dependence on w = (P − C) ⊥ axis
+            gp, gs = wrap.grad_p, wrap.grad_s  # (n, W, 3)
             axis_norm = np.linalg.norm(axis, axis=-1)[..., None]
-            ga = (wrap.dl_ddp[..., None] * wrap.axial_p[..., None] * wrap.radial_p
-                  + wrap.dl_dds[..., None] * wrap.axial_s[..., None] * wrap.radial_s) / axis_norm
+            ga = -wrap.grad_axis / axis_norm
             pw, sw, cw = ends["rp_wpos"], ends["rs_wpos"], ends["rc_wpos"]
             dirs += [-gp[:, pw], -gs[:, sw], (gp + gs)[:, cw], ga[:, cw]]
             coefs += [coef[:, self._sp_a[cyl_spans[pw]]], coef[:, self._sp_b[cyl_spans[sw]]],
@@ -745,6 +750,7 @@ def muscle_paths(
     switch_band_deg: float = 20.0,
     quadriceps: QuadricepsRouting = "patella",
     wrapping: bool = True,
+    wrap_inside: InsideTreatment = "lift",
 ) -> MusclePaths:
     """Register (if needed) and compile the lines of action of ``geometry`` on a subject.
 
@@ -765,6 +771,11 @@ def muscle_paths(
         Ignored for geometries with a patella.
     wrapping
         Use the source's wrapping cylinders (TLEM); False leaves every segment straight.
+    wrap_inside
+        ``"lift"`` (default): an end point near or inside a cylinder is lifted onto its
+        surface; ``"shrink"``: the cylinder's radius is reduced instead (before 2026-12;
+        it cancels most of TLEM's psoas moment arm in hip extension, see
+        :mod:`musclecontrib.model.wrapping`).
 
     Returns
     -------
@@ -780,6 +791,8 @@ def muscle_paths(
         raise ModelError(f"switch_band_deg must be > 0, got {switch_band_deg!r}")
     if quadriceps not in ("patella", "tibia"):
         raise ModelError(f"quadriceps routing must be 'patella' or 'tibia', got {quadriceps!r}")
+    if wrap_inside not in ("lift", "shrink"):
+        raise ModelError(f"wrap_inside must be 'lift' or 'shrink', got {wrap_inside!r}")
     model = subject.model
     reg = registration or register_geometry(subject, geometry)
     if reg.geometry_name != geometry.name:
@@ -938,6 +951,7 @@ def muscle_paths(
         geometry=geometry, registration=reg, model=model,
         line_names=geometry.line_names, muscle_names=geometry.muscle_names,
         switch_band_deg=float(switch_band_deg), quadriceps=quadriceps, wrapping=bool(wrapping),
+        wrap_inside=wrap_inside,
         notes=tuple(notes), _moving=tuple(moving), _coordinates=tuple(coordinates),
         _var_conds=tuple(var_conds), _ends=ends, _sp_side=np.zeros(len(sp_a)), **arrays,
     )

@@ -23,16 +23,31 @@ motion of the cylinder acts through the tangent points as if they were fixed on 
 
 End points near or inside the surface. After registration an end point can lie inside
 a cylinder (a patella insertion of TLEM's vastus lateralis inside the femoral cylinder,
-the lateral gastrocnemius origin 2 % inside its own cylinder, the psoas via point at
-full hip extension): no path around the surface exists then. The radius is reduced
-smoothly instead: ``R_eff = R·m(m(1, k·dP/R), k·dS/R)`` with the C¹ smooth minimum
-``m(a, b) = min(a, b) − max(δ − |a − b|, 0)²/(4δ)`` (``k = 0.99``, ``δ = 0.05``), which
-equals ``R`` while both end points are more than ≈ 6 % of ``R`` outside and stays below
-``k·d`` otherwise. The length stays C¹; its dependence on ``R_eff`` is returned
-(``∂ℓ/∂R = (Λ/ℓ)·Δ``, the wrap angle, and ``∂R_eff/∂d``) so that callers can keep the
-exact gradient. Only a flip between the two sides when the segment passes exactly
-through the axis, or an end point on the axis itself (flagged ``inside``; the segment
-is then straight), can make the path jump.
+the lateral gastrocnemius origin 2 % inside its own cylinder, the psoas' pelvic via
+point inside the femoral-head cylinder in hip extension): no path around the surface
+exists then. Two treatments (``inside``):
+
+- ``"lift"`` (default): the end point is lifted radially onto the surface, as the bone
+  lifts the muscle that lies on it: its distance from the axis becomes
+  ``d_eff = R·M(d/R, 1/k)`` with the C¹ smooth maximum ``M(a, b) = −m(−a, −b)``
+  (``k = 0.99``, ``δ = 0.05``; ``d_eff = d`` while the point is more than ≈ 6 % of
+  ``R`` outside), at the same axial coordinate and polar angle, and the path is the one
+  from the lifted point. The radius stays ``R``, so the moment arm of a muscle held by
+  the surface stays ≈ ``R`` (a tendon on a pulley) however deep the point goes.
+- ``"shrink"`` (before 2026-12): the radius is reduced, ``R_eff = R·m(m(1, k·dP/R),
+  k·dS/R)`` with the C¹ smooth minimum ``m(a, b) = min(a, b) − max(δ − |a − b|, 0)²/(4δ)``.
+  When the end point moves relative to the cylinder (the psoas' pelvic point and the
+  femoral cylinder), ``R_eff`` follows the joint angle and its term
+  ``(∂ℓ/∂R)(∂R_eff/∂θ)``, with a wrap angle Δ of 2–2.5 rad, cancels most of the moment
+  arm: TLEM's psoas fell from 28 to 7 mm between 0° and 20° of hip extension on the
+  Grand Challenge subject GC1.
+
+Either way the length stays C¹ and the extra dependence of the length on the end
+points' positions relative to the axis is returned (``grad_p``, ``grad_s``: the part
+of ``∂ℓ/∂P`` beyond the envelope term ``−e_in``, a vector perpendicular to the axis) so
+that callers keep the exact gradient. Only a flip between the two sides when the
+segment passes exactly through the axis, or an end point on the axis itself (flagged
+``inside``; the segment is then straight), can make the path jump.
 
 All functions are vectorised: leading dimensions broadcast.
 """
@@ -40,11 +55,15 @@ All functions are vectorised: leading dimensions broadcast.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Literal
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-__all__ = ["CylinderWrap", "wrap_cylinder"]
+__all__ = ["CylinderWrap", "InsideTreatment", "wrap_cylinder"]
+
+#: Treatment of an end point near or inside the cylinder (module docstring).
+InsideTreatment = Literal["lift", "shrink"]
 
 #: Factor k of the reduced radius (R_eff ≤ k·d for an end point at distance d).
 _SHRINK_FACTOR = 0.99
@@ -73,15 +92,24 @@ class CylinderWrap:
     inside
         Whether ``P`` or ``S`` lies on the axis (the segment is then left straight).
     shrunk
-        Whether the radius was reduced because an end point is near or inside the surface.
+        Whether an end point is near or inside the surface (its distance lifted, or the
+        radius reduced).
     arc_rad
         Planar angle of the arc on the surface, rad (0 when unwrapped).
     radius
-        The radius used, ``R_eff`` (m).
+        The radius used, ``R_eff`` (m; ``R`` with ``inside="lift"``).
     dl_ddp, dl_dds
-        ``∂ℓ/∂R · ∂R_eff/∂dP`` and ``∂ℓ/∂R · ∂R_eff/∂dS``: the length's sensitivity to
-        the end points' distances from the axis through the reduced radius
-        (dimensionless; zero when the radius is not reduced or there is no wrap).
+        Radial components of :attr:`grad_p` and :attr:`grad_s` (dimensionless).
+    grad_p, grad_s
+        ``(..., 3)`` the length's extra sensitivity to the end points' positions
+        relative to the axis, beyond the envelope terms ``−e_in`` and ``e_out``
+        (perpendicular to the axis; zero unless an end point is near the surface):
+        ``δℓ = −e_in·δP + e_out·δS + grad_p·δw_P + grad_s·δw_S + (tangent points fixed
+        on the cylinder) + grad_axis·δâ``, ``w`` the component of ``P − C``
+        perpendicular to the axis.
+    grad_axis
+        ``(..., 3)`` the same for a turn ``δâ`` (⊥ ``â``) of the unit axis about ``C``
+        (m; perpendicular to the axis).
     radial_p, radial_s
         Unit vectors from the axis to ``P`` and to ``S``, perpendicular to the axis.
     axial_p, axial_s
@@ -100,6 +128,9 @@ class CylinderWrap:
     radius: NDArray[np.float64]
     dl_ddp: NDArray[np.float64]
     dl_dds: NDArray[np.float64]
+    grad_p: NDArray[np.float64]
+    grad_s: NDArray[np.float64]
+    grad_axis: NDArray[np.float64]
     radial_p: NDArray[np.float64]
     radial_s: NDArray[np.float64]
     axial_p: NDArray[np.float64]
@@ -122,6 +153,7 @@ def _dot(a: NDArray[np.float64], b: NDArray[np.float64]) -> NDArray[np.float64]:
 def wrap_cylinder(
     p: ArrayLike, s: ArrayLike, centre: ArrayLike, axis: ArrayLike, radius: ArrayLike,
     side: ArrayLike | None = None,
+    inside: InsideTreatment = "lift",
 ) -> CylinderWrap:
     """Shortest path from ``p`` to ``s`` around an infinite cylinder.
 
@@ -141,6 +173,9 @@ def wrap_cylinder(
         wound by more than half a turn does not flip to the other side; the segment is
         straight when it clears the cylinder. None: the side of the shorter arc (the
         side the straight segment passes on), which flips when that arc exceeds π.
+    inside
+        ``"lift"`` or ``"shrink"``: end points near or inside the surface (module
+        docstring).
 
     Returns
     -------
@@ -165,28 +200,49 @@ def wrap_cylinder(
     ps = rs - zs[..., None] * a
     dp = np.linalg.norm(pp, axis=-1)
     ds = np.linalg.norm(ps, axis=-1)
-    inside = (dp <= _AXIS_EPS * radius) | (ds <= _AXIS_EPS * radius)
-    ok = ~inside
+    inside_axis = (dp <= _AXIS_EPS * radius) | (ds <= _AXIS_EPS * radius)
+    ok = ~inside_axis
     safe_dp = np.where(ok, dp, radius)
     safe_ds = np.where(ok, ds, radius)
     radial_p = pp / safe_dp[..., None]
     radial_s = ps / safe_ds[..., None]
 
-    # reduced radius near the surface (smooth minimum of 1, k dP/R, k dS/R)
-    m1, dm1 = _smooth_min(np.ones_like(safe_dp), _SHRINK_FACTOR * safe_dp / radius, _SHRINK_WIDTH)
-    dm1_dp = (1.0 - dm1) * _SHRINK_FACTOR / radius  # d m1 / d dP
-    m2, dm2_da = _smooth_min(m1, _SHRINK_FACTOR * safe_ds / radius, _SHRINK_WIDTH)
-    dm2_ds = (1.0 - dm2_da) * _SHRINK_FACTOR / radius
-    r_eff = radius * m2
-    dr_ddp = radius * dm2_da * dm1_dp
-    dr_dds = radius * dm2_ds
-    shrunk = ok & (m2 < 1.0)
+    if inside == "shrink":
+        # reduced radius near the surface (smooth minimum of 1, k dP/R, k dS/R)
+        m1, dm1 = _smooth_min(np.ones_like(safe_dp), _SHRINK_FACTOR * safe_dp / radius, _SHRINK_WIDTH)
+        dm1_dp = (1.0 - dm1) * _SHRINK_FACTOR / radius  # d m1 / d dP
+        m2, dm2_da = _smooth_min(m1, _SHRINK_FACTOR * safe_ds / radius, _SHRINK_WIDTH)
+        dm2_ds = (1.0 - dm2_da) * _SHRINK_FACTOR / radius
+        r_eff = radius * m2
+        dr_ddp = radius * dm2_da * dm1_dp
+        dr_dds = radius * dm2_ds
+        shrunk = ok & (m2 < 1.0)
+        dp_eff, ds_eff = safe_dp, safe_ds
+        gdp, gds = np.ones_like(safe_dp), np.ones_like(safe_ds)
+    elif inside == "lift":
+        # end points lifted onto the surface: d_eff = R·M(d/R, 1/k), M the smooth maximum
+        floor = np.full_like(safe_dp, 1.0 / _SHRINK_FACTOR)
+        mp_, dmp = _smooth_min(-safe_dp / radius, -floor, _SHRINK_WIDTH)
+        ms_, dms = _smooth_min(-safe_ds / radius, -floor, _SHRINK_WIDTH)
+        dp_eff, ds_eff = -radius * mp_, -radius * ms_
+        gdp, gds = dmp, dms  # d d_eff / d d
+        r_eff = radius.astype(float).copy()
+        dr_ddp = dr_dds = np.zeros_like(safe_dp)
+        shrunk = ok & ((dp_eff > safe_dp) | (ds_eff > safe_ds))
+    else:
+        raise ValueError(f"wrap_cylinder: inside must be 'lift' or 'shrink', not {inside!r}")
+    # lifted end points (identical to p and s with "shrink" or away from the surface)
+    p = p + np.where(ok, dp_eff - dp, 0.0)[..., None] * radial_p
+    s = s + np.where(ok, ds_eff - ds, 0.0)[..., None] * radial_s
+    straight = s - p
+    straight_len = np.linalg.norm(straight, axis=-1)
+    e_straight = straight / np.where(straight_len > 0, straight_len, 1.0)[..., None]
 
     e1 = radial_p
     e2 = np.cross(a, e1)
     phi = np.arctan2(_dot(ps, e2), _dot(ps, e1))
-    alpha_p = np.arccos(np.clip(r_eff / safe_dp, -1.0, 1.0))
-    alpha_s = np.arccos(np.clip(r_eff / safe_ds, -1.0, 1.0))
+    alpha_p = np.arccos(np.clip(r_eff / dp_eff, -1.0, 1.0))
+    alpha_s = np.arccos(np.clip(r_eff / ds_eff, -1.0, 1.0))
     clears = np.abs(phi) <= alpha_p + alpha_s  # the straight segment misses the cylinder
     if side is None:
         sigma = np.where(phi >= 0.0, 1.0, -1.0)
@@ -198,8 +254,8 @@ def wrap_cylinder(
     wrapped = ok & ~clears & (arc > 0.0)
     arc = np.where(wrapped, arc, 0.0)
 
-    l1 = np.sqrt(np.maximum(safe_dp**2 - r_eff**2, 0.0))
-    l2 = np.sqrt(np.maximum(safe_ds**2 - r_eff**2, 0.0))
+    l1 = np.sqrt(np.maximum(dp_eff**2 - r_eff**2, 0.0))
+    l2 = np.sqrt(np.maximum(ds_eff**2 - r_eff**2, 0.0))
     planar = l1 + r_eff * arc + l2
     dz = zs - zp
     wrapped_len = np.sqrt(planar**2 + dz**2)
@@ -222,7 +278,26 @@ def wrap_cylinder(
     length = np.where(wrapped, wrapped_len, straight_len)
     # ∂ℓ/∂R at fixed end points = (Λ/ℓ)·Δ (belt over a pulley, unrolled helix)
     dl_dr = np.where(wrapped, planar / np.where(wrapped_len > 0, wrapped_len, 1.0) * arc, 0.0)
+    # lifted end points: δℓ = −e_in·δP_eff + …, δP_eff = δP + δ(h u), h = d_eff − d:
+    # δ(h u) = [h' u uᵀ + (h/d)(I − u uᵀ − a aᵀ)] δw
+    def lift_gradient(e: NDArray[np.float64], u: NDArray[np.float64], d: NDArray[np.float64],
+                      d_eff: NDArray[np.float64], g: NDArray[np.float64]) -> NDArray[np.float64]:
+        eu = _dot(e, u)
+        e_plane = e - _dot(e, a)[..., None] * a
+        h = np.where(ok, d_eff - d, 0.0)
+        dh = np.where(ok, g - 1.0, 0.0)
+        return dh[..., None] * eu[..., None] * u + (h / d)[..., None] * (e_plane - eu[..., None] * u)
+
+    grad_p = (dl_dr * dr_ddp)[..., None] * radial_p - lift_gradient(e_in, radial_p, safe_dp, dp_eff, gdp)
+    grad_s = (dl_dr * dr_dds)[..., None] * radial_s + lift_gradient(e_out, radial_s, safe_ds, ds_eff, gds)
+    # turning the axis (δâ ⊥ â) moves w by −(w·δâ)â − z δâ; the axial part turns the lift
+    h_p = np.where(ok, dp_eff - dp, 0.0)
+    h_s = np.where(ok, ds_eff - ds, 0.0)
+    grad_axis = (-zp[..., None] * grad_p - zs[..., None] * grad_s
+                 + (h_p * _dot(e_in, a))[..., None] * radial_p
+                 - (h_s * _dot(e_out, a))[..., None] * radial_s)
     return CylinderWrap(length=length, e_in=e_in, e_out=e_out, t1=t1, t2=t2,
-                        wrapped=wrapped, inside=inside, shrunk=shrunk, arc_rad=arc, radius=r_eff,
-                        dl_ddp=dl_dr * dr_ddp, dl_dds=dl_dr * dr_dds,
+                        wrapped=wrapped, inside=inside_axis, shrunk=shrunk, arc_rad=arc, radius=r_eff,
+                        dl_ddp=_dot(grad_p, radial_p), dl_dds=_dot(grad_s, radial_s),
+                        grad_p=grad_p, grad_s=grad_s, grad_axis=grad_axis,
                         radial_p=radial_p, radial_s=radial_s, axial_p=zp, axial_s=zs)
