@@ -44,12 +44,12 @@ def _grand_challenge(name: str) -> Path:
 #: stance, Pearson r over the cycle, first and second stance peak errors est − meas).
 REPORTED = {
     "JW_GC1_ngait2.mat": {
-        "medial": (1.934, 2.429, 0.588, 0.536, 6.196),
-        "lateral": (5.578, 7.027, 0.730, 3.105, 15.190),
+        "medial": (0.468, 0.554, 0.775, 0.526, -0.884),
+        "lateral": (0.430, 0.512, 0.304, 0.856, -0.196),
     },
     "DM_GC2_dm_ngait4.mat": {
-        "medial": (0.564, 0.702, 0.565, 1.063, 0.247),
-        "lateral": (0.440, 0.521, 0.484, -0.283, 0.523),
+        "medial": (0.544, 0.677, 0.515, 1.063, -0.264),
+        "lateral": (0.439, 0.521, 0.576, -0.340, -0.582),
     },
 }
 
