@@ -45,6 +45,8 @@ VARIANTS: dict[str, list[str]] = {
     "joint-alignment estimated": ["--joint-alignment", "estimated"],
     "delp1990": ["--model", "delp1990"],
     "ankle universal": ["--ankle", "universal"],
+    "ankle points authors_offset": ["--ankle-points", "authors_offset"],
+    "ankle points tlem_talocrural": ["--ankle-points", "tlem_talocrural"],
 }
 
 #: Goals of issue 13 (BW; R² dimensionless).
