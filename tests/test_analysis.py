@@ -93,3 +93,15 @@ def test_pooled_mean_sd_equals_the_sd_of_all_cycles() -> None:
     assert np.all(one_sd == 0.0) and np.array_equal(one_mean, means[0])
     with pytest.raises(ValueError):
         pooled_mean_sd(means, sds, [1, 0, 2])
+
+
+def test_stance_peaks_of_a_window_whose_frames_all_failed_are_nan() -> None:
+    """A second-peak window with no solved frame gives NaN (null in summary.json), not
+    the value of a frame outside the window."""
+    from musclecontrib.analysis import stance_peaks
+
+    series = np.linspace(0.0, 1.0, 101)
+    series[30:61] = np.nan
+    (p1, v1), (p2, v2) = stance_peaks(series, 60.0)
+    assert p1 == 29.0 and v1 == pytest.approx(0.29)
+    assert np.isnan(p2) and np.isnan(v2)

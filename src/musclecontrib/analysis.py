@@ -128,12 +128,17 @@ def stance_peaks(
     Returns
     -------
     ((percent, value), (percent, value))
+        A window without a finite value (every frame of it failed) gives
+        ``(nan, nan)``.
     """
     pct = np.linspace(0.0, 100.0, series.shape[0])
     out = []
     for lo, hi in ((0.0, split_percent), (split_percent, stance_end_percent)):
-        inside = (pct >= lo) & (pct <= hi)
-        k = int(np.argmax(np.abs(np.where(inside & np.isfinite(series), series, 0.0))))
+        inside = (pct >= lo) & (pct <= hi) & np.isfinite(series)
+        if not inside.any():
+            out.append((float("nan"), float("nan")))
+            continue
+        k = int(np.argmax(np.abs(np.where(inside, series, 0.0))))
         out.append((float(pct[k]), float(series[k])))
     return out[0], out[1]
 

@@ -196,15 +196,26 @@ def measured_peaks_bw(ds: xr.Dataset, stance_percent: float) -> dict[str, Any] |
     pct = ds["cycle_percent"].values
     out: dict[str, Any] = {}
     for name, values in series.items():
-        k = int(np.nanargmax(values))
+        finite = np.isfinite(values)
+        k = int(np.argmax(np.where(finite, values, -np.inf))) if finite.any() else 0
         (p1, v1), (p2, v2) = stance_peaks(values, stance_percent)
         out[name] = {
-            "value": round(float(values[k]), 3),
-            "percent": float(pct[k]),
-            "first_peak": {"percent": p1, "value_bw": round(v1, 3)},
-            "second_peak": {"percent": p2, "value_bw": round(v2, 3)},
+            "value": _rounded(float(values[k]), 3),
+            "percent": float(pct[k]) if finite.any() else None,
+            "first_peak": _peak(p1, v1),
+            "second_peak": _peak(p2, v2),
         }
     return out
+
+
+def _rounded(value: float, digits: int) -> float | None:
+    """``value`` rounded, or None (JSON null) where it is not finite (failed frames)."""
+    return round(value, digits) if np.isfinite(value) else None
+
+
+def _peak(percent: float, value: float) -> dict[str, float | None]:
+    """A stance peak for summary.json; null where its window has no solved frame."""
+    return {"percent": percent if np.isfinite(percent) else None, "value_bw": _rounded(value, 3)}
 
 
 def netcdf_engine() -> str:
@@ -258,7 +269,7 @@ def summary(out: DynamicsOutput, ds: xr.Dataset, settings: AnalysisSettings, *, 
     for key in ("hip_contact_superior_inferior", "tibiofemoral_total"):
         series = sum(mean[:, rows.index(n)] for n in PEAK_KEYS[key])
         (p1, v1), (p2, v2) = stance_peaks(series, stance_pct)
-        timing[key] = {"first_peak": {"percent": p1, "value_bw": round(v1, 3)}, "second_peak": {"percent": p2, "value_bw": round(v2, 3)}}
+        timing[key] = {"first_peak": _peak(p1, v1), "second_peak": _peak(p2, v2)}
     kin_summary = kinematics_summary(kin)
     return {
         "synthetic": synthetic,
