@@ -105,3 +105,41 @@ def test_stance_peaks_of_a_window_whose_frames_all_failed_are_nan() -> None:
     (p1, v1), (p2, v2) = stance_peaks(series, 60.0)
     assert p1 == 29.0 and v1 == pytest.approx(0.29)
     assert np.isnan(p2) and np.isnan(v2)
+
+
+def test_emg_channels_of_the_analysed_limb_only() -> None:
+    from musclecontrib.analysis import emg_channel_side, limb_emg_channels, load_emg_mapping
+
+    mapping = load_emg_mapping()
+    muscles = ["soleus", "tibialis_anterior", "rectus_femoris"]
+    assert [emg_channel_side(x) for x in ("R_soleus", "L.Quads", "RightSoleus", "soleus_l", "rf", "soleus")] == [
+        "right", "left", "right", "left", None, None,
+    ]
+    pairs, why = limb_emg_channels(["R_soleus", "L_soleus", "L_tibant"], mapping, muscles)
+    assert pairs == [("R_soleus", "soleus")] and why is None
+    # a left limb, mirrored: the right leg's channels now read L_ and must not be used
+    pairs, why = limb_emg_channels(["L_soleus", "L_tibant"], mapping, muscles, limb="left")
+    assert pairs == [] and "no EMG channel of the left leg" in why
+    # channels naming no side: a one-leg recording (the authors' emg.mat)
+    pairs, why = limb_emg_channels(["soleus", "rf"], mapping, muscles)
+    assert pairs == [("soleus", "soleus"), ("rf", "rectus_femoris")] and why is None
+    assert limb_emg_channels([], mapping, muscles)[1] == "the trial has no EMG"
+
+
+def test_schreiber_left_limb_has_no_concordance_from_right_leg_emg(schreiber_walk: Path) -> None:
+    """The Schreiber trial's eight EMG channels are on the right leg: a left-limb
+    analysis reports no concordance, and why (it reported 41.1 % from the right leg)."""
+    from musclecontrib.io import read_trial
+    from musclecontrib.pipeline import AnalysisSettings, KinematicsSettings, run_kinematics, run_static_optimisation
+    from musclecontrib.results import concordance, concordance_note, static_dataset
+
+    kin = run_kinematics(read_trial(schreiber_walk), settings=KinematicsSettings(side="left"))
+    dyn = run_static_optimisation(kin)
+    ds = static_dataset(dyn, AnalysisSettings(side="left"))
+    assert all(label.startswith("L_") for label in kin.trial.emg_labels)  # mirrored labels
+    assert concordance(dyn, ds, limb="left") is None
+    note = concordance_note(dyn, ds, limb="left")
+    assert note is not None and "left leg" in note
+    right = run_static_optimisation(run_kinematics(read_trial(schreiber_walk)))
+    result = concordance(right, static_dataset(right, AnalysisSettings()))
+    assert result is not None and len(result["channels"]) == 8

@@ -265,7 +265,9 @@ _CRASHING_CHANGES = [
 
 
 def test_byte_flipped_files(schreiber_walk: Path, tmp_path: Path) -> None:
-    """Changes that crash or hang ezc3d are refused before ezc3d runs.
+    """Changes that crash or hang ezc3d never reach ezc3d in-process: each is refused
+    (a clean TrialReadError naming the file) or read in isolation (a child process,
+    then the pure-Python c3d package), never a crash of the reading process.
 
     Run in a subprocess so that a regression shows as a failed test, not as a dead
     test session.
@@ -285,8 +287,9 @@ def test_byte_flipped_files(schreiber_walk: Path, tmp_path: Path) -> None:
     assert run.returncode == 0, run.stderr[-2000:]
     results = json.loads(run.stdout)
     for path, change in zip(paths, _CRASHING_CHANGES):
-        assert results[path].startswith("TrialReadError: "), (change, results[path])
-        assert Path(path).name in results[path]
+        assert results[path] == "read" or results[path].startswith("TrialReadError: "), (change, results[path])
+        if results[path] != "read":
+            assert Path(path).name in results[path]
 
 
 def test_flip_inside_a_value_is_read(schreiber_walk: Path, tmp_path: Path) -> None:
@@ -585,3 +588,54 @@ def test_centred_average_to_marker_rate() -> None:
         assert got[0, 0] > 0  # truncated window at the start
     constant = np.full((40, 3), 7.0)
     np.testing.assert_allclose(_to_marker_rate(constant, 4, 10), 7.0)
+
+
+def test_subject_table_shifted_by_one_is_not_used(tmp_path: Path) -> None:
+    """Values shifted against their labels (31 kg next to a 67 m height): none is used."""
+    subject = {"age": (1.0, "years"), "weight": (31.0, "kg"), "height": (67.0, "m")}
+    trial = read_c3d(_plate_trial(tmp_path, "shifted.c3d", subject=subject))
+    assert trial.subject.mass_kg is None and trial.subject.height_m is None
+    assert "SUBJECT:VALUES (height)" in trial.subject.implausible["height_m"]
+    assert "SUBJECT:VALUES" in trial.subject.implausible["mass_kg"]
+    assert any("67" in note and "height" in note for note in trial.notes)
+    with pytest.raises(MissingSubjectDataError, match=r"shifted\.c3d: body mass is not used: SUBJECT:VALUES"):
+        trial.subject.require_mass(trial.source)
+    assert read_c3d(trial.source, mass_kg=70.0).subject.require_mass() == 70.0
+
+
+def test_processing_values_as_text_and_widths(tmp_path: Path) -> None:
+    groups = {
+        "PROCESSING": {
+            "Bodymass": "0", "Height": "1650", "RLegLength": 880.0, "LLegLength": "875",
+            "RKneeWidth": 104.0, "LKneeWidth": 106.0, "RAnkleWidth": "71", "LAnkleWidth": 70.0,
+        }
+    }
+    trial = read_c3d(_plate_trial(tmp_path, "text.c3d", groups=groups))
+    s = trial.subject
+    assert s.mass_kg is None and "PROCESSING:Bodymass" in s.implausible["mass_kg"]
+    assert s.height_m == pytest.approx(1.65)
+    assert s.leg_length_m == pytest.approx({"right": 0.88, "left": 0.875})
+    assert s.knee_width_m == pytest.approx({"right": 0.104, "left": 0.106})
+    assert s.ankle_width_m == pytest.approx({"right": 0.071, "left": 0.070})
+
+
+def test_type1_plate_gives_its_force_and_cop(tmp_path: Path) -> None:
+    """TYPE 1: channels Fx, Fy, Fz, CoPx, CoPy (from the surface centre), Tz, plate frame."""
+    from data_builders import DEFAULT_CORNERS_MM
+
+    n = N_FRAMES * RATIO
+    rot = plate_frame(DEFAULT_CORNERS_MM)
+    force_lab = np.tile([10.0, -20.0, 700.0], (n, 1))
+    cop_plate = np.column_stack([np.full(n, 50.0), np.full(n, -30.0), np.zeros(n)])  # mm from the centre
+    f_plate = force_lab @ rot  # R^T F
+    channels = np.column_stack([f_plate, cop_plate[:, :2], np.full(n, 1500.0)])  # Tz N·mm about plate z
+    labels, markers = walking_markers(N_FRAMES)
+    path = write_c3d(tmp_path / "type1.c3d", markers=markers, labels=labels, analog_ratio=RATIO,
+                     plates=[PlateSpec(1, channels, channel_units=("N", "N", "N", "mm", "mm", "N.mm"))])
+    trial = read_c3d(path)
+    plate = trial.plates[0]
+    assert plate.plate_type == 1
+    np.testing.assert_allclose(plate.force_n, force_lab[:N_FRAMES], atol=1e-9)
+    centre = DEFAULT_CORNERS_MM.mean(axis=0) / 1000.0
+    np.testing.assert_allclose(plate.cop_m[5], centre + rot @ cop_plate[0] / 1000.0, atol=1e-9)
+    np.testing.assert_allclose(plate.free_moment_nm[5] @ trial.vertical, -1.5, atol=1e-9)  # plate z is down

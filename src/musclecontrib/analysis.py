@@ -7,6 +7,8 @@ labels them.
 
 from __future__ import annotations
 
+import re
+
 from collections.abc import Sequence
 from typing import TYPE_CHECKING, Any
 
@@ -171,13 +173,67 @@ def load_emg_mapping(path: str | None = None) -> dict[str, str]:
         raise MuscleContribError(f"{path or 'channels.json'}: not an EMG mapping ({error})") from None
 
 
+_SIDE_PREFIX = re.compile(r"^(right|left|r|l)[_\s.\-]+", re.IGNORECASE)
+_SIDE_WORD = re.compile(r"^(right|left)(?=[A-Z])")
+_SIDE_SUFFIX = re.compile(r"[_\s.\-]+(right|left|r|l)$", re.IGNORECASE)
+
+
+def emg_channel_side(label: str) -> str | None:
+    """The leg of an EMG channel from its label (``R_``, ``L.``, ``Right``, ``_L``...), or None."""
+    for pattern in (_SIDE_PREFIX, _SIDE_WORD, _SIDE_SUFFIX):
+        match = pattern.search(label)
+        if match:
+            return "right" if match.group(1).lower().startswith("r") else "left"
+    return None
+
+
 def emg_muscle(label: str, mapping: dict[str, str]) -> str | None:
-    """The model muscle of an EMG channel label (side prefix ignored), or None."""
-    key = label.lower()
-    for prefix in ("r_", "l_"):
-        if key.startswith(prefix):
-            key = key[len(prefix) :]
-    return mapping.get(key)
+    """The model muscle of an EMG channel label (side prefix or suffix ignored), or None."""
+    key = label
+    for pattern in (_SIDE_PREFIX, _SIDE_WORD, _SIDE_SUFFIX):
+        key = pattern.sub("", key, count=1) if pattern.search(key) else key
+    return mapping.get(key.lower())
+
+
+def limb_emg_channels(
+    labels: Sequence[str], mapping: dict[str, str], muscles: Sequence[str], *, limb: str = "right"
+) -> tuple[list[tuple[str, str]], str | None]:
+    """The EMG channels of the analysed limb, paired with model muscles.
+
+    ``labels`` are those of the trial *as analysed* (a left limb is mirrored into a
+    right one, and its channel labels swap sides with it), so the analysed limb's
+    channels are those labelled for the right side. Channels of the other leg are never
+    used. Channels whose label names no side are used only when no channel names one
+    (a one-leg recording such as the authors' ``emg.mat``, which belongs to the limb of
+    its cycle).
+
+    Parameters
+    ----------
+    limb
+        The analysed limb in the lab (``"right"``/``"left"``), for the messages only.
+
+    Returns
+    -------
+    pairs, reason
+        ``[(label, muscle), ...]`` and None, or ``[]`` and why there is no concordance.
+    """
+    if not labels:
+        return [], "the trial has no EMG"
+    sides = {label: emg_channel_side(label) for label in labels}
+    any_sided = any(side is not None for side in sides.values())
+    own = [label for label in labels if sides[label] == "right" or (sides[label] is None and not any_sided)]
+    other = "left" if limb == "right" else "right"
+    if not own:
+        return [], (
+            f"no EMG channel of the {limb} leg (the {len(labels)} channels are of the {other} leg"
+            + (" or name no side" if not all(sides.values()) else "")
+            + ")"
+        )
+    pairs = [(label, emg_muscle(label, mapping)) for label in own]
+    kept = [(label, m) for label, m in pairs if m in muscles]
+    if not kept:
+        return [], f"none of the {limb} leg's EMG channels ({', '.join(own)}) maps to a model muscle"
+    return kept, None  # type: ignore[return-value]
 
 
 def phase_activity(curves: NDArray[np.float64], threshold: float = 0.2) -> NDArray[np.bool_]:

@@ -56,6 +56,9 @@ EmgMapOpt = typer.Option(
     help='JSON table of EMG channel labels to model muscles for the EMG concordance ({"channels": {label: muscle}}; '
     "labels matched case-insensitively without an R_/L_ prefix); default: the packaged table.",
 )
+InspectProtocolOpt = typer.Option(
+    None, "--protocol", help="Marker protocol for contacts and cycles (default: the packaged one that fits best)."
+)
 JsonOpt = typer.Option(False, "--json", help="Print JSON instead of a table.")
 SexOpt = typer.Option(None, "--sex", help="Subject's sex, male or female (overrides the file; selects the inertial parameters).")
 LegLengthOpt = typer.Option(None, "--leg-length", help="Plug-in-Gait: leg length of both sides, m (overrides PROCESSING LLegLength/RLegLength).")
@@ -95,19 +98,20 @@ def inspect(
     mass: Optional[float] = MassOpt,
     height: Optional[float] = HeightOpt,
     marker_map: Optional[Path] = MapOpt,
-    protocol: str = ProtocolOpt,
+    protocol: Optional[str] = InspectProtocolOpt,
     emg: Optional[Path] = EmgOpt,
 ) -> None:
-    """Show what a trial holds: subject, markers, plates and stances, EMG, events, cycles."""
-    from musclecontrib.overview import format_overview, trial_overview
+    """Show what any readable trial holds: subject, markers and gaps, plates and stances,
+    analog/EMG channels, events, cycles, and how well each packaged protocol fits."""
+    from musclecontrib.inspection import format_inspection, inspect_trial, read_for_inspection
     from musclecontrib.protocol import load_protocol
 
-    loaded = _load(trial, mass, height, marker_map, emg)
-    overview = trial_overview(loaded, load_protocol(protocol))
+    loaded = read_for_inspection(trial, mass_kg=mass, height_m=height, marker_map=marker_map, emg_path=emg)
+    report = inspect_trial(loaded, load_protocol(protocol) if protocol else None)
     if json_output:
-        _print_json(overview)
+        _print_json(report)
     else:
-        typer.echo(format_overview(overview))
+        typer.echo(format_inspection(report))
 
 
 SideOpt = typer.Option("right", "--side", help="Limb to analyse: right or left.")
@@ -366,6 +370,8 @@ def _format_analysis(data: dict[str, Any]) -> str:
     emg = data.get("emg_concordance_percent")
     if emg:
         lines.append(f"emg        concordance {emg['mean']:.1f} ± {emg['sd']:.1f} % over {emg['cycles']} cycle(s)")
+    elif data.get("emg_concordance_note"):
+        lines.append(f"emg        no concordance: {data['emg_concordance_note']}")
     lines.append("peaks (BW, mean cycle):")
     for key, peak in data["peaks_bw"].items():
         lines.append(f"  {key:<36} {peak['value']:+7.2f} at {peak['percent']:.0f} %")

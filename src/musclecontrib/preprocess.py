@@ -70,13 +70,22 @@ def mirror_trial(
             free_moment_nm=-(plate.free_moment_nm @ reflection.T),
             corners_m=plate.corners_m @ reflection.T,
             threshold_n=plate.threshold_n,
+            plate_type=plate.plate_type,
         )
         for plate in trial.plates
     )
     events = tuple(
         replace(event, side="left" if event.side == "right" else "right") for event in trial.events
     )
-    leg_length = {("left" if k == "right" else "right"): v for k, v in trial.subject.leg_length_m.items()}
+    def swapped(per_side: dict[str, float]) -> dict[str, float]:
+        return {("left" if k == "right" else "right"): v for k, v in per_side.items()}
+
+    subject = replace(
+        trial.subject,
+        leg_length_m=swapped(trial.subject.leg_length_m),
+        knee_width_m=swapped(trial.subject.knee_width_m),
+        ankle_width_m=swapped(trial.subject.ankle_width_m),
+    )
     return replace(
         trial,
         marker_labels=tuple(_swap_side_label(label, side_prefixes) for label in trial.marker_labels),
@@ -84,7 +93,7 @@ def mirror_trial(
         plates=plates,
         events=events,
         emg_labels=tuple(_swap_side_label(label, DEFAULT_SIDE_PREFIXES) for label in trial.emg_labels),
-        subject=replace(trial.subject, leg_length_m=leg_length),
+        subject=subject,
     )
 
 

@@ -316,27 +316,43 @@ def summary(out: DynamicsOutput, ds: xr.Dataset, settings: AnalysisSettings, *, 
             "median_solve_ms": round(1000.0 * float(np.median(result.solve_time_s)), 4),
         },
         "peaks_bw": peaks_bw(ds),
-        "emg_concordance_percent": concordance(out, ds, settings.emg_mapping),
+        "emg_concordance_percent": concordance(out, ds, settings.emg_mapping, limb=settings.side),
+        "emg_concordance_note": concordance_note(out, ds, settings.emg_mapping, limb=settings.side),
         "stance_peaks": timing,
         **({"measured_peaks_bw": measured} if (measured := measured_peaks_bw(ds, stance_pct)) is not None else {}),
         "settings": settings.to_dict(),
     }
 
 
-def concordance(out: DynamicsOutput, ds: xr.Dataset, mapping_path: str | None = None) -> dict[str, Any] | None:
+def concordance_note(
+    out: DynamicsOutput, ds: xr.Dataset, mapping_path: str | None = None, *, limb: str = "right"
+) -> str | None:
+    """Why the analysed limb has no EMG concordance (None when it has one)."""
+    from musclecontrib.analysis import limb_emg_channels, load_emg_mapping
+
+    trial = out.kinematics.trial
+    labels = sorted(trial.emg_labels if trial.emg_v is not None else trial.emg_envelopes)
+    return limb_emg_channels(labels, load_emg_mapping(mapping_path), list(ds["muscle"].values), limb=limb)[1]
+
+
+def concordance(
+    out: DynamicsOutput, ds: xr.Dataset, mapping_path: str | None = None, *, limb: str = "right"
+) -> dict[str, Any] | None:
     """EMG concordance (METHOD.md §8) of each analysed cycle: mean and SD over cycles,
-    and per muscle; None when the trial has no EMG that maps to model muscles.
-    ``mapping_path``: the channel → muscle table (default: the packaged one)."""
-    from musclecontrib.analysis import emg_concordance, emg_cycle_envelopes, emg_muscle, load_emg_mapping
+    and per muscle; None when the analysed limb has no EMG that maps to model muscles
+    (only that leg's channels are used: :func:`musclecontrib.analysis.limb_emg_channels`;
+    :func:`concordance_note` says why). ``mapping_path``: the channel → muscle table
+    (default: the packaged one)."""
+    from musclecontrib.analysis import emg_concordance, emg_cycle_envelopes, limb_emg_channels, load_emg_mapping
 
     trial = out.kinematics.trial
     mapping = load_emg_mapping(mapping_path)
-    envelopes = emg_cycle_envelopes(trial, out.cycles)
     muscles = list(ds["muscle"].values)
-    pairs = [(label, emg_muscle(label, mapping)) for label in sorted(envelopes)]
-    pairs = [(label, m) for label, m in pairs if m in muscles]
+    labels = sorted(trial.emg_labels if trial.emg_v is not None else trial.emg_envelopes)
+    pairs, _ = limb_emg_channels(labels, mapping, muscles, limb=limb)
     if not pairs:
         return None
+    envelopes = emg_cycle_envelopes(trial, out.cycles)
     forces = ds["muscle_force_cycles_bw"]
     per_cycle, per_muscle = [], []
     for k in range(len(out.cycles)):

@@ -39,9 +39,19 @@ class Subject:
     sex
         ``"male"``, ``"female"`` or None; selects the inertial-parameter table.
     leg_length_m
-        Leg length per side (``{"right": 0.73, "left": 0.73}``), m.
+        Leg length per side (``{"right": 0.73, "left": 0.73}``), m (Vicon
+        ``LLegLength``/``RLegLength``, SUBJECT ``R_legLength``...).
     age_years
         Age, years.
+    knee_width_m
+        Knee width (epicondyles) per side, ``{"right": .., "left": ..}``, m (Vicon
+        PROCESSING ``RKneeWidth``/``LKneeWidth``, mm in the file); empty when unknown.
+    ankle_width_m
+        Ankle width (malleoli) per side, m (``RAnkleWidth``/``LAnkleWidth``).
+    implausible
+        Values the file gives but that were not used because they are implausible,
+        ``{field: reason}`` (e.g. ``{"mass_kg": "PROCESSING:Bodymass = 0 kg ..."}``);
+        the field itself is then None (or lacks the side).
     """
 
     mass_kg: float | None = None
@@ -49,14 +59,18 @@ class Subject:
     sex: Literal["male", "female"] | None = None
     leg_length_m: dict[str, float] = field(default_factory=dict)
     age_years: float | None = None
+    knee_width_m: dict[str, float] = field(default_factory=dict)
+    ankle_width_m: dict[str, float] = field(default_factory=dict)
+    implausible: dict[str, str] = field(default_factory=dict)
 
     def require_mass(self, source: str | Path = "") -> float:
         """Body mass in kg, or a :class:`MissingSubjectDataError` naming ``source``."""
         if self.mass_kg is None or not np.isfinite(self.mass_kg) or self.mass_kg <= 0:
             where = f"{source}: " if source else ""
+            why = self.implausible.get("mass_kg")
+            state = f"not used: {why}" if why else f"missing or not positive ({self.mass_kg!r})"
             raise MissingSubjectDataError(
-                f"{where}body mass is missing or not positive ({self.mass_kg!r}); "
-                "give it with --mass KG or a subjects CSV"
+                f"{where}body mass is {state}; give it with --mass KG or a subjects CSV"
             )
         return float(self.mass_kg)
 
@@ -77,7 +91,8 @@ class Subject:
             if value is not None and not (np.isfinite(float(value)) and float(value) > 0):  # type: ignore[arg-type]
                 what = "body mass" if name == "mass_kg" else "height"
                 raise MissingSubjectDataError(f"{where}the given {what} ({value!r} {unit}) must be a positive number")
-        return replace(self, **kept)
+        implausible = {k: v for k, v in self.implausible.items() if k not in kept}
+        return replace(self, **kept, implausible=implausible)
 
 
 @dataclass(frozen=True)
@@ -101,6 +116,8 @@ class ForcePlate:
         The plate's four corners, ``(4, 3)``, m, lab frame.
     threshold_n
         Vertical force under which the plate counts as unloaded, N.
+    plate_type
+        FORCE_PLATFORM:TYPE of the file (1-4), None when unknown.
     """
 
     name: str
@@ -109,6 +126,7 @@ class ForcePlate:
     free_moment_nm: np.ndarray
     corners_m: np.ndarray
     threshold_n: float
+    plate_type: int | None = None
 
     def loaded(self, vertical: np.ndarray) -> np.ndarray:
         """Boolean ``(n_frames,)``: the vertical force exceeds the threshold."""
@@ -181,6 +199,13 @@ class Trial:
         (``"knee.medial_contact"``, ``"knee.lateral_contact"``), ``(n_frames,)`` N at the
         marker rate, compression > 0, NaN where not measured; empty when the file has
         none. They are carried to the results for comparison, never used by the model.
+    analog_labels
+        Labels of every analog channel of the file (plates' and EMG's included).
+    reader
+        The library that read the samples (``"ezc3d"``, ``"c3d"``; empty otherwise).
+    notes
+        What the reader assumed or left out, one sentence each (an implausible subject
+        value, a missing unit read as mm, a structure oddity, a fallback reader).
     """
 
     source: Path
@@ -199,6 +224,9 @@ class Trial:
     segment_q: dict[str, np.ndarray] = field(default_factory=dict)
     segment_markers_m: dict[str, np.ndarray] = field(default_factory=dict)
     measured_forces_n: dict[str, np.ndarray] = field(default_factory=dict)
+    analog_labels: tuple[str, ...] = ()
+    reader: str = ""
+    notes: tuple[str, ...] = ()
 
     @property
     def n_frames(self) -> int:

@@ -1,0 +1,215 @@
+"""The participant's anthropometry from a C3D file's SUBJECT, SUBJECTS and PROCESSING groups.
+
+Sources, first found wins:
+
+- a SUBJECT (or SUBJECTS) table: LABELS / VALUES / UNITS (``age``, ``gender`` 0 woman /
+  1 man, ``weight`` kg, ``height`` m, ``R_legLength``, ``L_legLength``), as the
+  Schreiber & Moissenet (2019) files store it;
+- single SUBJECT / SUBJECTS parameters (``MASS``, ``WEIGHT``, ``HEIGHT``, ``GENDER``/``SEX``,
+  ``AGE``);
+- Vicon's PROCESSING group: ``Bodymass`` (kg), ``Height``, ``LLegLength``/``RLegLength``,
+  ``LKneeWidth``/``RKneeWidth``, ``LAnkleWidth``/``RAnkleWidth`` (lengths in mm).
+
+Values may be stored as numbers or as text (``'67'``). Lengths without a unit are read
+as m, cm or mm from their size (:func:`length_m`).
+
+**Implausible values are never used silently**: a mass outside
+:data:`PLAUSIBLE_RANGES` (e.g. 0 kg), a height of 67 m, a leg length of 5 m... are set
+aside (the field stays None), recorded in :attr:`Subject.implausible` and returned as a
+note naming the parameter; the analysis then needs ``--mass``. So is a value whose
+parameter is defined twice with different values (a PROCESSING group written twice). When one entry of a
+LABELS/VALUES table is implausible, the whole table is distrusted (values shifted by
+one against their labels give a plausible mass next to an impossible height).
+"""
+
+from __future__ import annotations
+
+import math
+import re
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from musclecontrib.io.c3d_structure import Layout
+from musclecontrib.trial import Subject
+
+__all__ = ["PLAUSIBLE_RANGES", "subject_from_parameters", "length_m", "parse_sex"]
+
+#: Accepted ranges of each quantity (SI): outside, the value is set aside with a note.
+PLAUSIBLE_RANGES: dict[str, tuple[float, float]] = {
+    "mass_kg": (5.0, 350.0),
+    "height_m": (0.5, 2.6),
+    "leg_length_m": (0.25, 1.5),
+    "knee_width_m": (0.03, 0.3),
+    "ankle_width_m": (0.02, 0.25),
+    "age_years": (0.0, 120.0),
+}
+
+_TYPICAL_M = {"height_m": 1.7, "leg_length_m": 0.9, "knee_width_m": 0.1, "ankle_width_m": 0.07}
+_UNIT = {"mass_kg": "kg", "height_m": "m", "leg_length_m": "m", "knee_width_m": "m", "ankle_width_m": "m", "age_years": "years"}
+
+#: Normalised parameter names of each quantity; per side ``{side}`` is ``r``/``l``, ``right``/``left``.
+_KEYS: dict[str, tuple[str, ...]] = {
+    "mass_kg": ("weight", "mass", "bodymass", "bodyweight"),
+    "height_m": ("height", "bodyheight", "stature"),
+    "age_years": ("age",),
+}
+_SIDED_KEYS: dict[str, tuple[str, ...]] = {
+    "leg_length_m": ("{s}leglength", "{side}leglength", "leglength{side}", "leglength{s}"),
+    "knee_width_m": ("{s}kneewidth", "{side}kneewidth", "kneewidth{side}", "kneewidth{s}"),
+    "ankle_width_m": ("{s}anklewidth", "{side}anklewidth", "anklewidth{side}", "anklewidth{s}"),
+}
+_BOTH_SIDES_KEYS = {"leg_length_m": "leglength", "knee_width_m": "kneewidth", "ankle_width_m": "anklewidth"}
+_LENGTH_FIELDS = frozenset(_TYPICAL_M)
+
+
+def _key(name: str) -> str:
+    return re.sub(r"[\s_\-]", "", name).lower()
+
+
+def length_m(value: float, unit: str, typical_m: float) -> float:
+    """A length in metres: from its unit if stated, else from its size.
+
+    Without a unit, ``value < 3 * typical_m`` is read as metres, ``< 300 * typical_m``
+    as centimetres and larger values as millimetres (a 1.7 m height: < 5.1 -> m,
+    < 510 -> cm, else mm).
+    """
+    factor = {"m": 1.0, "cm": 1e-2, "mm": 1e-3}.get(unit.strip().lower())
+    if factor is None:
+        factor = 1.0 if value < 3 * typical_m else (1e-2 if value < 300 * typical_m else 1e-3)
+    return value * factor
+
+
+def parse_sex(value: Any) -> str | None:
+    """``"male"``, ``"female"`` or None from 0/1 or a word (English, French)."""
+    if value is None:
+        return None
+    if isinstance(value, (int, float, np.floating, np.integer)):
+        return {0: "female", 1: "male"}.get(int(value)) if float(value) in (0.0, 1.0) else None
+    text = str(value).strip().lower()
+    if text in ("0", "1"):
+        return "female" if text == "0" else "male"
+    if text in ("m", "male", "man", "h", "homme", "masculin"):
+        return "male"
+    if text in ("f", "female", "woman", "w", "femme", "feminin", "féminin"):
+        return "female"
+    return None
+
+
+class _Entry:
+    __slots__ = ("value", "unit", "where", "table", "conflict")
+
+    def __init__(self, value: Any, unit: str, where: str, table: str | None, conflict: str | None = None) -> None:
+        self.value, self.unit, self.where, self.table, self.conflict = value, unit, where, table, conflict
+
+
+def subject_from_parameters(path: Path, layout: Layout) -> tuple[Subject, list[str]]:
+    """The subject's anthropometry and the notes on values set aside (see the module docstring)."""
+    entries: dict[str, _Entry] = {}
+    for group in ("SUBJECT", "SUBJECTS"):
+        labels = layout.value(group, "LABELS")
+        values = layout.param(group, "VALUES")
+        if labels and values is not None:
+            units = layout.value(group, "UNITS") or []
+            vals = values.strings() if values.type_code == -1 else list(values.numbers())
+            for i, label in enumerate(labels[: len(vals)]):
+                unit = units[i] if i < len(units) else ""
+                entries.setdefault(_key(label), _Entry(vals[i], unit, f"{group}:VALUES ({label})", f"{group}:VALUES"))
+    for group in ("SUBJECT", "SUBJECTS", "PROCESSING"):
+        for name, param in layout.group(group).items():
+            if name in ("LABELS", "VALUES", "UNITS", "USED"):
+                continue
+            first = param.strings()[:1] if param.type_code == -1 else list(param.numbers()[:1])
+            if not first:
+                continue
+            key = _key(name)
+            unit = "mm" if group == "PROCESSING" and _is_length_key(key) else ""
+            where = f"{group}:{_original_name(name)}"
+            conflict = f"{where} (defined twice, with different values)" if (group, name) in layout.conflicts else None
+            entries.setdefault(key, _Entry(first[0], unit, where, None, conflict))
+
+    found: dict[str, tuple[float, _Entry]] = {}  # field (or field:side) -> (SI value, entry)
+
+    def take(field: str, keys: tuple[str, ...], slot: str) -> None:
+        for key in keys:
+            entry = entries.get(key)
+            if entry is None:
+                continue
+            try:
+                number = float(entry.value)
+            except (TypeError, ValueError):
+                continue
+            if not math.isfinite(number):
+                continue
+            if field == "mass_kg" and entry.unit.strip().lower() == "g":
+                number /= 1000.0
+            elif field in _LENGTH_FIELDS and number > 0:
+                number = length_m(number, entry.unit, _TYPICAL_M[field])
+            found[slot] = (number, entry)
+            return
+
+    for field, keys in _KEYS.items():
+        take(field, keys, field)
+    for field, templates in _SIDED_KEYS.items():
+        for side, s in (("right", "r"), ("left", "l")):
+            keys = tuple(t.format(s=s, side=side) for t in templates) + (_BOTH_SIDES_KEYS[field],)
+            take(field, keys, f"{field}:{side}")
+
+    implausible: dict[str, str] = {}
+    bad_tables: set[str] = set()
+    for slot, (number, entry) in found.items():
+        field = slot.split(":")[0]
+        low, high = PLAUSIBLE_RANGES[field]
+        if entry.conflict:
+            implausible[slot] = f"{entry.conflict}: the first gives {number:g} {_UNIT[field]}"
+        elif not low <= number <= high:
+            implausible[slot] = (
+                f"{entry.where} = {entry.value!r} gives {number:g} {_UNIT[field]}, outside "
+                f"the plausible {low:g}-{high:g} {_UNIT[field]}"
+            )
+            if entry.table:
+                bad_tables.add(entry.table)
+    for slot, (number, entry) in found.items():
+        if slot not in implausible and entry.table in bad_tables:
+            implausible[slot] = (
+                f"{entry.where} = {entry.value!r} comes from {entry.table}, whose other values are "
+                "implausible (values shifted against their labels?)"
+            )
+    kept = {slot: number for slot, (number, _) in found.items() if slot not in implausible}
+
+    def sided(field: str) -> dict[str, float]:
+        return {side: kept[f"{field}:{side}"] for side in ("right", "left") if f"{field}:{side}" in kept}
+
+    sex_entry = entries.get("gender") or entries.get("sex")
+    sex = parse_sex(sex_entry.value if sex_entry else None)
+    if sex_entry is not None and sex_entry.table in bad_tables:
+        sex = None
+    subject = Subject(
+        mass_kg=kept.get("mass_kg"),
+        height_m=kept.get("height_m"),
+        sex=sex,  # type: ignore[arg-type]
+        leg_length_m=sided("leg_length_m"),
+        age_years=kept.get("age_years"),
+        knee_width_m=sided("knee_width_m"),
+        ankle_width_m=sided("ankle_width_m"),
+        implausible={slot.replace(":", "_"): why for slot, why in implausible.items()},
+    )
+    notes = [f"{why}: not used" for why in implausible.values()]
+    return subject, notes
+
+
+def _is_length_key(key: str) -> bool:
+    if key in ("height", "bodyheight"):
+        return True
+    return any(part in key for part in ("leglength", "kneewidth", "anklewidth"))
+
+
+def _original_name(name: str) -> str:
+    """Vicon's spelling of a PROCESSING parameter where known (names are upper-cased)."""
+    known = {
+        "BODYMASS": "Bodymass", "HEIGHT": "Height", "LLEGLENGTH": "LLegLength", "RLEGLENGTH": "RLegLength",
+        "LKNEEWIDTH": "LKneeWidth", "RKNEEWIDTH": "RKneeWidth", "LANKLEWIDTH": "LAnkleWidth",
+        "RANKLEWIDTH": "RAnkleWidth",
+    }
+    return known.get(name, name)

@@ -1,0 +1,151 @@
+"""Every file of ../shared/data/c3d_corpus (21 C3D files of many systems and eras).
+
+Files that ezc3d or the pure-Python ``c3d`` package reads must be read and inspected
+(``inspect`` and ``inspect --json`` exit 0); the others (an empty file, a bad parameter
+offset) exit 2 with one line naming the file and the cause.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+from typer.testing import CliRunner
+
+from musclecontrib.cli import app
+from musclecontrib.errors import TrialReadError
+from musclecontrib.io import read_trial
+from musclecontrib.protocol import available_protocols
+
+runner = CliRunner()
+
+CORPUS = Path(__file__).resolve().parents[1] / ".." / "shared" / "data" / "c3d_corpus"
+FILES = sorted(p.name for p in CORPUS.glob("*") if p.suffix.lower() == ".c3d") if CORPUS.is_dir() else []
+UNREADABLE = {  # file -> word of the cause
+    "others__Empty.c3d": "not a C3D file",
+    "others__badParameterOffset.c3d": "no C3D reader can read the file",
+}
+
+pytestmark = pytest.mark.skipif(not FILES, reason=f"the C3D corpus is not at {CORPUS}")
+
+
+def test_the_corpus_is_the_documented_one() -> None:
+    assert len(FILES) == 21
+
+
+@pytest.mark.parametrize("name", FILES)
+def test_inspect_every_file(name: str) -> None:
+    path = CORPUS / name
+    text = runner.invoke(app, ["inspect", str(path)])
+    as_json = runner.invoke(app, ["inspect", str(path), "--json"])
+    if name in UNREADABLE:
+        for result in (text, as_json):
+            assert result.exit_code == 2, result.output
+            lines = result.stderr.strip().splitlines()
+            assert len(lines) == 1 and name in lines[0] and UNREADABLE[name] in lines[0], lines
+            assert "Traceback" not in result.output
+        return
+    assert text.exit_code == 0, (text.output, text.exception)
+    assert as_json.exit_code == 0, (as_json.output, as_json.exception)
+    report = json.loads(as_json.stdout)
+    assert report["frames"] > 0 and report["point_rate_hz"] > 0
+    assert report["reader"] in ("ezc3d", "c3d")
+    assert [fit["name"] for fit in report["protocols"]] == sorted(
+        available_protocols(), key=lambda n: (-next(f["fraction"] for f in report["protocols"] if f["name"] == n), n)
+    )
+    assert set(report["analysis_needs"]) == {"right", "left"}
+    for plate in report["plates"]:
+        assert plate["type"] in (1, 2, 3, 4)
+        assert plate["peak_vertical_n"] is None or plate["peak_vertical_n"] < 5e4
+
+
+def test_big_endian_file_equals_its_intel_twin() -> None:
+    """sample01: the same trial stored Intel (read by ezc3d), DEC and SGI/MIPS (the c3d package)."""
+    intel = read_trial(CORPUS / "c3d.org__sample01__Eb015pi.c3d")
+    mips = read_trial(CORPUS / "c3d.org__sample01__Eb015si.c3d")
+    dec = read_trial(CORPUS / "c3d.org__sample01__Eb015vr.c3d")
+    assert (intel.reader, mips.reader, dec.reader) == ("ezc3d", "c3d", "ezc3d")
+    for other in (mips, dec):
+        assert other.marker_labels == intel.marker_labels
+        np.testing.assert_allclose(other.markers_m, intel.markers_m, atol=2e-3, equal_nan=True)
+        for a, b in zip(other.plates, intel.plates):
+            np.testing.assert_allclose(a.force_n, b.force_n, atol=2.0)
+    assert intel.subject.mass_kg == pytest.approx(82.7, abs=1e-3) and intel.subject.sex == "female"
+    assert mips.subject.mass_kg == pytest.approx(intel.subject.mass_kg)
+
+
+def test_plate_wrench_equals_ezc3d_extraction() -> None:
+    """Our TYPE 2 and 3 wrench equals ezc3d's own, at the analog rate, on every file both read."""
+    import dataclasses
+
+    import ezc3d
+
+    from musclecontrib.io.c3d_backends import read_samples
+    from musclecontrib.io.c3d_structure import check_structure
+    from musclecontrib.io.forceplates import plate_types, raw_plates
+
+    compared = 0
+    for name in ("PiG__PiG_Motion-FlatFoot-Full.c3d", "c3d.org__sample02__DEC_INT.C3D",
+                 "c3d.org__sample10__type-2a.c3d", "others__ADemo1_rewrite_c3d_pc_float.c3d"):
+        path = CORPUS / name
+        layout = check_structure(path, path.read_bytes())
+        samples = read_samples(path, layout)
+        types = plate_types(path, layout)
+        mine = raw_plates(path, dataclasses.replace(layout, analog_ratio=1), samples.analog, samples.analog.shape[0])
+        theirs = ezc3d.c3d(str(path), extract_forceplat_data=True)["data"]["platform"]
+        for ours, ref, plate_type in zip(mine, theirs, types):
+            assert ref["unit_force"] == "N" and ref["unit_moment"] == "Nmm"
+            np.testing.assert_allclose(ours.force_n, ref["force"].T, atol=1e-9)
+            np.testing.assert_allclose(ours.moment_centre_nm * 1000.0, ref["moment"].T, atol=1e-7)
+            compared += 1
+    assert compared == 7
+
+
+def test_type1_plate_cop_is_its_cop_channels() -> None:
+    """sample28: TYPE 1 (Fx, Fy, Fz, CoPx, CoPy, Tz); the CoP from the wrench is the stored CoP."""
+    from musclecontrib.io.c3d_backends import read_samples
+    from musclecontrib.io.c3d_structure import check_structure
+    from musclecontrib.io.forceplates import plate_channel_indices
+
+    path = CORPUS / "c3d.org__sample28__standing.C3D"
+    trial = read_trial(path)
+    assert trial.reader == "c3d" and trial.plates[0].plate_type == 1
+    layout = check_structure(path, path.read_bytes())
+    channels = read_samples(path, layout).analog[:, plate_channel_indices(layout, (1,))[0]]
+    plate = trial.plates[0]
+    loaded = plate.loaded(trial.vertical)
+    assert loaded.mean() > 0.9  # a standing trial
+    corners = plate.corners_m
+    x = corners[0] - corners[1]
+    y = corners[0] - corners[3]
+    x, y = x / np.linalg.norm(x), np.cross(np.cross(x, y), x)
+    y /= np.linalg.norm(y)
+    relative = plate.cop_m[loaded] - corners.mean(axis=0)
+    np.testing.assert_allclose(relative @ x, channels[loaded, 3] / 1000.0, atol=1e-9)
+    np.testing.assert_allclose(relative @ y, channels[loaded, 4] / 1000.0, atol=1e-9)
+
+
+def test_pig_subject_metadata() -> None:
+    trial = read_trial(CORPUS / "PiG__PiG_Motion-FlatFoot-Full.c3d")
+    s = trial.subject
+    assert s.mass_kg == pytest.approx(47.5) and s.height_m == pytest.approx(1.505)
+    assert s.leg_length_m == pytest.approx({"right": 0.8, "left": 0.8})
+    assert s.knee_width_m == pytest.approx({"right": 0.105, "left": 0.105})
+    assert s.ankle_width_m == pytest.approx({"right": 0.055, "left": 0.055})
+    right = [e.time_s for e in trial.events if e.side == "right" and e.kind == "foot_strike"]
+    assert right and min(right) >= 0.0  # TIMES stored as flat (minutes, seconds) pairs
+
+
+def test_pig_processing_defined_twice_is_not_used_silently() -> None:
+    trial = read_trial(CORPUS / "PiG__PiG_Calibration-FlatFoot-One.c3d")
+    assert trial.subject.mass_kg is None
+    assert "PROCESSING:Bodymass" in trial.subject.implausible["mass_kg"]
+    assert any("PROCESSING:Bodymass" in note for note in trial.notes)
+
+
+def test_unreadable_files_raise_trial_read_errors() -> None:
+    for name, cause in UNREADABLE.items():
+        with pytest.raises(TrialReadError, match=cause):
+            read_trial(CORPUS / name)
