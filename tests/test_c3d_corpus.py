@@ -123,8 +123,10 @@ def test_type1_plate_cop_is_its_cop_channels() -> None:
     x, y = x / np.linalg.norm(x), np.cross(np.cross(x, y), x)
     y /= np.linalg.norm(y)
     relative = plate.cop_m[loaded] - corners.mean(axis=0)
-    np.testing.assert_allclose(relative @ x, channels[loaded, 3] / 1000.0, atol=1e-9)
-    np.testing.assert_allclose(relative @ y, channels[loaded, 4] / 1000.0, atol=1e-9)
+    # 10 µm: the plate's corners are 0.1° off the lab's horizontal, and the CoP is found
+    # in the horizontal plane through the centre (finish_plate), not the plate's surface
+    np.testing.assert_allclose(relative @ x, channels[loaded, 3] / 1000.0, atol=1e-5)
+    np.testing.assert_allclose(relative @ y, channels[loaded, 4] / 1000.0, atol=1e-5)
 
 
 def test_pig_subject_metadata() -> None:

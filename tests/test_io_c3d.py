@@ -430,8 +430,9 @@ def test_unknown_point_units(tmp_path: Path) -> None:
     with pytest.raises(UnitsError, match=r"inches\.c3d.*'in'"):
         read_c3d(path)
     path = write_c3d(tmp_path / "nounit.c3d", markers=markers, labels=labels, units=None)
-    with pytest.raises(UnitsError, match=r"nounit\.c3d"):
-        read_c3d(path)
+    trial = read_c3d(path)  # no POINT:UNITS: read as mm, and said
+    np.testing.assert_allclose(trial.markers_m, markers / 1000.0, rtol=1e-6)
+    assert any("POINT:UNITS" in note and "mm" in note for note in trial.notes)
 
 
 def test_plate_channel_units_must_agree(tmp_path: Path) -> None:
@@ -444,7 +445,7 @@ def test_plate_channel_units_must_agree(tmp_path: Path) -> None:
         read_c3d(path)
 
 
-@pytest.mark.parametrize("plate_type", [1, 5, 7])
+@pytest.mark.parametrize("plate_type", [5, 7])
 def test_unknown_plate_type(tmp_path: Path, plate_type: int) -> None:
     force, cop_mm, free_nmm = _standing_wrench(N_FRAMES * RATIO)
     good = PlateSpec(2, plate_channels(2, force, cop_mm, free_nmm))
