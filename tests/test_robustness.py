@@ -187,7 +187,6 @@ HEADER_FLIPS = {
     "data_start_high": 17,
 }
 PARAMETER_FLIPS = {  # offsets from the start of the parameter section
-    "block_count": 2,
     "processor_type": 3,
     "first_name_length": 4,
     "first_group_id": 5,
@@ -209,6 +208,17 @@ def test_parameter_flip_fails_cleanly(tmp_path: Path, walk_bytes: bytes, offset:
     broken = tmp_path / "flipped_parameters.c3d"
     broken.write_bytes(_flipped(walk_bytes, param_start + offset))
     _assert_clean_cli_error(runner.invoke(app, ["inspect", str(broken)]), "flipped_parameters.c3d")
+
+
+def test_parameter_block_count_flip_is_read_as_the_original(tmp_path: Path, walk_bytes: bytes, walk_trial: Trial) -> None:
+    """A wrong block count (the section then overlaps the data, as some writers leave
+    it) is a doubt, not a refusal: the records are linked, so both readers read it."""
+    param_start, _, _ = _layout(walk_bytes)
+    broken = tmp_path / "flipped_blocks.c3d"
+    broken.write_bytes(_flipped(walk_bytes, param_start + 2))
+    trial = read_trial(broken)
+    np.testing.assert_array_equal(trial.markers_m, walk_trial.markers_m)
+    assert any("inside the declared parameter section" in note for note in trial.notes)
 
 
 def test_parameter_value_flip_fails_cleanly(tmp_path: Path, walk_bytes: bytes) -> None:

@@ -99,6 +99,8 @@ def read_samples(path: Path, layout: Layout) -> C3DSamples:
                 missing = _incomplete(samples, layout)
                 if missing is None:
                     return C3DSamples("ezc3d", isolated, samples[0], samples[1])
+                if "frames" in missing or "analog samples" in missing:  # header vs parameters: corrupt
+                    raise TrialReadError(f"{path}: corrupt file: ezc3d {missing}")
                 failures.append(f"ezc3d {missing}")
     try:
         samples = _read_c3d_package(path, layout)
