@@ -135,7 +135,7 @@ def test_schreiber_left_limb_has_no_concordance_from_right_leg_emg(schreiber_wal
 
     kin = run_kinematics(read_trial(schreiber_walk), settings=KinematicsSettings(side="left"))
     dyn = run_static_optimisation(kin)
-    ds = static_dataset(dyn, AnalysisSettings(side="left"))
+    ds = static_dataset(dyn, AnalysisSettings(kinematics=KinematicsSettings(side="left")))
     assert all(label.startswith("L_") for label in kin.trial.emg_labels)  # mirrored labels
     assert concordance(dyn, ds, limb="left") is None
     note = concordance_note(dyn, ds, limb="left")

@@ -604,6 +604,25 @@ def test_subject_table_shifted_by_one_is_not_used(tmp_path: Path) -> None:
     assert read_c3d(trial.source, mass_kg=70.0).subject.require_mass() == 70.0
 
 
+def test_cli_warns_of_a_value_set_aside(tmp_path: Path) -> None:
+    """An implausible height is named on stderr by the commands that read the trial;
+    the set-aside mass is named by the one-line error of the step that needs it."""
+    from typer.testing import CliRunner
+
+    from musclecontrib.cli import app
+
+    path = _plate_trial(tmp_path, "tall.c3d", subject={"weight": (70.0, "kg"), "height": (67.0, "m")})
+    assert read_c3d(path).subject.mass_kg is None  # the table is distrusted as a whole
+    result = CliRunner().invoke(app, ["kinematics", str(path), "--mass", "70"])
+    warnings = [line for line in result.stderr.splitlines() if "warning" in line]
+    assert len(warnings) == 1, result.stderr
+    assert "tall.c3d" in warnings[0] and "SUBJECT:VALUES (height)" in warnings[0] and "not used" in warnings[0]
+    result = CliRunner().invoke(app, ["analyse", str(path), "--out", str(tmp_path / "out")])
+    assert result.exit_code == 2
+    errors = [line for line in result.stderr.splitlines() if "error" in line]
+    assert len(errors) == 1 and "body mass is not used: SUBJECT:VALUES (weight)" in errors[0], result.stderr
+
+
 def test_processing_values_as_text_and_widths(tmp_path: Path) -> None:
     groups = {
         "PROCESSING": {

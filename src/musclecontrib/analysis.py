@@ -174,7 +174,7 @@ def load_emg_mapping(path: str | None = None) -> dict[str, str]:
 
 
 _SIDE_PREFIX = re.compile(r"^(right|left|r|l)[_\s.\-]+", re.IGNORECASE)
-_SIDE_WORD = re.compile(r"^(right|left)(?=[A-Z])")
+_SIDE_WORD = re.compile(r"^((?i:right|left))(?=[A-Z])")
 _SIDE_SUFFIX = re.compile(r"[_\s.\-]+(right|left|r|l)$", re.IGNORECASE)
 
 

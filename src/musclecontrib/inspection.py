@@ -148,7 +148,10 @@ def inspect_trial(trial: Trial, protocol: Protocol | None = None) -> dict[str, A
     -------
     dict
         JSON-ready: ``source``, ``reader``, ``subject``, ``point_rate_hz``, ``frames``,
-        ``duration_s``, ``vertical``, ``markers`` (``count``, gaps), ``plates``,
+        ``duration_s``, ``vertical``, ``markers`` (``count``, gaps),
+        ``markers_missing`` (labels of the protocol used, either limb, that the file
+        lacks; empty for the toolbox format, whose markers come grouped by segment:
+        ``marker_groups``), ``plates``,
         ``analog_channels``, ``emg_channels``, ``events``, ``cycles`` (per side, s),
         ``cycle_notes``, ``protocols`` (best first), ``best_protocol``,
         ``analysis_needs`` (per side: what an analysis would lack), ``notes``.
@@ -232,7 +235,11 @@ def inspect_trial(trial: Trial, protocol: Protocol | None = None) -> dict[str, A
             lacks.append("the body mass (--mass)")
         needs[side] = lacks
 
-    return {
+    if trial.segment_q or chosen_fit is None:
+        markers_missing: list[str] = []  # toolbox format: markers grouped by segment
+    else:
+        markers_missing = list(chosen_fit["missing"])
+    report: dict[str, Any] = {
         "source": str(trial.source),
         "reader": trial.reader or None,
         "subject": {
@@ -250,6 +257,7 @@ def inspect_trial(trial: Trial, protocol: Protocol | None = None) -> dict[str, A
         "duration_s": _round((trial.n_frames - 1) / rate) if trial.n_frames else 0.0,
         "vertical": [float(x) for x in trial.vertical],
         "markers": {"count": len(trial.marker_labels), **_gaps(trial)},
+        "markers_missing": markers_missing,
         "plates": plates,
         "analog_rate_hz": trial.analog_rate_hz,
         "analog_channels": list(trial.analog_labels),
@@ -263,6 +271,9 @@ def inspect_trial(trial: Trial, protocol: Protocol | None = None) -> dict[str, A
         "analysis_needs": needs,
         "notes": notes,
     }
+    if trial.segment_markers_m:
+        report["marker_groups"] = {name: int(m.shape[1]) for name, m in trial.segment_markers_m.items()}
+    return report
 
 
 def _text(value: float | None, digits: int) -> str:
