@@ -131,8 +131,13 @@ def _gaps(trial: Trial) -> dict[str, Any]:
     }
 
 
-def _foot_labels(protocol: Protocol) -> dict[str, list[str]]:
-    return {side: list(protocol.segment_labels("foot", side).values()) for side in ("right", "left")}  # type: ignore[arg-type]
+def _present(trial: Trial, protocol: Protocol, segment: str) -> dict[str, list[str]]:
+    """Per side, the protocol's landmarks of ``segment`` that the trial has (its order)."""
+    labels = set(trial.marker_labels)
+    return {
+        side: [label for label in protocol.segment_labels(segment, side).values() if label in labels]  # type: ignore[arg-type]
+        for side in ("right", "left")
+    }
 
 
 def inspect_trial(trial: Trial, protocol: Protocol | None = None) -> dict[str, Any]:
@@ -167,13 +172,15 @@ def inspect_trial(trial: Trial, protocol: Protocol | None = None) -> dict[str, A
     chosen_fit = protocol_fit(trial, chosen) if chosen is not None else None
     notes = list(trial.notes) + problems
 
-    has_foot = chosen_fit is not None and any(
-        "foot" not in chosen_fit["segments_missing"][side] for side in ("right", "left")
-    )
+    # contacts and detected cycles use the landmarks found, so that a foot missing one
+    # landmark still counts; a side without any foot landmark cannot be told apart
+    feet = _present(trial, chosen, "foot") if chosen is not None else {"right": [], "left": []}
+    pelvis = _present(trial, chosen, "pelvis")["right"] if chosen is not None else []
+    both_feet = all(feet.values())
     contacts = []
-    if trial.plates and trial.marker_labels and has_foot and chosen is not None:
+    if trial.plates and both_feet:
         try:
-            contacts = plate_contacts(trial, foot_marker_labels=_foot_labels(chosen))
+            contacts = plate_contacts(trial, foot_marker_labels=feet)
         except MuscleContribError as error:
             notes.append(f"contacts: {error}")
     plates = []
@@ -203,12 +210,12 @@ def inspect_trial(trial: Trial, protocol: Protocol | None = None) -> dict[str, A
     cycle_notes: dict[str, str] = {}
     for side in ("right", "left"):
         try:
-            if chosen_fit is not None and trial.marker_labels and not chosen_fit["segments_missing"][side]:
+            if both_feet and pelvis:
                 found = gait_cycles(
                     trial,
                     side,  # type: ignore[arg-type]
-                    foot_marker_labels=_foot_labels(chosen),  # type: ignore[arg-type]
-                    pelvis_marker_labels=list(chosen.segment_labels("pelvis", "right").values()),  # type: ignore[union-attr]
+                    foot_marker_labels=feet,
+                    pelvis_marker_labels=pelvis,
                 )
             else:
                 found = cycles_from_events(trial, side)  # type: ignore[arg-type]

@@ -1,0 +1,87 @@
+"""inspection: what any trial holds, without requiring a marker protocol."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+
+from musclecontrib.inspection import _gaps, format_inspection, inspect_trial, protocol_fit
+from musclecontrib.protocol import load_protocol
+from musclecontrib.synthetic import make_walking_trial
+
+
+def test_complete_trial_fits_its_protocol() -> None:
+    trial = make_walking_trial()
+    report = inspect_trial(trial)
+    assert report["best_protocol"] == "ior" and report["protocol_used"] == "ior"
+    assert report["markers_missing"] == [] and report["analysis_needs"] == {"right": [], "left": []}
+    assert len(report["cycles"]["right"]) == 3 and len(report["cycles"]["left"]) == 2
+    assert report["plates"][0]["peak_vertical_bw"] > 0.9
+    assert "protocol   ior (best)" in format_inspection(report)
+
+
+def test_missing_foot_is_reported_not_raised() -> None:
+    trial = make_walking_trial()
+    left_foot = set(load_protocol("ior").segment_labels("foot", "left").values())
+    keep = [i for i, label in enumerate(trial.marker_labels) if label not in left_foot]
+    dropped = [label for i, label in enumerate(trial.marker_labels) if i not in keep]
+    assert set(dropped) == left_foot
+    trial = dataclasses.replace(
+        trial, marker_labels=tuple(trial.marker_labels[i] for i in keep), markers_m=trial.markers_m[:, keep]
+    )
+    fit = protocol_fit(trial, load_protocol("ior"))
+    assert fit["limbs"]["right"]["complete"] and not fit["limbs"]["left"]["complete"]
+    assert set(fit["limbs"]["left"]["missing"]) == set(dropped) and fit["fraction"] < 1.0
+    report = inspect_trial(trial)
+    assert set(report["markers_missing"]) == set(dropped)
+    assert report["analysis_needs"]["right"] == []
+    assert any("foot markers" in need for need in report["analysis_needs"]["left"])
+    assert len(report["cycles"]["right"]) == 3  # from the events, the left foot being unknown
+
+
+def test_a_foot_missing_one_landmark_still_finds_its_contacts() -> None:
+    trial = make_walking_trial()
+    keep = [i for i, label in enumerate(trial.marker_labels) if label != "L_FM2"]
+    assert len(keep) == len(trial.marker_labels) - 1
+    partial = dataclasses.replace(
+        trial, marker_labels=tuple(trial.marker_labels[i] for i in keep), markers_m=trial.markers_m[:, keep]
+    )
+    report = inspect_trial(partial)
+    assert report["markers_missing"] == ["L_FM2"]
+    assert report["plates"] == inspect_trial(trial)["plates"]  # the stance and its side
+    assert report["plates"][0]["stance_side"] == ["right"]
+
+
+def test_gaps_count_frames_and_longest_run_per_marker() -> None:
+    trial = make_walking_trial()
+    markers = trial.markers_m.copy()
+    markers[10:15, 0] = np.nan  # 5 frames
+    markers[40:42, 0] = np.nan  # 2 more: longest stays 5
+    markers[:, 3] = np.nan  # never seen
+    markers[-1, 5, 2] = np.nan  # one coordinate at the last frame
+    gaps = _gaps(dataclasses.replace(trial, markers_m=markers))
+    by_label = {row["label"]: row for row in gaps["worst"]}
+    assert gaps["markers_with_gaps"] == 3
+    assert by_label[trial.marker_labels[0]] == {"label": trial.marker_labels[0], "missing_frames": 7, "longest_gap_frames": 5}
+    assert by_label[trial.marker_labels[3]]["longest_gap_frames"] == trial.n_frames
+    assert by_label[trial.marker_labels[5]]["missing_frames"] == 1
+    assert gaps["markers_never_seen"] == [trial.marker_labels[3]]
+
+
+def test_trial_without_markers_or_mass() -> None:
+    trial = make_walking_trial()
+    trial = dataclasses.replace(
+        trial,
+        marker_labels=(),
+        markers_m=np.zeros((trial.n_frames, 0, 3)),
+        subject=dataclasses.replace(trial.subject, mass_kg=None),
+    )
+    report = inspect_trial(trial)
+    assert report["best_protocol"] is None and report["markers"]["count"] == 0
+    assert report["plates"][0]["peak_vertical_bw"] is None and report["plates"][0]["stance"]
+    for side in ("right", "left"):
+        assert "no packaged protocol's landmark is in the file" in report["analysis_needs"][side]
+        assert "the body mass (--mass)" in report["analysis_needs"][side]
+    assert report["cycles"]["right"]  # from the events
+    format_inspection(report)
