@@ -30,11 +30,14 @@ def test_missing_foot_is_reported_not_raised() -> None:
     trial = dataclasses.replace(
         trial, marker_labels=tuple(trial.marker_labels[i] for i in keep), markers_m=trial.markers_m[:, keep]
     )
+    required = set(dropped) & set(load_protocol("ior").required_labels("left"))
+    assert required  # the heel at least
     fit = protocol_fit(trial, load_protocol("ior"))
     assert fit["limbs"]["right"]["complete"] and not fit["limbs"]["left"]["complete"]
-    assert set(fit["limbs"]["left"]["missing"]) == set(dropped) and fit["fraction"] < 1.0
+    assert set(fit["limbs"]["left"]["missing"]) == required and fit["fraction"] < 1.0
+    assert fit["segments_missing"]["left"] == ["foot"] and fit["segments_missing"]["right"] == []
     report = inspect_trial(trial)
-    assert set(report["markers_missing"]) == set(dropped)
+    assert set(report["markers_missing"]) == required
     assert report["analysis_needs"]["right"] == []
     assert any("foot markers" in need for need in report["analysis_needs"]["left"])
     assert len(report["cycles"]["right"]) == 3  # from the events, the left foot being unknown
@@ -42,13 +45,17 @@ def test_missing_foot_is_reported_not_raised() -> None:
 
 def test_a_foot_missing_one_landmark_still_finds_its_contacts() -> None:
     trial = make_walking_trial()
-    keep = [i for i, label in enumerate(trial.marker_labels) if label != "L_FM2"]
+    protocol = load_protocol("ior")
+    foot = [label for label in protocol.segment_labels("foot", "left").values() if label in protocol.required_labels("left")]
+    gone = foot[-1]  # a required foot landmark other than the first (the heel)
+    assert len(foot) > 1
+    keep = [i for i, label in enumerate(trial.marker_labels) if label != gone]
     assert len(keep) == len(trial.marker_labels) - 1
     partial = dataclasses.replace(
         trial, marker_labels=tuple(trial.marker_labels[i] for i in keep), markers_m=trial.markers_m[:, keep]
     )
     report = inspect_trial(partial)
-    assert report["markers_missing"] == ["L_FM2"]
+    assert report["markers_missing"] == [gone]
     assert report["plates"] == inspect_trial(trial)["plates"]  # the stance and its side
     assert report["plates"][0]["stance_side"] == ["right"]
 

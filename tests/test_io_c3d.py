@@ -605,8 +605,8 @@ def test_subject_table_shifted_by_one_is_not_used(tmp_path: Path) -> None:
 
 
 def test_cli_warns_of_a_value_set_aside(tmp_path: Path) -> None:
-    """An implausible height is named on stderr by the commands that read the trial;
-    the set-aside mass is named by the one-line error of the step that needs it."""
+    """An implausible height is named on stderr by the commands that read the trial
+    (the set-aside mass is named by the error of the step that needs it)."""
     from typer.testing import CliRunner
 
     from musclecontrib.cli import app
@@ -617,10 +617,11 @@ def test_cli_warns_of_a_value_set_aside(tmp_path: Path) -> None:
     warnings = [line for line in result.stderr.splitlines() if "warning" in line]
     assert len(warnings) == 1, result.stderr
     assert "tall.c3d" in warnings[0] and "SUBJECT:VALUES (height)" in warnings[0] and "not used" in warnings[0]
+    assert "= 67 gives 67 m" in warnings[0]  # the stored value as written, not a numpy repr
     result = CliRunner().invoke(app, ["analyse", str(path), "--out", str(tmp_path / "out")])
-    assert result.exit_code == 2
-    errors = [line for line in result.stderr.splitlines() if "error" in line]
-    assert len(errors) == 1 and "body mass is not used: SUBJECT:VALUES (weight)" in errors[0], result.stderr
+    assert result.exit_code == 2  # whatever step fails first (the mass: see the test above)
+    lines = result.stderr.strip().splitlines()
+    assert len(lines) == 2 and "warning" in lines[0] and lines[1].startswith("musclecontrib: error: "), lines
 
 
 def test_processing_values_as_text_and_widths(tmp_path: Path) -> None:

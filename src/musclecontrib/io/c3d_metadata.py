@@ -165,7 +165,7 @@ def subject_from_parameters(path: Path, layout: Layout) -> tuple[Subject, list[s
             implausible[slot] = f"{entry.conflict}: the first gives {number:g} {_UNIT[field]}"
         elif not low <= number <= high:
             implausible[slot] = (
-                f"{entry.where} = {entry.value!r} gives {number:g} {_UNIT[field]}, outside "
+                f"{entry.where} = {_shown(entry.value)} gives {number:g} {_UNIT[field]}, outside "
                 f"the plausible {low:g}-{high:g} {_UNIT[field]}"
             )
             if entry.table:
@@ -173,7 +173,7 @@ def subject_from_parameters(path: Path, layout: Layout) -> tuple[Subject, list[s
     for slot, (number, entry) in found.items():
         if slot not in implausible and entry.table in bad_tables:
             implausible[slot] = (
-                f"{entry.where} = {entry.value!r} comes from {entry.table}, whose other values are "
+                f"{entry.where} = {_shown(entry.value)} comes from {entry.table}, whose other values are "
                 "implausible (values shifted against their labels?)"
             )
     kept = {slot: number for slot, (number, _) in found.items() if slot not in implausible}
@@ -197,6 +197,16 @@ def subject_from_parameters(path: Path, layout: Layout) -> tuple[Subject, list[s
     )
     notes = [f"{why}: not used" for why in implausible.values()]
     return subject, notes
+
+
+def _shown(value: Any) -> str:
+    """A stored value as written in a message: text quoted, numbers plain (``'67'``, ``67``)."""
+    if isinstance(value, str):
+        return repr(value)
+    try:
+        return f"{float(value):g}"
+    except (TypeError, ValueError):
+        return repr(value)
 
 
 def _is_length_key(key: str) -> bool:
