@@ -45,13 +45,18 @@ def _quadprog(problem: StaticProblem, frame: int) -> np.ndarray:
 def assert_same_as_daqp(problem: StaticProblem, *, require_no_fallback: bool = True) -> StaticResult:
     """The batched solution equals DAQP's on every frame (issue #15's acceptance).
 
-    Where DAQP's own solution is less exact than the batched one (its equality residual
-    above 1e-10 N: rounding in its factorisation), the frame is also checked against
-    quadprog, an independent solver, and passes if the batched solution agrees with the
-    better of the two references to 1e-6 N.
+    Where the two differ by more than 1e-6 N, the frame is checked against quadprog, an
+    independent solver, and passes if the batched solution agrees with it to 1e-6 N.
+    DAQP is not an exact reference: on the Schreiber trial with TLEM 2.0 (frame 201), its
+    residual is 2.8e-11 N but its active set holds a force at its bound whose multiplier,
+    computed in 60-digit arithmetic on that set, is −7.5e-4 (the wrong sign); the batched
+    solver's active set, the same as quadprog's, satisfies KKT exactly
+    (``docs/qp_solver.md``). Where fallbacks are allowed, frames go to DAQP then quadprog
+    as in the analysis and every accepted solution must meet the 1e-9 N residual.
     """
     daqp = solve_problem(problem, OptimisationSettings(solver="daqp", fallback_solver=None))
-    batched = solve_problem(problem, OptimisationSettings(solver="batched", fallback_solver=None))
+    fallback = None if require_no_fallback else "quadprog"
+    batched = solve_problem(problem, OptimisationSettings(solver="batched", fallback_solver=fallback))
     assert daqp.failed_frames.size == 0, daqp.status[daqp.failed_frames]
     assert batched.failed_frames.size == 0, batched.status[batched.failed_frames]
     if require_no_fallback:
@@ -62,7 +67,6 @@ def assert_same_as_daqp(problem: StaticProblem, *, require_no_fallback: bool = T
     assert np.all(x >= problem.lower) and np.all(x <= problem.upper)  # exact, no tolerance
     diff = np.max(np.abs(x - x_ref), axis=1)
     for frame in np.flatnonzero(diff > AGREEMENT_N):
-        assert daqp.equality_residual_n[frame] > 1e-10, (frame, diff[frame])
         assert np.max(np.abs(x[frame] - _quadprog(problem, frame))) <= AGREEMENT_N, frame
     return batched
 

@@ -135,6 +135,12 @@ class OptimisationSettings:
         the Delp geometry, where quadprog (Goldfarb–Idnani) converges.
     batched_iterations
         Newton iterations of the batched solver before a frame goes to DAQP.
+    handover_tolerance_n
+        With ``"batched"``: the equality residual that every accepted solution must reach,
+        the batched solver's own and those of the solvers a frame is handed to, N. DAQP
+        returns residuals up to 8e-7 N on ill-conditioned frames (cond(B_F·B_Fᵀ) ≈ 2e14,
+        ``docs/qp_solver.md``): such a solution is refused with its residual in the status
+        and the frame goes on to ``fallback_solver``, failed if none reaches it.
     batched_levels
         The batched solver solves every ``2**batched_levels``-th frame cold, then the
         frames between them warm-started from a solved neighbour's active set
@@ -150,6 +156,7 @@ class OptimisationSettings:
     fallback_solver: SolverName | None = "quadprog"
     batched_iterations: int = 50
     batched_levels: int = 2
+    handover_tolerance_n: float = 1e-9
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready settings."""
@@ -492,6 +499,7 @@ def solve_problem(
     iterations = np.zeros(n, dtype=int)
     residual = np.full(n, np.nan)
     times = np.zeros(n)
+    tolerance = settings.handover_tolerance_n if settings.solver == "batched" else settings.equality_tolerance_n
     finite = np.all(np.isfinite(problem.a_eq), axis=(1, 2)) & np.all(np.isfinite(problem.b_eq), axis=1)
     first, chain = settings.solver, [settings.fallback_solver]
     if settings.solver == "batched":
@@ -508,9 +516,9 @@ def solve_problem(
         iterations[frames] = batch.iterations
         residual[ok] = np.max(np.abs(np.einsum("fij,fj->fi", problem.a_eq[ok], x[ok]) - problem.b_eq[ok]), axis=1)
         status[ok] = "solved"
-        high = ok[residual[ok] > settings.equality_tolerance_n]
+        high = ok[residual[ok] > tolerance]
         for k in high:
-            status[k] = f"equality residual {residual[k]:.2e} N above {settings.equality_tolerance_n:.0e} N"
+            status[k] = f"equality residual {residual[k]:.2e} N above {tolerance:.0e} N"
         x[high] = np.nan
         status[frames[~batch.solved]] = batch.reason[~batch.solved]
         first, chain = BATCHED_FALLBACK, [settings.fallback_solver]
@@ -526,8 +534,8 @@ def solve_problem(
     def attempt(chosen: _Solver, a: NDArray[np.float64], b: NDArray[np.float64], start: Any) -> tuple[Any, str, int, float]:
         xk, word, its = chosen.solve(a, b, start)
         res = float(np.max(np.abs(a @ xk - b))) if np.all(np.isfinite(xk)) else np.inf
-        if word == "solved" and res > settings.equality_tolerance_n:
-            word = f"equality residual {res:.2e} N above {settings.equality_tolerance_n:.0e} N"
+        if word == "solved" and res > tolerance:
+            word = f"equality residual {res:.2e} N above {tolerance:.0e} N"
         return xk, word, its, res
 
     previous: NDArray[np.float64] | None = None

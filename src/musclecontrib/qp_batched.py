@@ -246,7 +246,7 @@ def solve_batched(
         # --- exact finish where the active set is stable
         if stable.any():
             rows = np.flatnonzero(stable)
-            done, xs, why, mu_f = _finish(bta[rows], bsa[rows], free[rows], hessian[rows], mu[rows], ly, uy, eye)
+            done, xs, why, mu_f = _finish(bta[rows], bsa[rows], free[rows], mu[rows], ly, uy)
             frames = active[rows]
             x[frames[done]] = xs[done] / root
             mu_out[frames] = mu_f
@@ -389,37 +389,47 @@ def _finish(
     bt: NDArray[np.float64],
     bs: NDArray[np.float64],
     free: NDArray[np.bool_],
-    hessian: NDArray[np.float64],
     mu: NDArray[np.float64],
     ly: NDArray[np.float64],
     uy: NDArray[np.float64],
-    eye: NDArray[np.float64],
 ) -> tuple[NDArray[np.bool_], NDArray[np.float64], NDArray[np.str_], NDArray[np.float64]]:
-    """Exact solution on the active set (corrected semi-normal equations), KKT verified.
+    """Exact solution on the active set (QR of ``B_Fᵀ``), KKT verified.
+
+    On the active set the problem is the minimum-norm solution of ``B_F·y_F = b − B_N·y_N``
+    (bounded variables at their bound): with ``B_Fᵀ = Q·R`` (zero rows for the bounded
+    variables), ``y_F = Q·R⁻ᵀ·(b − B_N·y_N)`` and ``μ = R⁻¹·R⁻ᵀ·(b − B_N·y_N)``. The
+    QR works with ``cond(B_F)``, not with ``cond(B_F·B_Fᵀ) = cond(B_F)²`` as the normal
+    equations do: on the Grand Challenge frames cond(B_F·B_Fᵀ) reaches 3e14 and the
+    normal equations (regularised by 1e-15) stalled at residuals of 1e-7 N.
 
     Returns ``(verified, y, hard_failure, μ)``: ``hard_failure`` is a reason where the
     frame must go to the fallback (ill-conditioned active set, or a finish that does not
     reach rounding level), ``""`` where it may iterate on.
     """
-    # The rows of B have unit norm: the Hessian with every variable free has a unit
-    # diagonal, the scale of the regularisation and of the condition estimate
-    # (λ_min ≤ 1 / max diag(H⁻¹) ≤ m·λ_min).
-    inverse = np.linalg.inv(hessian + FINISH_REGULARISATION * eye)
-    rcond = 1.0 / np.max(np.diagonal(inverse, axis1=1, axis2=2), axis=1)
-    # Start from the Newton iterate y = clip(Bᵀμ), whose residual is already small, and
-    # refine: the corrections accumulate in y (not recomputed as Bᵀμ, which loses the
-    # small free values of the 1e-6-weighted forces to cancellation).
     y = np.clip(_matvec(bt, mu), ly, uy)
-    total = mu.copy()
+    q, r_factor = np.linalg.qr(np.where(free[..., None], bt, 0.0))
+    singular = np.linalg.svd(r_factor, compute_uv=False)
+    # Reciprocal condition of B_F·B_Fᵀ (the scale of the former normal-equation test).
+    rcond = (singular[:, -1] / np.maximum(singular[:, 0], np.finfo(float).tiny)) ** 2
+    conditioned = rcond >= MIN_RECIPROCAL_CONDITION
+    rt = np.swapaxes(r_factor, 1, 2)
+    # Ill-conditioned frames are failed below; their triangle is made regular here only
+    # so that the stacked solves run.
+    rt = np.where(conditioned[:, None, None], rt, np.eye(rt.shape[1]))
+    y = np.where(free, 0.0, y)
+    z = np.zeros_like(bs)
     absb = np.abs(bt)
-    for _ in range(REFINEMENT_STEPS + 1):
+    for step in range(REFINEMENT_STEPS + 1):
         r = bs - _rmatvec(bt, y)
         accurate = np.all(np.abs(r) <= RESIDUAL_TOLERANCE * (np.abs(bs) + _rmatvec(absb, np.abs(y))), axis=1)
-        if accurate.all():
+        # One refinement step beyond the first accurate one (the residual's rounding
+        # level is reached in 1–3 steps; the QR's first solve is not refined yet).
+        if accurate.all() and step >= 2:
             break
-        step = _matvec(inverse, r)
-        total += step
-        y = y + np.where(free, _matvec(bt, step), 0.0)
+        dz = np.linalg.solve(rt, r[..., None])[..., 0]
+        z += dz
+        y = y + np.where(free, _matvec(q, dz), 0.0)
+    total = np.linalg.solve(np.swapaxes(rt, 1, 2), z[..., None])[..., 0]
     size = np.max(np.abs(y), axis=1, keepdims=True)
     feasible = np.all(~free | ((y >= ly - KKT_TOLERANCE * size) & (y <= uy + KKT_TOLERANCE * size)), axis=1)
     # Multipliers of the bounded variables: c = Bᵀμ beyond the bound that holds them.
@@ -429,10 +439,7 @@ def _finish(
     signs = np.all(~(bounded & (y <= ly)) | (c <= ly + KKT_TOLERANCE * csize), axis=1) & np.all(
         ~(bounded & (y >= uy)) | (c >= uy - KKT_TOLERANCE * csize), axis=1
     )
-    conditioned = rcond >= MIN_RECIPROCAL_CONDITION
     verified = feasible & signs & accurate & conditioned
     why = np.where(conditioned, "", "batched: ill-conditioned active set").astype(object)
     why[conditioned & feasible & signs & ~accurate] = "batched: active-set finish not accurate"
     return verified, np.clip(y, ly, uy), why.astype(str), total
-
-
