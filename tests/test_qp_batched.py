@@ -42,17 +42,55 @@ def _quadprog(problem: StaticProblem, frame: int) -> np.ndarray:
     return quadprog.solve_qp(np.diag(problem.weights), np.zeros(n), c, rhs, problem.a_eq.shape[1])[0]
 
 
+def _exact_kkt(problem: StaticProblem, frame: int, x: np.ndarray) -> tuple[np.ndarray, bool, float]:
+    """The QP on ``x``'s active set (values above ``lower + 1e-9 N`` free, the others at
+    their bound) solved in 60-digit arithmetic: ``x_F = W_F⁻¹·A_Fᵀ·μ``,
+    ``(A_F·W_F⁻¹·A_Fᵀ)·μ = b − A_N·l_N``. Returns the exact solution (rounded), whether
+    KKT holds exactly (every free value ≥ its bound, every bound multiplier
+    ``ν = W·x − Aᵀ·μ`` ≥ 0), and the condition number of ``A_F·W_F⁻¹·A_Fᵀ`` with its
+    diagonal scaled to 1 (``cond(B_F)²``)."""
+    import mpmath
+
+    mpmath.mp.dps = 60
+    a, b, w, lower = problem.a_eq[frame], problem.b_eq[frame], problem.weights, problem.lower
+    free = ~(x <= lower + RESIDUAL_N)
+    m = mpmath.matrix(a.tolist())
+    rhs = mpmath.matrix(b.tolist())
+    for i in np.flatnonzero(~free):
+        for r in range(a.shape[0]):
+            rhs[r] -= m[r, int(i)] * mpmath.mpf(lower[i])
+    columns = [int(i) for i in np.flatnonzero(free)]
+    inv_w = {i: 1 / mpmath.mpf(w[i]) for i in columns}
+    h = mpmath.matrix(a.shape[0], a.shape[0])
+    for r in range(a.shape[0]):
+        for s in range(r, a.shape[0]):
+            h[r, s] = h[s, r] = mpmath.fsum(m[r, i] * m[s, i] * inv_w[i] for i in columns)
+    mu = mpmath.lu_solve(h, rhs)
+    at_mu = [mpmath.fsum(m[r, i] * mu[r] for r in range(a.shape[0])) for i in range(a.shape[1])]
+    exact = [at_mu[i] / mpmath.mpf(w[i]) if free[i] else mpmath.mpf(lower[i]) for i in range(a.shape[1])]
+    holds = all(exact[i] >= lower[i] for i in columns) and all(
+        mpmath.mpf(w[i]) * exact[i] - at_mu[i] >= 0 for i in np.flatnonzero(~free)
+    )
+    hf = np.array(h.tolist(), dtype=float)
+    scale = 1.0 / np.sqrt(np.diag(hf))
+    return np.array([float(v) for v in exact]), holds, float(np.linalg.cond(hf * scale[:, None] * scale))
+
+
 def assert_same_as_daqp(problem: StaticProblem, *, require_no_fallback: bool = True) -> StaticResult:
     """The batched solution equals DAQP's on every frame (issue #15's acceptance).
 
-    Where the two differ by more than 1e-6 N, the frame is checked against quadprog, an
-    independent solver, and passes if the batched solution agrees with it to 1e-6 N.
-    DAQP is not an exact reference: on the Schreiber trial with TLEM 2.0 (frame 201), its
-    residual is 2.8e-11 N but its active set holds a force at its bound whose multiplier,
-    computed in 60-digit arithmetic on that set, is −7.5e-4 (the wrong sign); the batched
-    solver's active set, the same as quadprog's, satisfies KKT exactly
-    (``docs/qp_solver.md``). Where fallbacks are allowed, frames go to DAQP then quadprog
-    as in the analysis and every accepted solution must meet the 1e-9 N residual.
+    DAQP is not an exact reference. Where the two differ by more than 1e-6 N, the frame
+    is checked against quadprog (an independent solver) and, where that differs too,
+    against the exact solution on the batched solution's active set (:func:`_exact_kkt`,
+    60 digits): that active set must satisfy KKT exactly, and the batched solution must be
+    within 1e-6 N of the exact one or, on frames too ill-conditioned for that in float64,
+    within the forward-error bound ``cond(B_F)·ε·max|x|``. On the Schreiber trial with
+    TLEM 2.0 (frame 201) DAQP's residual is 2.8e-11 N but its active set holds a force at
+    its bound whose exact multiplier is −7.5e-4 (the wrong sign); on the Grand Challenge
+    GC1 trials with TLEM 2.0 (cond(B_F·B_Fᵀ) up to 4e14) quadprog is up to 1.6e-5 N from
+    the exact solution, DAQP up to 1.6e-3 N (``docs/qp_solver.md``). Where fallbacks are
+    allowed, frames go to DAQP then quadprog as in the analysis, and every accepted
+    solution must meet the 1e-9 N residual.
     """
     daqp = solve_problem(problem, OptimisationSettings(solver="daqp", fallback_solver=None))
     fallback = None if require_no_fallback else "quadprog"
@@ -67,7 +105,12 @@ def assert_same_as_daqp(problem: StaticProblem, *, require_no_fallback: bool = T
     assert np.all(x >= problem.lower) and np.all(x <= problem.upper)  # exact, no tolerance
     diff = np.max(np.abs(x - x_ref), axis=1)
     for frame in np.flatnonzero(diff > AGREEMENT_N):
-        assert np.max(np.abs(x[frame] - _quadprog(problem, frame))) <= AGREEMENT_N, frame
+        if np.max(np.abs(x[frame] - _quadprog(problem, frame))) <= AGREEMENT_N:
+            continue
+        exact, kkt_holds, cond = _exact_kkt(problem, frame, x[frame])
+        assert kkt_holds, frame
+        bound = max(AGREEMENT_N, np.sqrt(cond) * np.finfo(float).eps * np.max(np.abs(x[frame])))
+        assert np.max(np.abs(x[frame] - exact)) <= bound, (frame, np.max(np.abs(x[frame] - exact)), bound)
     return batched
 
 

@@ -533,6 +533,10 @@ def solve_problem(
 
     def attempt(chosen: _Solver, a: NDArray[np.float64], b: NDArray[np.float64], start: Any) -> tuple[Any, str, int, float]:
         xk, word, its = chosen.solve(a, b, start)
+        if settings.solver == "batched":
+            # Hand-over: bounds made exact as in the batched solutions (DAQP and quadprog
+            # leave violations of 1e-13 to 1e-10 N); the residual is checked after.
+            xk = np.clip(xk, problem.lower, problem.upper)
         res = float(np.max(np.abs(a @ xk - b))) if np.all(np.isfinite(xk)) else np.inf
         if word == "solved" and res > tolerance:
             word = f"equality residual {res:.2e} N above {tolerance:.0e} N"

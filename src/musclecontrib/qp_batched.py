@@ -55,6 +55,8 @@ KKT_TOLERANCE = 1e-9
 RESIDUAL_TOLERANCE = 1e-13
 #: Reciprocal condition estimate of the active-set system below which a frame is failed.
 MIN_RECIPROCAL_CONDITION = 1e-15
+#: Reason of a frame whose last active-set finish was ill-conditioned.
+ILL_CONDITIONED = "batched: ill-conditioned active set"
 #: Refinement steps of the active-set finish.
 REFINEMENT_STEPS = 6
 
@@ -252,7 +254,12 @@ def solve_batched(
             mu_out[frames] = mu_f
             solved[frames[done]] = True
             reason[frames[done]] = "solved"
-            hard = why != ""
+            # An ill-conditioned active set may be a passing one (warm starts cross
+            # such sets on the Grand Challenge frames): the frame iterates on, and the
+            # reason stays if it does not finish.
+            ill = why == ILL_CONDITIONED
+            reason[frames[ill]] = f"{ILL_CONDITIONED} (not converged in {max_iterations} iterations)"
+            hard = (why != "") & ~ill
             reason[frames[hard]] = why[hard]
             leave[rows[done | hard]] = True
         if leave.any():
@@ -408,8 +415,12 @@ def _finish(
     """
     y = np.clip(_matvec(bt, mu), ly, uy)
     q, r_factor = np.linalg.qr(np.where(free[..., None], bt, 0.0))
-    singular = np.linalg.svd(r_factor, compute_uv=False)
-    # Reciprocal condition of B_F·B_Fᵀ (the scale of the former normal-equation test).
+    # Reciprocal condition of B_F·B_Fᵀ with the rows of B_F scaled to unit norm on the
+    # free variables (the QR's accuracy does not depend on that scaling; the rows' norm
+    # over all variables, 1, would count a row with few free variables as ill-conditioned).
+    row_norm = np.linalg.norm(r_factor, axis=1)
+    scaled = r_factor / np.where(row_norm > 0, row_norm, 1.0)[:, None, :]
+    singular = np.linalg.svd(scaled, compute_uv=False)
     rcond = (singular[:, -1] / np.maximum(singular[:, 0], np.finfo(float).tiny)) ** 2
     conditioned = rcond >= MIN_RECIPROCAL_CONDITION
     rt = np.swapaxes(r_factor, 1, 2)
@@ -440,6 +451,6 @@ def _finish(
         ~(bounded & (y >= uy)) | (c >= uy - KKT_TOLERANCE * csize), axis=1
     )
     verified = feasible & signs & accurate & conditioned
-    why = np.where(conditioned, "", "batched: ill-conditioned active set").astype(object)
+    why = np.where(conditioned, "", ILL_CONDITIONED).astype(object)
     why[conditioned & feasible & signs & ~accurate] = "batched: active-set finish not accurate"
     return verified, np.clip(y, ly, uy), why.astype(str), total
