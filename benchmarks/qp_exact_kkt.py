@@ -23,7 +23,7 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
-from test_qp_batched import _exact_kkt, _quadprog, _real_problem, _residual, _x  # noqa: E402
+from test_qp_batched import _exact_kkt, _quadprog, _real_problem, _x  # noqa: E402
 
 from musclecontrib.optimisation import OptimisationSettings, solve_problem  # noqa: E402
 
@@ -51,7 +51,7 @@ def main() -> None:
         rows.append((k, *dist, ok_b, ok_d, ok_q, cond))
         print(
             f"frame {k}: |x−x_exact| batched {dist[0]:.1e} daqp {dist[1]:.1e} quadprog {dist[2]:.1e} N; "
-            f"KKT exact batched {ok_b} daqp {ok_d} quadprog {ok_q}; residual batched {_residual(problem, x[k:k + 1])[0]:.1e} "
+            f"KKT exact batched {ok_b} daqp {ok_d} quadprog {ok_q}; residual batched {batched.equality_residual_n[k]:.1e} "
             f"daqp {daqp.equality_residual_n[k]:.1e} quadprog {res_q:.1e} N; cond {cond:.1e}; {batched.status[k]}"
         )
     print(

@@ -19,19 +19,24 @@ Algorithm (documented with its measurements in ``docs/qp_solver.md``):
    All frames iterate together as stacked NumPy arrays; a frame leaves the stack once
    finished. The generalised Hessian is updated by the columns whose state changed.
 3. **Exact active-set finish.** Once the active set is stable (unchanged by a full
-   Newton step), the equality-constrained QP on that set is solved by the corrected
-   semi-normal equations (the inverse of ``B_F·B_Fᵀ + ρ'I``, then refinement steps that
-   accumulate y, so that the equality residual reaches rounding level despite the
-   cancellation in ``Bᵀμ`` that the 1e-6 weights cause), and KKT is verified: the free
-   variables within their bounds and the multipliers of the bounded ones of the right
-   sign. Bounds are then exact (free values are clipped by at most the verification
-   tolerance).
+   Newton step), the equality-constrained QP on that set is solved as the minimum-norm
+   solution of ``B_F·y_F = b − B_N·y_N`` by a QR factorisation of ``B_Fᵀ`` (so with
+   ``cond(B_F)``, not ``cond(B_F·B_Fᵀ) = cond(B_F)²`` as normal equations would; the
+   Grand Challenge frames reach cond(B_F·B_Fᵀ) = 4e14), refined until the equality
+   residual is at rounding level (the corrections accumulate in y: ``Bᵀμ`` recomputed
+   would lose the small free values of the 1e-6-weighted forces to cancellation), and
+   KKT is verified: the free variables within their bounds and the multipliers of the
+   bounded ones of the right sign. Bounds are then exact (free values are clipped by at
+   most the verification tolerance). An ill-conditioned active set (reciprocal
+   condition of the row-equilibrated ``B_F·B_Fᵀ`` below 1e-15) is not finished: the
+   frame iterates on, and keeps that reason if it never finishes.
 4. **Warm start along the trial** (:func:`solve_sequence`): every 4th frame cold (from
    the multipliers of the problem without bounds), the others from the active set of a
    solved neighbour.
-5. **Failure.** A frame that does not verify within ``max_iterations``, whose dual is
-   unbounded along an ascent direction (primal infeasible) or whose active-set system is
-   ill-conditioned is returned unconverged with the reason: the caller hands it to DAQP.
+5. **Failure.** A frame that does not verify within ``max_iterations`` (its reason says
+   if its last active set was ill-conditioned), whose dual is unbounded along an ascent
+   direction (primal infeasible) or whose finish does not reach rounding level is
+   returned unconverged with the reason: the caller hands it to DAQP.
 """
 
 from __future__ import annotations
@@ -43,8 +48,6 @@ from numpy.typing import NDArray
 
 #: Regularisation of the generalised Hessian (its diagonal is ≤ 1 after scaling).
 HESSIAN_REGULARISATION = 1e-13
-#: Relative regularisation of the active-set system of the finish (refinement removes it).
-FINISH_REGULARISATION = 1e-15
 #: Armijo's sufficient-increase constant for the full Newton step.
 ARMIJO = 1e-4
 #: A full step gaining more than (1 − this)·φ'(0) sees no curvature: searched instead.
@@ -53,7 +56,7 @@ LINEAR_GAIN = 1e-3
 KKT_TOLERANCE = 1e-9
 #: Relative equality residual (against the size of the terms of A·x and b) accepted.
 RESIDUAL_TOLERANCE = 1e-13
-#: Reciprocal condition estimate of the active-set system below which a frame is failed.
+#: Reciprocal condition of the row-equilibrated B_F·B_Fᵀ below which the finish is refused.
 MIN_RECIPROCAL_CONDITION = 1e-15
 #: Reason of a frame whose last active-set finish was ill-conditioned.
 ILL_CONDITIONED = "batched: ill-conditioned active set"
