@@ -52,7 +52,8 @@ HESSIAN_REGULARISATION = 1e-13
 ARMIJO = 1e-4
 #: A full step gaining more than (1 − this)·φ'(0) sees no curvature: searched instead.
 LINEAR_GAIN = 1e-3
-#: Relative tolerance of the KKT verification (bounds and multiplier signs).
+#: Relative tolerance of the KKT verification (bounds: of max|y|; multiplier signs: of
+#: the terms of each Bᵀμ).
 KKT_TOLERANCE = 1e-9
 #: Relative equality residual (against the size of the terms of A·x and b) accepted.
 RESIDUAL_TOLERANCE = 1e-13
@@ -447,8 +448,12 @@ def _finish(
     size = np.max(np.abs(y), axis=1, keepdims=True)
     feasible = np.all(~free | ((y >= ly - KKT_TOLERANCE * size) & (y <= uy + KKT_TOLERANCE * size)), axis=1)
     # Multipliers of the bounded variables: c = Bᵀμ beyond the bound that holds them.
+    # Tolerance of each sign: relative to the size of the terms that make up its cᵢ
+    # (Σ_r |B_ri|·|μ_r|, the scale of cᵢ's rounding), not to max|c|: held muscles reach
+    # c ≈ 6.5e6 while a multiplier of the wrong sign may be 3.5e-3 (Schreiber/TLEM 2.0
+    # frame 212, confirmed wrong by the exact KKT check, docs/qp_solver.md).
     c = _matvec(bt, total)
-    csize = np.max(np.abs(c), axis=1, keepdims=True)
+    csize = _matvec(absb, np.abs(total))
     bounded = ~free
     signs = np.all(~(bounded & (y <= ly)) | (c <= ly + KKT_TOLERANCE * csize), axis=1) & np.all(
         ~(bounded & (y >= uy)) | (c >= uy - KKT_TOLERANCE * csize), axis=1
