@@ -23,9 +23,9 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
-from test_qp_batched import _exact_kkt, _quadprog, _real_problem, _x  # noqa: E402
+from test_qp_batched import _exact_kkt, _quadprog, _real_problem, _x
 
-from musclecontrib.optimisation import OptimisationSettings, solve_problem  # noqa: E402
+from musclecontrib.optimisation import OptimisationSettings, solve_problem
 
 
 def main() -> None:
