@@ -6,7 +6,8 @@ import numpy as np
 import pytest
 
 from musclecontrib.errors import ModelError
-from musclecontrib.kinematics import project_to_constraints, reference_q
+from musclecontrib.kinematics import project_to_constraints
+from musclecontrib.model.poses import reference_q
 from musclecontrib.model.joints import (
     FORCES_OF_INTEREST,
     JointParameters,
@@ -55,7 +56,7 @@ def flexed(model: LowerLimbModel, pelvis_q: np.ndarray, knee_deg: float, ankle_d
     shank = q_from_frame(thigh[:, 6:9], shank_rot[None], model.segments["shank"])
     foot = q_from_frame(shank[:, 6:9], foot_rot[None], model.segments["foot"])
     q[:, segment_slice("shank")], q[:, segment_slice("foot")] = shank, foot
-    from musclecontrib.kinematics import initial_patella_q
+    from musclecontrib.model.poses import initial_patella_q
 
     q[:, segment_slice("patella")] = initial_patella_q(model, thigh, shank)
     q, ok = project_to_constraints(model, q, pelvis_q)

@@ -43,7 +43,8 @@ from numpy.typing import ArrayLike, NDArray
 from musclecontrib.errors import ConvergenceError, MissingMarkerError, ModelError
 from musclecontrib.kinematic_derivatives import derivatives, solve_batch as _solve_batch
 from musclecontrib.model.joints import N_P, N_Q, LowerLimbModel
-from musclecontrib.model.segments import RD, RP, q_from_frame, scs_axes, segment_slice
+from musclecontrib.model.poses import initial_patella_q, reference_q
+from musclecontrib.model.segments import segment_slice
 
 
 #: Relative threshold on the reduced Hessian's smallest eigenvalue (see KinematicsResult).
@@ -142,107 +143,6 @@ def _marker_array(model: LowerLimbModel, markers_m: Mapping[str, ArrayLike] | Ar
     return arr
 
 
-def _orthonormalise(rot: NDArray[np.float64]) -> NDArray[np.float64]:
-    """Nearest rotation matrices (polar decomposition), ``(n, 3, 3)``; NaN where the input
-    is not finite (a frame whose marker-built segment is missing)."""
-    out = np.full(rot.shape, np.nan)
-    ok = np.all(np.isfinite(rot), axis=(1, 2))
-    if ok.any():
-        u, _, vt = np.linalg.svd(rot[ok])
-        d = np.sign(np.linalg.det(u @ vt))
-        u[:, :, 2] *= d[:, None]
-        out[ok] = u @ vt
-    return out
-
-
-# --------------------------------------------------------------- initial guesses
-def _rotation_about(axis: NDArray[np.float64], angle: NDArray[np.float64]) -> NDArray[np.float64]:
-    """Rodrigues rotations, ``axis (n, 3)`` unit, ``angle (n,)`` → ``(n, 3, 3)``."""
-    k = np.zeros((len(axis), 3, 3))
-    k[:, 0, 1], k[:, 0, 2], k[:, 1, 2] = -axis[:, 2], axis[:, 1], -axis[:, 0]
-    k = k - np.swapaxes(k, 1, 2)
-    s, c = np.sin(angle)[:, None, None], np.cos(angle)[:, None, None]
-    return np.eye(3) + s * k + (1.0 - c) * (k @ k)
-
-
-def _align(a: NDArray[np.float64], b: NDArray[np.float64]) -> NDArray[np.float64]:
-    """The smallest rotation taking unit ``a`` onto unit ``b`` (3×3)."""
-    axis = np.cross(a, b)
-    s, c = np.linalg.norm(axis), float(np.dot(a, b))
-    if s < 1e-12:
-        return np.eye(3)
-    return _rotation_about((axis / s)[None], np.array([np.arctan2(s, c)]))[0]
-
-
-def _patella_roots(model: LowerLimbModel, thigh_q: NDArray[np.float64],
-                   shank_q: NDArray[np.float64]) -> tuple[NDArray[np.float64], ...]:
-    """Both placements of the patella about the femoral hinge axis that satisfy the
-    tendon length; returns (rotations R1, lab axis, hinge point, both angles, side signs)."""
-    p = model.parameters
-    g_t, g_s, g_p = (model.segments[s] for s in ("thigh", "shank", "patella"))
-    r_t = _orthonormalise(scs_axes(thigh_q, g_t))
-    r_s = _orthonormalise(scs_axes(shank_q, g_s))
-    axis = r_t @ p.femur_axis  # (n, 3)
-    hinge = thigh_q[:, RD] + r_t @ np.asarray(p.femur_hinge)
-    tendon = shank_q[:, RP] + r_s @ (model.alignment["knee"].T @ np.asarray(p.tibia_tendon))
-    r1 = r_t @ _align(p.patella_axis, p.femur_axis)  # patella SCS → lab at angle 0
-    c = -np.asarray(p.patella_hinge) - np.array([0.0, g_p.length_m, 0.0])  # rD_pat − hinge, SCS
-    e = r1 @ c
-    e_par = np.sum(e * axis, axis=1, keepdims=True) * axis
-    e_perp = e - e_par
-    h = hinge - tendon
-    a_cos = 2.0 * np.sum(h * e_perp, axis=1)
-    b_sin = 2.0 * np.sum(h * np.cross(axis, e_perp), axis=1)
-    const = (np.sum((h + e_par) ** 2, axis=1) + np.sum(e_perp**2, axis=1)
-             - p.patellar_tendon_length_m**2)
-    amp = np.hypot(a_cos, b_sin)
-    phase = np.arctan2(b_sin, a_cos)
-    spread = np.arccos(np.clip(-const / np.where(amp > 0, amp, 1.0), -1.0, 1.0))
-    angles = np.stack([phase + spread, phase - spread], axis=1)  # (n, 2)
-    angles = (angles + np.pi) % (2 * np.pi) - np.pi
-    sides = np.empty_like(angles)
-    for j in range(2):
-        rot = _rotation_about(axis, angles[:, j]) @ r1
-        rd = hinge + rot @ c
-        sides[:, j] = np.sign(np.sum(np.cross(rd - hinge, tendon - hinge) * axis, axis=1))
-    return r1, axis, hinge, angles, sides
-
-
-def initial_patella_q(model: LowerLimbModel, thigh_q: ArrayLike, shank_q: ArrayLike) -> NDArray[np.float64]:
-    """Place the patella from the femur and tibia: hinge point and axis coincident, patellar
-    tendon at its length.
-
-    The patella turns about the femoral hinge axis; of the two angles that give the
-    tendon length, the one on the same side of the hinge–tendon line as at the reference
-    pose (femur and tibia SCS aligned; there the smaller rotation) is kept. When the
-    tendon length cannot be reached, the closest angle is used (MKO corrects it).
-
-    Parameters
-    ----------
-    model
-        The lower-limb model.
-    thigh_q, shank_q
-        ``(n_frames, 12)`` natural coordinates (e.g. marker-built).
-
-    Returns
-    -------
-    ndarray
-        ``(n_frames, 12)`` patella natural coordinates (rigid for its geometry).
-    """
-    thigh = np.atleast_2d(np.asarray(thigh_q, dtype=float))
-    shank = np.atleast_2d(np.asarray(shank_q, dtype=float))
-    ref = reference_q(model, np.zeros(3), np.eye(3), _with_patella=False)
-    _, _, _, ref_angles, ref_sides = _patella_roots(model, ref[:, segment_slice("thigh")],
-                                                    ref[:, segment_slice("shank")])
-    side = ref_sides[0, int(np.argmin(np.abs(ref_angles[0])))]
-    r1, axis, hinge, angles, sides = _patella_roots(model, thigh, shank)
-    pick = np.where(sides[:, 0] == side, 0, 1)
-    angle = angles[np.arange(len(angles)), pick]
-    rot = _rotation_about(axis, angle) @ r1
-    rp = hinge - rot @ np.asarray(model.parameters.patella_hinge)
-    return q_from_frame(rp, rot, model.segments["patella"])
-
-
 def initial_q(model: LowerLimbModel, foot_q: ArrayLike, shank_q: ArrayLike,
               thigh_q: ArrayLike) -> NDArray[np.float64]:
     """The 48-vector start of MKO from marker-built segments, patella placed by
@@ -252,48 +152,6 @@ def initial_q(model: LowerLimbModel, foot_q: ArrayLike, shank_q: ArrayLike,
     return np.concatenate([foot, shank, patella, thigh], axis=1)
 
 
-def reference_q(model: LowerLimbModel, hip_centre: ArrayLike, thigh_axes: ArrayLike,
-                *, _with_patella: bool = True) -> NDArray[np.float64]:
-    """The reference pose: femur, tibia and foot SCS aligned (up to the model's
-    alignment rotations: ``R_shank = R_thigh·A_knee``, ``R_foot = R_shank·A_ankle``),
-    ``rD_thigh = rP_shank``, ``rD_shank = rP_foot``, patella by :func:`initial_patella_q`.
-
-    It satisfies every constraint exactly when ``hip_centre`` is the model's hip centre
-    (the joint constants are defined at this pose; the universal ankle needs its angle
-    to be π/2).
-
-    Parameters
-    ----------
-    model
-        The lower-limb model.
-    hip_centre
-        ``(n_frames, 3)`` or ``(3,)`` lab position of ``rP_thigh``, m.
-    thigh_axes
-        ``(n_frames, 3, 3)`` or ``(3, 3)`` SCS → lab rotation, shared by the three segments.
-
-    Returns
-    -------
-    ndarray
-        ``(n_frames, 48)``.
-    """
-    hip = np.atleast_2d(np.asarray(hip_centre, dtype=float))
-    rot = np.asarray(thigh_axes, dtype=float)
-    rot = np.broadcast_to(rot[None] if rot.ndim == 2 else rot, (len(hip), 3, 3))
-    rot_shank = rot @ model.alignment["knee"]
-    rot_foot = rot_shank @ model.alignment["ankle"]
-    thigh = q_from_frame(hip, rot, model.segments["thigh"])
-    shank = q_from_frame(thigh[:, RD], rot_shank, model.segments["shank"])
-    foot = q_from_frame(shank[:, RD], rot_foot, model.segments["foot"])
-    if _with_patella:
-        patella = initial_patella_q(model, thigh, shank)
-    else:
-        # Only the thigh and shank of this pose are used (by initial_patella_q itself):
-        # the patella is put at the knee, unassembled.
-        patella = q_from_frame(thigh[:, RD], rot, model.segments["patella"])
-    return np.concatenate([foot, shank, patella, thigh], axis=1)
-
-
-# ------------------------------------------------------------------------ solvers
 def project_to_constraints(
     model: LowerLimbModel, q: ArrayLike, pelvis_q: ArrayLike, *, tol: float = 1e-12,
     max_iter: int = 50, rows: ArrayLike | None = None,

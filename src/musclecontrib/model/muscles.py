@@ -91,7 +91,7 @@ import scipy.sparse as sp
 from numpy.typing import ArrayLike, NDArray
 
 from musclecontrib.errors import ModelError
-from musclecontrib.kinematics import reference_q
+from musclecontrib.model.poses import reference_q
 from musclecontrib.model.geometry import CoordinateFunction, LineOfAction, MuscleGeometry, PathPoint
 from musclecontrib.model.joints import N_P, N_Q, LowerLimbModel
 from musclecontrib.model.registration import GeometryRegistration, register_geometry
@@ -293,7 +293,7 @@ def neutral_pose(model: LowerLimbModel, *, tol: float = 1e-12, max_iter: int = 3
 
     The pelvis SCS is the lab frame (``rP_pelvis`` at the origin); the thigh SCS is
     parallel to it with ``rP_thigh`` at the hip centre, and the shank and foot follow
-    at the reference pose of their joints (:func:`musclecontrib.kinematics.reference_q`:
+    at the reference pose of their joints (:func:`musclecontrib.model.poses.reference_q`:
     SCS aligned up to the model's joint alignments, ``rP_shank = rD_thigh``,
     ``rP_foot = rD_shank``), where the joint constants of METHOD.md §3 are defined; the
     patella is placed on its mechanism (hinge point and axis, patellar tendon). Any
