@@ -57,3 +57,32 @@ def tlem2_dir() -> Path:
 def delp_osim() -> Path:
     """OpenSim gait2392 model with the Delp 1990 geometry."""
     return _require("delp1990/gait2392_thelen2003muscle.osim")
+
+
+# ------------------------------------------ analysed trials (static optimisation done)
+# Module-scoped: each test module that asks for one analyses the trial once.
+@pytest.fixture(scope="module")
+def gait2_dyn(moissenet_gait: Path):
+    """gait2.mat through the kinematics and the static optimisation (default settings)."""
+    from musclecontrib.io import read_trial
+    from musclecontrib.pipeline import run_kinematics, run_static_optimisation
+
+    return run_static_optimisation(run_kinematics(read_trial(moissenet_gait)))
+
+
+@pytest.fixture(scope="module")
+def schreiber_dyn(schreiber_walk: Path, schreiber_static: Path):
+    """The Schreiber trial with its static trial, analysed (default settings)."""
+    from musclecontrib.io import read_trial
+    from musclecontrib.pipeline import run_kinematics, run_static_optimisation
+
+    return run_static_optimisation(run_kinematics(read_trial(schreiber_walk), static=read_trial(schreiber_static)))
+
+
+@pytest.fixture(scope="module")
+def synthetic_dyn():
+    """The package's synthetic walking trial, analysed (default settings)."""
+    from musclecontrib.pipeline import run_kinematics, run_static_optimisation
+    from musclecontrib.synthetic import make_walking_trial
+
+    return run_static_optimisation(run_kinematics(make_walking_trial()))

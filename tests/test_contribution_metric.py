@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -18,24 +17,6 @@ from musclecontrib.contributions import (
     metric_lengths,
 )
 from musclecontrib.contributions.metric import CONSISTENT_METRICS
-from musclecontrib.io import read_trial
-from musclecontrib.pipeline import run_kinematics, run_static_optimisation
-from musclecontrib.synthetic import make_walking_trial
-
-
-@pytest.fixture(scope="module")
-def gait2_dyn(moissenet_gait: Path):
-    return run_static_optimisation(run_kinematics(read_trial(moissenet_gait)))
-
-
-@pytest.fixture(scope="module")
-def schreiber_dyn(schreiber_walk: Path, schreiber_static: Path):
-    return run_static_optimisation(run_kinematics(read_trial(schreiber_walk), static=read_trial(schreiber_static)))
-
-
-@pytest.fixture(scope="module")
-def synthetic_dyn():
-    return run_static_optimisation(run_kinematics(make_walking_trial()))
 
 
 def _largest_change_bw(dyn, mm, settings: ContributionSettings) -> float:  # type: ignore[no-untyped-def]

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import json
 from dataclasses import replace
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -28,28 +27,12 @@ from musclecontrib.contributions import (
 )
 from musclecontrib.dynamics import null_space, split_constraints
 from musclecontrib.errors import MuscleContribError
-from musclecontrib.io import read_trial
 from musclecontrib.pipeline import AnalysisSettings, KinematicsSettings, run_kinematics, run_static_optimisation
 from musclecontrib.signals import Cycle
 from musclecontrib.synthetic import make_walking_trial
 
 
 # ------------------------------------------------------------------------ fixtures
-@pytest.fixture(scope="module")
-def gait2_dyn(moissenet_gait: Path):
-    return run_static_optimisation(run_kinematics(read_trial(moissenet_gait)))
-
-
-@pytest.fixture(scope="module")
-def schreiber_dyn(schreiber_walk: Path, schreiber_static: Path):
-    return run_static_optimisation(run_kinematics(read_trial(schreiber_walk), static=read_trial(schreiber_static)))
-
-
-@pytest.fixture(scope="module")
-def synthetic_dyn():
-    return run_static_optimisation(run_kinematics(make_walking_trial()))
-
-
 #: The N·m metric (the paper as written), for the tests that pin its numbers.
 NEWTON_METRE = ContributionSettings(metric="newton_metre")
 

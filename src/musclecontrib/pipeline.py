@@ -500,7 +500,7 @@ def analyse_with_dataset(
 ) -> tuple[dict[str, Any], Any]:
     """:func:`analyse`, also returning the :class:`xarray.Dataset` written to
     ``results.nc`` (a batch worker sends its mean cycles back from it)."""
-    from musclecontrib.contributions import compute_contributions
+    from musclecontrib.contributions import compute_contributions, muscle_contributions
     from musclecontrib.results import (
         contribution_curves,
         contribution_summary,
@@ -527,19 +527,18 @@ def analyse_with_dataset(
         contrib = compute_contributions(dyn, settings.contributions)
     report("writing results")
     with clock.stage("results"):
-        curves = contribution_curves(dyn, contrib)  # ranked in the summary, stored in results.nc
-        ds = with_contributions(static_dataset(dyn, settings, synthetic=synthetic), dyn, contrib, curves)
-        data = summary(dyn, ds, settings, synthetic=synthetic) | contribution_summary(dyn, contrib, curves)
+        pooled = muscle_contributions(contrib, dyn)  # once: the summary, results.nc and the figures use muscles
+        curves = contribution_curves(dyn, pooled)  # ranked in the summary, stored in results.nc
+        ds = with_contributions(static_dataset(dyn, settings, synthetic=synthetic), dyn, pooled, curves)
+        data = summary(dyn, ds, settings, synthetic=synthetic) | contribution_summary(dyn, pooled, curves)
     out.mkdir(parents=True, exist_ok=True)
     with clock.stage("write"):
         write_dataset(ds, out / "results.nc")
     if figures:
-        from musclecontrib.contributions import muscle_contributions
         from musclecontrib.report.figures import plot_comparison_panels, plot_paper_figures, save_figure
 
         report("figures")
         with clock.stage("figures"):
-            pooled = muscle_contributions(contrib, dyn)
             save_figure(plot_comparison_panels(pooled, dyn), out / "figures" / "comparison.png", dpi=120)
             for group, fig in plot_paper_figures(pooled, dyn).items():
                 save_figure(fig, out / "figures" / f"{group}.png", dpi=120)

@@ -381,10 +381,9 @@ def contribution_curves(out: DynamicsOutput, contrib: Any) -> dict[str, Any]:
     (:func:`musclecontrib.force_curves.available_forces`), per muscle: what
     :func:`contribution_summary` ranks and :func:`contribution_dataset` stores (compute
     it once and pass it to both)."""
-    from musclecontrib.contributions import muscle_contributions
-    from musclecontrib.force_curves import available_forces, force_curves
+    from musclecontrib.force_curves import available_forces, force_curves, muscle_level
 
-    pooled = muscle_contributions(contrib, out)
+    pooled = muscle_level(contrib, out)
     return {name: force_curves(pooled, out, name) for name in available_forces(pooled)}
 
 
@@ -397,7 +396,7 @@ def contribution_summary(out: DynamicsOutput, contrib: Any, curves: dict[str, An
     """``closure`` and ``top_contributors`` of ``summary.json`` (METHOD.md §§7–8).
 
     ``contrib`` is :func:`musclecontrib.contributions.compute_contributions`'s output
-    (lines). Lines are pooled into muscles; each force's mean cycle (over the analysed
+    (lines, pooled here into muscles) or its muscle pooling. Lines are pooled into muscles; each force's mean cycle (over the analysed
     cycles) of every muscle and of gravity is ranked by
     :func:`~musclecontrib.contributions.top_contributors` against the maximum of the
     sum of its contributions over the mean cycle, by
@@ -409,11 +408,12 @@ def contribution_summary(out: DynamicsOutput, contrib: Any, curves: dict[str, An
     units as in :mod:`musclecontrib.force_curves`. ``curves``:
     :func:`contribution_curves`'s output, computed here when not given.
     """
-    from musclecontrib.contributions import cancellation_ratios, closure_errors, muscle_contributions
+    from musclecontrib.contributions import cancellation_ratios, closure_errors
+    from musclecontrib.force_curves import muscle_level
 
     closure = closure_errors(contrib, out)
-    pooled = muscle_contributions(contrib, out)
-    curves = curves if curves is not None else contribution_curves(out, contrib)
+    pooled = muscle_level(contrib, out)
+    curves = curves if curves is not None else contribution_curves(out, pooled)
     top = {name: _ranked(fc.top) for name, fc in curves.items()}
     return {
         "closure": {
@@ -436,7 +436,7 @@ def contribution_dataset(out: DynamicsOutput, contrib: Any, curves: dict[str, An
     """The per-muscle contributions as variables for ``results.nc`` (METHOD.md §§7–8).
 
     ``contrib`` is :func:`musclecontrib.contributions.compute_contributions`'s output
-    (lines; pooled here into muscles). Contributors are the muscles, then ``gravity``,
+    (lines; pooled here into muscles) or its muscle pooling. Contributors are the muscles, then ``gravity``,
     then ``motion``.
 
     Per frame (SI units, lab frame): ``contribution_ground_wrench`` (frame,
@@ -455,9 +455,9 @@ def contribution_dataset(out: DynamicsOutput, contrib: Any, curves: dict[str, An
     the support part (``support_mean_bw``, ``support_moment_mean``). ``curves``:
     :func:`contribution_curves`'s output, computed here when not given.
     """
-    from musclecontrib.contributions import muscle_contributions
+    from musclecontrib.force_curves import muscle_level
 
-    pooled = muscle_contributions(contrib, out)
+    pooled = muscle_level(contrib, out)
     per_frame = pooled.to_dataset().drop_vars(["stance", "force_row", "inertial_wrench", "equation_residual"])
     per_frame = per_frame.drop_dims("inertial_component").rename({
         "ground_wrench": "contribution_ground_wrench",
@@ -467,7 +467,7 @@ def contribution_dataset(out: DynamicsOutput, contrib: Any, curves: dict[str, An
         "support_forces": "support_force",
     })
     per_frame.attrs = {}
-    all_curves = list((curves if curves is not None else contribution_curves(out, contrib)).values())
+    all_curves = list((curves if curves is not None else contribution_curves(out, pooled)).values())
     forces = [fc for fc in all_curves if fc.unit == "BW"]
     moments = [fc for fc in all_curves if fc.unit != "BW"]
     moment_unit = moments[0].unit if moments else "BW·LL"
@@ -517,9 +517,9 @@ def with_contributions(
 ) -> xr.Dataset:
     """``ds`` (:func:`static_dataset`) with :func:`contribution_dataset`'s variables
     added: the ``results.nc`` of ``musclecontrib analyse``."""
-    merged = ds.merge(contribution_dataset(out, contrib, curves), join="exact", combine_attrs="override")
-    merged.attrs["contribution_settings"] = json.dumps(contrib.settings.to_dict(), sort_keys=True)
-    merged.attrs["contribution_metric"] = contrib.settings.metric
+    contributions = contribution_dataset(out, contrib, curves)
+    merged = ds.merge(contributions, join="exact", combine_attrs="override")  # ds's attributes …
+    merged.attrs.update(contributions.attrs)  # … and the contributions' (settings, metric)
     return merged
 
 
