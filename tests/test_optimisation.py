@@ -98,3 +98,19 @@ def test_build_problem_assembles_the_reduced_equations() -> None:
     assert problem.lower[-1] == 0.0 and problem.lower[0] == 0.0
     with pytest.raises(Exception, match="no weight"):
         build_problem(lever, k1, z, g, qddot, p, r, ("knee.acl", "unknown.force"))
+
+
+def test_batched_hand_over_keeps_a_solution_that_meets_the_failure_criterion() -> None:
+    """With "batched", a frame handed over is held to ``handover_tolerance_n``; when no
+    solver of the chain reaches it, the smallest-residual solution still stands if it
+    meets ``equality_tolerance_n`` (it did not: a quadprog residual of 1.04e-9 N failed a
+    frame of the Schreiber reconstruction run against the 1e-9 N hand-over tolerance)."""
+    problem = _problem()
+    settings = OptimisationSettings(solver="batched", batched_iterations=0, handover_tolerance_n=1e-30)
+    result = solve_problem(problem, settings)
+    assert result.failed_frames.size == 0, result.status
+    assert all(s.startswith("solved by") and "above 1e-30 N" in s for s in result.status), result.status
+    assert result.equality_residual_n.max() < settings.equality_tolerance_n
+    strict = solve_problem(problem, OptimisationSettings(solver="batched", batched_iterations=0,
+                                                         handover_tolerance_n=1e-30, equality_tolerance_n=1e-30))
+    assert strict.failed_frames.size == problem.n_frames

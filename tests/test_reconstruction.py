@@ -82,7 +82,8 @@ def test_iliac_spine_and_trochanter_from_the_static_trial(schreiber_walk: Path, 
     Measured (docs/protocols.md): R_IAS 9.5 mm from the real marker (mean over frames,
     max 23.6), R_FTC 20.1 mm (max 39.1): the skin markers move against each other more
     than the 5 mm the issue hoped for, the trochanter most (fit residuals 1.5 and 3.3 mm
-    mean). Peaks: tibiofemoral total +1.3 %, hip contact +19 %; 20 QP frames fail. The
+    mean). Peaks: tibiofemoral total +1.3 %, hip contact +1.0 %; 20 QP frames of late
+    swing fail at the ankle ligaments' sign bounds (tests/test_qp_infeasibility.py). The
     bounds below are those measurements with a margin, not the issue's targets."""
     removed = ("R_IAS", "R_FTC", "L_FTC")
     kin_full, dyn_full = schreiber_full

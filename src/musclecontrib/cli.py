@@ -364,6 +364,10 @@ def _format_analysis(data: dict[str, Any]) -> str:
         f"qp         {qp['frames']} frames with {qp['solver']}, failed {len(qp['failed'])}, "
         f"max equality residual {qp['max_equality_residual']:.1e} N, median {qp['median_solve_ms']:.2f} ms/frame",
     ]
+    lines += [
+        f"qp failed  frames {run['frames'][0]}–{run['frames'][1]} ({run['count']}): {run['why']}"
+        for run in qp.get("infeasibility") or []
+    ]
     lines += _landmark_lines(data.get("kinematics", {}).get("landmarks"))
     closure = data.get("closure")
     if closure:

@@ -140,7 +140,9 @@ class OptimisationSettings:
         the batched solver's own and those of the solvers a frame is handed to, N. DAQP
         returns residuals up to 8e-7 N on ill-conditioned frames (cond(B_F·B_Fᵀ) ≈ 2e14,
         ``docs/qp_solver.md``): such a solution is refused with its residual in the status
-        and the frame goes on to ``fallback_solver``, failed if none reaches it.
+        and the frame goes on to ``fallback_solver``. If no solver reaches it, the
+        solution of smallest residual stands when it meets ``equality_tolerance_n``
+        (status ``"solved by <solver> (...)"``); otherwise the frame fails.
     batched_levels
         The batched solver solves every ``2**batched_levels``-th frame cold, then the
         frames between them warm-started from a solved neighbour's active set
@@ -551,12 +553,20 @@ def solve_problem(
             # Each solver of the chain in turn until one solves the frame; the
             # reasons of the earlier ones are kept in the status.
             failures = [] if first == settings.solver else [f"{settings.solver}: {status[k].removeprefix('batched: ')}"]
+            best: tuple[float, str, NDArray[np.float64]] | None = None
             for index, name in enumerate(chain):
                 xk, word, its, res = attempt(solvers[name], a, b, start if index == 0 else None)
                 iterations[k] += its
                 if word == "solved":
                     break
                 failures.append(f"{name}: {word}")
+                if word.startswith("equality residual") and (best is None or res < best[0]):
+                    best = (res, name, xk)
+            if word != "solved" and best is not None and best[0] <= settings.equality_tolerance_n:
+                # No solver reached the hand-over tolerance, but one meets the failure
+                # criterion of the settings (equality_tolerance_n): its solution stands.
+                res, name, xk = best
+                word = "solved"
             times[k] += time.perf_counter() - tic
             residual[k] = res
             if word == "solved":

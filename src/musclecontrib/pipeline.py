@@ -35,6 +35,7 @@ from musclecontrib.model.subject import (
 )
 from musclecontrib.model.marker_set import complete_trial
 from musclecontrib.optimisation import build_problem, solve_problem
+from musclecontrib.qp_infeasibility import diagnose as diagnose_infeasibility
 from musclecontrib.protocol import Protocol, SubjectMeasurements, load_protocol, subject_measurements
 from musclecontrib.reconstruction import LandmarkReport
 from musclecontrib.settings import AnalysisSettings
@@ -423,6 +424,8 @@ def run_static_optimisation(
             problem.a_eq[np.isin(frames, bad)] = np.nan  # kinematics failed: report, never solve
     with timer.stage("qp"):
         result = solve_problem(problem, settings.optimisation, progress=progress)
+    failed = result.failed_frames
+    infeasibility = diagnose_infeasibility(problem, failed, model, q, pelvis_q, z) if failed.size else ()
     return DynamicsOutput(
         kinematics=kin,
         paths=paths,
@@ -439,6 +442,7 @@ def run_static_optimisation(
         z=z,
         result=result,
         body_weight_n=subject.body_mass_kg * 9.80665,
+        infeasibility=infeasibility,
     )
 
 

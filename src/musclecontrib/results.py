@@ -20,6 +20,7 @@ import xarray as xr
 from musclecontrib.analysis import cycle_mean_sd, kinematics_summary, pool_lines, signed_extreme, stance_peaks
 from musclecontrib.io.writers import write_atomic, write_json
 from musclecontrib.optimisation import FORCE_LABELS
+from musclecontrib.qp_infeasibility import summary as infeasibility_summary
 from musclecontrib.settings import AnalysisSettings
 from musclecontrib.stage_data import DynamicsOutput
 from musclecontrib.signals import time_normalise
@@ -312,6 +313,7 @@ def summary(out: DynamicsOutput, ds: xr.Dataset, settings: AnalysisSettings, *, 
             "failed": [int(out.frames[i]) for i in failed],
             "fallback": [int(out.frames[i]) for i in result.fallback_frames],
             "failed_status": {str(int(out.frames[i])): str(result.status[i]) for i in failed[:50]},
+            "infeasibility": infeasibility_summary(out.infeasibility, out.frames),
             "max_equality_residual": float(np.nanmax(result.equality_residual_n)) if np.isfinite(result.equality_residual_n).any() else None,
             "median_solve_ms": round(1000.0 * float(np.median(result.solve_time_s)), 4),
         },

@@ -22,6 +22,7 @@ from musclecontrib.model.knee_contact import knee_contact_parameters
 from musclecontrib.model.marker_set import HipCentreRule
 from musclecontrib.model.subject import JointAlignment, SubjectModel
 from musclecontrib.optimisation import StaticResult
+from musclecontrib.qp_infeasibility import Infeasibility
 from musclecontrib.reconstruction import LandmarkReport
 from musclecontrib.signals import (
     DEFAULT_MAX_SPIKE_S,
@@ -219,6 +220,9 @@ class DynamicsOutput:
         The static optimisation result.
     body_weight_n
         Body weight, N.
+    infeasibility
+        Why each failed QP frame has no solution
+        (:func:`musclecontrib.qp_infeasibility.diagnose`; empty when none failed).
     """
 
     kinematics: KinematicsOutput
@@ -236,3 +240,4 @@ class DynamicsOutput:
     z: NDArray[np.float64]
     result: StaticResult
     body_weight_n: float
+    infeasibility: tuple[Infeasibility, ...] = ()
