@@ -660,3 +660,30 @@ def test_type1_plate_gives_its_force_and_cop(tmp_path: Path) -> None:
     centre = DEFAULT_CORNERS_MM.mean(axis=0) / 1000.0
     np.testing.assert_allclose(plate.cop_m[5], centre + rot @ cop_plate[0] / 1000.0, atol=1e-9)
     np.testing.assert_allclose(plate.free_moment_nm[5] @ trial.vertical, -1.5, atol=1e-9)  # plate z is down
+
+
+def test_subject_prefix_is_removed_from_marker_labels(tmp_path: Path) -> None:
+    """Vicon Nexus writes ``Jane:LASI``: one subject's prefix goes, and the note says so."""
+    labels, markers = walking_markers(N_FRAMES)
+    prefixed = [f"Jane:{label}" for label in labels]
+    path = write_c3d(tmp_path / "nexus.c3d", markers=markers, labels=prefixed,
+                     groups={"SUBJECTS": {"LABEL_PREFIXES": "Jane:", "USES_PREFIXES": 1}})
+    trial = read_c3d(path)
+    assert trial.marker_labels == tuple(labels)
+    assert any(f"subject prefix 'Jane:' removed from {len(labels)} marker label(s)" in n for n in trial.notes)
+    # Without the SUBJECTS group, the shared prefix is still found.
+    path = write_c3d(tmp_path / "bare.c3d", markers=markers, labels=prefixed)
+    assert read_c3d(path).marker_labels == tuple(labels)
+
+
+def test_subject_prefix_keeps_colliding_labels_and_several_subjects(tmp_path: Path) -> None:
+    labels, markers = walking_markers(N_FRAMES)
+    mixed = [f"Jane:{labels[0]}", labels[0], *(f"Jane:{label}" for label in labels[2:])]
+    trial = read_c3d(write_c3d(tmp_path / "mixed.c3d", markers=markers, labels=mixed))
+    assert trial.marker_labels[:2] == (f"Jane:{labels[0]}", labels[0])  # the plain name is taken
+    assert trial.marker_labels[2:] == tuple(labels[2:])
+    assert any("1 kept it" in n for n in trial.notes)
+    two = [f"Jane:{label}" if k % 2 else f"John:{label}" for k, label in enumerate(labels)]
+    trial = read_c3d(write_c3d(tmp_path / "two.c3d", markers=markers, labels=two))
+    assert trial.marker_labels == tuple(two)
+    assert any("several subjects' prefixes (Jane:, John:)" in n for n in trial.notes)

@@ -325,7 +325,7 @@ def _markers(
     xyz = points * scale  # (n_frames, n_markers, 3)
     invalid = ~np.all(np.isfinite(xyz), axis=2) | np.all(xyz == 0.0, axis=2)
     xyz[invalid] = np.nan
-    labels = tuple(_labels(layout, "POINT", n_markers, "unlabeled_point_"))
+    labels = _without_subject_prefix(tuple(_labels(layout, "POINT", n_markers, "unlabeled_point_")), layout, notes)
     far = np.nan_to_num(np.abs(xyz)).max(axis=2) > MAX_PLAUSIBLE_POSITION_M
     if far.any():
         frame, marker = (int(i[0]) for i in np.nonzero(far))
@@ -334,6 +334,49 @@ def _markers(
             f"origin at frame {frame} (corrupt data or wrong POINT:UNITS)"
         )
     return labels, xyz
+
+
+def _without_subject_prefix(labels: tuple[str, ...], layout: Layout, notes: list[str]) -> tuple[str, ...]:
+    """The marker labels without the subject's name prefix (Vicon Nexus: ``Jane:LASI``).
+
+    Nexus writes the prefixes in SUBJECTS:LABEL_PREFIXES (``"Jane:"``) and, in files
+    without that group, labels still carry ``name:`` (taken as a prefix when at least
+    half of the labels carry one). One subject's prefix is removed
+    from every label that has it (the removal is noted); a label that would then collide
+    with another keeps its prefix. Several subjects' prefixes are left as they are, with
+    a note (a marker map picks one subject's markers).
+    """
+    declared = [p for p in _strings(layout.value("SUBJECTS", "LABEL_PREFIXES")) if p]
+    # Undeclared, a prefix counts when at least half of the labels carry it.
+    counts: dict[str, int] = {}
+    for label in labels:
+        if ":" in label[1:]:
+            counts[label.split(":", 1)[0] + ":"] = counts.get(label.split(":", 1)[0] + ":", 0) + 1
+    found = sorted(p for p, c in counts.items() if c >= len(labels) / 2 or len(counts) > 1 and sum(counts.values()) >= len(labels) / 2)
+    prefixes = [p for p in declared if any(label.startswith(p) for label in labels)] or found
+    if not prefixes:
+        return labels
+    if len(prefixes) > 1:
+        notes.append(
+            f"marker labels carry several subjects' prefixes ({', '.join(prefixes)}): kept as they are "
+            "(select one subject's markers with --marker-map)"
+        )
+        return labels
+    prefix = prefixes[0]
+    stripped = [label[len(prefix):] if label.startswith(prefix) else label for label in labels]
+    taken = {label for label in labels if not label.startswith(prefix)}
+    out = tuple(
+        new if new and (new not in taken and stripped.count(new) == 1) else old
+        for old, new in zip(labels, stripped)
+    )
+    kept = sum(1 for old, new in zip(labels, out) if old == new and old.startswith(prefix))
+    changed = sum(1 for old, new in zip(labels, out) if old != new)
+    if changed:
+        notes.append(
+            f"subject prefix {prefix!r} removed from {changed} marker label(s)"
+            + (f" ({kept} kept it: the name without it is taken)" if kept else "")
+        )
+    return out
 
 
 # --------------------------------------------------------------------------------------
