@@ -143,3 +143,21 @@ def test_schreiber_left_limb_has_no_concordance_from_right_leg_emg(schreiber_wal
     right = run_static_optimisation(run_kinematics(read_trial(schreiber_walk)))
     result = concordance(right, static_dataset(right, AnalysisSettings()))
     assert result is not None and len(result["channels"]) == 8
+
+
+def test_emg_labels_match_in_any_spelling() -> None:
+    from musclecontrib.analysis import emg_muscle, load_emg_mapping
+
+    mapping = load_emg_mapping()
+    spelled = {"R Tibialis Anterior": "tibialis_anterior", "L.Vastus-Lateralis": "vastus_lateralis",
+               "L_ST": "semitendinosus", "R_PE": "peroneus_longus", "TFL_r": "tensor_fasciae_latae",
+               "R_GL": None, "GM": None}  # ambiguous abbreviations are not guessed
+    assert {label: emg_muscle(label, mapping) for label in spelled} == spelled
+
+
+def test_a_user_mapping_is_read_in_the_same_spelling(tmp_path: Path) -> None:
+    from musclecontrib.analysis import emg_muscle, load_emg_mapping
+
+    path = tmp_path / "map.json"
+    path.write_text('{"channels": {"Gastroc Lat": "gastrocnemius_lateralis"}}', encoding="utf-8")
+    assert emg_muscle("L_GASTROC.LAT", load_emg_mapping(str(path))) == "gastrocnemius_lateralis"

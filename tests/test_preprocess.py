@@ -54,3 +54,19 @@ def test_mirror_reflects_the_mediolateral_axis_and_swaps_sides() -> None:
     np.testing.assert_allclose(twice.markers_m, trial.markers_m)
     assert twice.marker_labels == trial.marker_labels
     assert as_right_limb(trial, "right") is trial
+
+
+def test_mirror_swaps_every_way_an_emg_label_names_its_leg() -> None:
+    """Only ``R_``/``L_`` swapped before: a left-limb analysis of ``Right TA``/``Left TA``
+    channels then read the right leg's ``Right TA`` as its own."""
+    from musclecontrib.analysis import limb_emg_channels, load_emg_mapping
+
+    labels = ("Right TA", "Left TA", "soleus_l", "RightSoleus", "L.RF", "Pin 1")
+    trial = _trial().replace(emg_labels=labels, emg_v=np.zeros((10, len(labels))))
+    mirrored = mirror_trial(trial)
+    assert mirrored.emg_labels == ("Left TA", "Right TA", "soleus_r", "LeftSoleus", "R.RF", "Pin 1")
+    assert mirror_trial(mirrored).emg_labels == labels
+    pairs, _ = limb_emg_channels(list(mirrored.emg_labels), load_emg_mapping(),
+                                 ["tibialis_anterior", "soleus", "rectus_femoris"], limb="left")
+    # The lab's left-leg channels, under their mirrored names.
+    assert pairs == [("Right TA", "tibialis_anterior"), ("soleus_r", "soleus"), ("R.RF", "rectus_femoris")]

@@ -18,6 +18,7 @@ from numpy.typing import NDArray
 from musclecontrib.constants import CYCLE_POINTS
 from musclecontrib.joint_angles import ANGLE_NAMES
 from musclecontrib.signals import Cycle, time_normalise
+from musclecontrib.signals.emg import emg_channel_key, emg_channel_side, swap_emg_channel_side
 from musclecontrib.stage_data import KinematicsOutput
 
 if TYPE_CHECKING:
@@ -168,31 +169,19 @@ def load_emg_mapping(path: str | None = None) -> dict[str, str]:
         except OSError as error:
             raise MuscleContribError(f"{path}: cannot read the EMG mapping ({error.strerror})") from None
     try:
-        return {str(k).lower(): str(v) for k, v in json.loads(text)["channels"].items()}
+        return {emg_channel_key(str(k)): str(v) for k, v in json.loads(text)["channels"].items()}
     except (ValueError, KeyError, AttributeError) as error:
         raise MuscleContribError(f"{path or 'channels.json'}: not an EMG mapping ({error})") from None
 
 
-_SIDE_PREFIX = re.compile(r"^(right|left|r|l)[_\s.\-]+", re.IGNORECASE)
-_SIDE_WORD = re.compile(r"^((?i:right|left))(?=[A-Z])")
-_SIDE_SUFFIX = re.compile(r"[_\s.\-]+(right|left|r|l)$", re.IGNORECASE)
-
-
-def emg_channel_side(label: str) -> str | None:
-    """The leg of an EMG channel from its label (``R_``, ``L.``, ``Right``, ``_L``...), or None."""
-    for pattern in (_SIDE_PREFIX, _SIDE_WORD, _SIDE_SUFFIX):
-        match = pattern.search(label)
-        if match:
-            return "right" if match.group(1).lower().startswith("r") else "left"
-    return None
-
-
 def emg_muscle(label: str, mapping: dict[str, str]) -> str | None:
-    """The model muscle of an EMG channel label (side prefix or suffix ignored), or None."""
-    key = label
-    for pattern in (_SIDE_PREFIX, _SIDE_WORD, _SIDE_SUFFIX):
-        key = pattern.sub("", key, count=1) if pattern.search(key) else key
-    return mapping.get(key.lower())
+    """The model muscle of an EMG channel label, or None.
+
+    The side (prefix, word or suffix) is removed, then the label is compared with the
+    mapping's keys in lower case with spaces, dots and hyphens read as ``_``
+    (``"R Tibialis Anterior"`` → ``tibialis_anterior``).
+    """
+    return mapping.get(emg_channel_key(label))
 
 
 def limb_emg_channels(
@@ -232,7 +221,8 @@ def limb_emg_channels(
     pairs = [(label, emg_muscle(label, mapping)) for label in own]
     kept = [(label, m) for label, m in pairs if m in muscles]
     if not kept:
-        return [], f"none of the {limb} leg's EMG channels ({', '.join(own)}) maps to a model muscle"
+        shown = [swap_emg_channel_side(label) if limb == "left" else label for label in own]
+        return [], f"none of the {limb} leg's EMG channels ({', '.join(shown)}) maps to a model muscle"
     return kept, None  # type: ignore[return-value]
 
 

@@ -12,6 +12,7 @@ from dataclasses import replace
 
 import numpy as np
 
+from musclecontrib.signals.emg import swap_emg_channel_side
 from musclecontrib.trial import ForcePlate, Side, Trial
 
 
@@ -55,7 +56,8 @@ def mirror_trial(
 
     Positions and forces are reflected (``S·x``), moments as pseudo-vectors
     (``−S·M``), with ``S`` the reflection of the mediolateral lab axis
-    (:func:`mediolateral_axis`). Events and EMG labels swap sides. Body-fixed data of
+    (:func:`mediolateral_axis`). Events and EMG labels swap sides (every way a label
+names its leg: :func:`musclecontrib.signals.emg.swap_emg_channel_side`). Body-fixed data of
     the toolbox format (``segment_q``) are not mirrored: that format is right-limb only.
     ``side_prefixes`` are the protocol's label prefixes (``("R", "L")`` for
     Plug-in-Gait: ``RKNE`` ↔ ``LKNE``); ``asis_labels`` its anterior iliac spines.
@@ -92,7 +94,7 @@ def mirror_trial(
         markers_m=trial.markers_m @ reflection.T,
         plates=plates,
         events=events,
-        emg_labels=tuple(_swap_side_label(label, DEFAULT_SIDE_PREFIXES) for label in trial.emg_labels),
+        emg_labels=tuple(swap_emg_channel_side(label) for label in trial.emg_labels),
         subject=subject,
     )
 

@@ -23,7 +23,7 @@ from musclecontrib.optimisation import FORCE_LABELS
 from musclecontrib.qp_infeasibility import summary as infeasibility_summary
 from musclecontrib.settings import AnalysisSettings
 from musclecontrib.stage_data import DynamicsOutput
-from musclecontrib.signals import time_normalise
+from musclecontrib.signals import swap_emg_channel_side, time_normalise
 
 #: What each force of interest is, for the attributes and the docs.
 FORCE_DESCRIPTIONS: dict[str, str] = {
@@ -368,7 +368,8 @@ def concordance(
         "sd": round(float(np.std(per_cycle, ddof=1)), 2) if len(per_cycle) > 1 else 0.0,
         "cycles": len(per_cycle),
         "per_muscle": {m: round(float(v), 1) for (_, m), v in zip(pairs, np.mean(per_muscle, axis=0))},
-        "channels": {label: m for label, m in pairs},
+        # The channels as the file labels them (a left limb is analysed mirrored).
+        "channels": {(swap_emg_channel_side(label) if limb == "left" else label): m for label, m in pairs},
         "paper": "68.6 ± 4.7 % over 5 cycles (Moissenet et al. 2017)",
     }
 

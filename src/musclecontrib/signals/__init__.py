@@ -11,7 +11,7 @@ Modules, by topic (everything public is importable from ``musclecontrib.signals`
 - :mod:`~musclecontrib.signals.gaps`: gaps found, reported and filled by cubic splines;
 - :mod:`~musclecontrib.signals.spikes`: marker-tracking glitches found and removed;
 - :mod:`~musclecontrib.signals.filters`: zero-lag Butterworth low- and high-pass;
-- :mod:`~musclecontrib.signals.emg`: the EMG envelope;
+- :mod:`~musclecontrib.signals.emg`: the EMG envelope and the leg a channel's label names;
 - :mod:`~musclecontrib.signals.contacts`: force-plate contacts and their foot;
 - :mod:`~musclecontrib.signals.events`: foot strikes and foot offs (plates, markers);
 - :mod:`~musclecontrib.signals.cycles`: gait cycles and time normalisation;
@@ -60,7 +60,10 @@ from musclecontrib.signals.cycles import (
     time_normalise,
 )
 from musclecontrib.signals.emg import (
+    emg_channel_key,
+    emg_channel_side,
     emg_envelope,
+    swap_emg_channel_side,
 )
 from musclecontrib.signals.events import (
     MarkerEvents,
@@ -111,7 +114,10 @@ __all__ = [
     "detect_events_from_markers",
     "detect_foot_strikes_from_plates",
     "detect_spikes",
+    "emg_channel_key",
+    "emg_channel_side",
     "emg_envelope",
+    "swap_emg_channel_side",
     "fill_gaps",
     "fill_trial_gaps",
     "find_gaps",

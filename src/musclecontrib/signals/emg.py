@@ -1,10 +1,12 @@
 """EMG envelope (METHOD.md §8): 30 Hz high-pass, full-wave rectification, 6 Hz
-low-pass forward and backward.
+low-pass forward and backward; and the leg an EMG channel's label names.
 
 Part of :mod:`musclecontrib.signals` (see its docstring for the conventions).
 """
 
 from __future__ import annotations
+
+import re
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -71,3 +73,48 @@ def emg_envelope(
         nan_policy="raise",
         padtype="even",
     )
+
+
+# The side of an EMG channel in its label: a prefix (``R_``, ``L.``, ``Right ``), a word
+# glued to a capitalised name (``RightSoleus``), or a suffix (``soleus_l``).
+_SIDE_PREFIX = re.compile(r"^(right|left|r|l)[_\s.\-]+", re.IGNORECASE)
+_SIDE_WORD = re.compile(r"^((?i:right|left))(?=[A-Z])")
+_SIDE_SUFFIX = re.compile(r"[_\s.\-]+(right|left|r|l)$", re.IGNORECASE)
+_SIDE_PATTERNS = (_SIDE_PREFIX, _SIDE_WORD, _SIDE_SUFFIX)
+_OTHER_SIDE = {"r": "l", "l": "r", "right": "left", "left": "right"}
+
+
+def emg_channel_side(label: str) -> str | None:
+    """The leg of an EMG channel from its label (``R_``, ``L.``, ``Right``, ``_L``...), or None."""
+    for pattern in _SIDE_PATTERNS:
+        match = pattern.search(label)
+        if match:
+            return "right" if match.group(1).lower().startswith("r") else "left"
+    return None
+
+
+def swap_emg_channel_side(label: str) -> str:
+    """The label of the same channel on the other leg (``Right TA`` → ``Left TA``,
+    ``soleus_l`` → ``soleus_r``), in the label's own case; unchanged when it names no side."""
+    for pattern in _SIDE_PATTERNS:
+        match = pattern.search(label)
+        if match:
+            word = match.group(1)
+            other = _OTHER_SIDE[word.lower()]
+            if word.isupper():
+                other = other.upper()
+            elif word[0].isupper():
+                other = other.capitalize()
+            return label[: match.start(1)] + other + label[match.end(1) :]
+    return label
+
+
+def emg_channel_key(label: str) -> str:
+    """An EMG channel's label without its side, in lower case, with spaces, dots and
+    hyphens as ``_`` (the key of a channel → muscle table)."""
+    key = label
+    for pattern in _SIDE_PATTERNS:
+        if pattern.search(key):
+            key = pattern.sub("", key, count=1)
+            break
+    return re.sub(r"[_\s.\-]+", "_", key.strip()).strip("_").lower()
