@@ -70,3 +70,28 @@ def test_mapping_errors_are_clear(tmp_path: Path) -> None:
         rename_markers(_trial(("RKNE", "R_FLE")), {"RKNE": "R_FLE"})
     with pytest.raises(MuscleContribError, match="unknown marker protocol"):
         load_protocol("no-such-protocol")
+
+
+def test_labels_differing_only_in_case_are_matched() -> None:
+    protocol = load_protocol()
+    trial = _trial(("r_ias", "L_IAS", "l_ias", "R_fle", "c7"))
+    matched = protocol.match_case(trial)
+    # l_ias is not renamed: L_IAS is already there; c7 is no protocol label.
+    assert matched.marker_labels == ("R_IAS", "L_IAS", "l_ias", "R_FLE", "c7")
+    assert any("2 marker label(s) matched to the ior protocol without case: r_ias → R_IAS, R_fle → R_FLE" in n
+               for n in matched.notes)
+    assert protocol.select(trial).marker_labels == ("R_IAS", "L_IAS", "R_FLE")
+    exact = _trial(("R_IAS", "L_IAS"))
+    assert protocol.match_case(exact) is exact
+
+
+def test_lower_case_schreiber_trial_analyses_as_the_original(schreiber_walk: Path, schreiber_static: Path) -> None:
+    from musclecontrib.io import read_trial
+    from musclecontrib.pipeline import run_kinematics
+
+    def lower(trial: Trial) -> Trial:
+        return trial.replace(marker_labels=tuple(label.lower() for label in trial.marker_labels))
+
+    original = run_kinematics(read_trial(schreiber_walk), static=read_trial(schreiber_static))
+    renamed = run_kinematics(lower(read_trial(schreiber_walk)), static=lower(read_trial(schreiber_static)))
+    np.testing.assert_array_equal(renamed.result.q, original.result.q)

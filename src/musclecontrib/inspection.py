@@ -63,9 +63,10 @@ def protocol_fit(trial: Trial, protocol: Protocol) -> dict[str, Any]:
         ``name``, ``title``, ``found`` / ``required`` (both limbs and the pelvis),
         ``fraction``, ``missing`` (labels), ``limbs`` ``{side: {"complete": bool,
         "missing": [...]}}``, ``segments_missing`` ``{side: [segments without any
-        landmark]}``.
+        landmark]}``. Labels that differ from the protocol's only in case count
+        (:meth:`Protocol.match_case`, as in the analysis).
     """
-    labels = set(trial.marker_labels)
+    labels = set(protocol.match_case(trial).marker_labels)
     limbs: dict[str, Any] = {}
     required: dict[str, None] = {}
     segments_missing: dict[str, list[str]] = {}
@@ -133,7 +134,7 @@ def _gaps(trial: Trial) -> dict[str, Any]:
 
 def _present(trial: Trial, protocol: Protocol, segment: str) -> dict[str, list[str]]:
     """Per side, the protocol's landmarks of ``segment`` that the trial has (its order)."""
-    labels = set(trial.marker_labels)
+    labels = set(protocol.match_case(trial).marker_labels)
     return {
         side: [label for label in protocol.segment_labels(segment, side).values() if label in labels]  # type: ignore[arg-type]
         for side in ("right", "left")
@@ -170,6 +171,8 @@ def inspect_trial(trial: Trial, protocol: Protocol | None = None) -> dict[str, A
     if chosen is None and best is not None:
         chosen = load_protocol(best["name"])
     chosen_fit = protocol_fit(trial, chosen) if chosen is not None else None
+    if chosen is not None:
+        trial = chosen.match_case(trial)  # contacts and cycles read the protocol's labels
     notes = list(trial.notes) + problems
 
     # contacts and detected cycles use the landmarks found, so that a foot missing one

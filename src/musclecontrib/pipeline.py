@@ -220,6 +220,8 @@ def _prepare(
         cycles = cycles_from_events(walk, "right")
     else:
         protocol = _protocol(settings)
+        walk = protocol.match_case(walk)
+        static = protocol.match_case(static) if static is not None else None
         measurements = _measurements(walk, static, protocol, settings)
         prepared, spikes = prepare_markers_with_report(protocol.select(walk), settings)
         prepared_static = prepare_static(protocol.select(static), settings) if static is not None else None

@@ -150,12 +150,40 @@ class Protocol:
         powers stored as points) cannot change the analysis, and their gaps must not
         stop it.
         """
+        trial = self.match_case(trial)
         known = set(self.all_markers())
         keep = [k for k, label in enumerate(trial.marker_labels) if label in known]
         if len(keep) == len(trial.marker_labels):
             return trial
         return replace(
             trial, marker_labels=tuple(trial.marker_labels[k] for k in keep), markers_m=trial.markers_m[:, keep]
+        )
+
+    def match_case(self, trial: Trial) -> Trial:
+        """The trial with its labels that differ from the protocol's only in case renamed
+        to the protocol's (``r_ias`` → ``R_IAS``), said in its notes.
+
+        A label is renamed only when exactly one protocol label matches it without case
+        and the trial does not already have that label.
+        """
+        by_upper: dict[str, list[str]] = {}
+        for label in self.all_markers():
+            by_upper.setdefault(label.upper(), []).append(label)
+        present = set(trial.marker_labels)
+        renamed: dict[str, str] = {}
+        for label in trial.marker_labels:
+            if label in by_upper.get(label.upper(), ()):
+                continue
+            candidates = by_upper.get(label.upper(), [])
+            if len(candidates) == 1 and candidates[0] not in present and candidates[0] not in renamed.values():
+                renamed[label] = candidates[0]
+        if not renamed:
+            return trial
+        shown = ", ".join(f"{a} → {b}" for a, b in list(renamed.items())[:6]) + (", ..." if len(renamed) > 6 else "")
+        return replace(
+            trial,
+            marker_labels=tuple(renamed.get(label, label) for label in trial.marker_labels),
+            notes=(*trial.notes, f"{len(renamed)} marker label(s) matched to the {self.name} protocol without case: {shown}"),
         )
 
     def missing_required(self, trial: Trial, side: Side) -> list[str]:
