@@ -180,3 +180,18 @@ def test_plug_in_gait_asis_from_the_static_trial(pig_kinematics) -> None:
     # measured: one frame of 315 (frame 60, in swing of the first left cycle, not the
     # analysed stance) does not converge
     assert kin.result.failed_frames.size <= 1
+
+
+@needs_pig
+def test_right_limb_without_a_plate_cycle_points_to_the_left() -> None:
+    """The pair's right stance is off its plate's edge: the error says the left foot has
+    a full cycle on a plate and how to analyse it."""
+    from musclecontrib.errors import NoContactError
+    from musclecontrib.pipeline import run_kinematics, run_static_optimisation
+    from musclecontrib.stage_data import KinematicsSettings
+
+    settings = KinematicsSettings(side="right", protocol="plug-in-gait")
+    kin = run_kinematics(read_trial(WALK, sex="female"), static=read_trial(STATIC), settings=settings)
+    with pytest.raises(NoContactError, match=r"no full right cycle.*the left foot has 1 full cycle\(s\) on a plate: "
+                                             r"analyse it with --side left"):
+        run_static_optimisation(kin)

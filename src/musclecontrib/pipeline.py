@@ -19,7 +19,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from musclecontrib.analysis import kinematics_summary, normalised_angles
-from musclecontrib.errors import NoContactError
+from musclecontrib.errors import MuscleContribError, NoContactError
 from musclecontrib.joint_angles import grood_suntay_translation_m, joint_angles_deg
 from musclecontrib.kinematics import derivatives, initial_q, solve_kinematics_with_restarts
 from musclecontrib.model.geometry import load_geometry
@@ -50,7 +50,7 @@ from musclecontrib.signals import (
 )
 from musclecontrib.stage_data import DynamicsOutput, KinematicsOutput, KinematicsSettings
 from musclecontrib.timing import StageTimer, null_timer
-from musclecontrib.trial import Trial
+from musclecontrib.trial import Side, Trial
 
 __all__ = [
     "AnalysisSettings",
@@ -155,10 +155,27 @@ def _foot_labels(trial: Trial, protocol: Protocol) -> dict[str, list[str]]:
     return {side: protocol.foot_labels(trial, side) for side in ("right", "left")}  # type: ignore[arg-type]
 
 
-def _cycles(trial: Trial, protocol: Protocol) -> list[Cycle]:
+def _cycles(trial: Trial, protocol: Protocol, side: Side = "right") -> list[Cycle]:
+    """Gait cycles of ``side`` of the trial as analysed (the analysed limb is "right")."""
     return gait_cycles(
-        trial, "right", foot_marker_labels=_foot_labels(trial, protocol), pelvis_marker_labels=protocol.pelvis_labels(trial)
+        trial, side, foot_marker_labels=_foot_labels(trial, protocol), pelvis_marker_labels=protocol.pelvis_labels(trial)
     )
+
+
+def _other_limb_hint(kin: KinematicsOutput, protocol: Protocol | None) -> str:
+    """``"; the left foot has 1 full cycle on a plate: analyse it with --side left"``, or ""."""
+    if protocol is None:
+        return ""
+    other = "left" if kin.subject.side == "right" else "right"
+    try:
+        # The analysed trial is mirrored for a left limb: the other limb is its "left".
+        cycles = _cycles(kin.trial, protocol, "left")
+    except MuscleContribError:
+        return ""
+    on_plate = sum(1 for c in cycles if c.plate_index is not None)
+    if not on_plate:
+        return ""
+    return f"; the {other} foot has {on_plate} full cycle(s) on a plate: analyse it with --side {other}"
 
 
 def _measurements(
@@ -390,9 +407,10 @@ def run_static_optimisation(
     trial, subject, model = kin.trial, kin.subject, kin.subject.model
     cycles = [c for c in kin.cycles if c.plate_index is not None]
     if not cycles:
+        protocol = None if trial.segment_q else load_protocol(kin.settings.protocol)
         raise NoContactError(
             f"{trial.source}: no full {subject.side} cycle has its stance on a force plate "
-            f"({len(kin.cycles)} cycle(s) found, none on a plate)"
+            f"({len(kin.cycles)} cycle(s) found, none on a plate){_other_limb_hint(kin, protocol)}"
         )
     protocol = None if trial.segment_q else load_protocol(kin.settings.protocol)
     wrench_all, cop_all, loaded_all = foot_wrench(trial, protocol)
