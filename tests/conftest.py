@@ -36,6 +36,18 @@ def schreiber_static() -> Path:
 
 
 @pytest.fixture(scope="session")
+def pig_walk() -> Path:
+    """The c3d_corpus Plug-in-Gait walking trial (left stance on a plate, right not)."""
+    return _require("c3d_corpus/PiG__PiG_Motion-FlatFoot-Full.c3d")
+
+
+@pytest.fixture(scope="session")
+def pig_static() -> Path:
+    """Its static (calibration) trial."""
+    return _require("c3d_corpus/PiG__PiG_Calibration-FlatFoot-Full.c3d")
+
+
+@pytest.fixture(scope="session")
 def moissenet_gait() -> Path:
     """The authors' example cycle in their toolbox format (gait2.mat)."""
     return _require("moissenet_example/gait2.mat")

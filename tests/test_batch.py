@@ -13,14 +13,12 @@ from typer.testing import CliRunner
 
 from musclecontrib.batch import (
     analyse_one,
+    analysis_jobs,
     error_message,
-    find_static,
     group_summary,
-    output_names,
-    read_subjects,
     run_batch,
     settings_from_dict,
-    static_for,
+    with_side,
 )
 from musclecontrib.cli import app
 from musclecontrib.errors import MuscleContribError, TrialReadError
@@ -59,14 +57,6 @@ def schreiber_marker_rms(schreiber_walk: Path, schreiber_static: Path) -> dict[s
     return {"static": with_static["marker_rms_mm"]["mean"], "none": without["marker_rms_mm"]["mean"]}
 
 
-def test_output_names_are_unique_and_stable() -> None:
-    paths = [Path("a/walk.c3d"), Path("b/walk.c3d"), Path("c/run.c3d"), Path("a/walk.mat")]
-    names = output_names(paths)
-    assert names == ["a_walk", "b_walk", "run", "a_walk-2"]
-    assert output_names(paths) == names
-    assert len(set(output_names([Path("x.c3d"), Path("x.mat"), Path("x-2.c3d")]))) == 3
-
-
 def test_error_message() -> None:
     assert error_message(TrialReadError("f.c3d: truncated")) == "f.c3d: truncated"
     assert error_message(ValueError("bad\nvalue")) == "ValueError: bad value"
@@ -77,59 +67,6 @@ def test_settings_round_trip() -> None:
     rebuilt = settings_from_dict(json.loads(json.dumps(settings.to_dict())))
     assert rebuilt.to_dict() == settings.to_dict()
     assert rebuilt.optimisation.nonnegative_forces == settings.optimisation.nonnegative_forces
-
-
-def test_read_subjects(tmp_path: Path) -> None:
-    good = tmp_path / "subjects.csv"
-    good.write_text("file,mass_kg,height_m,sex\ngait2.mat,70,1.75,F\nwalk.c3d,,1.6,\n", encoding="utf-8")
-    assert read_subjects(good) == {"gait2.mat": {"mass_kg": 70.0, "height_m": 1.75, "sex": "F"}, "walk.c3d": {"height_m": 1.6}}
-    bad = tmp_path / "bad.csv"
-    bad.write_text("file,mass_kg\nwalk.c3d,heavy\n", encoding="utf-8")
-    with pytest.raises(MuscleContribError, match=r"bad\.csv: row 2, column mass_kg"):
-        read_subjects(bad)
-    (tmp_path / "nofile.csv").write_text("name,mass_kg\n", encoding="utf-8")
-    with pytest.raises(MuscleContribError, match="'file' column"):
-        read_subjects(tmp_path / "nofile.csv")
-    with pytest.raises(MuscleContribError, match="cannot read"):
-        read_subjects(tmp_path / "absent.csv")
-
-
-def test_read_subjects_static_column(tmp_path: Path) -> None:
-    (tmp_path / "meta").mkdir()
-    csv_file = tmp_path / "meta" / "subjects.csv"
-    elsewhere = tmp_path / "lab" / "s2_ST.c3d"
-    csv_file.write_text(
-        f"file,mass_kg,static\nwalk1.c3d,70,../data/s1_ST.c3d\nwalk2.c3d,,{elsewhere}\nwalk3.c3d,65,\n",
-        encoding="utf-8",
-    )
-    subjects = read_subjects(csv_file)
-    # Relative to the CSV's folder (not the working directory), normalised; absolute kept.
-    assert subjects["walk1.c3d"] == {"mass_kg": 70.0, "static": (tmp_path / "data" / "s1_ST.c3d").absolute()}
-    assert subjects["walk2.c3d"] == {"static": elsewhere}
-    assert subjects["walk3.c3d"] == {"mass_kg": 65.0}
-    # The CSV's cell wins over the pattern; no cell and no pattern: no static trial.
-    assert static_for(tmp_path / "walk1.c3d", subjects["walk1.c3d"], "*_ST.c3d") == subjects["walk1.c3d"]["static"]
-    assert static_for(tmp_path / "walk3.c3d", subjects["walk3.c3d"]) is None
-    with pytest.raises(MuscleContribError, match="own static trial"):
-        static_for(tmp_path / "data" / "s1_ST.c3d", subjects["walk1.c3d"])
-
-
-def test_find_static_by_pattern(tmp_path: Path) -> None:
-    one = tmp_path / "one"
-    one.mkdir()
-    for name in ("walk01.c3d", "walk02.c3d", "S1_ST.c3d"):
-        (one / name).write_bytes(b"")
-    assert find_static(one / "walk01.c3d", "*_ST.c3d") == one / "S1_ST.c3d"
-    # The trial itself never counts as a match.
-    two = tmp_path / "two"
-    two.mkdir()
-    (two / "walk.c3d").write_bytes(b"")
-    (two / "calib.c3d").write_bytes(b"")
-    assert find_static(two / "walk.c3d", "*.c3d") == two / "calib.c3d"
-    with pytest.raises(MuscleContribError, match=r"walk01\.c3d: 2 files match the static pattern '\*\.c3d'.*S1_ST\.c3d, walk02\.c3d"):
-        find_static(one / "walk01.c3d", "*.c3d")
-    with pytest.raises(MuscleContribError, match=r"walk01\.c3d: no static trial matches '\*_static\.c3d' in .*one"):
-        find_static(one / "walk01.c3d", "*_static.c3d")
 
 
 def test_group_summary_statistics() -> None:
@@ -413,3 +350,30 @@ def test_group_step_uses_the_workers_mean_cycles(tmp_path: Path, moissenet_gait:
     again = json.loads((out / "group_summary.json").read_text(encoding="utf-8"))
     assert again["top_contributors_of_group_mean"] == first["top_contributors_of_group_mean"]
     assert again["peaks_bw"] == first["peaks_bw"]
+
+
+def test_analysis_jobs_split_a_trial_on_both_sides() -> None:
+    jobs = analysis_jobs(["walk1", "walk2", "walk1_left"], ["right", "both", "left"])
+    assert jobs == [(0, "right", "walk1"), (1, "right", "walk2_right"), (1, "left", "walk2_left"),
+                    (2, "left", "walk1_left")]
+    # A folder name already taken is numbered.
+    assert analysis_jobs(["a", "a_right"], ["both", "right"])[2] == (1, "right", "a_right-2")
+    settings = AnalysisSettings().to_dict()
+    assert with_side(settings, "left")["kinematics"]["side"] == "left"
+    assert settings["kinematics"]["side"] == "right"  # not modified
+
+
+def test_batch_on_both_sides(tmp_path: Path, schreiber_walk: Path, schreiber_static: Path) -> None:
+    """--side both: one folder and one outcome per limb, each analysed on its side."""
+    out = tmp_path / "out"
+    result = runner.invoke(app, ["batch", str(schreiber_walk), "--out", str(out), "--side", "both",
+                                 "--scheduler", "synchronous", "--json"])
+    assert result.exit_code == 0, result.output
+    trials = _batch_json(out)["trials"]
+    assert [(Path(t["output"]).name, t["side"], t["status"]) for t in trials] == [
+        ("2014001_C1_01_right", "right", "done"), ("2014001_C1_01_left", "left", "done")]
+    for limb in ("right", "left"):
+        summary = json.loads((out / f"2014001_C1_01_{limb}" / "summary.json").read_text(encoding="utf-8"))
+        assert summary["subject"]["side"] == limb
+    with pytest.raises(MuscleContribError, match="side must be one of right, left, both"):
+        run_batch([schreiber_walk], out, side="up", progress=False)

@@ -240,3 +240,27 @@ def test_analyse_timings(tmp_path: Path, moissenet_gait: Path) -> None:
     assert split["ms_per_frame"]["qp"] == pytest.approx(1e3 * split["seconds"]["qp"] / 103, rel=1e-3, abs=1e-4)
     plain = runner.invoke(app, ["analyse", str(moissenet_gait), "--out", str(tmp_path / "p"), "--json"])
     assert plain.exit_code == 0 and "timings" not in json.loads(plain.stdout)
+
+
+def test_analyse_both_sides_reports_the_limb_it_cannot_analyse(tmp_path: Path, pig_walk: Path, pig_static: Path) -> None:
+    """The Plug-in-Gait pair's right stance is off its plate: --side both analyses the
+    left limb into DIR/left, says why the right one is not analysed, and exits 1."""
+    walk, static = pig_walk, pig_static
+    out = tmp_path / "both"
+    result = runner.invoke(app, ["analyse", str(walk), "--static", str(static), "--protocol", "plug-in-gait",
+                                 "--sex", "female", "--side", "both", "--out", str(out), "--json"])
+    assert result.exit_code == 1, result.output
+    data = json.loads(result.output)
+    assert "no full right cycle" in data["right"]["error"] and "--side left" in data["right"]["error"]
+    assert data["left"]["subject"]["side"] == "left"
+    assert (out / "left" / "results.nc").is_file() and not (out / "right").exists()
+
+
+def test_analyse_both_sides_fails_with_both_reasons(tmp_path: Path, moissenet_gait: Path) -> None:
+    """gait2.mat (the authors' toolbox format) holds a right limb only."""
+    result = runner.invoke(app, ["analyse", str(moissenet_gait), "--side", "both", "--out", str(tmp_path / "o")])
+    assert result.exit_code == 1, result.output
+    assert "== right limb →" in result.output and "== left limb: not analysed:" in result.output
+    assert "right limb only" in result.output
+    bad = runner.invoke(app, ["analyse", str(moissenet_gait), "--side", "middle", "--out", str(tmp_path / "o")])
+    assert bad.exit_code == 2 and "--side" in bad.output

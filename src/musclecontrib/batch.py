@@ -26,8 +26,10 @@ writes:
 A trial whose folder already has ``summary.json`` is skipped unless ``force`` (so rerun
 with ``force`` after changing a trial's static trial or the marker map); a failed trial
 does not stop the others. Subject metadata may come from a CSV of subjects (columns
-``file,mass_kg,height_m,sex,static``; only ``file`` is required; empty cells keep the
-file's value) that overrides the C3D's.
+``file,mass_kg,height_m,sex,static,side``; only ``file`` is required; empty cells keep
+the file's value) that overrides the C3D's (:mod:`musclecontrib.batch_inputs`). A trial
+whose side is ``both`` (its ``side`` cell, or the batch's ``side``) is analysed once per
+limb, into ``OUT/<trial>_right`` and ``OUT/<trial>_left``.
 
 Static (calibration) trials, passed to :func:`musclecontrib.pipeline.analyse` exactly
 as ``musclecontrib analyse TRIAL --static STATIC`` does:
@@ -49,10 +51,8 @@ trial only, with a message naming the static file.
 
 from __future__ import annotations
 
-import csv
 import json
 import math
-import os
 import time
 import traceback
 from collections import Counter
@@ -60,6 +60,19 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from musclecontrib.batch_inputs import (
+    SIDE_CHOICES,
+    SIDE_COLUMN,
+    STATIC_COLUMN,
+    SUBJECT_COLUMNS,
+    absolute_path,
+    check_static_pattern,
+    find_static,
+    output_names,
+    overrides_for,
+    read_subjects,
+    static_for,
+)
 from musclecontrib.errors import MuscleContribError
 from musclecontrib.io.writers import write_atomic, write_json
 
@@ -67,10 +80,6 @@ from musclecontrib.io.writers import write_atomic, write_json
 RESULT_FILES: tuple[str, ...] = ("results.nc", "summary.json", "inputs.json")
 #: The group's pooled mean cycles, in the batch's output folder.
 GROUP_RESULTS = "group_results.nc"
-#: Columns of the subjects CSV that override the trial file's subject data.
-SUBJECT_COLUMNS: tuple[str, ...] = ("mass_kg", "height_m", "sex")
-#: Column of the subjects CSV naming the trial's static trial.
-STATIC_COLUMN = "static"
 
 
 @dataclass
@@ -94,6 +103,8 @@ class TrialOutcome:
     static
         The static trial used (for a skipped trial: by the run that analysed it, as its
         ``inputs.json`` records), or the one given to a failed trial; None without one.
+    side
+        The limb analysed (a trial analysed on both sides has one outcome per side).
     """
 
     file: Path
@@ -102,12 +113,14 @@ class TrialOutcome:
     error: str | None = None
     seconds: float | None = None
     static: Path | None = None
+    side: str = "right"
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready outcome."""
         return {
             "file": str(self.file),
             "output": str(self.output),
+            "side": self.side,
             "status": self.status,
             "static": None if self.static is None else str(self.static),
             "error": self.error,
@@ -197,164 +210,6 @@ def error_message(error: BaseException) -> str:
     else:
         text = f"{type(error).__name__}: {error}"
     return " ".join(text.split())
-
-
-def output_names(paths: list[Path]) -> list[str]:
-    """Unique output folder names for ``paths``, from their stems.
-
-    A stem shared by several files is prefixed with the parent folder's name
-    (``subjectA_walk01``); names still equal are numbered (``walk01-2``) in input order.
-    The result depends only on the list, so a rerun finds the same folders.
-    """
-    stems = [p.stem for p in paths]
-    counts = Counter(stems)
-    names = [f"{p.parent.name}_{p.stem}" if counts[p.stem] > 1 and p.parent.name else p.stem for p in paths]
-    seen: Counter[str] = Counter()
-    unique = []
-    for name in names:
-        seen[name] += 1
-        unique.append(name if seen[name] == 1 else f"{name}-{seen[name]}")
-    # A numbered name may itself collide with a genuine stem: number further.
-    taken: set[str] = set()
-    result = []
-    for name in unique:
-        candidate, k = name, 2
-        while candidate in taken:
-            candidate, k = f"{name}-{k}", k + 1
-        taken.add(candidate)
-        result.append(candidate)
-    return result
-
-
-def read_subjects(path: str | Path) -> dict[str, dict[str, Any]]:
-    """Subject overrides from a CSV with columns ``file,mass_kg,height_m,sex,static``.
-
-    Returns
-    -------
-    dict
-        ``{file: {"mass_kg": float, "height_m": float, "sex": str, "static": Path}}``
-        with only the non-empty cells; ``file`` as written in the CSV (matched against
-        a trial's full path, its name, or its stem); ``static`` (the static trial) made
-        absolute: a relative cell is relative to the CSV's folder. The static file's
-        existence is not checked here (a missing one fails its trial only).
-
-    Raises
-    ------
-    MuscleContribError
-        Missing file, no ``file`` column, or a number that does not parse (naming the
-        row and column).
-    """
-    path = Path(path)
-    try:
-        text = path.read_text(encoding="utf-8-sig")
-    except OSError as error:
-        raise MuscleContribError(f"{path}: cannot read the subjects CSV ({error.strerror or error})") from None
-    reader = csv.DictReader(text.splitlines())
-    fields = [f.strip() for f in (reader.fieldnames or [])]
-    if "file" not in fields:
-        raise MuscleContribError(f"{path}: the subjects CSV needs a 'file' column (found {', '.join(fields) or 'none'})")
-    subjects: dict[str, dict[str, Any]] = {}
-    for row_number, row in enumerate(reader, start=2):
-        row = {str(k).strip(): (v or "").strip() for k, v in row.items() if k is not None}
-        name = row.get("file", "")
-        if not name:
-            continue
-        values: dict[str, Any] = {}
-        for column in ("mass_kg", "height_m"):
-            cell = row.get(column, "")
-            if cell:
-                try:
-                    number = float(cell)
-                except ValueError:
-                    raise MuscleContribError(f"{path}: row {row_number}, column {column}: {cell!r} is not a number") from None
-                if not math.isfinite(number) or number <= 0:
-                    raise MuscleContribError(f"{path}: row {row_number}, column {column}: {cell!r} must be positive")
-                values[column] = number
-        if row.get("sex"):
-            values["sex"] = row["sex"]
-        if row.get(STATIC_COLUMN):
-            values[STATIC_COLUMN] = _absolute(path.parent / Path(row[STATIC_COLUMN]).expanduser())
-        subjects[name] = values
-    return subjects
-
-
-def _absolute(path: Path) -> Path:
-    """``path`` made absolute and normalised (``..`` removed; links not followed)."""
-    return Path(os.path.normpath(path.absolute()))
-
-
-def _overrides_for(path: Path, subjects: dict[str, dict[str, Any]]) -> dict[str, Any]:
-    for key in (str(path), str(path.resolve()), path.name, path.stem):
-        if key in subjects:
-            return dict(subjects[key])
-    return {}
-
-
-def find_static(trial: str | Path, pattern: str) -> Path:
-    """The static trial of ``trial``: the one file of its folder matching ``pattern``.
-
-    Parameters
-    ----------
-    trial
-        The walking trial file.
-    pattern
-        A glob relative to the trial's folder (``"*_ST.c3d"``; ``"static/*.c3d"`` looks
-        in a sub-folder); the trial itself never counts as a match.
-
-    Returns
-    -------
-    Path
-        The matching file, absolute.
-
-    Raises
-    ------
-    MuscleContribError
-        No file, or several files, match (naming the trial, the pattern and the folder).
-    """
-    trial = _absolute(Path(trial))
-    folder = trial.parent
-    matches = sorted(_absolute(p) for p in folder.glob(pattern) if p.is_file() and _absolute(p) != trial)
-    if not matches:
-        raise MuscleContribError(f"{trial}: no static trial matches {pattern!r} in {folder}")
-    if len(matches) > 1:
-        names = ", ".join(p.name for p in matches[:5]) + (", ..." if len(matches) > 5 else "")
-        raise MuscleContribError(
-            f"{trial}: {len(matches)} files match the static pattern {pattern!r} in {folder} ({names}); "
-            f"name the static trial in the subjects CSV's '{STATIC_COLUMN}' column"
-        )
-    return matches[0]
-
-
-def static_for(trial: str | Path, overrides: dict[str, Any], static_pattern: str | None = None) -> Path | None:
-    """The static trial of ``trial``: the subjects CSV's ``static`` cell (in
-    ``overrides``), else the file matching ``static_pattern`` (:func:`find_static`),
-    else None.
-
-    Raises
-    ------
-    MuscleContribError
-        The pattern matches no file or several, or the static trial is the trial itself.
-    """
-    static = overrides.get(STATIC_COLUMN)
-    if static is not None:
-        static = _absolute(Path(static))
-        if static == _absolute(Path(trial)):
-            raise MuscleContribError(f"{trial}: the subjects CSV names the trial as its own static trial")
-        return static
-    if static_pattern:
-        return find_static(trial, static_pattern)
-    return None
-
-
-def _check_static_pattern(pattern: str | None) -> None:
-    if pattern is None:
-        return
-    if not pattern.strip():
-        raise MuscleContribError("batch: the static pattern is empty")
-    if Path(pattern).is_absolute():
-        raise MuscleContribError(
-            f"batch: the static pattern {pattern!r} must be relative to each trial's folder (e.g. '*_ST.c3d')"
-        )
 
 
 # ------------------------------------------------------------------------ the task
@@ -518,7 +373,11 @@ def _group_results(out: Path, results: list[Path], carried: dict[Path, Any] | No
     cycles, :func:`musclecontrib.results.group_dataset`) and return what
     ``group_summary.json`` says of it: the file, the cycles pooled, the trials left out,
     and METHOD.md §8's ranking on the group mean (``top_contributors_of_group_mean``)."""
-    from musclecontrib.results import group_dataset, group_top_contributors, write_dataset
+    from musclecontrib.results import (
+        group_dataset,
+        group_top_contributors,
+        write_dataset,
+    )
 
     target = out / GROUP_RESULTS
     dataset, skipped = group_dataset(results, carried)
@@ -536,7 +395,13 @@ def _group_results(out: Path, results: list[Path], carried: dict[Path, Any] | No
 
 # ---------------------------------------------------------------------- the batch
 def _progress(enabled: bool) -> Any:
-    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+    from rich.progress import (
+        BarColumn,
+        MofNCompleteColumn,
+        Progress,
+        TextColumn,
+        TimeElapsedColumn,
+    )
 
     return Progress(
         TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(),
@@ -561,6 +426,27 @@ def _client(workers: int, scheduler: str | None) -> tuple[Any, Any]:
     return Client(cluster), cluster
 
 
+def with_side(settings_dict: dict[str, Any], side: str) -> dict[str, Any]:
+    """The settings (``AnalysisSettings.to_dict()``) with the kinematics' side set."""
+    return settings_dict | {"kinematics": settings_dict["kinematics"] | {"side": side}}
+
+
+def analysis_jobs(names: list[str], sides: list[str]) -> list[tuple[int, str, str]]:
+    """``(trial index, limb, folder name)`` of each analysis: one per trial, two for a
+    trial on ``"both"`` sides (``<name>_right``, ``<name>_left``); a folder name already
+    taken is numbered (``-2``), so that every job has its own folder."""
+    jobs = []
+    taken: set[str] = set()
+    for i, (name, side) in enumerate(zip(names, sides)):
+        for limb, folder in ([("right", f"{name}_right"), ("left", f"{name}_left")] if side == "both" else [(side, name)]):
+            candidate, k = folder, 2
+            while candidate in taken:
+                candidate, k = f"{folder}-{k}", k + 1
+            taken.add(candidate)
+            jobs.append((i, limb, candidate))
+    return jobs
+
+
 def run_batch(
     paths: list[Path],
     out: Path,
@@ -573,6 +459,7 @@ def run_batch(
     static_pattern: str | None = None,
     marker_map: Path | None = None,
     progress: bool = True,
+    side: str | None = None,
 ) -> BatchReport:
     """Analyse many trials, one Dask task each; resumable, failures recorded.
 
@@ -594,9 +481,9 @@ def run_batch(
     force
         Re-analyse trials whose folder already has ``summary.json``.
     subjects_csv
-        CSV of subjects (``file,mass_kg,height_m,sex,static``) overriding the trials'
-        data; ``static`` names the trial's static trial (relative to the CSV's folder,
-        or absolute).
+        CSV of subjects (``file,mass_kg,height_m,sex,static,side``) overriding the
+        trials' data; ``static`` names the trial's static trial (relative to the CSV's
+        folder, or absolute); ``side`` the limb(s) to analyse (right, left, both).
     static_pattern
         For trials without a ``static`` cell: a glob matched in the trial's folder
         (``"*_ST.c3d"``) that must match exactly one other file, the static trial
@@ -606,6 +493,11 @@ def run_batch(
         (as ``musclecontrib analyse --marker-map``).
     progress
         Show a progress bar.
+    side
+        The limb(s) of every trial without a ``side`` cell in the subjects CSV:
+        ``"right"``, ``"left"`` or ``"both"`` (None: the settings' side). A trial
+        analysed on both sides gets two folders, ``<trial>_right`` and ``<trial>_left``,
+        and one outcome each.
 
     Returns
     -------
@@ -615,7 +507,8 @@ def run_batch(
     ------
     MuscleContribError
         No trial, a trial file listed twice, ``workers < 1``, a bad subjects CSV, an
-        empty or absolute ``static_pattern``, or a ``marker_map`` that does not exist.
+        empty or absolute ``static_pattern``, a ``marker_map`` that does not exist, or
+        an unknown ``side``.
         (A trial that cannot be analysed, for instance because its static trial is
         missing or several files match the pattern, or the marker map cannot be read,
         is not an error of the batch: it is reported.)
@@ -633,18 +526,21 @@ def run_batch(
     duplicates = sorted({str(p) for p in resolved if resolved.count(p) > 1})
     if duplicates:
         raise MuscleContribError(f"batch: trial file(s) listed twice: {', '.join(duplicates)}")
-    _check_static_pattern(static_pattern)
+    check_static_pattern(static_pattern)
     if marker_map is not None:
-        marker_map = _absolute(Path(marker_map))
+        marker_map = absolute_path(Path(marker_map))
         if not marker_map.exists():
             raise MuscleContribError(f"batch: marker map {marker_map}: no such file")
     settings = settings if settings is not None else AnalysisSettings()
+    default_side = side if side is not None else settings.kinematics.side
+    if default_side not in SIDE_CHOICES:
+        raise MuscleContribError(f"batch: side must be one of {', '.join(SIDE_CHOICES)}, got {default_side!r}")
     settings_dict = settings.to_dict()
     subjects = read_subjects(subjects_csv) if subjects_csv is not None else {}
 
     # Static trials: found here (cheap), read in the worker. A failure to find one
     # fails its trial only; a file that is another trial's static is not a trial.
-    overrides = [_overrides_for(p, subjects) for p in paths]
+    overrides = [overrides_for(p, subjects) for p in paths]
     statics: list[Path | None] = []
     static_errors: list[str | None] = []
     for path, values in zip(paths, overrides):
@@ -658,24 +554,29 @@ def run_batch(
     for j, static in enumerate(statics):
         if static is not None:
             users.setdefault(static, set()).add(j)
-    is_static = [bool(users.get(_absolute(path), set()) - {i}) for i, path in enumerate(paths)]
+    is_static = [bool(users.get(absolute_path(path), set()) - {i}) for i, path in enumerate(paths)]
     keep = [i for i in range(len(paths)) if not is_static[i]]
     static_only = [paths[i] for i in range(len(paths)) if is_static[i]]
     if not keep:
         raise MuscleContribError("batch: every file given is another one's static trial; no walking trial left")
     paths, overrides = [paths[i] for i in keep], [overrides[i] for i in keep]
     statics, static_errors = [statics[i] for i in keep], [static_errors[i] for i in keep]
-    folders = [out / name for name in output_names(paths)]
+    # One job per trial and limb: a trial on both sides gets <name>_right and <name>_left.
+    jobs = analysis_jobs(output_names(paths), [o.get(SIDE_COLUMN, default_side) for o in overrides])
+    paths, overrides = [paths[i] for i, _, _ in jobs], [overrides[i] for i, _, _ in jobs]
+    statics, static_errors = [statics[i] for i, _, _ in jobs], [static_errors[i] for i, _, _ in jobs]
+    sides = [limb for _, limb, _ in jobs]
+    folders = [out / name for _, _, name in jobs]
     out.mkdir(parents=True, exist_ok=True)
 
     outcomes: list[TrialOutcome | None] = [None] * len(paths)
     todo = []
     for i, (path, folder) in enumerate(zip(paths, folders)):
         if not force and (folder / "summary.json").is_file():
-            outcomes[i] = TrialOutcome(path, folder, "skipped", static=_recorded_static(folder))
+            outcomes[i] = TrialOutcome(path, folder, "skipped", static=_recorded_static(folder), side=sides[i])
         elif static_errors[i] is not None:
             _fail(folder, static_errors[i])
-            outcomes[i] = TrialOutcome(path, folder, "failed", static_errors[i])
+            outcomes[i] = TrialOutcome(path, folder, "failed", static_errors[i], side=sides[i])
         else:
             todo.append(i)
 
@@ -685,7 +586,8 @@ def run_batch(
         if result["status"] == "done" and "summary" in result:
             carried[i] = {"summary": result["summary"], "group_means": result["group_means"]}
         outcomes[i] = TrialOutcome(
-            paths[i], folders[i], result["status"], result["error"], result["seconds"], static=statics[i]
+            paths[i], folders[i], result["status"], result["error"], result["seconds"], static=statics[i],
+            side=sides[i],
         )
 
     def task_options(i: int) -> dict[str, Any]:
@@ -699,7 +601,8 @@ def run_batch(
         task = bar.add_task(f"batch ({len(todo)} to analyse, {len(paths) - len(todo)} done before)", total=len(todo))
         if todo and scheduler == "synchronous":
             for i in todo:
-                record(i, analyse_one(paths[i], folders[i], settings_dict, overrides[i], **task_options(i)))
+                record(i, analyse_one(paths[i], folders[i], with_side(settings_dict, sides[i]), overrides[i],
+                                      **task_options(i)))
                 bar.advance(task)
         elif todo:
             from distributed import as_completed
@@ -709,7 +612,8 @@ def run_batch(
                 n_workers = len(client.scheduler_info().get("workers", {})) or workers
                 futures = {
                     client.submit(
-                        analyse_one, str(paths[i].absolute()), str(folders[i].absolute()), settings_dict,
+                        analyse_one, str(paths[i].absolute()), str(folders[i].absolute()),
+                        with_side(settings_dict, sides[i]),
                         overrides[i], key=f"analyse-{folders[i].name}-{time.time_ns()}", pure=False,
                         **task_options(i),
                     ): i
@@ -722,7 +626,8 @@ def run_batch(
                     except Exception as error:  # noqa: BLE001 - a lost worker fails its trial only
                         message = error_message(error)
                         _fail(folders[i], message)
-                        outcomes[i] = TrialOutcome(paths[i], folders[i], "failed", message, static=statics[i])
+                        outcomes[i] = TrialOutcome(paths[i], folders[i], "failed", message, static=statics[i],
+                                                   side=sides[i])
                     bar.advance(task)
             finally:
                 client.close()
@@ -755,9 +660,14 @@ def run_batch(
 
 
 __all__ = [
+    "SIDE_CHOICES",
+    "SIDE_COLUMN",
+    "STATIC_COLUMN",
+    "SUBJECT_COLUMNS",
     "BatchReport",
     "TrialOutcome",
     "analyse_one",
+    "analysis_jobs",
     "error_message",
     "find_static",
     "group_summary",
@@ -766,4 +676,5 @@ __all__ = [
     "run_batch",
     "settings_from_dict",
     "static_for",
+    "with_side",
 ]

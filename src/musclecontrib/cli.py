@@ -119,6 +119,11 @@ def inspect(
 
 
 SideOpt = typer.Option("right", "--side", help="Limb to analyse: right or left.")
+BothSidesOpt = typer.Option(
+    "right", "--side",
+    help="Limb to analyse: right, left, or both (one analysis per limb, in DIR/right and DIR/left; "
+    "in a batch, OUT/<trial>_right and OUT/<trial>_left).",
+)
 StaticOpt = typer.Option(None, "--static", help="Static trial (.c3d) for segment parameters and marker coordinates.")
 AnkleOpt = typer.Option("parallel", "--ankle", help="Ankle model: parallel (the paper's) or universal.")
 AlignOpt = typer.Option(
@@ -392,7 +397,7 @@ def analyse(
     trial: Path = TrialArg,
     out: Path = OutOpt,
     static: Optional[Path] = StaticOpt,
-    side: str = SideOpt,
+    side: str = BothSidesOpt,
     model: str = GeometryOpt,
     ankle: str = AnkleOpt,
     joint_alignment: str = AlignOpt,
@@ -418,41 +423,83 @@ def analyse(
     ankle_width: Optional[float] = AnkleWidthOpt,
     hip_centre: str = HipCentreOpt,
 ) -> None:
-    """Estimate musculo-tendon, joint contact, ligament and bone forces and each muscle's contributions; write DIR/results.nc and DIR/summary.json."""
+    """Estimate musculo-tendon, joint contact, ligament and bone forces and each muscle's contributions; write DIR/results.nc and DIR/summary.json.
+
+    With --side both, each limb is analysed into DIR/right and DIR/left; a limb that
+    cannot be analysed (e.g. no full cycle on a plate) is reported and does not stop the
+    other (exit status 1; 2 when neither limb can be analysed).
+    """
     from musclecontrib.protocol import load_protocol
     from musclecontrib.timing import StageTimer, format_timings
 
+    _check_choice(side, ("right", "left", "both"), "--side")
     load_protocol(protocol)
-    settings = _analysis_settings(side, ankle, protocol, joint_alignment, solver, model, reaction_weight,
-                                  reaction_columns, emg_map, contribution_metric, knee_contact_points,
-                                  measurements=(leg_length, knee_width, ankle_width), hip_centre=hip_centre,
-                                  ankle_points=ankle_points)
+    limbs = ("right", "left") if side == "both" else (side,)
+    settings = {
+        limb: _analysis_settings(limb, ankle, protocol, joint_alignment, solver, model, reaction_weight,
+                                 reaction_columns, emg_map, contribution_metric, knee_contact_points,
+                                 measurements=(leg_length, knee_width, ankle_width), hip_centre=hip_centre,
+                                 ankle_points=ankle_points)
+        for limb in limbs
+    }
     timer = StageTimer() if timings else None
     clock = timer or StageTimer()
     with clock.stage("read"):
         walk = _load(trial, mass, height, marker_map, emg, sex=sex)
         static_trial = _load(static, None, None, marker_map) if static is not None else None
-    data = _run_analysis(walk, static_trial, settings, out, show_progress=not json_output, figures=figures or report,
-                         timer=timer)
+    if side != "both":
+        data = _run_analysis(walk, static_trial, settings[side], out, show_progress=not json_output,
+                             figures=figures or report, timer=timer)
+        written = _written(out, report)
+        if json_output:
+            _print_json(data)
+        else:
+            typer.echo(_format_analysis(data))
+            if timer is not None:
+                typer.echo(format_timings(data["timings"]))
+            typer.echo("wrote " + ", ".join(str(p) for p in written))
+        return
+    results: dict[str, Any] = {}
+    for limb in limbs:
+        try:
+            results[limb] = _run_analysis(walk, static_trial, settings[limb], out / limb, show_progress=not json_output,
+                                          figures=figures or report, timer=StageTimer() if timings else None)
+            written = _written(out / limb, report)
+            if not json_output:
+                typer.echo(f"== {limb} limb → {out / limb}")
+                typer.echo(_format_analysis(results[limb]))
+                if timings:
+                    typer.echo(format_timings(results[limb]["timings"]))
+                typer.echo("wrote " + ", ".join(str(p) for p in written))
+        except MuscleContribError as error:
+            message = " ".join(str(error).split())
+            results[limb] = {"error": message}
+            if not json_output:
+                typer.echo(f"== {limb} limb: not analysed: {message}")
+    failed = [limb for limb in limbs if "error" in results[limb]]
+    if json_output:
+        _print_json(results)
+    if len(failed) == len(limbs):
+        raise MuscleContribError("; ".join(f"{limb} limb: {results[limb]['error']}" for limb in limbs))
+    if failed:
+        raise typer.Exit(code=1)
+
+
+def _written(out: Path, report: bool) -> list[Path]:
+    """The files ``analyse`` wrote in ``out`` (and the HTML report, written here)."""
     written = [out / "results.nc", out / "summary.json"]
     if report:
         from musclecontrib.report.html import write_report
 
         written.append(write_report(out))
-    if json_output:
-        _print_json(data)
-    else:
-        typer.echo(_format_analysis(data))
-        if timer is not None:
-            typer.echo(format_timings(data["timings"]))
-        typer.echo("wrote " + ", ".join(str(p) for p in written))
+    return written
 
 
 SubjectsOpt = typer.Option(
     None,
     "--subjects",
-    help="CSV of subjects: file,mass_kg,height_m,sex,static (only file required; empty cells keep the file's values; "
-    "static: the trial's static trial, relative to the CSV's folder or absolute).",
+    help="CSV of subjects: file,mass_kg,height_m,sex,static,side (only file required; empty cells keep the file's values; "
+    "static: the trial's static trial, relative to the CSV's folder or absolute; side: right, left or both).",
 )
 StaticPatternOpt = typer.Option(
     None,
@@ -479,7 +526,7 @@ def batch(
     subjects: Optional[Path] = SubjectsOpt,
     static_pattern: Optional[str] = StaticPatternOpt,
     marker_map: Optional[Path] = BatchMapOpt,
-    side: str = SideOpt,
+    side: str = BothSidesOpt,
     model: str = GeometryOpt,
     ankle: str = AnkleOpt,
     joint_alignment: str = AlignOpt,
@@ -510,10 +557,11 @@ def batch(
     from musclecontrib.batch import run_batch
     from musclecontrib.protocol import load_protocol
 
+    _check_choice(side, ("right", "left", "both"), "--side")
     load_protocol(protocol)  # a bad protocol fails here, not in every trial
     if Path(protocol).suffix == ".json" and Path(protocol).exists():
         protocol = str(Path(protocol).absolute())  # the workers may run elsewhere
-    settings = _analysis_settings(side, ankle, protocol, joint_alignment, solver, model, reaction_weight,
+    settings = _analysis_settings("right" if side == "both" else side, ankle, protocol, joint_alignment, solver, model, reaction_weight,
                                   reaction_columns, emg_map, contribution_metric, knee_contact_points,
                                   measurements=(leg_length, knee_width, ankle_width), hip_centre=hip_centre,
                                   ankle_points=ankle_points)
@@ -525,6 +573,7 @@ def batch(
     report = run_batch(
         paths, out, settings=settings, workers=workers, scheduler=scheduler, force=force,
         subjects_csv=subjects, static_pattern=static_pattern, marker_map=marker_map, progress=not json_output,
+        side=side,
     )
     data = report.to_dict()
     if json_output:
