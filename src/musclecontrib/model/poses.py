@@ -6,19 +6,28 @@
   the kinematics start from it.
 - :func:`initial_patella_q`: the patella placed on its hinge so that the patellar tendon
   has its length, for given thigh and shank coordinates (the patella carries no marker).
+- :func:`neutral_pose`: the reference pose with the pelvis SCS as the lab frame, solved
+  onto the constraints (all joint angles zero with identity alignments); the muscle
+  paths are set up at it (:mod:`musclecontrib.model.muscles`).
+- :func:`pose_at_angles`: configurations at given joint angles
+  (:mod:`musclecontrib.model.angles`), by Newton's method from the neutral pose.
 
-Coordinates are natural coordinates (METHOD.md §2) in the lab frame, m.
+Coordinates are natural coordinates (METHOD.md §2) in the lab frame, m; angles in rad.
 """
 
 from __future__ import annotations
 
+from collections.abc import Mapping
+
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from musclecontrib.errors import ModelError
+from musclecontrib.model.angles import joint_angle_jacobian, model_angles
 from musclecontrib.model.joints import LowerLimbModel
 from musclecontrib.model.segments import RD, RP, q_from_frame, scs_axes, segment_slice
 
-__all__ = ["initial_patella_q", "reference_q"]
+__all__ = ["initial_patella_q", "neutral_pose", "pose_at_angles", "reference_q"]
 
 
 def _orthonormalise(rot: NDArray[np.float64]) -> NDArray[np.float64]:
@@ -164,3 +173,114 @@ def reference_q(model: LowerLimbModel, hip_centre: ArrayLike, thigh_axes: ArrayL
 
 
 # ------------------------------------------------------------------------ solvers
+
+
+def neutral_pose(model: LowerLimbModel, *, tol: float = 1e-12, max_iter: int = 30
+                 ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """The model's reference (neutral standing) pose.
+
+    The pelvis SCS is the lab frame (``rP_pelvis`` at the origin); the thigh SCS is
+    parallel to it with ``rP_thigh`` at the hip centre, and the shank and foot follow
+    at the reference pose of their joints (:func:`musclecontrib.model.poses.reference_q`:
+    SCS aligned up to the model's joint alignments, ``rP_shank = rD_thigh``,
+    ``rP_foot = rD_shank``), where the joint constants of METHOD.md §3 are defined; the
+    patella is placed on its mechanism (hinge point and axis, patellar tendon). Any
+    remaining constraint residual is removed by Newton's method (minimum-norm steps).
+    With the default (identity) alignments all the joint angles are zero.
+
+    Parameters
+    ----------
+    model
+        The lower-limb model.
+    tol
+        Stopping threshold on the constraint residual.
+    max_iter
+        Newton iterations at most.
+
+    Returns
+    -------
+    q : ndarray of shape (48,)
+    pelvis_q : ndarray of shape (12,)
+
+    Raises
+    ------
+    ModelError
+        If the constraints cannot be satisfied.
+    """
+    eye = np.eye(3)[None]
+    pelvis_q = q_from_frame(np.zeros((1, 3)), eye, model.segments["pelvis"])[0]
+    q = reference_q(model, model.hip_centre(pelvis_q), np.eye(3))[0]
+    for _ in range(max_iter):
+        phi = model.phi(q, pelvis_q)
+        if np.max(np.abs(phi)) < tol:
+            break
+        q = q - np.linalg.lstsq(model.jacobian(q, pelvis_q), phi, rcond=None)[0]
+    residual = float(np.max(np.abs(model.phi(q, pelvis_q))))
+    if residual > 1e-9:
+        raise ModelError(f"neutral pose: the constraints cannot be satisfied (residual {residual:.2e})")
+    return q, pelvis_q
+
+
+def pose_at_angles(
+    model: LowerLimbModel,
+    angles_rad: Mapping[str, ArrayLike],
+    *,
+    tol: float = 1e-12,
+    max_iter: int = 30,
+    max_step_deg: float = 10.0,
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """Configurations of the model at given joint angles (pelvis at the lab origin).
+
+    Solves ``φ(Q) = 0`` and ``θ(Q) = θ*`` for the model's angles (48 equations) by
+    Newton's method, vectorised over poses, continuing from :func:`neutral_pose` in steps
+    of at most ``max_step_deg``.
+
+    Parameters
+    ----------
+    model
+        The lower-limb model.
+    angles_rad
+        ``{angle name: (n,) or scalar}`` target angles, rad (names of
+        :func:`model_angles`; missing angles are 0).
+    tol
+        Stopping threshold on the residual.
+    max_iter
+        Newton iterations per continuation step at most.
+    max_step_deg
+        Largest change of any angle per continuation step, degrees.
+
+    Returns
+    -------
+    q : ndarray of shape (n, 48)
+    pelvis_q : ndarray of shape (n, 12)
+
+    Raises
+    ------
+    ModelError
+        For unknown angle names or when Newton's method does not converge.
+    """
+    names = model_angles(model)
+    unknown = sorted(set(angles_rad) - set(names))
+    if unknown:
+        raise ModelError(f"pose_at_angles: unknown angles {unknown}; the model's angles: {', '.join(names)}")
+    values = np.broadcast_arrays(*[np.atleast_1d(np.asarray(angles_rad.get(n, 0.0), dtype=float))
+                                   for n in names])
+    target = np.stack(values, axis=1)  # (n, k)
+    n = target.shape[0]
+    q0, p0 = neutral_pose(model)
+    q = np.repeat(q0[None], n, axis=0)
+    p = np.repeat(p0[None], n, axis=0)
+    steps = max(1, int(np.ceil(np.degrees(np.max(np.abs(target), initial=0.0)) / max_step_deg)))
+    for step in range(1, steps + 1):
+        goal = target * step / steps
+        for _ in range(max_iter):
+            theta, jac = joint_angle_jacobian(model, q, p, names)
+            phi, k = model.constraints.phi_and_jacobian(q, p)
+            residual = np.concatenate([phi, theta - goal], axis=1)
+            if np.max(np.abs(residual)) < tol:
+                break
+            q = q - np.linalg.solve(np.concatenate([k, jac], axis=1), residual[..., None])[..., 0]
+        else:
+            raise ModelError(f"pose_at_angles: Newton's method did not converge (residual "
+                             f"{np.max(np.abs(residual)):.1e})")
+    return q, p
