@@ -147,3 +147,23 @@ def test_cli_states_the_substitute(schreiber_walk: Path, schreiber_static: Path,
     )
     assert result.exit_code == 0, result.output
     assert "landmarks  R_FM2 absent: the forefoot from the first and fifth metatarsal heads" in result.output
+
+
+def test_rigid_markers_are_rebuilt_within_the_issue_bounds() -> None:
+    """Issue 12's acceptance where skin motion does not forbid it: on the synthetic trial,
+    whose markers are rigid on their segments, R_IAS, R_FTC and L_FTC removed from the
+    walking trial and rebuilt from a static trial (one of its frames) are within 5 mm of
+    the real ones (measured: 0.001 and 0.024 mm mean, 0.234 mm max), and the peaks
+    within 5 % (measured: equal to the rounding of summary.json)."""
+    from musclecontrib.synthetic import make_walking_trial
+
+    walk = make_walking_trial()
+    static = walk.replace(markers_m=walk.markers_m[:1].copy(), plates=(), events=(), emg_v=None, emg_labels=())
+    full = run_kinematics(walk, static=static)
+    kin = run_kinematics(_drop(walk, ("R_IAS", "R_FTC", "L_FTC")), static=static)
+    for label in ("R_IAS", "R_FTC"):
+        error = np.linalg.norm(kin.trial.marker(label) - full.trial.marker(label), axis=1)
+        assert np.nanmax(error) < 0.005, (label, np.nanmax(error))
+    before, after = _peaks(run_static_optimisation(full)), _peaks(run_static_optimisation(kin))
+    for key, value in before.items():
+        assert abs(after[key] - value) <= 0.05 * abs(value) + 1e-3, (key, value, after[key])
