@@ -95,3 +95,14 @@ def test_lower_case_schreiber_trial_analyses_as_the_original(schreiber_walk: Pat
     original = run_kinematics(read_trial(schreiber_walk), static=read_trial(schreiber_static))
     renamed = run_kinematics(lower(read_trial(schreiber_walk)), static=lower(read_trial(schreiber_static)))
     np.testing.assert_array_equal(renamed.result.q, original.result.q)
+
+
+def test_a_file_of_another_protocol_is_pointed_to_it(pig_walk: Path) -> None:
+    """A Plug-in-Gait file analysed with the default (IOR) protocol: the error names the
+    packaged protocol whose every landmark it has."""
+    from musclecontrib.io import read_trial
+    from musclecontrib.pipeline import run_kinematics
+
+    with pytest.raises(MissingMarkerError, match=r"the ior protocol needs markers.*the file has every landmark of the "
+                                                 r"plug-in-gait protocol for the right limb: add --protocol plug-in-gait"):
+        run_kinematics(read_trial(pig_walk, sex="female"))

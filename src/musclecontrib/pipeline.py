@@ -19,7 +19,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from musclecontrib.analysis import kinematics_summary, normalised_angles
-from musclecontrib.errors import MuscleContribError, NoContactError
+from musclecontrib.errors import MissingMarkerError, MuscleContribError, NoContactError
 from musclecontrib.joint_angles import grood_suntay_translation_m, joint_angles_deg
 from musclecontrib.kinematics import derivatives, initial_q, solve_kinematics_with_restarts
 from musclecontrib.model.geometry import load_geometry
@@ -36,7 +36,7 @@ from musclecontrib.model.subject import (
 from musclecontrib.model.marker_set import complete_trial
 from musclecontrib.optimisation import build_problem, solve_problem
 from musclecontrib.qp_infeasibility import diagnose as diagnose_infeasibility
-from musclecontrib.protocol import Protocol, SubjectMeasurements, load_protocol, subject_measurements
+from musclecontrib.protocol import Protocol, SubjectMeasurements, load_protocol, other_protocol_hint, subject_measurements
 from musclecontrib.reconstruction import LandmarkReport
 from musclecontrib.settings import AnalysisSettings
 from musclecontrib.signals import (
@@ -242,9 +242,15 @@ def _prepare(
         measurements = _measurements(walk, static, protocol, settings)
         prepared, spikes = prepare_markers_with_report(protocol.select(walk), settings)
         prepared_static = prepare_static(protocol.select(static), settings) if static is not None else None
-        prepared, landmarks = complete_trial(
-            prepared, prepared_static, protocol, settings.side, measurements, settings.hip_centre
-        )
+        try:
+            prepared, landmarks = complete_trial(
+                prepared, prepared_static, protocol, settings.side, measurements, settings.hip_centre
+            )
+        except MissingMarkerError as error:
+            hint = other_protocol_hint(walk, protocol, settings.side)
+            if not hint:
+                raise
+            raise MissingMarkerError(f"{error}{hint}") from None
         subject, frames = build_subject_model(
             prepared,
             side=settings.side,

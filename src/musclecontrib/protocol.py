@@ -279,6 +279,22 @@ def available_protocols() -> tuple[str, ...]:
     return tuple(sorted(p.name[:-5] for p in folder.iterdir() if p.name.endswith(".json")))
 
 
+def other_protocol_hint(trial: Trial, current: Protocol, side: Side) -> str:
+    """``"; the file has every landmark of the plug-in-gait protocol for the right limb:
+    add --protocol plug-in-gait"`` when a packaged protocol other than ``current`` finds
+    every required landmark of ``side`` in the trial (labels matched without case), else ""."""
+    for name in available_protocols():
+        if name == current.name:
+            continue
+        try:
+            other = load_protocol(name)
+        except MuscleContribError:
+            continue
+        if not other.missing_required(other.match_case(trial), side):
+            return f"; the file has every landmark of the {name} protocol for the {side} limb: add --protocol {name}"
+    return ""
+
+
 def read_label_mapping(path: str | Path) -> dict[str, str]:
     """Read a label mapping file: ``{label in the file: protocol label}``.
 

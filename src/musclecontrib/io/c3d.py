@@ -438,7 +438,8 @@ def _lab_vertical(
         return from_markers
     raise _NoVertical(
         f"{path}: cannot determine the lab vertical (no force plate, no pelvis/foot markers, "
-        "no POINT:Y_SCREEN); pass it explicitly"
+        "no POINT:Y_SCREEN): nothing to analyse a gait from; in Python, read_c3d(path, vertical=(0, 0, 1)) "
+        "gives the lab's upward axis"
     )
 
 
