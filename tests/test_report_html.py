@@ -238,3 +238,17 @@ def test_headless_chromium_renders(report: tuple[Path, str], tmp_path: Path) -> 
     # figures): the figures' curves and legends give thousands of colours, where text and
     # tables alone (the report without figures) give about 1,500.
     assert _distinct_colours(pixels[2000:]) > 4000
+
+
+def test_failed_frames_come_with_their_cause(no_figures: Path) -> None:
+    data = _summary(no_figures)
+    data["qp"]["failed"] = [330, 331]
+    data["qp"]["infeasibility"] = [{
+        "frames": [330, 331], "count": 2, "consistent": False, "joint": "ankle",
+        "axis_proximal_scs": [0.15, -0.94, 0.3], "blocking_forces": ["ankle.tical", "ankle.cafil"],
+        "violation_n": [0.26, 0.5], "why": "infeasible by 0.26–0.5 N: no admissible force drives the ankle <x>",
+    }]
+    (no_figures / "summary.json").write_text(json.dumps(data), encoding="utf-8")
+    text = render_report(no_figures)
+    assert "why frames 330–331 failed" in text
+    assert "no admissible force drives the ankle &lt;x&gt;" in text

@@ -330,6 +330,9 @@ def _section_quality(data: Mapping[str, Any]) -> str:
         ("max equality residual", f"{_num(qp.get('max_equality_residual'), '.2e')} N"),
         ("median solve time", f"{_num(qp.get('median_solve_ms'), '.3f')} ms/frame"),
     ]
+    for run in qp.get("infeasibility") or []:
+        first, last = run["frames"]
+        qp_rows.append((f"why frames {first}–{last} failed", _e(run["why"])))
     status = qp.get("failed_status") or {}
     if status:
         qp_rows.append(("failed status", _e(", ".join(f"{k}: {v}" for k, v in status.items()))))
