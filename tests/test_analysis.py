@@ -73,7 +73,7 @@ def test_concordance_on_the_papers_participant(tmp_path: Path, moissenet_gait: P
     dyn = run_static_optimisation(kin)
     result = concordance(dyn, static_dataset(dyn, AnalysisSettings()))
     assert result is not None and len(result["per_muscle"]) == 8
-    # Measured 67.9 % (paper: 68.6 ± 4.7 %); a value far from it would mean a broken
+    # Measured 66.1 % (paper: 68.6 ± 4.7 %); a value far from it would mean a broken
     # mapping or phase definition.
     assert 50.0 <= result["mean"] <= 90.0
 
