@@ -281,8 +281,8 @@ def tendon_experiment() -> None:
     apex = _in_shank(q[0, segment_slice("patella")][6:9], q[0], model)
     length = float(np.linalg.norm(tib - apex))
     original = subject_module._joint_parameters
-    subject_module._joint_parameters = lambda choice, segments: replace(  # type: ignore[assignment]
-        original(choice, segments), tibia_tendon=tuple(float(v) for v in tib), patellar_tendon_length_m=length)
+    subject_module._joint_parameters = lambda choice, segments, base=None: replace(  # type: ignore[assignment]
+        original(choice, segments, base), tibia_tendon=tuple(float(v) for v in tib), patellar_tendon_length_m=length)
     try:
         settings = AnalysisSettings()
         dyn = run_static_optimisation(run_kinematics(walk, settings=settings.kinematics), settings)
