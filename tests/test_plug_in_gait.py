@@ -121,6 +121,12 @@ def test_plug_in_gait_pair_kinematics_with_and_without_static(pig_kinematics) ->
     assert np.nanmean(pig_kinematics.result.marker_rms_m) < 0.015  # measured 10.0 mm
     assert set(pig_kinematics.subject.virtual_landmarks_n["thigh"]) == {"lateral_epicondyle", "medial_epicondyle"}
     assert "RKNE" in pig_kinematics.result.marker_labels  # the left limb, mirrored
+    from musclecontrib.analysis import kinematics_summary
+
+    report = kinematics_summary(pig_kinematics)  # ... but reported under the file's labels
+    assert {"LKNE", "LTHI", "LTIB"} <= set(report["marker_rms_mm"]["per_marker"]) and "RKNE" not in report["marker_rms_mm"]["per_marker"]
+    assert all(c["marker_rms_mm"]["worst_marker"].startswith(("L", "R")) for c in report["cycles"])
+    assert not any(c["marker_rms_mm"]["worst_marker"] in ("RTHI", "RKNE", "RTIB", "RANK", "RHEE", "RTOE") for c in report["cycles"])
     assert pig_kinematics.landmarks.measurements["knee_width_mm"]["right"] == 105.0
     alone = run_kinematics(read_trial(WALK, sex="female"), settings=KinematicsSettings(side="left", protocol="plug-in-gait"))
     assert alone.result.converged.all()

@@ -17,6 +17,8 @@ from numpy.typing import NDArray
 
 from musclecontrib.constants import CYCLE_POINTS
 from musclecontrib.joint_angles import ANGLE_NAMES
+from musclecontrib.preprocess import swap_side_label
+from musclecontrib.protocol import load_protocol
 from musclecontrib.signals import Cycle, time_normalise
 from musclecontrib.signals.emg import emg_channel_key, emg_channel_side, swap_emg_channel_side
 from musclecontrib.stage_data import KinematicsOutput
@@ -328,18 +330,30 @@ def _landmark_summary(output: KinematicsOutput) -> dict[str, Any] | None:
     return data
 
 
+def _lab_marker_labels(output: KinematicsOutput) -> list[str]:
+    """The kinematics' marker labels as the file names them: a left limb is solved
+    mirrored, its markers under the right side's labels, swapped back here."""
+    labels = list(output.result.marker_labels)
+    if output.subject.side != "left" or output.trial.segment_q:
+        return labels
+    protocol = load_protocol(output.settings.protocol)
+    prefixes = (protocol.side_prefix["right"], protocol.side_prefix["left"])
+    return [swap_side_label(label, prefixes) for label in labels]
+
+
 def kinematics_summary(output: KinematicsOutput) -> dict[str, Any]:
     """JSON-ready report of the kinematics stage (``musclecontrib kinematics``).
 
     Per cycle: the range (max − min) of each joint angle and of the knee's
     anterior–posterior translation, the largest constraint residual, and the marker
     RMS residual (mean over frames and the worst marker's mean), with the segment
-    lengths and the frames that did not converge. ``marker_spikes`` lists the spikes
+    lengths and the frames that did not converge. Markers are named as in the file (a
+    left limb's too, though it is solved mirrored). ``marker_spikes`` lists the spikes
     removed before gap filling (marker, first and last frame of the trial as read,
     largest deviation in mm; frames of the arrays, 0-based); None when not searched.
     """
     result = output.result
-    labels = result.marker_labels
+    labels = _lab_marker_labels(output)
     per_marker_mm = 1000.0 * np.nanmean(result.marker_residual_m, axis=0)
     cycles = []
     for cycle in output.cycles:

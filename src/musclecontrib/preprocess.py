@@ -38,7 +38,8 @@ def mediolateral_axis(trial: Trial, asis_labels: tuple[str, str] = ("R_IAS", "L_
     return candidates[int(np.argmax(scores))]
 
 
-def _swap_side_label(label: str, prefixes: tuple[str, str] = DEFAULT_SIDE_PREFIXES) -> str:
+def swap_side_label(label: str, prefixes: tuple[str, str] = DEFAULT_SIDE_PREFIXES) -> str:
+    """The label of the other side's marker: ``prefixes`` = (right, left), e.g. ``R_FLE`` ↔ ``L_FLE``."""
     right, left = prefixes
     if label.startswith(right):
         return left + label[len(right):]
@@ -90,7 +91,7 @@ names its leg: :func:`musclecontrib.signals.emg.swap_emg_channel_side`). Body-fi
     )
     return replace(
         trial,
-        marker_labels=tuple(_swap_side_label(label, side_prefixes) for label in trial.marker_labels),
+        marker_labels=tuple(swap_side_label(label, side_prefixes) for label in trial.marker_labels),
         markers_m=trial.markers_m @ reflection.T,
         plates=plates,
         events=events,
