@@ -161,3 +161,12 @@ def test_a_user_mapping_is_read_in_the_same_spelling(tmp_path: Path) -> None:
     path = tmp_path / "map.json"
     path.write_text('{"channels": {"Gastroc Lat": "gastrocnemius_lateralis"}}', encoding="utf-8")
     assert emg_muscle("L_GASTROC.LAT", load_emg_mapping(str(path))) == "gastrocnemius_lateralis"
+
+
+def test_plates_are_numbered_as_inspect_numbers_them(schreiber_dyn) -> None:
+    """Schreiber's right stance is on the file's first plate (inspect: plate1)."""
+    from musclecontrib.analysis import kinematics_summary
+
+    cycles = kinematics_summary(schreiber_dyn.kinematics)["cycles"]
+    assert [c["plate"] for c in cycles] == [1]
+    assert schreiber_dyn.cycles[0].plate_index == 0  # the API's index stays 0-based

@@ -370,7 +370,7 @@ def kinematics_summary(output: KinematicsOutput) -> dict[str, Any]:
                 "start_s": round(cycle.start_frame / output.trial.point_rate_hz, 4),
                 "end_s": round(cycle.end_frame / output.trial.point_rate_hz, 4),
                 "foot_off_s": None if cycle.foot_off_frame is None else round(cycle.foot_off_frame / output.trial.point_rate_hz, 4),
-                "plate": cycle.plate_index,
+                "plate": None if cycle.plate_index is None else cycle.plate_index + 1,  # 1-based, as inspect and C3D
                 "events_from": cycle.events_from,
                 "angle_ranges_deg": ranges,
                 "knee_anterior_translation_range_mm": _finite_round(1000.0 * _nan_range(output.knee_translation_m[sl, 1]), 2),

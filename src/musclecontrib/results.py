@@ -296,7 +296,7 @@ def summary(out: DynamicsOutput, ds: xr.Dataset, settings: AnalysisSettings, *, 
                 "start_s": round(c.start_frame / rate, 4),
                 "end_s": round(c.end_frame / rate, 4),
                 "foot_off_percent": None if c.foot_off_frame is None else round(100.0 * (c.foot_off_frame - c.start_frame) / (c.end_frame - c.start_frame), 2),
-                "plate": c.plate_index,
+                "plate": None if c.plate_index is None else c.plate_index + 1,  # 1-based, as inspect and C3D
             }
             for c in out.cycles
         ],
