@@ -135,7 +135,7 @@ AlignOpt = typer.Option(
 AnklePointsOpt = typer.Option(
     "method",
     "--ankle-points",
-    help="method: METHOD.md's ankle points, from the mid-malleoli; authors_offset: every ankle point shifted to Delp's talus origin scaled to the shank (the authors' toolbox ankle centre, ≈ 26.6 mm distal for Delp's shank); tlem_talocrural: the mechanism translated so that its sphere centre is TLEM 2.0's talocrural centre registered on the subject.",
+    help="method: METHOD.md's ankle points, from the mid-malleoli; authors_offset: every ankle point shifted to Delp's talus origin scaled to the shank (the authors' toolbox ankle centre, ≈ 26.6 mm distal for Delp's shank); tlem_talocrural: the mechanism translated so that its sphere centre is TLEM 2.0's talocrural centre registered on the subject; auto: the ankle centre of the geometry in use (tlem_talocrural for tlem2, authors_offset for delp1990).",
 )
 
 
@@ -225,7 +225,7 @@ def kinematics(
     _check_choice(side, ("right", "left"), "--side")
     _check_choice(ankle, ("parallel", "universal"), "--ankle")
     _check_choice(joint_alignment, ("none", "estimated"), "--joint-alignment")
-    _check_choice(ankle_points, ("method", "authors_offset", "tlem_talocrural"), "--ankle-points")
+    _check_choice(ankle_points, ("method", "authors_offset", "tlem_talocrural", "auto"), "--ankle-points")
     _check_choice(hip_centre, ("protocol", "harrington"), "--hip-centre")
     load_protocol(protocol)
     walk = _load(trial, mass, height, marker_map, sex=sex)
@@ -290,7 +290,7 @@ def _analysis_settings(
     _check_choice(side, ("right", "left"), "--side")
     _check_choice(ankle, ("parallel", "universal"), "--ankle")
     _check_choice(joint_alignment, ("none", "estimated"), "--joint-alignment")
-    _check_choice(ankle_points, ("method", "authors_offset", "tlem_talocrural"), "--ankle-points")
+    _check_choice(ankle_points, ("method", "authors_offset", "tlem_talocrural", "auto"), "--ankle-points")
     _check_choice(model, available_geometries(), "--model")
     _check_choice(solver, available_solvers(), "--solver")
     _check_choice(reaction_columns, REACTION_COLUMNS, "--reaction-columns")
@@ -643,9 +643,13 @@ def geometry(
     from musclecontrib.pipeline import KinematicsSettings, run_kinematics
     from musclecontrib.report.moment_arms import geometry_summary, plot_moment_arms
 
-    _check_choice(ankle_points, ("method", "authors_offset", "tlem_talocrural"), "--ankle-points")
+    _check_choice(ankle_points, ("method", "authors_offset", "tlem_talocrural", "auto"), "--ankle-points")
     _check_choice(model, available_geometries(), "--model")
     _check_choice(side, ("right", "left"), "--side")
+    if ankle_points == "auto":
+        from musclecontrib.model.joints import GEOMETRY_ANKLE_POINTS
+
+        ankle_points = GEOMETRY_ANKLE_POINTS.get(model, "method")
     source = load_geometry(model)
     if trial is None:
         from musclecontrib.synthetic import make_walking_trial

@@ -265,14 +265,14 @@ def _prepare(
         )
         trial = right_limb(prepared, settings.side, protocol)
         cycles = _cycles(trial, protocol)
-    if settings.ankle_points == "tlem_talocrural":
+    if settings.ankle_points in ("tlem_talocrural", "auto"):  # auto without a geometry: TLEM 2.0's
         subject = with_ankle_offset(subject, talocrural_offset(subject, load_geometry("tlem2")))
     return trial, subject, frames, cycles, spikes, landmarks
 
 
 def _built_ankle_points(settings: KinematicsSettings) -> str:
     """What the subject builders place (the registered placement is applied afterwards)."""
-    return "method" if settings.ankle_points == "tlem_talocrural" else settings.ankle_points
+    return "method" if settings.ankle_points in ("tlem_talocrural", "auto") else settings.ankle_points
 
 
 def prepare_static(static: Trial, settings: KinematicsSettings) -> Trial:

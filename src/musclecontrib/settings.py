@@ -7,10 +7,11 @@ them (:mod:`musclecontrib.contributions` included) and below the pipeline.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 from musclecontrib.contributions import ContributionSettings
+from musclecontrib.model.joints import GEOMETRY_ANKLE_POINTS
 from musclecontrib.optimisation import OptimisationSettings
 from musclecontrib.stage_data import KinematicsSettings
 
@@ -24,7 +25,9 @@ class AnalysisSettings:
     Attributes
     ----------
     kinematics
-        Preprocessing and kinematics settings.
+        Preprocessing and kinematics settings (``ankle_points="auto"`` is resolved here
+        for ``geometry``: ``tlem_talocrural`` for TLEM 2.0, ``authors_offset`` for Delp
+        1990).
     optimisation
         Static optimisation settings (the paper's weights and bounds by default).
     geometry
@@ -43,6 +46,13 @@ class AnalysisSettings:
     geometry: str = "tlem2"
     contributions: ContributionSettings = field(default_factory=ContributionSettings)
     emg_mapping: str | None = None
+
+    def __post_init__(self) -> None:
+        # ``ankle_points="auto"``: the mechanism on the ankle centre of this geometry,
+        # recorded as the placement it resolves to.
+        if self.kinematics.ankle_points == "auto":
+            chosen = GEOMETRY_ANKLE_POINTS.get(self.geometry, "method")
+            object.__setattr__(self, "kinematics", replace(self.kinematics, ankle_points=chosen))
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready settings."""

@@ -94,7 +94,10 @@ class KinematicsSettings:
         ``"authors_offset"`` (every ankle point shifted to Delp's talus origin, scaled to
         the shank, as the authors' public toolbox places its ankle centre) or
         ``"tlem_talocrural"`` (the mechanism translated so that its sphere centre is TLEM
-        2.0's talocrural centre registered on the subject); see
+        2.0's talocrural centre registered on the subject) or ``"auto"`` (the ankle centre
+        of the geometry in use: :class:`musclecontrib.settings.AnalysisSettings` turns it
+        into ``tlem_talocrural`` for TLEM 2.0 and ``authors_offset`` for Delp 1990; the
+        kinematics alone take TLEM 2.0's); see
         :func:`musclecontrib.model.joints.ankle_points_offset`,
         :func:`musclecontrib.model.registration.talocrural_offset` and docs/paper_gaps.md.
     """

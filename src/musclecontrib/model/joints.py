@@ -103,8 +103,11 @@ from musclecontrib.model.segments import (
 
 AnkleModel = Literal["parallel", "universal"]
 #: Where the ankle mechanism's points sit (see :func:`ankle_points_offset`).
-AnklePoints = Literal["method", "authors_offset", "tlem_talocrural"]
-ANKLE_POINTS: tuple[str, ...] = ("method", "authors_offset", "tlem_talocrural")
+AnklePoints = Literal["method", "authors_offset", "tlem_talocrural", "auto"]
+ANKLE_POINTS: tuple[str, ...] = ("method", "authors_offset", "tlem_talocrural", "auto")
+#: ``"auto"``: the mechanism on the ankle centre of the geometry in use (the geometry's
+#: own talocrural centre for TLEM 2.0, Delp's talus origin for Delp 1990).
+GEOMETRY_ANKLE_POINTS: dict[str, str] = {"tlem2": "tlem_talocrural", "delp1990": "authors_offset"}
 
 #: Number of natural coordinates of the dynamic segments.
 N_Q: int = 12 * len(DYNAMIC_SEGMENTS)
@@ -187,6 +190,8 @@ def ankle_points_offset(choice: str, shank_length_m: float) -> NDArray[np.float6
     if choice == "tlem_talocrural":
         raise ModelError("ankle points 'tlem_talocrural' come from the registered TLEM 2.0 tibia: "
                          "use musclecontrib.model.registration.talocrural_offset")
+    if choice == "auto":
+        raise ModelError("ankle points 'auto' depend on the geometry: resolve them with GEOMETRY_ANKLE_POINTS first")
     raise ModelError(f"unknown ankle points {choice!r}; expected one of {', '.join(ANKLE_POINTS)}")
 
 
