@@ -363,6 +363,28 @@ def test_gap_longer_than_ten_frames_names_marker_and_frames(tmp_path: Path, walk
     _assert_no_outputs(out)
 
 
+def test_a_longer_gap_is_filled_when_the_maximum_is_raised(walk_trial: Trial) -> None:
+    """The message's remedy works: the same 16-frame gap with max_gap_frames=20 is filled
+    (``--max-gap 20`` on the command line) and the kinematics converge."""
+    trial = _with_nan(walk_trial, "R_FAL", slice(150, 166))
+    kin = run_kinematics(trial, settings=KinematicsSettings(max_gap_frames=20))
+    assert kin.result.converged.all()
+    with pytest.raises(GapTooLongError, match=r"--max-gap FRAMES"):
+        run_kinematics(trial)
+
+
+def test_max_gap_option(schreiber_walk: Path) -> None:
+    from typer.testing import CliRunner
+
+    from musclecontrib.cli import app
+
+    result = CliRunner().invoke(app, ["kinematics", str(schreiber_walk), "--max-gap", "20", "--json"])
+    assert result.exit_code == 0, result.output
+    assert json.loads(result.output)["settings"]["max_gap_frames"] == 20
+    bad = CliRunner().invoke(app, ["kinematics", str(schreiber_walk), "--max-gap", "-1"])
+    assert bad.exit_code == 2 and "--max-gap must be 0 or more frames" in bad.output
+
+
 def test_gap_in_every_marker_longer_than_ten_frames(tmp_path: Path, walk_trial: Trial) -> None:
     markers = walk_trial.markers_m.copy()
     markers[180:192] = np.nan  # 12 frames, every marker

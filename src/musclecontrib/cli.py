@@ -14,6 +14,7 @@ from typing import Any, Callable, Optional
 
 import typer
 
+from musclecontrib.constants import DEFAULT_MAX_GAP_FRAMES
 from musclecontrib.errors import MuscleContribError
 
 app = typer.Typer(
@@ -119,6 +120,10 @@ def inspect(
 
 
 SideOpt = typer.Option("right", "--side", help="Limb to analyse: right or left.")
+MaxGapOpt = typer.Option(
+    DEFAULT_MAX_GAP_FRAMES, "--max-gap",
+    help="Longest gap in a marker, in frames, filled by cubic splines; a longer one stops the trial, naming the marker and frames.",
+)
 BothSidesOpt = typer.Option(
     "right", "--side",
     help="Limb to analyse: right, left, or both (one analysis per limb, in DIR/right and DIR/left; "
@@ -217,6 +222,7 @@ def kinematics(
     knee_width: Optional[float] = KneeWidthOpt,
     ankle_width: Optional[float] = AnkleWidthOpt,
     hip_centre: str = HipCentreOpt,
+    max_gap: int = MaxGapOpt,
 ) -> None:
     """Build the subject model and solve the multibody kinematics optimisation."""
     from musclecontrib.pipeline import KinematicsSettings, kinematics_summary, run_kinematics
@@ -236,6 +242,7 @@ def kinematics(
         leg_length_m=leg_length, knee_width_m=knee_width, ankle_width_m=ankle_width,
         hip_centre=hip_centre,  # type: ignore[arg-type]
         ankle_points=ankle_points,  # type: ignore[arg-type]
+        max_gap_frames=_max_gap(max_gap),
     )
     summary = kinematics_summary(run_kinematics(walk, static=static_trial, settings=settings))
     if json_output:
@@ -270,6 +277,12 @@ ContributionMetricOpt = typer.Option(
 )
 
 
+def _max_gap(frames: int) -> int:
+    if frames < 0:
+        raise MuscleContribError(f"--max-gap must be 0 or more frames, got {frames}")
+    return int(frames)
+
+
 def _analysis_settings(
     side: str, ankle: str, protocol: str, joint_alignment: str, solver: str, model: str,
     reaction_weight: float, reaction_columns: str, emg_map: Optional[Path] = None,
@@ -278,6 +291,7 @@ def _analysis_settings(
     measurements: tuple[Optional[float], Optional[float], Optional[float]] = (None, None, None),
     hip_centre: str = "protocol",
     ankle_points: str = "method",
+    max_gap_frames: int = DEFAULT_MAX_GAP_FRAMES,
 ) -> Any:
     """The AnalysisSettings of ``analyse`` and ``batch`` from their options (checked)."""
     from musclecontrib.analysis import load_emg_mapping
@@ -304,6 +318,7 @@ def _analysis_settings(
             knee_contact_points=_knee_contact(knee_contact_points),
             leg_length_m=measurements[0], knee_width_m=measurements[1], ankle_width_m=measurements[2],
             hip_centre=hip_centre, ankle_points=ankle_points,  # type: ignore[arg-type]
+            max_gap_frames=_max_gap(max_gap_frames),
         ),
         optimisation=OptimisationSettings(solver=solver),  # type: ignore[arg-type]
         geometry=model,
@@ -422,6 +437,7 @@ def analyse(
     knee_width: Optional[float] = KneeWidthOpt,
     ankle_width: Optional[float] = AnkleWidthOpt,
     hip_centre: str = HipCentreOpt,
+    max_gap: int = MaxGapOpt,
 ) -> None:
     """Estimate musculo-tendon, joint contact, ligament and bone forces and each muscle's contributions; write DIR/results.nc and DIR/summary.json.
 
@@ -439,7 +455,7 @@ def analyse(
         limb: _analysis_settings(limb, ankle, protocol, joint_alignment, solver, model, reaction_weight,
                                  reaction_columns, emg_map, contribution_metric, knee_contact_points,
                                  measurements=(leg_length, knee_width, ankle_width), hip_centre=hip_centre,
-                                 ankle_points=ankle_points)
+                                 ankle_points=ankle_points, max_gap_frames=max_gap)
         for limb in limbs
     }
     timer = StageTimer() if timings else None
@@ -543,6 +559,7 @@ def batch(
     knee_width: Optional[float] = KneeWidthOpt,
     ankle_width: Optional[float] = AnkleWidthOpt,
     hip_centre: str = HipCentreOpt,
+    max_gap: int = MaxGapOpt,
 ) -> None:
     """Analyse many trials on Dask, each as analyse would (with its static trial and the marker map): one folder per trial, resumable, failures recorded; a group summary.
 
@@ -564,7 +581,7 @@ def batch(
     settings = _analysis_settings("right" if side == "both" else side, ankle, protocol, joint_alignment, solver, model, reaction_weight,
                                   reaction_columns, emg_map, contribution_metric, knee_contact_points,
                                   measurements=(leg_length, knee_width, ankle_width), hip_centre=hip_centre,
-                                  ankle_points=ankle_points)
+                                  ankle_points=ankle_points, max_gap_frames=max_gap)
     if marker_map is not None and not marker_map.exists():
         raise MuscleContribError(f"--marker-map {marker_map}: no such file")
     paths = sorted(Path(p) for p in glob.glob(pattern, recursive=True) if Path(p).suffix.lower() in (".c3d", ".mat"))

@@ -274,7 +274,8 @@ def fill_gaps(
         raise GapTooLongError(
             f"{_where(source)}" + "; ".join(shown) + more + f" — longer than the "
             f"{max_gap_frames} frames that may be filled by cubic splines (raise the "
-            "maximum gap or fill it in the capture software)"
+            "maximum gap with --max-gap FRAMES, KinematicsSettings.max_gap_frames in Python, "
+            "or fill it in the capture software)"
         )
     report = GapReport(
         source=str(source),
