@@ -7,7 +7,6 @@ labels them.
 
 from __future__ import annotations
 
-
 from collections.abc import Sequence
 from typing import TYPE_CHECKING, Any
 
