@@ -252,7 +252,14 @@ class MusclePaths:
         blocks = _blocks(q, pelvis_q)  # (n, 5, 4, 3)
         theta, grad_theta = self._coordinate_values(q, blocks)
         n_pts = self._pt_seg.size
-        coef = np.broadcast_to(self._pt_coef, (n, n_pts, 4)).copy()
+        # fixed points: r = C·blocks, with C the (P, 5·4) coefficients in each point's
+        # segment (zeros elsewhere), one batched matrix product over the frames
+        full = np.zeros((n_pts, blocks.shape[1], 4))
+        full[np.arange(n_pts), self._pt_seg] = self._pt_coef
+        r = np.matmul(full.reshape(n_pts, -1), blocks.reshape(n, -1, 3))  # (n, P, 3)
+        coef = np.broadcast_to(self._pt_coef, (n, n_pts, 4))
+        if self._moving:
+            coef = coef.copy()
         moving_rate: dict[int, NDArray[np.float64]] = {}
         for mp in self._moving:
             th = theta[:, mp.coordinate]
@@ -262,10 +269,9 @@ class MusclePaths:
             dn = dp @ mp.A.T
             coef[:, mp.index] = np.stack([nn[:, 0], 1.0 + nn[:, 1], -nn[:, 1], nn[:, 2]], axis=1)
             moving_rate[mp.index] = np.stack([dn[:, 0], dn[:, 1], -dn[:, 1], dn[:, 2]], axis=1)
-        seg_blocks = blocks[:, self._pt_seg]  # (n, P, 4, 3)
-        r = np.einsum("npk,npkd->npd", coef, seg_blocks)
+            r[:, mp.index] = np.einsum("nk,nkd->nd", coef[:, mp.index], blocks[:, self._pt_seg[mp.index]])
         return {"blocks": blocks, "theta": theta, "grad_theta": grad_theta, "coef": coef,
-                "moving_rate": moving_rate, "seg_blocks": seg_blocks, "r": r}
+                "moving_rate": moving_rate, "r": r}
 
     def _cylinder_frames(self, blocks: NDArray[np.float64], spans: NDArray[np.intp]
                          ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
@@ -296,7 +302,7 @@ class MusclePaths:
         n = q.shape[0]
         pts = self._points(q, pelvis_q)
         blocks, theta, grad_theta = pts["blocks"], pts["theta"], pts["grad_theta"]
-        coef, moving_rate, seg_blocks, r = pts["coef"], pts["moving_rate"], pts["seg_blocks"], pts["r"]
+        coef, moving_rate, r = pts["coef"], pts["moving_rate"], pts["r"]
 
         ra, rb = r[:, self._sp_a], r[:, self._sp_b]
         d = rb - ra
@@ -374,7 +380,7 @@ class MusclePaths:
         # ---- coordinate terms: moving points and conditional blending
         coord_terms = np.zeros((n, len(self._coordinates), n_var))
         for mp in self._moving:
-            rate = np.einsum("nk,nkd->nd", moving_rate[mp.index], seg_blocks[:, mp.index])
+            rate = np.einsum("nk,nkd->nd", moving_rate[mp.index], blocks[:, self._pt_seg[mp.index]])
             for span in np.flatnonzero(self._sp_a == mp.index):
                 coord_terms[:, mp.coordinate, self._sp_var[span]] -= np.sum(e_in[:, span] * rate, axis=1)
             for span in np.flatnonzero(self._sp_b == mp.index):
