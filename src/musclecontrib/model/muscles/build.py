@@ -6,8 +6,8 @@ a source geometry (TLEM 2.0, Delp 1990) on the subject
 a model segment (fixed points; Delp's moving points as splines of a source coordinate;
 Delp's conditional points as alternative compiled paths with their switching ranges;
 TLEM's wrapping cylinders with their scaled radius) and compiles the result into a
-:class:`~musclecontrib.model.muscles.paths.MusclePaths`, together with the scatter
-pattern of the pair contributions into ``L``. Points are in metres in the source bone
+:class:`~musclecontrib.model.muscles.paths.MusclePaths`, together with the pattern
+of the end contributions into the blocks of ``L``. Points are in metres in the source bone
 frames on input and n-coordinates (dimensionless) in the model segments on output.
 
 Delp has no patella
@@ -305,7 +305,9 @@ def muscle_paths(
         _cyl_radius=np.asarray(cyl_radius, dtype=float),
     )
     ends = _compile_ends(arrays["_pt_seg"], arrays["_sp_a"], arrays["_sp_b"], arrays["_sp_var"],
-                         arrays["_sp_cyl"], arrays["_cyl_seg"], len(var_line))
+                         arrays["_sp_cyl"], arrays["_cyl_seg"], len(var_line), arrays["_pt_coef"],
+                         arrays["_cyl_centre"], arrays["_cyl_axis"],
+                         np.asarray([mp.index for mp in moving], dtype=np.intp))
     paths = MusclePaths(
         geometry=geometry, registration=reg, model=model,
         line_names=geometry.line_names, muscle_names=geometry.muscle_names,
@@ -323,14 +325,24 @@ def muscle_paths(
 
 def _compile_ends(pt_seg: NDArray[np.intp], sp_a: NDArray[np.intp], sp_b: NDArray[np.intp],
                   sp_var: NDArray[np.intp], sp_cyl: NDArray[np.intp], cyl_seg: NDArray[np.intp],
-                  n_var: int) -> dict[str, Any]:
-    """Which span ends contribute to which block of ``L``, and the scatter matrix.
+                  n_var: int, pt_coef: NDArray[np.float64], cyl_centre: NDArray[np.float64],
+                  cyl_axis: NDArray[np.float64], moving_points: NDArray[np.intp]) -> dict[str, Any]:
+    """Which span ends contribute to which block of ``L``, and how.
 
     End groups, in the order the contributions are stacked: ``a`` (start point, along
     ``e_in``), ``b`` (end point, along ``−e_out``), ``s`` (same-segment correction of a
     wrapped span: ``−N_aᵀe + N_bᵀe``), then for the wrapped spans the tangent points
     ``T1`` (``−e_in``) and ``T2`` (``+e_out``) and the reduced-radius terms at the end
     points, the cylinder centre and its axis. Pelvis ends are dropped.
+
+    Each end adds ``c ⊗ d`` (its 4 point coefficients ``c``, its direction ``d``, m⁻¹·m)
+    to the 12-row block of ``L`` of its (segment, compiled path) pair. ``pair_seg`` and
+    ``pair_var`` list the pairs that have ends; ``fixed`` is the sparse
+    ``(4·pairs, ends)`` matrix of the constant coefficients (fixed points, cylinder
+    centres and axes), so that the blocks of those ends are ``fixed @ directions``;
+    ``var_ends`` are the ends whose coefficients change with the frame (tangent points,
+    then ends on moving points ``moving_ends`` at the points ``moving_points``), summed
+    into their pairs by the 0/1 matrix ``var``.
     """
     seg_a, seg_b = pt_seg[sp_a], pt_seg[sp_b]
     wrapped = sp_cyl >= 0
@@ -352,28 +364,49 @@ def _compile_ends(pt_seg: NDArray[np.intp], sp_a: NDArray[np.intp], sp_b: NDArra
     t_wpos = np.flatnonzero(c_seg != _PELVIS)
     rp_wpos = np.flatnonzero(seg_a[w_spans] != _PELVIS)
     rs_wpos = np.flatnonzero(seg_b[w_spans] != _PELVIS)
+    w_cyl = sp_cyl[w_spans[t_wpos]]
+    no_point = np.full(t_wpos.size, -1, dtype=np.intp)
+    # (segment, compiled path, point whose coefficients it takes or −1, constant coefficients)
     groups = [
-        (pt_seg[sp_a[a_span]], sp_var[a_span]),
-        (pt_seg[sp_b[b_span]], sp_var[b_span]),
-        (pt_seg[s_point], sp_var[s_span]),
-        (c_seg[t_wpos], w_var[t_wpos]),  # T1
-        (c_seg[t_wpos], w_var[t_wpos]),  # T2
-        (seg_a[w_spans][rp_wpos], w_var[rp_wpos]),  # reduced radius: P
-        (seg_b[w_spans][rs_wpos], w_var[rs_wpos]),  # S
-        (c_seg[t_wpos], w_var[t_wpos]),  # cylinder centre
-        (c_seg[t_wpos], w_var[t_wpos]),  # cylinder axis
+        (pt_seg[sp_a[a_span]], sp_var[a_span], sp_a[a_span], pt_coef[sp_a[a_span]]),
+        (pt_seg[sp_b[b_span]], sp_var[b_span], sp_b[b_span], pt_coef[sp_b[b_span]]),
+        (pt_seg[s_point], sp_var[s_span], s_point, pt_coef[s_point]),
+        (c_seg[t_wpos], w_var[t_wpos], no_point, np.full((t_wpos.size, 4), np.nan)),  # T1
+        (c_seg[t_wpos], w_var[t_wpos], no_point, np.full((t_wpos.size, 4), np.nan)),  # T2
+        (seg_a[w_spans][rp_wpos], w_var[rp_wpos], sp_a[w_spans[rp_wpos]],  # reduced radius: P
+         pt_coef[sp_a[w_spans[rp_wpos]]]),
+        (seg_b[w_spans][rs_wpos], w_var[rs_wpos], sp_b[w_spans[rs_wpos]],  # S
+         pt_coef[sp_b[w_spans[rs_wpos]]]),
+        (c_seg[t_wpos], w_var[t_wpos], no_point, cyl_centre[w_cyl].reshape(-1, 4)),  # cylinder centre
+        (c_seg[t_wpos], w_var[t_wpos], no_point, cyl_axis[w_cyl].reshape(-1, 4)),  # cylinder axis
     ]
     segs = np.concatenate([g[0] for g in groups]).astype(np.intp)
     vars_ = np.concatenate([g[1] for g in groups]).astype(np.intp)
+    points = np.concatenate([g[2] for g in groups]).astype(np.intp)
+    const = np.concatenate([g[3] for g in groups]).reshape(-1, 4)
     n_ends = segs.size
-    rows = (np.arange(n_ends)[:, None] * 12 + np.arange(12)[None, :]).ravel()
-    cols = ((12 * segs[:, None] + np.arange(12)[None, :]) * n_var + vars_[:, None]).ravel()
-    scatter = sp.csr_matrix((np.ones(rows.size), (cols, rows)), shape=(N_Q * n_var, 12 * n_ends))
+    pair_keys, pair = np.unique(segs * n_var + vars_, return_inverse=True)
+    pair = pair.ravel()
+    n_pairs = pair_keys.size
+    moving = np.isin(points, moving_points) & (points >= 0)
+    tangent = np.concatenate([np.zeros(groups[0][0].size + groups[1][0].size + groups[2][0].size, dtype=bool),
+                              np.ones(2 * t_wpos.size, dtype=bool),
+                              np.zeros(n_ends - sum(g[0].size for g in groups[:5]), dtype=bool)])
+    fixed_ends = np.flatnonzero(~moving & ~tangent)
+    rows = (pair[fixed_ends, None] * 4 + np.arange(4)[None, :]).ravel()
+    cols = np.repeat(fixed_ends, 4)
+    fixed = sp.csr_matrix((const[fixed_ends].ravel(), (rows, cols)), shape=(4 * n_pairs, n_ends))
+    moving_ends = np.flatnonzero(moving)
+    var_ends = np.concatenate([np.flatnonzero(tangent), moving_ends])
+    var = sp.csr_matrix((np.ones(var_ends.size), (pair[var_ends], np.arange(var_ends.size))),
+                        shape=(n_pairs, var_ends.size))
     return {
         "a_span": a_span, "a_point": sp_a[a_span], "a_sign": np.ones(a_span.size),
         "b_span": b_span, "b_point": sp_b[b_span], "b_sign": -np.ones(b_span.size),
         "s_span": s_span, "s_point": s_point, "s_sign": s_sign,
         "t_wpos": t_wpos, "t_seg": c_seg[t_wpos],
         "rp_wpos": rp_wpos, "rs_wpos": rs_wpos, "rc_wpos": t_wpos,
-        "scatter": scatter,
+        "pair_seg": pair_keys // n_var, "pair_var": pair_keys % n_var,
+        "fixed": fixed, "var": var, "var_ends": var_ends,
+        "moving_ends": moving_ends, "moving_points": points[moving_ends],
     }

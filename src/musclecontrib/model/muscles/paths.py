@@ -344,12 +344,13 @@ class MusclePaths:
         if not want_l:
             return PathState(lengths, None, wrapped_count, reduced_count)
 
-        # ---- pair contributions -> L of each compiled path
+        # ---- end contributions -> the non-zero 12-row blocks of L, one per (segment,
+        # compiled path) pair: block = Σ over the pair's ends of N(coefficients)ᵀ·direction
         ends = self._ends
         dirs = [e_in[:, ends["a_span"]] * ends["a_sign"][None, :, None],
                 e_out[:, ends["b_span"]] * ends["b_sign"][None, :, None],
                 e[:, ends["s_span"]] * ends["s_sign"][None, :, None]]
-        coefs = [coef[:, ends["a_point"]], coef[:, ends["b_point"]], coef[:, ends["s_point"]]]
+        var_coefs = []
         if cyl_spans.size:
             assert wrap is not None
             # tangent points, as points fixed in the cylinder's segment
@@ -360,7 +361,7 @@ class MusclePaths:
             n2 = np.linalg.solve(basis, (wrap.t2[:, tw] - tb[:, :, 1])[..., None])[..., 0]
             span_t = cyl_spans[tw]
             dirs += [-e_in[:, span_t], e_out[:, span_t]]
-            coefs += [_point_coefficients(n1), _point_coefficients(n2)]
+            var_coefs += [_point_coefficients(n1), _point_coefficients(n2)]
             # end points near the surface: reduced radius −(∂ℓ/∂dP)∇dP − (∂ℓ/∂dS)∇dS
             # (or lifted end points): the length's dependence on w = (P − C) ⊥ axis
             gp, gs = wrap.grad_p, wrap.grad_s  # (n, W, 3)
@@ -368,14 +369,24 @@ class MusclePaths:
             ga = -wrap.grad_axis / axis_norm
             pw, sw, cw = ends["rp_wpos"], ends["rs_wpos"], ends["rc_wpos"]
             dirs += [-gp[:, pw], -gs[:, sw], (gp + gs)[:, cw], ga[:, cw]]
-            coefs += [coef[:, self._sp_a[cyl_spans[pw]]], coef[:, self._sp_b[cyl_spans[sw]]],
-                      np.broadcast_to(self._cyl_centre[self._sp_cyl[cyl_spans[cw]]], (n, cw.size, 4)),
-                      np.broadcast_to(self._cyl_axis[self._sp_cyl[cyl_spans[cw]]], (n, cw.size, 4))]
-        contributions = np.concatenate(
-            [(c[..., :, None] * dvec[..., None, :]).reshape(n, -1) for c, dvec in zip(coefs, dirs)],
-            axis=1,
-        )
-        lv = np.asarray(ends["scatter"] @ contributions.T).T.reshape(n, N_Q, n_var)
+        if ends["moving_ends"].size:
+            var_coefs.append(coef[:, ends["moving_points"]])
+        # end-major directions (E, n·3): the fixed ends' blocks are one sparse product
+        # with their constant coefficients, without forming coefficient ⊗ direction
+        dirs_t = np.concatenate([d.transpose(1, 0, 2) for d in dirs], axis=0)
+        n_pairs = ends["pair_seg"].size
+        blocks_l = (ends["fixed"] @ dirs_t.reshape(dirs_t.shape[0], -1)).reshape(n_pairs, 4, n, 3)
+        blocks_l = blocks_l.transpose(0, 2, 1, 3)  # (pairs, n, 4, 3)
+        if var_coefs:
+            # ends whose coefficients change with the frame (tangent points, moving points)
+            vc = np.concatenate(var_coefs, axis=1).transpose(1, 0, 2)  # (E_v, n, 4)
+            outer = vc[..., :, None] * dirs_t[ends["var_ends"]][..., None, :]  # (E_v, n, 4, 3)
+            blocks_l = blocks_l + (ends["var"] @ outer.reshape(outer.shape[0], -1)).reshape(n_pairs, n, 4, 3)
+        if self._cond_lo.size:
+            blocks_l = blocks_l * weights.T[ends["pair_var"]][:, :, None, None]
+        lv = np.zeros((n, 4, 4, 3, n_var))
+        lv[:, ends["pair_seg"], :, :, ends["pair_var"]] = blocks_l
+        lv = lv.reshape(n, N_Q, n_var)
 
         # ---- coordinate terms: moving points and conditional blending
         coord_terms = np.zeros((n, len(self._coordinates), n_var))
@@ -387,7 +398,7 @@ class MusclePaths:
                 coord_terms[:, mp.coordinate, self._sp_var[span]] += np.sum(e_out[:, span] * rate, axis=1)
         dl_dtheta = (_line_sum(coord_terms * weights[:, None, :], self._var_line, self.n_lines)
                      + _line_sum(dweights * var_len[:, None, :], self._var_line, self.n_lines))
-        L = _line_sum(lv * weights[:, None, :], self._var_line, self.n_lines)
+        L = _line_sum(lv, self._var_line, self.n_lines)  # weights applied to the blocks
         if self._coordinates:
             L -= np.einsum("ncq,ncl->nql", grad_theta, dl_dtheta)
         return PathState(lengths, L, wrapped_count, reduced_count)
