@@ -150,6 +150,13 @@ def _dot(a: NDArray[np.float64], b: NDArray[np.float64]) -> NDArray[np.float64]:
     return np.einsum("...i,...i->...", a, b)
 
 
+def _norm(x: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Euclidean norm over the last axis (of length 3): bit for bit ``np.linalg.norm(x,
+    axis=-1)`` (the same products, summed in the same order), without its generic
+    reduction (about 5× faster on ``(n, spans, 3)`` arrays)."""
+    return np.sqrt(x[..., 0] * x[..., 0] + x[..., 1] * x[..., 1] + x[..., 2] * x[..., 2])
+
+
 def wrap_cylinder(
     p: ArrayLike, s: ArrayLike, centre: ArrayLike, axis: ArrayLike, radius: ArrayLike,
     side: ArrayLike | None = None,
@@ -184,22 +191,22 @@ def wrap_cylinder(
     """
     p, s, c = (np.asarray(x, dtype=float) for x in (p, s, centre))
     a = np.asarray(axis, dtype=float)
-    a = a / np.linalg.norm(a, axis=-1, keepdims=True)
+    a = a / _norm(a)[..., None]
     radius = np.asarray(radius, dtype=float)
     p, s, c, a = np.broadcast_arrays(p, s, c, a)
     shape = p.shape[:-1]
     radius = np.broadcast_to(radius, shape)
 
     straight = s - p
-    straight_len = np.linalg.norm(straight, axis=-1)
+    straight_len = _norm(straight)
     e_straight = straight / np.where(straight_len > 0, straight_len, 1.0)[..., None]
 
     rp, rs = p - c, s - c
     zp, zs = _dot(rp, a), _dot(rs, a)
     pp = rp - zp[..., None] * a
     ps = rs - zs[..., None] * a
-    dp = np.linalg.norm(pp, axis=-1)
-    ds = np.linalg.norm(ps, axis=-1)
+    dp = _norm(pp)
+    ds = _norm(ps)
     inside_axis = (dp <= _AXIS_EPS * radius) | (ds <= _AXIS_EPS * radius)
     ok = ~inside_axis
     safe_dp = np.where(ok, dp, radius)
@@ -235,7 +242,7 @@ def wrap_cylinder(
     p = p + np.where(ok, dp_eff - dp, 0.0)[..., None] * radial_p
     s = s + np.where(ok, ds_eff - ds, 0.0)[..., None] * radial_s
     straight = s - p
-    straight_len = np.linalg.norm(straight, axis=-1)
+    straight_len = _norm(straight)
     e_straight = straight / np.where(straight_len > 0, straight_len, 1.0)[..., None]
 
     e1 = radial_p
@@ -271,8 +278,8 @@ def wrap_cylinder(
     t1 = np.where(wrapped[..., None], surface(ang1, frac1), p)
     t2 = np.where(wrapped[..., None], surface(ang2, frac2), p)
     d_in, d_out = t1 - p, s - t2
-    n_in = np.linalg.norm(d_in, axis=-1)
-    n_out = np.linalg.norm(d_out, axis=-1)
+    n_in = _norm(d_in)
+    n_out = _norm(d_out)
     e_in = np.where(wrapped[..., None], d_in / np.where(n_in > 0, n_in, 1.0)[..., None], e_straight)
     e_out = np.where(wrapped[..., None], d_out / np.where(n_out > 0, n_out, 1.0)[..., None], e_straight)
     length = np.where(wrapped, wrapped_len, straight_len)

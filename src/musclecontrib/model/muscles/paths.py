@@ -71,7 +71,7 @@ from musclecontrib.model.angles import _as_frames, _blocks, _cardan_with_gradien
 from musclecontrib.model.geometry import CoordinateFunction, MuscleGeometry
 from musclecontrib.model.joints import N_Q, LowerLimbModel
 from musclecontrib.model.registration import GeometryRegistration
-from musclecontrib.model.wrapping import InsideTreatment, wrap_cylinder
+from musclecontrib.model.wrapping import InsideTreatment, _norm, wrap_cylinder
 
 __all__ = ["MusclePaths", "PathState", "lever_arms", "muscle_lengths", "path_state"]
 
@@ -289,7 +289,7 @@ class MusclePaths:
         spans = np.flatnonzero(self._sp_cyl >= 0)
         if spans.size:
             centre, axis = self._cylinder_frames(pts["blocks"], spans)
-            a = axis / np.linalg.norm(axis, axis=-1, keepdims=True)
+            a = axis / _norm(axis)[..., None]
             rp = pts["r"][:, self._sp_a[spans]] - centre
             rs = pts["r"][:, self._sp_b[spans]] - centre
             # sense of rotation about the axis from P to S
@@ -306,7 +306,7 @@ class MusclePaths:
 
         ra, rb = r[:, self._sp_a], r[:, self._sp_b]
         d = rb - ra
-        span_len = np.linalg.norm(d, axis=-1)
+        span_len = _norm(d)
         if np.any(span_len <= 1e-9):
             frame, span = np.argwhere(span_len <= 1e-9)[0]
             line = self.line_names[self._var_line[self._sp_var[span]]]
@@ -365,7 +365,7 @@ class MusclePaths:
             # end points near the surface: reduced radius −(∂ℓ/∂dP)∇dP − (∂ℓ/∂dS)∇dS
             # (or lifted end points): the length's dependence on w = (P − C) ⊥ axis
             gp, gs = wrap.grad_p, wrap.grad_s  # (n, W, 3)
-            axis_norm = np.linalg.norm(axis, axis=-1)[..., None]
+            axis_norm = _norm(axis)[..., None]
             ga = -wrap.grad_axis / axis_norm
             pw, sw, cw = ends["rp_wpos"], ends["rs_wpos"], ends["rc_wpos"]
             dirs += [-gp[:, pw], -gs[:, sw], (gp + gs)[:, cw], ga[:, cw]]
