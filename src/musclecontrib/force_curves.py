@@ -24,7 +24,6 @@ from musclecontrib.contributions import (
     MOTION,
     Contributions,
     cycle_curves,
-    mean_cycle,
     muscle_contributions,
     ranking_scale,
     top_contributors,
@@ -35,7 +34,7 @@ from musclecontrib.optimisation import FORCE_LABELS
 if TYPE_CHECKING:
     from musclecontrib.stage_data import DynamicsOutput
 
-__all__ = ["ForceCurves", "available_forces", "force_curves", "muscle_level"]
+__all__ = ["ForceCurves", "all_force_curves", "available_forces", "force_curves", "muscle_level"]
 
 #: Panel titles of the joint forces, by constraint row (frames and signs of
 #: :data:`musclecontrib.results.FORCE_DESCRIPTIONS`).
@@ -246,9 +245,24 @@ def force_curves(pooled: Contributions, dyn: DynamicsOutput, force: str, *, n_to
     ForceCurves
         In BW (forces) or BW·LL (ground-reaction moments; BW·m without a leg length).
     """
+    return all_force_curves(pooled, dyn, (force,), n_top=n_top)[force]
+
+
+def all_force_curves(pooled: Contributions, dyn: DynamicsOutput, forces: tuple[str, ...] | None = None,
+                     *, n_top: int = 6) -> dict[str, ForceCurves]:
+    """:func:`force_curves` of several forces (default: :func:`available_forces`), with
+    one time normalisation per cycle for all of them (the same numbers as one
+    :func:`force_curves` call per force).
+
+    Returns
+    -------
+    dict
+        ``{force: ForceCurves}`` in the order of ``forces``.
+    """
     if not isinstance(n_top, (int, np.integer)) or n_top < 1:
         raise MuscleContribError(f"contributions: n_top must be a positive integer, got {n_top!r}")
     pooled = muscle_level(pooled, dyn)
+    names_f = available_forces(pooled) if forces is None else tuple(forces)
     # The support is drawn through the same scaling as the contributors: appended as
     # one more column of a copy (only _series reads these arrays).
     with_support = replace(
@@ -257,21 +271,29 @@ def force_curves(pooled: Contributions, dyn: DynamicsOutput, force: str, *, n_to
         free_moment_nm=np.concatenate([pooled.free_moment_nm, (pooled.support_wrench[:, 3:] @ pooled.vertical)[:, None]], axis=1),
         forces_n=np.concatenate([pooled.forces_n, pooled.support_forces_n[:, None]], axis=1),
     )
-    values, measured, unit, total_label, title = _series(with_support, dyn, force)
-    support = mean_cycle(values[:, -1], pooled.frames, dyn.cycles)
-    per_cycle = cycle_curves(values[:, :-1], pooled.frames, dyn.cycles)  # (n_cycles, n_points, n_c)
-    curves, curves_sd = cycle_mean_sd(per_cycle)
-    total = mean_cycle(measured, pooled.frames, dyn.cycles)
+    series = [_series(with_support, dyn, force) for force in names_f]
+    # (n, forces, contributors + support + measured): time-normalised together
+    stacked = np.stack([np.concatenate([values, measured[:, None]], axis=1) for values, measured, *_ in series],
+                       axis=1)
+    per_cycle_all = cycle_curves(stacked, pooled.frames, dyn.cycles)  # (n_cycles, n_points, forces, n_c + 2)
     names = tuple(pooled.contributor_names)
     keep = [i for i, kind in enumerate(pooled.contributor_kinds) if kind in ("muscle", "gravity")]
-    summed = np.nansum(curves, axis=1)
-    force_max = ranking_scale(float(np.max(np.abs(summed))) if summed.size else 0.0)
-    top = top_contributors(curves[:, keep], [names[i] for i in keep], force_max, n_top=int(n_top))
-    return ForceCurves(
-        name=force, title=title, unit=unit, percent=np.linspace(0.0, 100.0, curves.shape[0]),
-        total=total, total_label=total_label, contributor_names=names, curves=curves, curves_sd=curves_sd,
-        support=support, top=top,
-        force_max=force_max, foot_off_percent=_foot_off_percent(dyn), n_cycles=len(dyn.cycles),
-    )
+    n_c = len(names)
+    out: dict[str, ForceCurves] = {}
+    for j, (force, (_values, _measured, unit, total_label, title)) in enumerate(zip(names_f, series)):
+        support = np.mean(per_cycle_all[:, :, j, n_c], axis=0)
+        total = np.mean(per_cycle_all[:, :, j, n_c + 1], axis=0)
+        curves, curves_sd = cycle_mean_sd(per_cycle_all[:, :, j, :n_c])
+        summed = np.nansum(curves, axis=1)
+        force_max = ranking_scale(float(np.max(np.abs(summed))) if summed.size else 0.0)
+        top = top_contributors(curves[:, keep], [names[i] for i in keep], force_max, n_top=int(n_top))
+        out[force] = ForceCurves(
+            name=force, title=title, unit=unit, percent=np.linspace(0.0, 100.0, curves.shape[0]),
+            total=total, total_label=total_label, contributor_names=names, curves=curves, curves_sd=curves_sd,
+            support=support, top=top,
+            force_max=force_max, foot_off_percent=_foot_off_percent(dyn), n_cycles=len(dyn.cycles),
+        )
+    return out
+
 
 

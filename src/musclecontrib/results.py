@@ -384,10 +384,9 @@ def contribution_curves(out: DynamicsOutput, contrib: Any) -> dict[str, Any]:
     (:func:`musclecontrib.force_curves.available_forces`), per muscle: what
     :func:`contribution_summary` ranks and :func:`contribution_dataset` stores (compute
     it once and pass it to both)."""
-    from musclecontrib.force_curves import available_forces, force_curves, muscle_level
+    from musclecontrib.force_curves import all_force_curves
 
-    pooled = muscle_level(contrib, out)
-    return {name: force_curves(pooled, out, name) for name in available_forces(pooled)}
+    return all_force_curves(contrib, out)
 
 
 def _ranked(top: dict[str, list[dict[str, Any]]]) -> dict[str, Any]:

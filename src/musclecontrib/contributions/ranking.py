@@ -116,18 +116,21 @@ def cycle_curves(
     """
     arr = np.asarray(values, dtype=float)
     fr = np.asarray(frames, dtype=np.intp)
-    position = {int(f): i for i, f in enumerate(fr)}
     if not cycles:
         raise MuscleContribError("contributions: no cycle to average")
+
+    def position(frame: int) -> int | None:  # the last index of the frame, as a dict of fr would give
+        where = np.flatnonzero(fr == frame)
+        return int(where[-1]) if where.size else None
+
     curves = []
     for c in cycles:
-        if c.start_frame not in position or c.end_frame not in position or (
-            position[c.end_frame] - position[c.start_frame] != c.end_frame - c.start_frame
-        ):
+        start, end = position(c.start_frame), position(c.end_frame)
+        if start is None or end is None or end - start != c.end_frame - c.start_frame:
             raise MuscleContribError(
                 f"contributions: cycle of frames {c.start_frame}–{c.end_frame} is not among the analysed frames"
             )
-        curves.append(time_normalise(arr, position[c.start_frame], position[c.end_frame], n_points=n_points))
+        curves.append(time_normalise(arr, start, end, n_points=n_points))
     return np.stack(curves)
 
 
