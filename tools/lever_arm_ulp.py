@@ -19,7 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
-import musclecontrib.model.muscles as muscles
+from musclecontrib.model import muscles
 from musclecontrib.io import read_trial
 from musclecontrib.pipeline import AnalysisSettings, analyse
 

@@ -35,7 +35,7 @@ from numpy.typing import NDArray
 from musclecontrib.errors import ModelError
 from musclecontrib.model.angles import _PELVIS, _SEGMENTS
 from musclecontrib.model.geometry import LineOfAction, MuscleGeometry, PathPoint
-from musclecontrib.model.joints import N_Q, LowerLimbModel
+from musclecontrib.model.joints import LowerLimbModel
 from musclecontrib.model.muscles.paths import (
     _SOURCE_COORDINATES,
     MusclePaths,
