@@ -19,8 +19,8 @@ from pathlib import Path
 
 import numpy as np
 
-from musclecontrib.model import muscles
 from musclecontrib.io import read_trial
+from musclecontrib.model import muscles
 from musclecontrib.pipeline import AnalysisSettings, analyse
 
 
