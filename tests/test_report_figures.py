@@ -188,6 +188,25 @@ def test_main_contributors_match_the_summary(gait2) -> None:
         assert [e["name"] for e in fc.top["negative"]] == entry["negative"], force
 
 
+def test_all_forces_at_once_equal_one_force_at_a_time(case) -> None:
+    """``all_force_curves`` normalises every force's series together: the same numbers,
+    bit for bit, as one ``force_curves`` call per force (and any subset, in its order)."""
+    from musclecontrib.force_curves import all_force_curves
+
+    dyn, contrib, pooled = case
+    together = all_force_curves(pooled, dyn)
+    assert tuple(together) == available_forces(pooled)
+    subset = all_force_curves(contrib, dyn, ("acl", "grf_vertical"))  # per-line input is pooled
+    assert tuple(subset) == ("acl", "grf_vertical")
+    for force, fc in together.items():
+        alone = force_curves(pooled, dyn, force)
+        for field in ("curves", "curves_sd", "total", "support", "percent"):
+            assert np.array_equal(getattr(fc, field), getattr(alone, field), equal_nan=True), (force, field)
+        assert fc.top == alone.top and fc.force_max == alone.force_max and fc.unit == alone.unit, force
+        if force in subset:
+            assert np.array_equal(subset[force].curves, fc.curves, equal_nan=True), force
+
+
 def test_lines_are_pooled_and_gravity_and_units(gait2) -> None:
     dyn, contrib, pooled = gait2
     from_lines = force_curves(contrib, dyn, "grf_vertical")  # per-line input is pooled
