@@ -377,3 +377,15 @@ def test_batch_on_both_sides(tmp_path: Path, schreiber_walk: Path, schreiber_sta
         assert summary["subject"]["side"] == limb
     with pytest.raises(MuscleContribError, match="side must be one of right, left, both"):
         run_batch([schreiber_walk], out, side="up", progress=False)
+
+
+def test_group_summary_by_side() -> None:
+    def one(side: str, value: float) -> dict:
+        return {"subject": {"side": side}, "peaks_bw": {"tibiofemoral_total": {"value": value, "percent": 10.0}}}
+
+    group = group_summary({"a_right": one("right", 3.0), "a_left": one("left", 2.0), "b_right": one("right", 4.0)})
+    assert group["peaks_bw"]["tibiofemoral_total"]["value"]["n"] == 3
+    assert list(group["by_side"]) == ["right", "left"]
+    assert group["by_side"]["right"]["peaks_bw"]["tibiofemoral_total"]["value"]["mean"] == pytest.approx(3.5)
+    assert group["by_side"]["left"]["trials"] == ["a_left"]
+    assert "by_side" not in group_summary({"a": one("right", 3.0)})

@@ -340,8 +340,23 @@ def group_summary(summaries: dict[str, dict[str, Any]]) -> dict[str, Any]:
         "percent": {mean, sd, n}}}, "top_contributors": {force: {"positive": {muscle:
         count}, "negative": {...}}}}``; SD is the sample SD (ddof 1; 0 for one trial);
         counts are sorted from the most frequent; a peak missing from a trial is left
-        out of that key's statistics.
+        out of that key's statistics. When the analyses are of both limbs (``side`` of
+        their ``subject``), ``by_side`` holds the same statistics per limb
+        (``{"right": {...}, "left": {...}}``) beside the pooled ones.
     """
+    out = _group(summaries)
+    sides = {str((data.get("subject") or {}).get("side", "right")) for data in summaries.values()}
+    if len(sides) > 1:
+        out["by_side"] = {
+            side: _group({name: data for name, data in summaries.items()
+                          if str((data.get("subject") or {}).get("side", "right")) == side})
+            for side in sorted(sides, key=lambda s: (s != "right", s))
+        }
+    return out
+
+
+def _group(summaries: dict[str, dict[str, Any]]) -> dict[str, Any]:
+    """:func:`group_summary`'s statistics over ``summaries`` (no split by limb)."""
     peaks: dict[str, dict[str, list[float]]] = {}
     tops: dict[str, dict[str, Counter[str]]] = {}
     for data in summaries.values():
