@@ -602,7 +602,7 @@ def batch(
             f"({report.trials_per_minute:.1f} trials/min); see {out / 'batch.json'} and {out / 'group_summary.json'}"
         )
         for outcome in report.failed:
-            typer.echo(f"failed     {outcome.file}: {outcome.error}")
+            typer.echo(f"failed     {outcome.file} ({outcome.side} limb): {outcome.error}")
     if report.failed:
         raise typer.Exit(code=1)
 

@@ -170,7 +170,7 @@ def _sex(trial: Trial, sex: str | None) -> Literal["male", "female"]:
     if chosen not in ("male", "female"):
         raise MissingSubjectDataError(
             f"{trial.source}: the subject's sex is unknown ({chosen!r}); it selects the inertial "
-            "parameters (Dumas 2007): give --sex male|female"
+            "parameters (Dumas 2007): give --sex male|female, or a subjects CSV's sex column in a batch"
         )
     return chosen  # type: ignore[return-value]
 
