@@ -225,25 +225,14 @@ def kinematics(
     max_gap: int = MaxGapOpt,
 ) -> None:
     """Build the subject model and solve the multibody kinematics optimisation."""
-    from musclecontrib.pipeline import KinematicsSettings, kinematics_summary, run_kinematics
+    from musclecontrib.pipeline import kinematics_summary, run_kinematics
     from musclecontrib.protocol import load_protocol
 
-    _check_choice(side, ("right", "left"), "--side")
-    _check_choice(ankle, ("parallel", "universal"), "--ankle")
-    _check_choice(joint_alignment, ("none", "estimated"), "--joint-alignment")
-    _check_choice(ankle_points, ("method", "authors_offset", "tlem_talocrural", "auto"), "--ankle-points")
-    _check_choice(hip_centre, ("protocol", "harrington"), "--hip-centre")
+    settings = _kinematics_settings(side, ankle, protocol, joint_alignment, knee_contact_points,
+                                    (leg_length, knee_width, ankle_width), hip_centre, ankle_points, max_gap)
     load_protocol(protocol)
     walk = _load(trial, mass, height, marker_map, sex=sex)
     static_trial = _load(static, None, None, marker_map) if static is not None else None
-    settings = KinematicsSettings(
-        side=side, ankle=ankle, protocol=protocol, joint_alignment=joint_alignment,  # type: ignore[arg-type]
-        knee_contact_points=_knee_contact(knee_contact_points),
-        leg_length_m=leg_length, knee_width_m=knee_width, ankle_width_m=ankle_width,
-        hip_centre=hip_centre,  # type: ignore[arg-type]
-        ankle_points=ankle_points,  # type: ignore[arg-type]
-        max_gap_frames=_max_gap(max_gap),
-    )
     summary = kinematics_summary(run_kinematics(walk, static=static_trial, settings=settings))
     if json_output:
         _print_json(summary)
@@ -283,6 +272,29 @@ def _max_gap(frames: int) -> int:
     return int(frames)
 
 
+def _kinematics_settings(
+    side: str, ankle: str, protocol: str, joint_alignment: str, knee_contact_points: Optional[Path],
+    measurements: tuple[Optional[float], Optional[float], Optional[float]], hip_centre: str, ankle_points: str,
+    max_gap_frames: int,
+) -> Any:
+    """The KinematicsSettings of ``kinematics``, ``analyse`` and ``batch`` from their options (checked)."""
+    from musclecontrib.model.joints import ANKLE_POINTS
+    from musclecontrib.pipeline import KinematicsSettings
+
+    _check_choice(side, ("right", "left"), "--side")
+    _check_choice(ankle, ("parallel", "universal"), "--ankle")
+    _check_choice(joint_alignment, ("none", "estimated"), "--joint-alignment")
+    _check_choice(ankle_points, ANKLE_POINTS, "--ankle-points")
+    _check_choice(hip_centre, ("protocol", "harrington"), "--hip-centre")
+    return KinematicsSettings(
+        side=side, ankle=ankle, protocol=protocol, joint_alignment=joint_alignment,  # type: ignore[arg-type]
+        knee_contact_points=_knee_contact(knee_contact_points),
+        leg_length_m=measurements[0], knee_width_m=measurements[1], ankle_width_m=measurements[2],
+        hip_centre=hip_centre, ankle_points=ankle_points,  # type: ignore[arg-type]
+        max_gap_frames=_max_gap(max_gap_frames),
+    )
+
+
 def _analysis_settings(
     side: str, ankle: str, protocol: str, joint_alignment: str, solver: str, model: str,
     reaction_weight: float, reaction_columns: str, emg_map: Optional[Path] = None,
@@ -299,27 +311,18 @@ def _analysis_settings(
     from musclecontrib.contributions.metric import REACTION_COLUMNS
     from musclecontrib.model.geometry import available_geometries
     from musclecontrib.optimisation import OptimisationSettings, available_solvers
-    from musclecontrib.pipeline import AnalysisSettings, KinematicsSettings
+    from musclecontrib.pipeline import AnalysisSettings
 
-    _check_choice(side, ("right", "left"), "--side")
-    _check_choice(ankle, ("parallel", "universal"), "--ankle")
-    _check_choice(joint_alignment, ("none", "estimated"), "--joint-alignment")
-    _check_choice(ankle_points, ("method", "authors_offset", "tlem_talocrural", "auto"), "--ankle-points")
+    kinematics = _kinematics_settings(side, ankle, protocol, joint_alignment, knee_contact_points, measurements,
+                                      hip_centre, ankle_points, max_gap_frames)
     _check_choice(model, available_geometries(), "--model")
     _check_choice(solver, available_solvers(), "--solver")
     _check_choice(reaction_columns, REACTION_COLUMNS, "--reaction-columns")
     _check_choice(contribution_metric, METRICS, "--contribution-metric")
-    _check_choice(hip_centre, ("protocol", "harrington"), "--hip-centre")
     if emg_map is not None:
         load_emg_mapping(str(emg_map))  # an unreadable table fails here, before any trial is read
     return AnalysisSettings(
-        kinematics=KinematicsSettings(
-            side=side, ankle=ankle, protocol=protocol, joint_alignment=joint_alignment,  # type: ignore[arg-type]
-            knee_contact_points=_knee_contact(knee_contact_points),
-            leg_length_m=measurements[0], knee_width_m=measurements[1], ankle_width_m=measurements[2],
-            hip_centre=hip_centre, ankle_points=ankle_points,  # type: ignore[arg-type]
-            max_gap_frames=_max_gap(max_gap_frames),
-        ),
+        kinematics=kinematics,
         optimisation=OptimisationSettings(solver=solver),  # type: ignore[arg-type]
         geometry=model,
         contributions=ContributionSettings(reaction_weight=reaction_weight, reaction_columns=reaction_columns,  # type: ignore[arg-type]
@@ -660,13 +663,12 @@ def geometry(
     from musclecontrib.pipeline import KinematicsSettings, run_kinematics
     from musclecontrib.report.moment_arms import geometry_summary, plot_moment_arms
 
-    _check_choice(ankle_points, ("method", "authors_offset", "tlem_talocrural", "auto"), "--ankle-points")
+    from musclecontrib.model.joints import ANKLE_POINTS, resolve_ankle_points
+
+    _check_choice(ankle_points, ANKLE_POINTS, "--ankle-points")
     _check_choice(model, available_geometries(), "--model")
     _check_choice(side, ("right", "left"), "--side")
-    if ankle_points == "auto":
-        from musclecontrib.model.joints import GEOMETRY_ANKLE_POINTS
-
-        ankle_points = GEOMETRY_ANKLE_POINTS.get(model, "method")
+    ankle_points = resolve_ankle_points(ankle_points, model)
     source = load_geometry(model)
     if trial is None:
         from musclecontrib.synthetic import make_walking_trial

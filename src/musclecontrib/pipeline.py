@@ -23,6 +23,7 @@ from musclecontrib.errors import MissingMarkerError, MuscleContribError, NoConta
 from musclecontrib.joint_angles import grood_suntay_translation_m, joint_angles_deg
 from musclecontrib.kinematics import derivatives, initial_q, solve_kinematics_with_restarts
 from musclecontrib.model.geometry import load_geometry
+from musclecontrib.model.joints import resolve_ankle_points
 from musclecontrib.model.registration import talocrural_offset
 from musclecontrib.model.segments import scs_axes
 from musclecontrib.model.subject import (
@@ -265,14 +266,21 @@ def _prepare(
         )
         trial = right_limb(prepared, settings.side, protocol)
         cycles = _cycles(trial, protocol)
-    if settings.ankle_points in ("tlem_talocrural", "auto"):  # auto without a geometry: TLEM 2.0's
+    if _ankle_points(settings) == "tlem_talocrural":
         subject = with_ankle_offset(subject, talocrural_offset(subject, load_geometry("tlem2")))
     return trial, subject, frames, cycles, spikes, landmarks
 
 
+def _ankle_points(settings: KinematicsSettings) -> str:
+    """The placement of the kinematics' ankle points (``"auto"`` alone, without a geometry
+    to follow: TLEM 2.0's, the default geometry)."""
+    return resolve_ankle_points(settings.ankle_points, "tlem2")
+
+
 def _built_ankle_points(settings: KinematicsSettings) -> str:
     """What the subject builders place (the registered placement is applied afterwards)."""
-    return "method" if settings.ankle_points in ("tlem_talocrural", "auto") else settings.ankle_points
+    points = _ankle_points(settings)
+    return "method" if points == "tlem_talocrural" else points
 
 
 def prepare_static(static: Trial, settings: KinematicsSettings) -> Trial:

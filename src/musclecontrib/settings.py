@@ -11,7 +11,7 @@ from dataclasses import dataclass, field, replace
 from typing import Any
 
 from musclecontrib.contributions import ContributionSettings
-from musclecontrib.model.joints import GEOMETRY_ANKLE_POINTS
+from musclecontrib.model.joints import resolve_ankle_points
 from musclecontrib.optimisation import OptimisationSettings
 from musclecontrib.stage_data import KinematicsSettings
 
@@ -50,8 +50,8 @@ class AnalysisSettings:
     def __post_init__(self) -> None:
         # ``ankle_points="auto"``: the mechanism on the ankle centre of this geometry,
         # recorded as the placement it resolves to.
-        if self.kinematics.ankle_points == "auto":
-            chosen = GEOMETRY_ANKLE_POINTS.get(self.geometry, "method")
+        chosen = resolve_ankle_points(self.kinematics.ankle_points, self.geometry)
+        if chosen != self.kinematics.ankle_points:
             object.__setattr__(self, "kinematics", replace(self.kinematics, ankle_points=chosen))
 
     def to_dict(self) -> dict[str, Any]:

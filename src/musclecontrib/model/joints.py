@@ -109,6 +109,12 @@ ANKLE_POINTS: tuple[str, ...] = ("method", "authors_offset", "tlem_talocrural", 
 #: own talocrural centre for TLEM 2.0, Delp's talus origin for Delp 1990).
 GEOMETRY_ANKLE_POINTS: dict[str, str] = {"tlem2": "tlem_talocrural", "delp1990": "authors_offset"}
 
+
+def resolve_ankle_points(choice: str, geometry: str) -> str:
+    """``choice``, with ``"auto"`` replaced by the placement of ``geometry``
+    (:data:`GEOMETRY_ANKLE_POINTS`; METHOD.md's ``"method"`` for another geometry)."""
+    return GEOMETRY_ANKLE_POINTS.get(geometry, "method") if choice == "auto" else choice
+
 #: Number of natural coordinates of the dynamic segments.
 N_Q: int = 12 * len(DYNAMIC_SEGMENTS)
 #: Number of prescribed (pelvis) natural coordinates.
@@ -191,7 +197,7 @@ def ankle_points_offset(choice: str, shank_length_m: float) -> NDArray[np.float6
         raise ModelError("ankle points 'tlem_talocrural' come from the registered TLEM 2.0 tibia: "
                          "use musclecontrib.model.registration.talocrural_offset")
     if choice == "auto":
-        raise ModelError("ankle points 'auto' depend on the geometry: resolve them with GEOMETRY_ANKLE_POINTS first")
+        raise ModelError("ankle points 'auto' depend on the geometry: resolve them with resolve_ankle_points first")
     raise ModelError(f"unknown ankle points {choice!r}; expected one of {', '.join(ANKLE_POINTS)}")
 
 
