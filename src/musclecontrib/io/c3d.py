@@ -347,12 +347,9 @@ def _without_subject_prefix(labels: tuple[str, ...], layout: Layout, notes: list
     a note (a marker map picks one subject's markers).
     """
     declared = [p for p in _strings(layout.value("SUBJECTS", "LABEL_PREFIXES")) if p]
-    # Undeclared, a prefix counts when at least half of the labels carry it.
-    counts: dict[str, int] = {}
-    for label in labels:
-        if ":" in label[1:]:
-            counts[label.split(":", 1)[0] + ":"] = counts.get(label.split(":", 1)[0] + ":", 0) + 1
-    found = sorted(p for p, c in counts.items() if c >= len(labels) / 2 or len(counts) > 1 and sum(counts.values()) >= len(labels) / 2)
+    # Undeclared, prefixes count when at least half of the labels carry one.
+    carried = [label.split(":", 1)[0] + ":" for label in labels if ":" in label[1:]]
+    found = sorted(set(carried)) if len(carried) >= len(labels) / 2 else []
     prefixes = [p for p in declared if any(label.startswith(p) for label in labels)] or found
     if not prefixes:
         return labels
