@@ -237,3 +237,116 @@ def test_inspect_notes_plates_and_markers_disagreeing_on_the_vertical(tmp_path: 
     with pytest.raises(TrialReadError, match=r"derived_PiG.*the markers \(pelvis above feet\) give") as error:
         read_trial(path)
     assert "explicitly" not in str(error.value)
+
+
+# ------------------------------------------------------------------------------------
+# SGI/MIPS big-endian integer files (issue 20.6): Eb015pi.c3d (Intel, int16 samples,
+# POINT:SCALE > 0) turned into its SGI twin by c3d_defects.to_sgi, with the layouts
+# that SGI writers leave written in. ezc3d 1.7 reads no SGI file; the reference is
+# ezc3d's reading of the Intel source, and the c3d package's of the SGI file.
+# ------------------------------------------------------------------------------------
+_FLOAT32 = 2.0**-23  # float32's machine epsilon (twice its largest rounding error)
+
+
+def _sgi_derived(tmp_path: Path, *defects) -> Path:
+    data = c3d_defects.to_sgi((CORPUS / _EB015).read_bytes())
+    for defect in defects:
+        data = defect(data)
+    path = tmp_path / "derived_sgi.c3d"
+    path.write_bytes(data)
+    return path
+
+
+def test_to_sgi_gives_c3d_orgs_own_sgi_file() -> None:
+    """The derivation byte-swaps what an SGI writer swaps: Eb015pi.c3d becomes
+    Eb015si.c3d (c3d.org's SGI twin) in its parameters and samples, and in its header
+    but for the reserved word 152; after the last frame each holds its own padding."""
+    intel = (CORPUS / _EB015).read_bytes()
+    sgi = (CORPUS / "c3d.org__sample01__Eb015si.c3d").read_bytes()
+    derived = c3d_defects.to_sgi(intel)
+    assert derived[:302] == sgi[:302] and derived[304:512] == sgi[304:512]
+    data_end = 10 * 512 + 450 * (4 * 26 + 64) * 2
+    assert derived[512:data_end] == sgi[512:data_end]
+    assert derived[512:data_end] != intel[512:data_end]
+
+
+def test_sgi_integer_file_reads_as_its_intel_source(tmp_path: Path, eb015) -> None:
+    from musclecontrib.io.c3d_structure import MIPS, check_structure
+
+    path = _sgi_derived(tmp_path)
+    layout = check_structure(path, path.read_bytes())
+    source = check_structure(CORPUS / _EB015, (CORPUS / _EB015).read_bytes())
+    assert layout.processor == MIPS and layout.point_scale > 0 and not layout.is_float
+    assert layout.point_scale == source.point_scale and layout.doubts == ()
+    assert layout.params.keys() == source.params.keys()
+    for key, param in source.params.items():  # every parameter decoded big-endian as the Intel one
+        mine, theirs = layout.params[key].value(), param.value()
+        if isinstance(theirs, list):
+            assert mine == theirs, key
+        else:
+            np.testing.assert_array_equal(mine, theirs, err_msg=str(key))
+    trial = read_trial(path)
+    assert (trial.reader, eb015.reader) == ("c3d", "ezc3d")
+    assert trial.marker_labels == eb015.marker_labels
+    # the c3d package stores the scaled samples in float32: equal to float32 rounding
+    np.testing.assert_allclose(trial.markers_m, eb015.markers_m, rtol=_FLOAT32, atol=0, equal_nan=True)
+    assert np.isnan(trial.markers_m).sum() == np.isnan(eb015.markers_m).sum() > 0  # invalid samples too
+    for ours, ref in zip(trial.plates, eb015.plates, strict=True):
+        np.testing.assert_allclose(ours.force_n, ref.force_n, rtol=0, atol=1e-6)
+    _inspects(path)
+
+
+_SGI_LAYOUTS = {  # layouts SGI writers leave; each read with the Intel source's markers
+    "locked names": (c3d_defects.lock_names,),
+    "last offset 0": (c3d_defects.end_at_last_parameter,),
+    "locked, last offset 0": (c3d_defects.lock_names, c3d_defects.end_at_last_parameter),
+    "last offset at the data start": (c3d_defects.last_offset_past_section,),
+    "last offset into the samples": (lambda data: c3d_defects.last_offset_past_section(data, 100),),
+    "last offset 32767": (
+        lambda data: c3d_defects.last_offset_past_section(data, 32767 - 5120 + c3d_defects.walk_records(data)[-1]["offset_at"]),
+    ),
+    "one block fewer declared": (lambda data: c3d_defects.set_parameter_blocks(data, 8),),
+    "one block more declared": (lambda data: c3d_defects.set_parameter_blocks(data, 10),),
+}
+
+
+@pytest.mark.parametrize("sgi", [True, False], ids=["sgi", "intel"])
+@pytest.mark.parametrize("layout_name", list(_SGI_LAYOUTS))
+def test_sgi_writer_layouts_are_read(tmp_path: Path, eb015, layout_name: str, sgi: bool) -> None:
+    """Each layout in the SGI file and in its Intel source. A last offset pointing past
+    the section was refused as corrupt ("invalid characters in the name", the walk
+    reading samples as a record): the c3d package reads it, ezc3d refuses its Intel form
+    (not standard), so the Intel file is read by the c3d package too. A block count one
+    short left the SGI file unread (the c3d package stops at the declared count and
+    misses ANALOG:USED); ezc3d reads the Intel one, following the records."""
+    data = (CORPUS / _EB015).read_bytes()
+    if sgi:
+        data = c3d_defects.to_sgi(data)
+    for defect in _SGI_LAYOUTS[layout_name]:
+        data = defect(data)
+    path = tmp_path / "derived_layout.c3d"
+    path.write_bytes(data)
+    trial = read_trial(path)
+    past = layout_name in ("last offset at the data start", "last offset into the samples", "last offset 32767")
+    assert trial.reader == ("c3d" if sgi or past else "ezc3d")
+    assert trial.marker_labels == eb015.marker_labels
+    np.testing.assert_allclose(trial.markers_m, eb015.markers_m, rtol=_FLOAT32, atol=0, equal_nan=True)
+    np.testing.assert_allclose(trial.plates[1].force_n, eb015.plates[1].force_n, rtol=0, atol=1e-6)
+    if past:
+        from musclecontrib.io.c3d_structure import check_structure
+
+        doubts = check_structure(path, data).doubts
+        assert any("the last record RATE points to byte" in d and "the section ends after it" in d for d in doubts)
+    _inspects(path)
+
+
+def test_an_offset_into_the_samples_before_the_last_record_is_refused(tmp_path: Path) -> None:
+    """Only a last record may point past the section: the first one pointing at the
+    data start, with records after it, is corrupt (refused in one line)."""
+    data = bytearray(c3d_defects.to_sgi((CORPUS / _EB015).read_bytes()))
+    first = c3d_defects.walk_records(bytes(data))[0]
+    data[first["offset_at"] : first["offset_at"] + 2] = (10 * 512 - first["offset_at"]).to_bytes(2, "big")
+    path = tmp_path / "derived_sgi.c3d"
+    path.write_bytes(bytes(data))
+    with pytest.raises(TrialReadError, match=r"derived_sgi\.c3d: corrupt parameter section at byte 5120"):
+        read_trial(path)

@@ -12,7 +12,17 @@ Order of the readers (:func:`read_samples`):
    returns fewer markers, channels or frames than the header declares (measured:
    ``sample28__standing.C3D``, analog channels dropped; ``sample20__phasespace_sample.c3d``,
    a file without parameters, read with no marker). A pure-Python parser cannot crash
-   the interpreter; its end-of-file warnings are turned into errors.
+   the interpreter; its end-of-file warnings are turned into errors. It reads the
+   parameter records only within the block count the section declares, where ezc3d
+   follows the records: when it fails on a file whose records run past that count, it
+   is given the file again with the count its records fill
+   (:attr:`~musclecontrib.io.c3d_structure.Layout.parameter_blocks_used`), so that it
+   reads every parameter ezc3d reads (measured: Eb015si.c3d with its count lowered by
+   one, "inconsistent analog count" with the declared count, ANALOG:USED being past
+   it). The declared count is tried first: ``sample13__golfswing.c3d`` (3 blocks
+   declared, records in 4) is read with it, and not with the records' count (its
+   ANALOG:OFFSET, past the declared end, is 8 floats, which the c3d package reads as
+   16 integers for 8 channels).
 
 Either way the result is checked against the header: the declared markers, analog
 channels and frames must all be there.
@@ -20,11 +30,13 @@ channels and frames must all be there.
 
 from __future__ import annotations
 
+import io
 import subprocess
 import sys
 import warnings
 from dataclasses import dataclass
 from pathlib import Path
+from typing import BinaryIO
 
 import numpy as np
 
@@ -102,15 +114,20 @@ def read_samples(path: Path, layout: Layout) -> C3DSamples:
                 if "frames" in missing or "analog samples" in missing:  # header vs parameters: corrupt
                     raise TrialReadError(f"{path}: corrupt file: ezc3d {missing}")
                 failures.append(f"ezc3d {missing}")
-    try:
-        samples = _read_c3d_package(path, layout)
-    except Exception as exc:  # the c3d package raises ValueError, KeyError, struct.error...
-        failures.append(f"the c3d package: {_message(exc).removeprefix(f'{path}: ')}")
-    else:
+    counts = [layout.parameter_blocks]
+    if layout.parameter_blocks_used > layout.parameter_blocks:  # see the module docstring
+        counts.append(layout.parameter_blocks_used)
+    for blocks in counts:
+        reader = "the c3d package" + (f" given {blocks} parameter blocks" if blocks != counts[0] else "")
+        try:
+            samples = _read_c3d_package(path, layout, blocks)
+        except Exception as exc:  # the c3d package raises ValueError, KeyError, struct.error...
+            failures.append(f"{reader}: {_message(exc).removeprefix(f'{path}: ')}")
+            continue
         missing = _incomplete(samples, layout)
         if missing is None:
             return C3DSamples("c3d", isolated, samples[0], samples[1], tuple(failures))
-        failures.append(f"the c3d package {missing}")
+        failures.append(f"{reader} {missing}")
     raise TrialReadError(f"{path}: no C3D reader can read the file ({'; '.join(failures)})")
 
 
@@ -174,11 +191,17 @@ def _read_ezc3d(path: Path, layout: Layout) -> tuple[np.ndarray, np.ndarray]:
     return points, analog
 
 
-def _read_c3d_package(path: Path, layout: Layout) -> tuple[np.ndarray, np.ndarray]:
+def _read_c3d_package(path: Path, layout: Layout, blocks: int) -> tuple[np.ndarray, np.ndarray]:
+    """The samples by the c3d package, its parameter section ``blocks`` blocks long."""
     import c3d  # the pure-Python reader (PyPI "c3d")
 
-    with open(path, "rb") as handle, warnings.catch_warnings(record=True) as caught:
+    with open(path, "rb") as file, warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
+        handle: BinaryIO = file
+        if blocks != layout.parameter_blocks:
+            data = bytearray(file.read())
+            data[(data[0] - 1) * 512 + 2] = blocks
+            handle = io.BytesIO(bytes(data))
         reader = c3d.Reader(handle)
         frames = list(reader.read_frames(copy=True, check_nan=True))
     if len(frames) < layout.n_frames:  # the header's frame count is the file's (checked)

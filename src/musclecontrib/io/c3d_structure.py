@@ -165,6 +165,11 @@ class Layout:
     notes
         How disagreements between the header and the parameters were resolved (the
         parameters win, as ezc3d resolves them), for the trial's notes.
+    parameter_blocks, parameter_blocks_used
+        The block count the parameter section declares (byte 3 of its first block) and
+        the blocks its records fill (more when records run past the declared end: ezc3d
+        follows the records, the ``c3d`` package stops at the declared count, so it is
+        given the count the records need; see :mod:`musclecontrib.io.c3d_backends`).
     """
 
     processor: int
@@ -182,6 +187,8 @@ class Layout:
     hazards: tuple[str, ...] = ()
     conflicts: frozenset[tuple[str, str]] = frozenset()
     notes: tuple[str, ...] = ()
+    parameter_blocks: int = 0
+    parameter_blocks_used: int = 0
 
     def param(self, group: str, name: str) -> Parameter | None:
         """A parameter, or None."""
@@ -266,7 +273,9 @@ def check_structure(path: Path, data: bytes) -> Layout:
     header_rate = _float(data[20:24], processor)
 
     conflicts: set[tuple[str, str]] = set()
-    params = _walk_parameters(path, data, param_start, max(param_end, param_start + 4), processor, doubts, conflicts)
+    params, walk_end = _walk_parameters(
+        path, data, param_start, max(param_end, param_start + 4), processor, (data_start - 1) * 512, doubts, conflicts
+    )
 
     notes: list[str] = []
 
@@ -364,6 +373,8 @@ def check_structure(path: Path, data: bytes) -> Layout:
         hazards=tuple(d.lstrip("!") for d in doubts if d.startswith("!")),
         notes=tuple(notes),
         conflicts=frozenset(conflicts),
+        parameter_blocks=n_param_blocks,
+        parameter_blocks_used=max(n_param_blocks, -(-(walk_end - param_start) // 512)),
     )
 
 
@@ -390,12 +401,29 @@ def _doubt_parameter_values(params: dict[tuple[str, str], Parameter], n_analog: 
 
 
 def _walk_parameters(
-    path: Path, data: bytes, start: int, end: int, processor: int, doubts: list[str], conflicts: set[tuple[str, str]]
-) -> dict[tuple[str, str], Parameter]:
+    path: Path,
+    data: bytes,
+    start: int,
+    end: int,
+    processor: int,
+    data_section: int,
+    doubts: list[str],
+    conflicts: set[tuple[str, str]],
+) -> tuple[dict[tuple[str, str], Parameter], int]:
     """Parse every group and parameter record; refusals raise, oddities go to ``doubts``.
 
     ``end`` is the declared end of the section; records may run past it (a doubt) as
-    long as they stay inside the file.
+    long as they stay inside the file. ``data_section`` is the data section's first byte
+    (header word 9). Returns the parameters and the byte where the walk ended (after
+    the last record, or at the terminating record).
+
+    A record whose next-record offset points into the data section (``>= data_section``)
+    or past the file, with nothing but zeros between its end and the data section, is
+    the last record (a doubt, not a refusal): old SGI writers count the last offset to
+    the end of the section. The ``c3d`` package reads such a file (it stops at the
+    declared block count); ezc3d 1.7 refuses it ("format is not standard"), since it
+    follows the offset into the samples; we resolve the disagreement as the ``c3d``
+    package does: a parameter record cannot start inside the data section.
     """
     size = len(data)
     order = ">" if processor == MIPS else "<"
@@ -403,7 +431,7 @@ def _walk_parameters(
     raw_params: list[tuple[int, str, Parameter]] = []
     pos = start + 4
     if end <= start + 4:  # no declared block: nothing to walk
-        return {}
+        return {}, start
 
     def corrupt(why: str, at: int) -> TrialReadError:
         return TrialReadError(f"{path}: corrupt parameter section at byte {at}: {why}")
@@ -470,7 +498,7 @@ def _walk_parameters(
             doubt(f"!record {name} has a {n_description}-character description (ezc3d reads at most 127)", pos)
         if next_pos is not None and record_end > next_pos:
             doubt(f"the description of record {name} runs into the next record", pos)
-        elif next_pos is not None and record_end != next_pos:
+        elif next_pos is not None and record_end != next_pos and next_pos < data_section:
             doubt(f"record {name} ends at byte {record_end}, the next one starts at {next_pos}", pos)
         if gid < 0:
             known = groups.get(-gid)
@@ -480,6 +508,15 @@ def _walk_parameters(
                 doubt(f"group {name} is defined twice", pos)
             groups.setdefault(-gid, name)
         if next_pos is None:
+            pos = record_end
+            break
+        if next_pos >= data_section > record_end and not data[record_end:data_section].strip(b"\x00"):
+            doubt(
+                f"the last record {name} points to byte {next_pos}, past the parameter section (the data start "
+                f"at byte {data_section}): the section ends after it",
+                pos,
+            )
+            pos = record_end
             break
         if next_pos <= pos:
             raise corrupt(f"record {name} points back to byte {next_pos}", pos)
@@ -499,7 +536,7 @@ def _walk_parameters(
             conflicts.add((group, name))
     for gid in sorted(undefined):
         doubts.append(f"parameters belong to the undefined group {gid} (ignored)")
-    return params
+    return params, pos
 
 
 def _frame_count(path: Path, params: dict[tuple[str, str], Parameter], first_frame: int, last_frame: int) -> int:
