@@ -210,3 +210,58 @@ def scale_floats(data: bytes, group: str, name: str, factor: float, indices: lis
         (value,) = struct.unpack("<f", out[at : at + 4])
         out[at : at + 4] = struct.pack("<f", value * factor)
     return bytes(out)
+
+
+def unsigned_analog(data: bytes, shift: int = 32768 - 2048) -> bytes:
+    """An integer Intel file whose analog samples are 16-bit *unsigned*: ANALOG:FORMAT
+    'UNSIGNED' appended as the last record of the chain, every analog sample and
+    ANALOG:OFFSET value moved up by ``shift`` (the default takes Eb015pi's 12-bit
+    samples about 2048 to about 32768, half of them past 32767, so that reading them
+    signed is off by 65536). The scaled analog values are unchanged."""
+    _intel_only(data)
+    records = walk_records(data)
+    params = parameter_records(data)
+    if ("ANALOG", "FORMAT") in params:
+        raise ValueError("the file has an ANALOG:FORMAT already")
+    last = records[-1]
+    (analog_gid,) = [-r["gid"] for r in records if r["gid"] < 0 and _name(data, r) == "ANALOG"]
+    start = _parameter_start(data)
+    end_of_last = last["next"] or _record_end(data, last)
+    body = struct.pack("<bbB", -1, 1, 8) + b"UNSIGNED" + b"\x00"
+    record = struct.pack("<bb", 6, analog_gid) + b"FORMAT" + struct.pack("<h", 2 + len(body)) + body
+    if end_of_last + len(record) + 2 > start + 512 * data[start + 2]:
+        raise ValueError("no room for ANALOG:FORMAT in the parameter section")
+    out = bytearray(data)
+    out[last["offset_at"] : last["offset_at"] + 2] = struct.pack("<h", end_of_last - last["offset_at"])
+    out[end_of_last : end_of_last + len(record) + 2] = record + b"\x00\x00"
+    offsets = params[("ANALOG", "OFFSET")]
+    count = math.prod(dims(data, offsets))
+    at = offsets["data_at"]
+    values = np.frombuffer(data[at : at + 2 * count], dtype="<i2").astype(np.int64) + shift
+    n_points, n_analog, first, last_frame = struct.unpack_from("<4H", data, 2)
+    (scale,) = struct.unpack_from("<f", data, 12)
+    (data_block,) = struct.unpack_from("<H", data, 16)
+    if scale < 0:
+        raise ValueError("unsigned_analog takes an integer file (POINT:SCALE > 0)")
+    per_frame = 4 * n_points + n_analog
+    frames = last_frame - first + 1
+    begin = (data_block - 1) * 512
+    samples = np.frombuffer(data[begin : begin + 2 * frames * per_frame], dtype="<i2").reshape(frames, per_frame)
+    samples = samples.astype(np.int64)
+    samples[:, 4 * n_points :] += shift
+    analog = samples[:, 4 * n_points :]
+    if values.max() > 65535 or analog.min() < 0 or analog.max() > 65535:
+        raise ValueError(f"a shift of {shift} takes the samples out of 0..65535")
+    out[at : at + 2 * count] = values.astype("<u2").tobytes()
+    out[begin : begin + samples.nbytes // 4] = samples.astype("<u2").tobytes()
+    return bytes(out)
+
+
+def _record_end(data: bytes, record: dict[str, int]) -> int:
+    """The byte after a record's description."""
+    if record["gid"] < 0:
+        description_at = record["offset_at"] + 2
+    else:
+        count = math.prod(dims(data, record)) if record["n_dims"] else 1
+        description_at = record["data_at"] + abs(record["type"]) * count
+    return description_at + 1 + data[description_at]

@@ -350,3 +350,24 @@ def test_an_offset_into_the_samples_before_the_last_record_is_refused(tmp_path: 
     path.write_bytes(bytes(data))
     with pytest.raises(TrialReadError, match=r"derived_sgi\.c3d: corrupt parameter section at byte 5120"):
         read_trial(path)
+
+
+def test_sgi_file_with_unsigned_analog_samples(tmp_path: Path, eb015) -> None:
+    """ANALOG:FORMAT UNSIGNED, samples about 32768 (half past 32767, so read signed they
+    are 65536 off): the SGI file gives the Intel source's plate forces (the c3d package
+    reads samples and ANALOG:OFFSET unsigned)."""
+    intel = c3d_defects.unsigned_analog((CORPUS / _EB015).read_bytes())
+    samples = np.frombuffer(intel[10 * 512 : 10 * 512 + 450 * 168 * 2], dtype="<u2").reshape(450, 168)[:, 104:]
+    assert 0.2 < (samples > 32767).mean() < 0.8  # signed, these would be 65536 off
+    path = tmp_path / "derived_sgi.c3d"
+    path.write_bytes(c3d_defects.to_sgi(intel))
+    from musclecontrib.io.c3d_structure import check_structure
+
+    layout = check_structure(path, path.read_bytes())
+    assert layout.value("ANALOG", "FORMAT") == ["UNSIGNED"]
+    assert layout.param("ANALOG", "OFFSET").first_int(unsigned=True) == 32768
+    trial = read_trial(path)
+    assert trial.reader == "c3d"
+    np.testing.assert_allclose(trial.markers_m, eb015.markers_m, rtol=_FLOAT32, atol=0, equal_nan=True)
+    for ours, ref in zip(trial.plates, eb015.plates, strict=True):
+        np.testing.assert_allclose(ours.force_n, ref.force_n, rtol=0, atol=1e-6)
