@@ -93,6 +93,38 @@ def test_synthetic_truth_is_recovered_exactly_without_noise(model, motion) -> No
     res.require_converged("synthetic")  # no error
 
 
+def test_frame_blocks_and_a_far_origin_do_not_change_the_solution(model, motion, monkeypatch) -> None:
+    """solve_kinematics in blocks of frames gives the one-block result (each frame's
+    Newton iterations are its own; BLAS rounds the stacked constraint products by block,
+    so to rounding), and a trial far from the lab's origin (a long treadmill-like walk)
+    converges to the same solution shifted: each frame is solved about its pelvis origin."""
+    import musclecontrib.kinematics as kinematics
+
+    q_true, pelvis = motion
+    markers = model.marker_positions(q_true, pelvis)
+    rng = np.random.default_rng(3)
+    noisy = markers + rng.normal(scale=0.002, size=markers.shape)
+    q0 = q_true + rng.normal(scale=0.005, size=q_true.shape)
+    whole = solve_kinematics(model, noisy, pelvis, q0)
+    monkeypatch.setattr(kinematics, "KINEMATICS_BLOCK_FRAMES", 7)
+    blocks = solve_kinematics(model, noisy, pelvis, q0)
+    assert np.array_equal(whole.converged, blocks.converged)
+    assert np.abs(whole.q - blocks.q).max() < 1e-9
+    assert np.abs(whole.marker_residual_m - blocks.marker_residual_m).max() < 1e-9
+    # 400 m along the walkway: every point moves, unit vectors do not
+    shift = np.array([400.0, 0.0, 0.0])
+    points = np.concatenate([np.arange(k + 3, k + 9) for k in range(0, q_true.shape[1], 12)])
+    moved_q0, moved_pelvis = q0.copy(), pelvis.copy()
+    moved_q0[:, points] += np.tile(shift, points.size // 3)
+    moved_pelvis[:, 3:9] += np.tile(shift, 2)
+    far = solve_kinematics(model, noisy + shift, moved_pelvis, moved_q0)
+    assert far.converged.all() and whole.converged.all()
+    back = far.q.copy()
+    back[:, points] -= np.tile(shift, points.size // 3)
+    assert np.abs(back - whole.q).max() < 1e-9
+    assert np.allclose(far.marker_residual_m, whole.marker_residual_m, atol=1e-9)
+
+
 def chain_start(model: LowerLimbModel, q_true: np.ndarray, degrees: float, rng) -> np.ndarray:
     """A marker-built-like start: each segment turned by ``degrees`` about a random axis
     through its proximal joint centre, joint centres shared (spherical-joint chain)."""

@@ -295,6 +295,46 @@ def test_tlem_talocrural_ankle_points_put_the_sphere_on_tlems_centre(moissenet_g
         ankle_points_offset("tlem_talocrural", 0.4)
 
 
+def test_chunked_analysis_equals_the_one_piece_run(moissenet_gait, tmp_path) -> None:
+    """analyse chunk by chunk (bounded memory on long trials) writes the results of the
+    one-piece run: the frames' problems and contributions are independent, the chunks
+    start on the batched QP's cold frames, and the stacked products are per frame. What
+    is left is the batched solver's rounding (its padded products depend on the frames
+    solved together), far below its equality tolerance."""
+    from musclecontrib.contributions import compute_contributions
+    from musclecontrib.errors import MuscleContribError
+    from musclecontrib.pipeline import analyse_with_dataset, run_static_optimisation_and_contributions
+
+    trial = read_trial(moissenet_gait)
+    settings = AnalysisSettings()
+    seen: list[tuple[str, int | None, int | None]] = []
+    _, whole = analyse_with_dataset(trial, None, settings, tmp_path / "whole", chunk_frames=10**6)
+    _, chunked = analyse_with_dataset(trial, None, settings, tmp_path / "chunked", chunk_frames=10,
+                                      progress=lambda stage, done, total: seen.append((stage, done, total)))
+    assert set(whole.data_vars) == set(chunked.data_vars)
+    for name in whole.data_vars:
+        a, b = whole[name].values, chunked[name].values
+        if name == "qp_solve_time":
+            continue
+        if a.dtype.kind != "f":
+            assert np.array_equal(a, b), name
+            continue
+        scale = max(float(np.nanmax(np.abs(a))), 1.0) if np.isfinite(a).any() else 1.0
+        assert np.array_equal(np.isnan(a), np.isnan(b)), name
+        assert np.nanmax(np.abs(a - b), initial=0.0) <= 1e-12 * scale, name
+    # chunks of 8 frames (10 rounded down to the QP's cold stride, 4): 13 of them for 103 frames
+    chunks = [(d, t) for s, d, t in seen if s == "contributions" and d and d % 8 == 0]
+    assert chunks[0] == (8, 103) and [d for s, d, t in seen if s == "contributions"][-1] == 103
+    kin = run_kinematics(trial, settings=settings.kinematics)
+    dyn, pooled = run_static_optimisation_and_contributions(kin, settings, chunk_frames=32)
+    assert dyn.lever_arms is None and dyn.k1 is None and dyn.z is None and pooled.inertial_wrench is None
+    assert dyn.frames.size == pooled.frames.size == 103 and dyn.result.status.shape == (103,)
+    with pytest.raises(MuscleContribError, match="chunks"):
+        compute_contributions(dyn)
+    with pytest.raises(MuscleContribError, match="chunk_frames"):
+        run_static_optimisation_and_contributions(kin, settings, chunk_frames=0)
+
+
 def test_analyse_reports_each_stage_and_writes_the_results(tmp_path) -> None:
     """The pipeline's end-to-end entry (what the CLI and the batch call)."""
     from musclecontrib.pipeline import AnalysisSettings, analyse
@@ -308,6 +348,8 @@ def test_analyse_reports_each_stage_and_writes_the_results(tmp_path) -> None:
     stages = [s for s, _, _ in seen]
     assert stages[0] == "kinematics" and stages[-1] == "writing results"
     assert "contributions" in stages
+    counted = [(d, t) for s, d, t in seen if s == "contributions"]
+    assert counted[-1][0] == counted[-1][1] == data["qp"]["frames"]
     done = [(d, t) for s, d, t in seen if s == "static optimisation" and d is not None]
     assert done and done[-1][0] == done[-1][1] == data["qp"]["frames"]
     assert (tmp_path / "out" / "results.nc").is_file() and (tmp_path / "out" / "summary.json").is_file()

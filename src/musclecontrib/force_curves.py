@@ -13,7 +13,7 @@ figures (:mod:`musclecontrib.report.figures`), so both rank the same way.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -59,6 +59,9 @@ _ROW_TITLES: dict[str, str] = {
     "patella.rigid.vv": "Patella (compression > 0)",
     "shank.rigid.vv": "Tibia (compression > 0)",
 }
+#: Analysed frames per chunk of :func:`all_force_curves`' per-frame series (memory, not results).
+CURVE_CHUNK_FRAMES = 4096
+
 _TIBIOFEMORAL_TOTAL = "tibiofemoral_total"
 _TIBIOFEMORAL_ROWS = ("knee.medial_contact", "knee.lateral_contact")
 
@@ -181,38 +184,53 @@ def available_forces(pooled: Contributions) -> tuple[str, ...]:
 
 
 def _series(
-    pooled: Contributions, dyn: DynamicsOutput, force: str
+    pooled: Contributions, dyn: DynamicsOutput, force: str, rows: slice = slice(None)
 ) -> tuple[NDArray[np.float64], NDArray[np.float64], str, str, str]:
-    """Per-frame contributions ``(n, n_c)`` and the force ``(n,)``, scaled; unit, total
-    label and title."""
+    """Per-frame contributions ``(m, n_c + 1)`` (the contributors, then the motion's
+    support part, drawn through the same scaling) and the force ``(m,)``, scaled, on the
+    analysed frames ``rows``; unit, total label and title."""
     bw, moment_scale, moment_unit = _scales(dyn)
-    stance = np.asarray(dyn.stance, dtype=bool)
-    measured = np.where(stance[:, None], np.asarray(dyn.wrench, dtype=float), 0.0)
+    stance = np.asarray(dyn.stance, dtype=bool)[rows]
+    measured = np.where(stance[:, None], np.asarray(dyn.wrench, dtype=float)[rows], 0.0)
     e = np.asarray(pooled.vertical, dtype=float)
     up = _vertical_axis(e)
+    support = pooled.support_wrench[rows]
+
+    def wrench(k: int | slice) -> NDArray[np.float64]:
+        return np.concatenate([pooled.wrench[rows, :, k], support[:, None, k]], axis=1)
+
+    def vertical(x: NDArray[np.float64]) -> NDArray[np.float64]:  # x·e over the last axis, per frame
+        return np.einsum("...i,i->...", x, e)
+
     if force in ("grf_x", "grf_y", "grf_z", "grm_x", "grm_y", "grm_z"):
         axis = force[-1]
         k = "xyz".index(axis) + (3 if force.startswith("grm") else 0)
         scale = moment_scale if k >= 3 else bw
         what = "Ground reaction moment at the CoP" if k >= 3 else "Ground reaction force"
         title = f"{what}, lab {axis.upper()}" + (" (vertical)" if axis == up else "")
-        return (pooled.wrench[:, :, k] / scale, measured[:, k] / scale,
+        return (wrench(k) / scale, measured[:, k] / scale,
                 moment_unit if k >= 3 else "BW", "measured", title)
     if force == "grf_vertical":
-        return (pooled.wrench[:, :, :3] @ e / bw, measured[:, :3] @ e / bw, "BW", "measured",
+        return (vertical(wrench(slice(0, 3))) / bw, vertical(measured[:, :3]) / bw, "BW", "measured",
                 "Vertical ground reaction force")
     if force == "free_moment":
-        return (pooled.free_moment_nm / moment_scale, measured[:, 3:] @ e / moment_scale, moment_unit,
+        free = np.concatenate([pooled.free_moment_nm[rows], vertical(support[:, 3:])[:, None]], axis=1)
+        return (free / moment_scale, vertical(measured[:, 3:]) / moment_scale, moment_unit,
                 "measured", "Free moment (about the vertical through the CoP)")
-    rows = list(pooled.force_names)
-    lam = np.asarray(dyn.result.forces_n, dtype=float)
-    if force == _TIBIOFEMORAL_TOTAL and all(r in rows for r in _TIBIOFEMORAL_ROWS):
-        ks = [rows.index(r) for r in _TIBIOFEMORAL_ROWS]
-        return (pooled.forces_n[:, :, ks].sum(axis=2) / bw, lam[:, ks].sum(axis=1) / bw, "BW",
+    names = list(pooled.force_names)
+    lam = np.asarray(dyn.result.forces_n, dtype=float)[rows]
+
+    def shares(ks: list[int]) -> NDArray[np.float64]:
+        return np.concatenate([pooled.forces_n[rows][:, :, ks].sum(axis=2),
+                               pooled.support_forces_n[rows][:, ks].sum(axis=1)[:, None]], axis=1)
+
+    if force == _TIBIOFEMORAL_TOTAL and all(r in names for r in _TIBIOFEMORAL_ROWS):
+        ks = [names.index(r) for r in _TIBIOFEMORAL_ROWS]
+        return (shares(ks) / bw, lam[:, ks].sum(axis=1) / bw, "BW",
                 "estimated", "Tibiofemoral contact, total: medial + lateral (compression > 0)")
-    for k, row in enumerate(rows):
+    for k, row in enumerate(names):
         if FORCE_LABELS.get(row, row) == force or row == force:
-            return (pooled.forces_n[:, :, k] / bw, lam[:, k] / bw, "BW", "estimated",
+            return (shares([k]) / bw, lam[:, k] / bw, "BW", "estimated",
                     _ROW_TITLES.get(row, force.replace("_", " ")))
     raise MuscleContribError(
         f"contributions: unknown force {force!r}; expected one of {', '.join(available_forces(pooled))}"
@@ -263,24 +281,26 @@ def all_force_curves(pooled: Contributions, dyn: DynamicsOutput, forces: tuple[s
         raise MuscleContribError(f"contributions: n_top must be a positive integer, got {n_top!r}")
     pooled = muscle_level(pooled, dyn)
     names_f = available_forces(pooled) if forces is None else tuple(forces)
-    # The support is drawn through the same scaling as the contributors: appended as
-    # one more column of a copy (only _series reads these arrays).
-    with_support = replace(
-        pooled,
-        wrench=np.concatenate([pooled.wrench, pooled.support_wrench[:, None]], axis=1),
-        free_moment_nm=np.concatenate([pooled.free_moment_nm, (pooled.support_wrench[:, 3:] @ pooled.vertical)[:, None]], axis=1),
-        forces_n=np.concatenate([pooled.forces_n, pooled.support_forces_n[:, None]], axis=1),
-    )
-    series = [_series(with_support, dyn, force) for force in names_f]
-    # (n, forces, contributors + support + measured): time-normalised together
-    stacked = np.stack([np.concatenate([values, measured[:, None]], axis=1) for values, measured, *_ in series],
-                       axis=1)
+    # (n, forces, contributors + support + measured), time-normalised together; filled
+    # frame chunk by frame chunk so that no per-force copy of the trial's arrays is held
+    n = int(pooled.frames.size)
+    stacked = np.full((n, len(names_f), pooled.n_contributors + 2), np.nan)
+    series: list[tuple[str, str, str]] = []
+    for begin in range(0, max(n, 1), CURVE_CHUNK_FRAMES):
+        rows = slice(begin, begin + CURVE_CHUNK_FRAMES)
+        found = []
+        for j, force in enumerate(names_f):
+            values, measured, *labels = _series(pooled, dyn, force, rows)
+            stacked[rows, j, :-1] = values
+            stacked[rows, j, -1] = measured
+            found.append(tuple(labels))
+        series = found
     per_cycle_all = cycle_curves(stacked, pooled.frames, dyn.cycles)  # (n_cycles, n_points, forces, n_c + 2)
     names = tuple(pooled.contributor_names)
     keep = [i for i, kind in enumerate(pooled.contributor_kinds) if kind in ("muscle", "gravity")]
     n_c = len(names)
     out: dict[str, ForceCurves] = {}
-    for j, (force, (_values, _measured, unit, total_label, title)) in enumerate(zip(names_f, series)):
+    for j, (force, (unit, total_label, title)) in enumerate(zip(names_f, series, strict=True)):
         support = np.mean(per_cycle_all[:, :, j, n_c], axis=0)
         total = np.mean(per_cycle_all[:, :, j, n_c + 1], axis=0)
         curves, curves_sd = cycle_mean_sd(per_cycle_all[:, :, j, :n_c])

@@ -35,7 +35,7 @@ on the velocity and acceleration constraints.
 from __future__ import annotations
 
 from collections.abc import Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -367,6 +367,63 @@ def solve_kinematics(
     n = len(q)
     if q.shape[1] != N_Q:
         raise ModelError(f"kinematics: q0 must have shape (n_frames, {N_Q}), got {q.shape}")
+    pelvis = np.array(np.atleast_2d(np.asarray(pelvis_q, dtype=float)))
+    if pelvis.shape != (n, N_P):
+        raise ModelError(f"kinematics: pelvis_q must have shape ({n}, {N_P}), got {pelvis.shape}")
+    measured = _marker_array(model, markers_m, n)
+    # Each frame is solved about its own origin, the pelvis's proximal point: the fit and
+    # the constraints are invariant under a translation of every point, but an absolute
+    # tolerance on the KKT residual is not reachable in coordinates far from the lab's
+    # origin (a treadmill-length trial tiled along the walkway failed from 150 m on).
+    origin = np.where(np.isfinite(pelvis[:, 3:6]), pelvis[:, 3:6], 0.0)
+    points = _position_columns(N_Q)
+    q[:, points] -= np.tile(origin, points.size // 3)
+    pelvis[:, 3:9] -= np.tile(origin, 2)
+    measured = measured - origin[:, None, :]
+    lam_all = None if lam0 is None else np.broadcast_to(np.atleast_2d(np.asarray(lam0, dtype=float)),
+                                                        (n, model.constraints.n_rows))
+    # Frame blocks: each frame's Newton iterations depend on that frame alone, so the
+    # blocks give the one-piece result (to rounding: BLAS rounds the stacked constraint
+    # products by block) while the Jacobians and Hessians (≈ 80 kB a frame) live one
+    # block at a time.
+    parts = [
+        _solve_kinematics_block(model, measured[b:b + KINEMATICS_BLOCK_FRAMES], pelvis[b:b + KINEMATICS_BLOCK_FRAMES],
+                                q[b:b + KINEMATICS_BLOCK_FRAMES], tol=tol, max_iter=max_iter,
+                                lam0=None if lam_all is None else lam_all[b:b + KINEMATICS_BLOCK_FRAMES])
+        for b in range(0, n, KINEMATICS_BLOCK_FRAMES)
+    ]
+    first = parts[0]
+    result = replace(first, **{name: np.concatenate([getattr(part, name) for part in parts], axis=0)
+                               for name in _RESULT_FIELDS}) if len(parts) > 1 else first
+    result.q[:, points] += np.tile(origin, points.size // 3)
+    return result
+
+
+def _position_columns(size: int) -> NDArray[np.intp]:
+    """Columns of the points ``rP``, ``rD`` in natural coordinates of ``size`` columns
+    (12 per segment: ``u``, ``rP``, ``rD``, ``w``)."""
+    return np.concatenate([np.arange(k + 3, k + 9) for k in range(0, size, 12)]).astype(np.intp)
+
+
+#: Frames per block of :func:`solve_kinematics` (bounds its memory; results do not depend on it).
+KINEMATICS_BLOCK_FRAMES = 1024
+
+
+def _solve_kinematics_block(
+    model: LowerLimbModel,
+    markers_m: Mapping[str, ArrayLike] | ArrayLike,
+    pelvis_q: ArrayLike,
+    q0: ArrayLike,
+    *,
+    tol: float,
+    max_iter: int,
+    lam0: ArrayLike | None,
+) -> KinematicsResult:
+    """:func:`solve_kinematics` on one block of frames."""
+    q = np.array(np.atleast_2d(q0), dtype=float)
+    n = len(q)
+    if q.shape[1] != N_Q:
+        raise ModelError(f"kinematics: q0 must have shape (n_frames, {N_Q}), got {q.shape}")
     p = np.atleast_2d(np.asarray(pelvis_q, dtype=float))
     if p.shape != (n, N_P):
         raise ModelError(f"kinematics: pelvis_q must have shape ({n}, {N_P}), got {p.shape}")
@@ -382,7 +439,11 @@ def solve_kinematics(
     weight = np.all(np.isfinite(measured), axis=2).astype(float)  # (n, k)
     target = np.where(weight[..., None] > 0, measured - fixed, 0.0)
     ata = np.einsum("kdi,kdj->kij", a_q, a_q).reshape(len(a_q), -1)
-    ntn = (weight @ ata).reshape(n, N_Q, N_Q)
+    # one row product per frame (a stacked matmul), not one (n × k) gemm, whose rows BLAS
+    # rounds differently with the row count: the normal matrices of a frame do not depend
+    # on the frames solved with it (solve_kinematics' blocks; the constraint products
+    # still do, at rounding level)
+    ntn = (weight[:, None, :] @ ata[None])[:, 0].reshape(n, N_Q, N_Q)
     nty = np.einsum("kdi,nkd->ni", a_q, weight[..., None] * target)
 
     lam = np.zeros((n, m))

@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable
-from dataclasses import replace
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -39,6 +39,7 @@ from musclecontrib.model.subject import (
 )
 from musclecontrib.model.marker_set import cluster_candidates, complete_trial
 from musclecontrib.optimisation import OptimisationSettings, StaticProblem, build_problem, solve_problem
+from musclecontrib.qp_infeasibility import Infeasibility
 from musclecontrib.qp_infeasibility import diagnose as diagnose_infeasibility
 from musclecontrib.protocol import Protocol, SubjectMeasurements, load_protocol, other_protocol_hint, subject_measurements
 from musclecontrib.reconstruction import LandmarkReport
@@ -61,6 +62,7 @@ from musclecontrib.timing import StageTimer, null_timer
 from musclecontrib.trial import Side, Trial
 
 if TYPE_CHECKING:
+    from musclecontrib.contributions import Contributions
     from musclecontrib.model.muscles import MusclePaths
 
 __all__ = [
@@ -79,12 +81,14 @@ __all__ = [
     "prepare_static",
     "run_kinematics",
     "run_static_optimisation",
+    "run_static_optimisation_and_contributions",
     "static_problem",
 ]
 
 #: ``progress(stage, done, total)``: the stage running (``"kinematics"``, ``"static
-#: optimisation"``, ``"contributions"``, ``"writing results"``, ``"figures"``) and, for
-#: the static optimisation, the frames done and their total (None otherwise).
+#: optimisation"``, ``"contributions"`` — these two alternate chunk by chunk on a long
+#: trial —, ``"writing results"``, ``"figures"``) and, for the static optimisation and
+#: the contributions, the frames done and their total (None otherwise).
 ProgressCallback = Callable[[str, "int | None", "int | None"], None]
 
 
@@ -461,11 +465,27 @@ def foot_wrench(trial: Trial, protocol: Protocol | None) -> tuple[NDArray[np.flo
     return wrench, cop, count > 0
 
 
+#: Analysed frames per chunk in :func:`analyse` (lever arms, dynamics, static
+#: optimisation and contributions; issue 21: memory that does not grow with the trial).
+#: Every frame's problem and contributions depend on that frame alone (METHOD.md §§5–7),
+#: so the chunked results equal the one-piece run's to rounding (the batched QP's padded
+#: products depend on the frames solved together: ≤ 1e-12 of each array's maximum,
+#: tested); what a chunk needs and the trial does not keep — lever arms (≈ 64 kB a
+#: frame), ``K1`` and ``Z`` (≈ 15 kB), the per-line contributions (≈ 70 kB) — lives one
+#: chunk at a time.
+#: The EMG-informed optimisation couples all frames through its gains and runs in one
+#: piece.
+ANALYSIS_CHUNK_FRAMES = 1024
+
+
 def run_static_optimisation(
     kin: KinematicsOutput, settings: AnalysisSettings | None = None, *, progress: Any = None,
     timer: StageTimer | None = None,
 ) -> DynamicsOutput:
     """Static optimisation on the full cycles whose stance lands on a plate (METHOD.md §§5–6).
+
+    All analysed frames in one piece (:func:`run_static_optimisation_and_contributions`
+    does it chunk by chunk).
 
     Parameters
     ----------
@@ -484,12 +504,150 @@ def run_static_optimisation(
     NoContactError
         No full cycle of the side has its stance on a force plate.
     """
-    from musclecontrib import dynamics
-    from musclecontrib.model.geometry import load_geometry
-    from musclecontrib.model.muscles import lever_arms, muscle_paths
+    from musclecontrib.model.muscles import muscle_paths
 
     settings = settings or AnalysisSettings(kinematics=kin.settings)
-    trial, subject, model = kin.trial, kin.subject, kin.subject.model
+    analysed = _analysed_frames(kin)
+    timer = timer or null_timer()
+    with timer.stage("lever_arms"):
+        paths = muscle_paths(kin.subject, load_geometry(settings.geometry))
+    return _solve_frames(kin, settings, paths, analysed, slice(None), progress=progress, timer=timer)
+
+
+def run_static_optimisation_and_contributions(
+    kin: KinematicsOutput, settings: AnalysisSettings | None = None, *, progress: ProgressCallback | None = None,
+    timer: StageTimer | None = None, chunk_frames: int = ANALYSIS_CHUNK_FRAMES,
+) -> tuple[DynamicsOutput, Contributions]:
+    """:func:`run_static_optimisation` and the per-muscle contributions (METHOD.md §§5–8),
+    ``chunk_frames`` analysed frames at a time, so that memory does not grow with the
+    trial beyond its per-frame results.
+
+    Returns
+    -------
+    DynamicsOutput
+        As :func:`run_static_optimisation`'s, except that with more than one chunk its
+        per-chunk intermediates ``lever_arms``, ``k1`` and ``z`` are None.
+    Contributions
+        The muscles' contributions
+        (:func:`musclecontrib.contributions.muscle_contributions`), all analysed frames;
+        with more than one chunk, without ``inertial_wrench`` (None).
+
+    ``progress(stage, frames_done, frames_total)`` (:data:`ProgressCallback`) reports
+    ``"static optimisation"`` while a chunk's QPs are solved and ``"contributions"``
+    once its contributions are computed, the frames counted over the chunks;
+    ``timer`` records ``lever_arms``, ``dynamics``, ``qp``, ``contributions`` and
+    ``results`` (the pooling into muscles) summed over the chunks. The EMG-informed
+    optimisation (``settings.optimisation.emg_informed``) runs in one piece.
+    """
+    from musclecontrib.contributions import compute_contributions, muscle_contributions
+    from musclecontrib.model.muscles import muscle_paths
+
+    if chunk_frames < 1:
+        raise MuscleContribError(f"analysis: chunk_frames must be at least 1, got {chunk_frames}")
+    settings = settings or AnalysisSettings(kinematics=kin.settings)
+    analysed = _analysed_frames(kin)
+    timer = timer or null_timer()
+    with timer.stage("lever_arms"):
+        paths = muscle_paths(kin.subject, load_geometry(settings.geometry))
+    n = analysed.frames.size
+    # chunks start on the batched QP's cold frames (every 2**levels-th: qp_batched.solve_sequence),
+    # so that every frame has the warm start it has in one piece
+    align = 2 ** max(int(settings.optimisation.batched_levels), 0)
+    size = n if settings.optimisation.emg_informed else max(align, chunk_frames // align * align)
+
+    def report(stage: str, done: int, total: int) -> None:
+        if progress is not None:
+            progress(stage, done, total)
+
+    if n <= size:
+        dyn = _solve_frames(kin, settings, paths, analysed, slice(None), timer=timer,
+                            progress=lambda done, total: report("static optimisation", done, total))
+        report("contributions", 0, n)
+        with timer.stage("contributions"):
+            contrib = compute_contributions(dyn, settings.contributions)
+        with timer.stage("results"):
+            pooled = muscle_contributions(contrib, dyn)
+        report("contributions", n, n)
+        return dyn, pooled
+    # The trial's per-frame results are allocated once and filled chunk by chunk.
+    ground = _FrameFill(n)
+    result = _FrameFill(n)
+    pooled = _FrameFill(n)
+    infeasibility: list[Infeasibility] = []
+    template: tuple[DynamicsOutput, Contributions] | None = None
+    for begin in range(0, n, size):
+        rows = slice(begin, min(begin + size, n))
+
+        def chunk_progress(done: int, total: int, begin: int = begin) -> None:
+            report("static optimisation", begin + done, n)
+
+        dyn = _solve_frames(kin, settings, paths, analysed, rows, progress=chunk_progress, timer=timer)
+        report("contributions", begin, n)
+        with timer.stage("contributions"):
+            contrib = compute_contributions(dyn, settings.contributions)
+        with timer.stage("results"):
+            part = replace(muscle_contributions(contrib, dyn), inertial_wrench=None)
+        del contrib
+        report("contributions", rows.stop, n)
+        ground.add(rows, ground=dyn.ground)
+        result.add(rows, **{name: getattr(dyn.result, name) for name in _RESULT_ARRAYS})
+        pooled.add(rows, **{name: getattr(part, name) for name in _CONTRIBUTION_ARRAYS})
+        infeasibility += [replace(found, frame=found.frame + begin) for found in dyn.infeasibility]
+        if template is None:
+            template = (replace(dyn, lever_arms=None, k1=None, z=None), part)
+        del dyn, part
+    assert template is not None
+    first, part = template
+    dyn = replace(first, frames=analysed.frames, ground=ground.arrays["ground"], wrench=analysed.wrench,
+                  cop_m=analysed.cop_m, stance=analysed.stance, infeasibility=tuple(infeasibility),
+                  result=replace(first.result, **result.arrays))
+    return dyn, replace(part, **pooled.arrays)
+
+
+#: The per-frame arrays of a StaticResult and of a Contributions, filled chunk by chunk.
+_RESULT_ARRAYS = ("muscle_forces_n", "forces_n", "status", "iterations", "equality_residual_n", "solve_time_s")
+_CONTRIBUTION_ARRAYS = ("frames", "stance", "computed", "wrench", "free_moment_nm", "motion_inertial_forces_n",
+                        "forces_n", "equation_residual_n", "support_wrench", "support_forces_n")
+
+
+class _FrameFill:
+    """Arrays over ``n`` frames, allocated at the first chunk and filled chunk by chunk
+    (text arrays, whose width varies, are joined at the end)."""
+
+    def __init__(self, n: int) -> None:
+        self.n = n
+        self._arrays: dict[str, NDArray[Any]] = {}
+        self._text: dict[str, list[NDArray[Any]]] = {}
+
+    def add(self, rows: slice, **values: NDArray[Any]) -> None:
+        for name, value in values.items():
+            value = np.asarray(value)
+            if value.dtype.kind in "UO":
+                self._text.setdefault(name, []).append(value)
+                continue
+            if name not in self._arrays:
+                self._arrays[name] = np.empty((self.n, *value.shape[1:]), dtype=value.dtype)
+            self._arrays[name][rows] = value
+
+    @property
+    def arrays(self) -> dict[str, NDArray[Any]]:
+        return self._arrays | {name: np.concatenate(parts) for name, parts in self._text.items()}
+
+
+@dataclass(frozen=True, eq=False)
+class _AnalysedFrames:
+    """The frames :func:`run_static_optimisation` analyses, with the foot's wrench on them."""
+
+    cycles: list[Cycle]
+    frames: NDArray[np.intp]
+    wrench: NDArray[np.float64]
+    cop_m: NDArray[np.float64]
+    stance: NDArray[np.bool_]
+
+
+def _analysed_frames(kin: KinematicsOutput) -> _AnalysedFrames:
+    """The full cycles whose stance loads a plate, their frames and the foot's wrench."""
+    trial, subject = kin.trial, kin.subject
     cycles = [c for c in kin.cycles if c.plate_index is not None]
     if not cycles:
         protocol = None if trial.segment_q else load_protocol(kin.settings.protocol)
@@ -506,12 +664,22 @@ def run_static_optimisation(
             "(plates unloaded, or the stance on no plate)"
         )
     frames = np.unique(np.concatenate([np.arange(c.start_frame, c.end_frame + 1) for c in cycles]))
-    q, pelvis_q = kin.result.q[frames], kin.pelvis_q[frames]
-    wrench, cop, stance = wrench_all[frames], cop_all[frames], loaded_all[frames]
+    return _AnalysedFrames(cycles, frames, wrench_all[frames], cop_all[frames], loaded_all[frames])
 
-    timer = timer or null_timer()
+
+def _solve_frames(
+    kin: KinematicsOutput, settings: AnalysisSettings, paths: MusclePaths, analysed: _AnalysedFrames,
+    rows: slice, *, progress: Any, timer: StageTimer,
+) -> DynamicsOutput:
+    """Lever arms, dynamics and static optimisation of ``analysed``'s frames ``rows``."""
+    from musclecontrib import dynamics
+    from musclecontrib.model.muscles import lever_arms
+
+    trial, subject, model = kin.trial, kin.subject, kin.subject.model
+    frames = analysed.frames[rows]
+    q, pelvis_q = kin.result.q[frames], kin.pelvis_q[frames]
+    wrench, cop, stance = analysed.wrench[rows], analysed.cop_m[rows], analysed.stance[rows]
     with timer.stage("lever_arms"):
-        paths = muscle_paths(subject, load_geometry(settings.geometry))
         lever = lever_arms(q, pelvis_q, paths)
     with timer.stage("dynamics"):
         g = dynamics.mass_matrix(model, subject.inertia)
@@ -537,7 +705,7 @@ def run_static_optimisation(
         kinematics=kin,
         paths=paths,
         frames=frames,
-        cycles=cycles,
+        cycles=analysed.cycles,
         lever_arms=lever,
         mass_matrix=g,
         gravity=p,
@@ -571,12 +739,19 @@ def _emg_informed(
     )
     return solve_emg_informed(problem, tracking, per_frame, options, per_frame_time_s=per_frame_time_s,
                               delay_s=options.emg_delay_s, why_none=why)
+
+
 def static_problem(dyn: DynamicsOutput, settings: OptimisationSettings | None = None) -> StaticProblem:
     """The per-frame QPs :func:`run_static_optimisation` solved for ``dyn`` (METHOD.md §6).
 
     ``settings`` defaults to those ``dyn`` was solved with (``dyn.result.settings``);
     frames whose kinematics failed have NaN equations, as in the pipeline.
     """
+    if dyn.lever_arms is None or dyn.k1 is None or dyn.z is None:
+        raise MuscleContribError(
+            "static optimisation: this result ran in chunks and kept no lever arms, K1 or Z to rebuild its "
+            "problems from; run run_static_optimisation for them"
+        )
     kin = dyn.kinematics
     return _static_problem(kin, dyn.paths, dyn.frames, dyn.lever_arms, dyn.k1, dyn.z, dyn.mass_matrix,
                            dyn.gravity, dyn.ground, settings or dyn.result.settings)
@@ -607,6 +782,7 @@ def analyse(
     figures: bool = False,
     progress: ProgressCallback | None = None,
     timer: StageTimer | None = None,
+    chunk_frames: int = ANALYSIS_CHUNK_FRAMES,
 ) -> dict[str, Any]:
     """The whole analysis of one trial, written to ``out``; returns its summary.
 
@@ -636,9 +812,13 @@ def analyse(
         wall time is recorded in it (:data:`musclecontrib.timing.STAGES`; ``read`` if
         the caller timed the reading there) and the split is stored in
         ``summary.json`` → ``timings`` (``summary.json``'s own writing excluded).
+    chunk_frames
+        Analysed frames per chunk of the static optimisation and contributions
+        (:data:`ANALYSIS_CHUNK_FRAMES`): peak memory is bounded by the chunk, not by the
+        trial; results do not depend on it.
     """
     return analyse_with_dataset(trial, static_trial, settings, out, synthetic=synthetic, figures=figures,
-                                progress=progress, timer=timer)[0]
+                                progress=progress, timer=timer, chunk_frames=chunk_frames)[0]
 
 
 def analyse_with_dataset(
@@ -651,10 +831,10 @@ def analyse_with_dataset(
     figures: bool = False,
     progress: ProgressCallback | None = None,
     timer: StageTimer | None = None,
+    chunk_frames: int = ANALYSIS_CHUNK_FRAMES,
 ) -> tuple[dict[str, Any], Any]:
     """:func:`analyse`, also returning the :class:`xarray.Dataset` written to
     ``results.nc`` (a batch worker sends its mean cycles back from it)."""
-    from musclecontrib.contributions import compute_contributions, muscle_contributions
     from musclecontrib.results import (
         contribution_curves,
         contribution_summary,
@@ -674,15 +854,11 @@ def analyse_with_dataset(
     report("kinematics")
     kin = run_kinematics(trial, static=static_trial, settings=settings.kinematics, timer=clock)
     report("static optimisation")
-    dyn = run_static_optimisation(
-        kin, settings, progress=lambda done, total: report("static optimisation", done, total), timer=clock
-    )
-    report("contributions")
-    with clock.stage("contributions"):
-        contrib = compute_contributions(dyn, settings.contributions)
+    # chunk by chunk; muscles pooled once: the summary, results.nc and the figures use them
+    dyn, pooled = run_static_optimisation_and_contributions(kin, settings, progress=report, timer=clock,
+                                                            chunk_frames=chunk_frames)
     report("writing results")
     with clock.stage("results"):
-        pooled = muscle_contributions(contrib, dyn)  # once: the summary, results.nc and the figures use muscles
         curves = contribution_curves(dyn, pooled)  # ranked in the summary, stored in results.nc
         ds = with_contributions(static_dataset(dyn, settings, synthetic=synthetic), dyn, pooled, curves)
     out.mkdir(parents=True, exist_ok=True)

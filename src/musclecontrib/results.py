@@ -266,7 +266,7 @@ def summary(out: DynamicsOutput, ds: xr.Dataset, settings: AnalysisSettings, *, 
         },
         "model": {
             "geometry": out.paths.geometry.name,
-            "lines": int(out.lever_arms.shape[2]),
+            "lines": int(out.result.muscle_forces_n.shape[1]),
             "muscles": len(out.paths.geometry.muscle_names),
             "ankle": kin.settings.ankle,
             "dof": int(subject.model.dof),
@@ -538,7 +538,8 @@ def contribution_dataset(out: DynamicsOutput, contrib: Any, curves: dict[str, An
     from musclecontrib.force_curves import muscle_level
 
     pooled = muscle_level(contrib, out)
-    per_frame = pooled.to_dataset().drop_vars(["stance", "force_row", "inertial_wrench", "equation_residual"])
+    per_frame = pooled.to_dataset().drop_vars(["stance", "force_row", "inertial_wrench", "equation_residual"],
+                                              errors="ignore")
     per_frame = per_frame.drop_dims("inertial_component").rename({
         "ground_wrench": "contribution_ground_wrench",
         "free_moment": "contribution_free_moment",

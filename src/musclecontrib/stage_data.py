@@ -311,7 +311,9 @@ class DynamicsOutput:
     cycles
         The cycles analysed (trial frames).
     lever_arms
-        ``(n, 48, n_lines)`` L.
+        ``(n, 48, n_lines)`` L; None when the analysis ran in chunks
+        (:func:`musclecontrib.pipeline.run_static_optimisation_and_contributions`: it
+        is kept one chunk at a time, as are ``k1`` and ``z``).
     mass_matrix
         ``(48, 48)`` G.
     gravity
@@ -326,9 +328,10 @@ class DynamicsOutput:
     stance
         ``(n,)`` the foot is loaded on a plate.
     k1
-        ``(n, n_forces, 48)`` constraint rows of the forces of interest.
+        ``(n, n_forces, 48)`` constraint rows of the forces of interest (None: see
+        ``lever_arms``).
     z
-        ``(n, 48, d)`` orthonormal basis of null(K2).
+        ``(n, 48, d)`` orthonormal basis of null(K2) (None: see ``lever_arms``).
     result
         The static optimisation result.
     body_weight_n
@@ -346,15 +349,15 @@ class DynamicsOutput:
     paths: Any
     frames: NDArray[np.intp]
     cycles: list[Cycle]
-    lever_arms: NDArray[np.float64]
+    lever_arms: NDArray[np.float64] | None
     mass_matrix: NDArray[np.float64]
     gravity: NDArray[np.float64]
     ground: NDArray[np.float64]
     wrench: NDArray[np.float64]
     cop_m: NDArray[np.float64]
     stance: NDArray[np.bool_]
-    k1: NDArray[np.float64]
-    z: NDArray[np.float64]
+    k1: NDArray[np.float64] | None
+    z: NDArray[np.float64] | None
     result: StaticResult
     body_weight_n: float
     infeasibility: tuple[Infeasibility, ...] = ()

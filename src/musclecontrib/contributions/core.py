@@ -297,6 +297,11 @@ class ContributionOperator:
 
 
 def _inputs(dyn: DynamicsOutput) -> dict[str, Any]:
+    if dyn.lever_arms is None or dyn.k1 is None or dyn.z is None:
+        raise MuscleContribError(
+            "contributions: this static optimisation ran in chunks and kept no lever arms, K1 or Z; "
+            "compute the contributions chunk by chunk (pipeline.run_static_optimisation_and_contributions)"
+        )
     kin = dyn.kinematics
     frames = np.asarray(dyn.frames, dtype=np.intp)
     n = frames.size
@@ -456,7 +461,10 @@ class Contributions:
     inertial_wrench
         ``(n, n_c, 24)`` ``Y_c``: force at each dynamic segment's CoM (N) and moment
         (N·m), lab frame (:data:`~musclecontrib.dynamics.COM_WRENCH_COLUMNS`); NaN for
-        the motion (module docstring); the patella's moments are zero.
+        the motion (module docstring); the patella's moments are zero. None where it
+        was not kept: :func:`musclecontrib.pipeline.run_static_optimisation_and_contributions`
+        of a trial in more than one chunk (nothing after the pipeline uses the muscles'
+        inertial shares, 7.7 kB a frame).
     motion_inertial_forces_n
         ``(n, 48)`` ``G·Q̈_motion = G·Q̈ − Σ_c LG·Y_c``, N.
     forces_n
@@ -495,7 +503,7 @@ class Contributions:
     computed: NDArray[np.bool_]
     wrench: NDArray[np.float64]
     free_moment_nm: NDArray[np.float64]
-    inertial_wrench: NDArray[np.float64]
+    inertial_wrench: NDArray[np.float64] | None
     motion_inertial_forces_n: NDArray[np.float64]
     forces_n: NDArray[np.float64]
     equation_residual_n: NDArray[np.float64]
@@ -527,17 +535,17 @@ class Contributions:
 
     def total_wrench(self, *, include_motion: bool = True) -> NDArray[np.float64]:
         """``(n, 6)`` Σ_c W_c (the measured wrench when the motion is included)."""
-        keep = np.ones(self.n_contributors, bool) if include_motion else np.array(
-            [k != "motion" for k in self.contributor_kinds]
-        )
-        return np.sum(self.wrench[:, keep], axis=1)
+        if include_motion:
+            return np.sum(self.wrench, axis=1)
+        keep = np.array([k != "motion" for k in self.contributor_kinds])
+        return np.sum(self.wrench, axis=1, where=keep[None, :, None])  # no copy of the contributors
 
     def total_forces(self, *, include_motion: bool = True) -> NDArray[np.float64]:
         """``(n, n_forces)`` Σ_c λ1_c (the optimisation's λ1 when the motion is included)."""
-        keep = np.ones(self.n_contributors, bool) if include_motion else np.array(
-            [k != "motion" for k in self.contributor_kinds]
-        )
-        return np.sum(self.forces_n[:, keep], axis=1)
+        if include_motion:
+            return np.sum(self.forces_n, axis=1)
+        keep = np.array([k != "motion" for k in self.contributor_kinds])
+        return np.sum(self.forces_n, axis=1, where=keep[None, :, None])  # no copy of the contributors
 
     def to_dataset(self) -> xr.Dataset:
         """The contributions as a labelled :class:`xarray.Dataset` (dims ``frame``,
@@ -567,11 +575,6 @@ class Contributions:
                 ("frame", "contributor"), self.free_moment_nm,
                 {"units": "N m", "description": "vertical component of the contribution's moment about the CoP"},
             ),
-            "inertial_wrench": (
-                ("frame", "contributor", "inertial_component"), self.inertial_wrench,
-                {"units": "N (force), N m (moment)",
-                 "description": "contribution to each segment's inertial wrench at its CoM, lab frame (NaN for motion)"},
-            ),
             "forces": (
                 ("frame", "contributor", "force"), self.forces_n,
                 {"units": "N", "description": "contribution to the forces of interest (signs of the static optimisation)"},
@@ -588,6 +591,12 @@ class Contributions:
                 {"units": "N", "description": "forces of interest of the support ground wrench alone (part of the motion's)"},
             ),
         }
+        if self.inertial_wrench is not None:
+            data["inertial_wrench"] = (
+                ("frame", "contributor", "inertial_component"), self.inertial_wrench,
+                {"units": "N (force), N m (moment)",
+                 "description": "contribution to each segment's inertial wrench at its CoM, lab frame (NaN for motion)"},
+            )
         return xr.Dataset(
             data, coords=coords,
             attrs={"body_weight_n": self.body_weight_n, "vertical": self.vertical.tolist(),
@@ -635,7 +644,9 @@ def compute_contributions(dyn: DynamicsOutput, settings: ContributionSettings | 
     # Motion: the measured state minus the sum of the others (b = 0).
     measured_w = np.where(op.stance[:, None], data["wrench"][index], 0.0)
     w_motion = measured_w - np.sum(w, axis=1)
-    g_qddot = data["qddot"][index] @ np.asarray(dyn.mass_matrix, dtype=float).T
+    # stacked per frame (not one (m × 48) gemm, whose rows BLAS rounds by the row count):
+    # a frame's contributions do not depend on the frames computed with it
+    g_qddot = (data["qddot"][index][:, None, :] @ np.asarray(dyn.mass_matrix, dtype=float).T)[:, 0]
     inertia_motion = g_qddot - np.einsum("mij,mj->mi", op.lg, np.sum(y, axis=1))
     lam_motion, resid_motion = op.forces_of_interest((zt @ inertia_motion[:, :, None]), w_motion[:, :, None])
 
@@ -672,7 +683,7 @@ def compute_contributions(dyn: DynamicsOutput, settings: ContributionSettings | 
         stance=data["stance"].copy(),
         computed=computed,
         wrench=wrench,
-        free_moment_nm=wrench[:, :, 3:] @ vertical,
+        free_moment_nm=np.einsum("nci,i->nc", wrench[:, :, 3:], vertical),  # per frame, whatever the frames
         inertial_wrench=inertial,
         motion_inertial_forces_n=motion_inertia,
         forces_n=forces,
@@ -757,6 +768,8 @@ def contribution_accelerations(contrib: Contributions, dyn: DynamicsOutput) -> N
     g_pinv = np.linalg.pinv(np.asarray(dyn.mass_matrix, dtype=float), hermitian=True)
     gl = g_pinv @ com_wrench_matrix(q, subject.model, subject.inertia)  # (m, 48, 24)
     motion = np.array([k == "motion" for k in contrib.contributor_kinds])
+    if contrib.inertial_wrench is None:
+        raise MuscleContribError("contributions: these contributions kept no inertial wrench (a chunked analysis)")
     acc = np.swapaxes(gl @ np.swapaxes(contrib.inertial_wrench[idx][:, ~motion], 1, 2), 1, 2)
     out[idx[:, None], np.flatnonzero(~motion)[None, :]] = acc
     qddot = np.asarray(dyn.kinematics.qddot, dtype=float)[frames[idx]]

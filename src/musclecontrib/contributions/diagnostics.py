@@ -12,6 +12,7 @@ from __future__ import annotations
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
+from numpy.typing import NDArray
 
 from musclecontrib.contributions.core import Contributions
 from musclecontrib.dynamics import COP_WRENCH_COLUMNS
@@ -113,6 +114,15 @@ def closure_errors(contrib: Contributions, dyn: DynamicsOutput) -> dict[str, Any
     return out
 
 
+#: Frames per chunk of :func:`cancellation_ratios` (memory, not results).
+DIAGNOSTIC_CHUNK_FRAMES = 4096
+
+
+def _chunks(idx: NDArray[np.intp]) -> list[NDArray[np.intp]]:
+    """``idx`` in consecutive pieces of :data:`DIAGNOSTIC_CHUNK_FRAMES`."""
+    return [idx[b:b + DIAGNOSTIC_CHUNK_FRAMES] for b in range(0, idx.size, DIAGNOSTIC_CHUNK_FRAMES)]
+
+
 def cancellation_ratios(contrib: Contributions, dyn: DynamicsOutput) -> dict[str, float]:
     """How much the shares of each force cancel: ``max_t Σ_c |C_c(t)| / max_t |Σ_c C_c(t)|``.
 
@@ -141,7 +151,10 @@ def cancellation_ratios(contrib: Contributions, dyn: DynamicsOutput) -> dict[str
     names = [f"grf.{c}" for c in COP_WRENCH_COLUMNS] + [FORCE_LABELS.get(k, k) for k in contrib.force_names]
     if idx.size == 0:
         return {k: float("nan") for k in names}
-    values = np.concatenate([contrib.wrench[idx], contrib.forces_n[idx]], axis=2)  # (m, n_c, 25)
-    gross = np.max(np.sum(np.abs(values), axis=1), axis=0)
-    net = np.max(np.abs(np.sum(values, axis=1)), axis=0)
+    gross = np.zeros(len(names))
+    net = np.zeros(len(names))
+    for rows in _chunks(idx):  # (m, n_c, 6 + 19) a chunk of frames at a time: memory, not results
+        values = np.concatenate([contrib.wrench[rows], contrib.forces_n[rows]], axis=2)
+        gross = np.maximum(gross, np.max(np.sum(np.abs(values), axis=1), axis=0))
+        net = np.maximum(net, np.max(np.abs(np.sum(values, axis=1)), axis=0))
     return {k: float(g / v) if v > 1e-6 * bw else float("nan") for k, g, v in zip(names, gross, net)}

@@ -64,18 +64,18 @@ def pool_contributions(contrib: Contributions, pooling: ArrayLike, names: Sequen
     def pool(values: NDArray[np.float64], axis_tail: bool) -> NDArray[np.float64]:
         if axis_tail:  # (n, n_c, k)
             pooled = p @ values[:, lines]
-        else:  # (n, n_c)
-            pooled = values[:, lines] @ p.T
+        else:  # (n, n_c); stacked per frame: BLAS rounds a 2-D gemm's rows by its row count
+            pooled = (values[:, None, lines] @ p.T)[:, 0]
         return np.concatenate([pooled, values[:, rest]], axis=1)
 
-    residual_lines = np.abs(contrib.equation_residual_n[:, lines]) @ p.T
+    residual_lines = (np.abs(contrib.equation_residual_n[:, None, lines]) @ p.T)[:, 0]
     return replace(
         contrib,
         contributor_names=(*tuple(names), *(n for n, keep in zip(contrib.contributor_names, rest) if keep)),
         contributor_kinds=(*(("muscle",) * p.shape[0]), *(k for k, keep in zip(contrib.contributor_kinds, rest) if keep)),
         wrench=pool(contrib.wrench, True),
         free_moment_nm=pool(contrib.free_moment_nm, False),
-        inertial_wrench=pool(contrib.inertial_wrench, True),
+        inertial_wrench=None if contrib.inertial_wrench is None else pool(contrib.inertial_wrench, True),
         forces_n=pool(contrib.forces_n, True),
         equation_residual_n=np.concatenate([residual_lines, contrib.equation_residual_n[:, rest]], axis=1),
     )
