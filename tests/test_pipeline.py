@@ -317,12 +317,13 @@ def test_analyse_reports_each_stage_and_writes_the_results(tmp_path) -> None:
 def test_a_trial_without_events_gives_the_same_cycle_and_peaks(tmp_path: Path, schreiber_walk: Path,
                                                                schreiber_static: Path) -> None:
     """Schreiber with every event removed: the right cycle detected from the plate (strike,
-    foot off) and the markers (the next strike, off the plates) lies within 2 frames of the
-    file's strike and 4 of its next strike, and every peak is within 2 % of the run with
-    the file's events. summary.json says where each event comes from.
+    foot off) and the markers (the next strike, off the plates, shifted by this foot's
+    plate-to-marker offset) lies within 1 frame of the file's strikes (docs/gait_events.md),
+    and every peak is within 2 % of the run with the file's events. summary.json says
+    where each event comes from and by which rule.
 
     (The file's foot off, 2.98 s, is 8 frames after the plate is unloaded: the plate's is
-    the one detected.)"""
+    the one detected; the plate's force is stored zeroed below 50 N.)"""
     from musclecontrib.pipeline import analyse
 
     walk, static = read_trial(schreiber_walk), read_trial(schreiber_static)
@@ -334,8 +335,10 @@ def test_a_trial_without_events_gives_the_same_cycle_and_peaks(tmp_path: Path, s
     assert b["events"] == {"foot_strike": "plate", "foot_off": "plate", "next_foot_strike": "markers"}
     assert set(without["event_sources"]) == {"plate", "markers"}
     rate = walk.point_rate_hz
-    assert abs(a["start_s"] - b["start_s"]) * rate <= 2.0 + 1e-9
-    assert abs(a["end_s"] - b["end_s"]) * rate <= 4.0 + 1e-9
+    assert abs(a["start_s"] - b["start_s"]) * rate <= 1.0 + 1e-9
+    assert abs(a["end_s"] - b["end_s"]) * rate <= 1.0 + 1e-9
+    assert "BTK's convention" in without["event_sources"]["plate"]
+    assert "median offset" in without["event_sources"]["markers"]
     assert a["plate"] == b["plate"] == 1
     for key, peak in with_events["peaks_bw"].items():
         if abs(peak["value"]) > 0.05:

@@ -49,6 +49,18 @@ def test_patellofemoral_setting_round_trips() -> None:
     assert AnalysisSettings.from_dict(data) == settings
 
 
+def test_gait_event_rules_round_trip_and_default_to_the_measured_ones() -> None:
+    defaults = KinematicsSettings()
+    assert (defaults.plate_strike, defaults.marker_strikes) == ("last_unloaded", "plate_offset")
+    settings = AnalysisSettings(kinematics=KinematicsSettings(plate_strike="first_loaded", marker_strikes="as_detected"))
+    data = json.loads(json.dumps(settings.to_dict()))
+    assert (data["kinematics"]["plate_strike"], data["kinematics"]["marker_strikes"]) == ("first_loaded", "as_detected")
+    assert AnalysisSettings.from_dict(data) == settings
+    # Results written before the settings existed read back with the defaults.
+    del data["kinematics"]["plate_strike"], data["kinematics"]["marker_strikes"]
+    assert AnalysisSettings.from_dict(data).kinematics.plate_strike == "last_unloaded"
+
+
 @pytest.mark.parametrize("grf_filter", ["consistent", "kinetics", "none"])
 def test_grf_filter_round_trips_and_defaults_to_consistent(grf_filter: str) -> None:
     settings = AnalysisSettings(kinematics=KinematicsSettings(grf_filter=grf_filter))  # type: ignore[arg-type]

@@ -452,8 +452,14 @@ def test_foot_strikes_from_the_plates_agree_with_the_file_within_2_frames(
     assert found.foot_strike_frames.size == 1  # one plate per foot in this trial
     file_strikes = _file_frames(walk, side, "foot_strike")
     for frame in found.foot_strike_frames:
-        assert np.min(np.abs(file_strikes - frame)) <= 2  # measured: 2 and 2 frames late
+        assert np.min(np.abs(file_strikes - frame)) <= 1  # measured: 1 and 1 frame late
     assert found.foot_off_frames.size == 1
+    # The former rule (the first loaded frame) is one frame later: 2 and 2 frames late.
+    first = detect_foot_strikes_from_plates(walk, side, strike="first_loaded")  # type: ignore[arg-type]
+    assert np.array_equal(first.foot_strike_frames, found.foot_strike_frames + 1)
+    assert np.array_equal(first.foot_off_frames, found.foot_off_frames)
+    with pytest.raises(SignalError, match="plate_strike must be one of last_unloaded, first_loaded"):
+        detect_foot_strikes_from_plates(walk, side, strike="first")  # type: ignore[arg-type]
 
 
 # Marker-based events against the file's: strikes measured 3, 4 (right) and 1 (left) frames
@@ -498,10 +504,53 @@ def test_gait_cycles_from_the_file_events(walk: Trial) -> None:
 def test_detected_gait_cycles_match_the_file_cycle(walk: Trial) -> None:
     (cycle,) = gait_cycles(walk, "right", events="detect")
     assert cycle.events_from == "detected" and cycle.plate_index == 0
-    assert abs(cycle.start_frame - 133) <= 2  # from the plate
-    assert abs(cycle.end_frame - 381) <= MARKER_STRIKE_TOLERANCE_FRAMES  # from the markers
+    assert cycle.event_sources == ("plate", "plate", "markers")
+    # The plate's strike is its last unloaded frame (134: one after the file's 133, whose
+    # plate force is stored zeroed below 50 N); the next strike, off the plates, is the
+    # markers' (377) shifted by this foot's plate-to-marker offset (134 - 130 = 4).
+    assert (cycle.start_frame, cycle.end_frame) == (134, 381)
     # Without any event in the file, "auto" detects.
     assert gait_cycles(walk.replace(events=()), "right") == [cycle]
+    # The former rules, kept as named options: 2 frames late, 4 early.
+    (old,) = gait_cycles(walk, "right", events="detect", plate_strike="first_loaded", marker_strikes="as_detected")
+    assert (old.start_frame, old.end_frame) == (135, 377)
+    with pytest.raises(SignalError, match="marker_strikes must be one of plate_offset, as_detected"):
+        gait_cycles(walk, "right", events="detect", marker_strikes="shifted")  # type: ignore[arg-type]
+
+
+def test_plate_offset_frames_pairs_each_plate_strike_with_the_nearest_marker_strike() -> None:
+    from musclecontrib.signals.cycles import plate_offset_frames
+
+    assert plate_offset_frames(np.array([134]), np.array([130, 377]), 20) == 4
+    assert plate_offset_frames(np.array([108, 208]), np.array([105, 206, 308]), 20) == 2  # median of 3 and 2, rounded (to even)
+    assert plate_offset_frames(np.array([6]), np.array([259]), 20) is None  # no marker strike near it
+    assert plate_offset_frames(np.array([], dtype=int), np.array([130]), 20) is None
+
+
+def test_detected_strikes_of_the_plug_in_gait_trial_lie_within_a_frame_of_its_events(pig_walk: Path) -> None:
+    """The Plug-in-Gait trial (Vicon Nexus events, 2 plates, 4 right and 3 left strikes):
+    every strike detected with the events removed lies within 1 frame of the file's
+    (docs/gait_events.md); with the former rules the marker strikes were up to 4 early."""
+    from musclecontrib.io import read_trial
+    from musclecontrib.protocol import load_protocol
+
+    trial = read_trial(pig_walk)
+    protocol = load_protocol("plug-in-gait")
+    labels = {
+        "foot_marker_labels": {s: protocol.foot_labels(trial, s) for s in ("right", "left")},  # type: ignore[arg-type]
+        "pelvis_marker_labels": protocol.pelvis_labels(trial),
+    }
+    worst = {}
+    for rules in ({}, {"plate_strike": "first_loaded", "marker_strikes": "as_detected"}):
+        differences = []
+        for side in ("right", "left"):
+            cycles = gait_cycles(trial.replace(events=()), side, **labels, **rules)  # type: ignore[arg-type]
+            found = np.array(sorted({c.start_frame for c in cycles} | {c.end_frame for c in cycles}))
+            for frame in _file_frames(trial, side, "foot_strike"):
+                differences.append(int(found[np.argmin(np.abs(found - frame))] - frame))
+        worst[bool(rules)] = max(abs(d) for d in differences)
+        assert len(differences) == 7
+    assert worst == {False: 1, True: 4}
 
 
 def test_no_full_cycle_raises_no_contact_error(walk: Trial) -> None:
@@ -561,8 +610,8 @@ def test_cycles_of_the_trial_read_by_the_package_reader(schreiber_walk: Path) ->
     assert (right.start_frame, right.end_frame, right.foot_off_frame) == (133, 381, 298)
     assert right.plate_index == 0
     (detected,) = gait_cycles(trial, "right", events="detect")
-    assert detected.plate_index == 0 and abs(detected.start_frame - 133) <= 2
-    assert abs(detected.end_frame - 381) <= MARKER_STRIKE_TOLERANCE_FRAMES
+    assert detected.plate_index == 0 and abs(detected.start_frame - 133) <= 1
+    assert abs(detected.end_frame - 381) <= 1
 
 
 # --------------------------------------------------------------------------------------

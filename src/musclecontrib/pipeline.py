@@ -180,7 +180,7 @@ def _cut_at_long_gaps(
     for start, stop in gaps.gap_free_stretches():
         try:
             found = len(require_plate_cycles(trial, settings.side, _cycles(trial.cropped(start, stop), protocol,
-                                                                              settings.side)))
+                                                                              settings, settings.side)))
         except (MuscleContribError, ValueError):
             continue
         if best is None or found > best[0]:
@@ -193,7 +193,7 @@ def _cut_at_long_gaps(
         )
     _, start, stop = best
     try:
-        every = _cycles(trial, protocol, settings.side)
+        every = _cycles(trial, protocol, settings, settings.side)
     except MuscleContribError:
         every = []
     left_out = tuple(
@@ -213,10 +213,12 @@ def _foot_labels(trial: Trial, protocol: Protocol) -> dict[str, list[str]]:
     return {side: protocol.foot_labels(trial, side) for side in ("right", "left")}  # type: ignore[arg-type]
 
 
-def _cycles(trial: Trial, protocol: Protocol, side: Side = "right") -> list[Cycle]:
-    """Gait cycles of ``side`` of the trial as analysed (the analysed limb is "right")."""
+def _cycles(trial: Trial, protocol: Protocol, settings: KinematicsSettings, side: Side = "right") -> list[Cycle]:
+    """Gait cycles of ``side`` of the trial as analysed (the analysed limb is "right"),
+    the detected events by the rules of ``settings`` (``plate_strike``, ``marker_strikes``)."""
     return gait_cycles(
-        trial, side, foot_marker_labels=_foot_labels(trial, protocol), pelvis_marker_labels=protocol.pelvis_labels(trial)
+        trial, side, foot_marker_labels=_foot_labels(trial, protocol), pelvis_marker_labels=protocol.pelvis_labels(trial),
+        plate_strike=settings.plate_strike, marker_strikes=settings.marker_strikes,
     )
 
 
@@ -227,7 +229,7 @@ def _other_limb_hint(kin: KinematicsOutput, protocol: Protocol | None) -> str:
     other = "left" if kin.subject.side == "right" else "right"
     try:
         # The analysed trial is mirrored for a left limb: the other limb is its "left".
-        cycles = _cycles(kin.trial, protocol, "left")
+        cycles = _cycles(kin.trial, protocol, kin.settings, "left")
     except MuscleContribError:
         return ""
     on_plate = sum(1 for c in cycles if c.plate_index is not None)
@@ -331,7 +333,7 @@ def _prepare(
             ankle_points=_built_ankle_points(settings),
         )
         trial = right_limb(prepared, settings.side, protocol)
-        cycles = _cycles(trial, protocol)
+        cycles = _cycles(trial, protocol, settings)
     if _ankle_points(settings) == "tlem_talocrural":
         subject = with_ankle_offset(subject, talocrural_offset(subject, load_geometry("tlem2")))
     if settings.patellofemoral != "method":

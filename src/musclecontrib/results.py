@@ -24,7 +24,7 @@ from musclecontrib.peaks import PEAK_KEYS, force_peaks, peak_method, peak_tables
 from musclecontrib.qp_infeasibility import summary as infeasibility_summary
 from musclecontrib.settings import AnalysisSettings
 from musclecontrib.stage_data import DynamicsOutput
-from musclecontrib.signals import EVENT_SOURCE_DESCRIPTIONS, cycle_events, swap_emg_channel_side, time_normalise
+from musclecontrib.signals import cycle_events, event_source_descriptions, swap_emg_channel_side, time_normalise
 
 #: What each force of interest is, for the attributes and the docs.
 FORCE_DESCRIPTIONS: dict[str, str] = {
@@ -285,7 +285,7 @@ def summary(out: DynamicsOutput, ds: xr.Dataset, settings: AnalysisSettings, *, 
             for c in out.cycles
         ],
         "event_sources": {
-            source: EVENT_SOURCE_DESCRIPTIONS[source]
+            source: event_source_descriptions(kin.settings.plate_strike, kin.settings.marker_strikes)[source]
             for source in sorted({s for c in out.cycles for s in (c.event_sources or ()) if s is not None})
         },
         "kinematics": {

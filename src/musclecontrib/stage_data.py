@@ -29,6 +29,8 @@ from musclecontrib.signals import (
     DEFAULT_SPIKE_NOISE_FACTOR,
     DEFAULT_SPIKE_THRESHOLD_M,
     Cycle,
+    MarkerStrikes,
+    PlateStrike,
     SpikeReport,
 )
 from musclecontrib.trial import Side, Trial
@@ -180,6 +182,15 @@ class KinematicsSettings:
         path) or ``"tlem2_a6"`` (the same with the hinge at TLEM 2.0's own
         patellofemoral centre); :mod:`musclecontrib.model.registration.patellofemoral`,
         docs/patellofemoral_tlem2.md.
+    plate_strike
+        Which frame of a plate's loading is a detected foot strike, for trials without
+        events: ``"last_unloaded"`` (default; BTK's convention, 0-1 frame from the
+        files' events on the reference data) or ``"first_loaded"`` (before issue 20.4,
+        1-2 frames late); :data:`musclecontrib.signals.PlateStrike`, docs/gait_events.md.
+    marker_strikes
+        Marker-detected foot strikes (off the plates): ``"plate_offset"`` (default:
+        shifted by the trial's own offset between that foot's plate and marker strikes)
+        or ``"as_detected"`` (before issue 20.4); :data:`musclecontrib.signals.MarkerStrikes`.
     """
 
     side: Side = "right"
@@ -205,6 +216,8 @@ class KinematicsSettings:
     hip_centre: HipCentreRule = "protocol"
     ankle_points: AnklePoints = "auto"
     patellofemoral: Patellofemoral = "method"
+    plate_strike: PlateStrike = "last_unloaded"
+    marker_strikes: MarkerStrikes = "plate_offset"
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready settings."""

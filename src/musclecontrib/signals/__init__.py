@@ -54,8 +54,11 @@ from musclecontrib.signals.contacts import (
 )
 from musclecontrib.signals.cycles import (
     EVENT_SOURCE_DESCRIPTIONS,
+    MARKER_STRIKES,
     Cycle,
+    MarkerStrikes,
     cycle_events,
+    event_source_descriptions,
     cycles_from_events,
     gait_cycles,
     require_plate_cycles,
@@ -69,8 +72,10 @@ from musclecontrib.signals.emg import (
     swap_emg_channel_side,
 )
 from musclecontrib.signals.events import (
+    PLATE_STRIKES,
     MarkerEvents,
     PlateEvents,
+    PlateStrike,
     detect_events_from_markers,
     detect_foot_strikes_from_plates,
 )
@@ -106,7 +111,12 @@ __all__ = [
     "DEFAULT_SPIKE_THRESHOLD_M",
     "Cycle",
     "EVENT_SOURCE_DESCRIPTIONS",
+    "MARKER_STRIKES",
+    "MarkerStrikes",
+    "PLATE_STRIKES",
+    "PlateStrike",
     "cycle_events",
+    "event_source_descriptions",
     "Gap",
     "GapReport",
     "MarkerEvents",

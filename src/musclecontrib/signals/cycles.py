@@ -9,7 +9,7 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
-from typing import Literal
+from typing import Literal, get_args
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -27,19 +27,84 @@ from musclecontrib.signals.common import (
     _where,
 )
 from musclecontrib.signals.contacts import PlateContact, plate_contacts
-from musclecontrib.signals.events import detect_events_from_markers
+from musclecontrib.signals.events import (
+    PlateStrike,
+    _check_plate_strike,
+    detect_events_from_markers,
+    plate_strike_frame,
+)
 from musclecontrib.trial import Side, Trial
 
 
 #: Where a detected or read gait event comes from (:attr:`Cycle.event_sources`).
 EventSource = Literal["file", "plate", "markers"]
 
-#: What each source means, for the summaries.
-EVENT_SOURCE_DESCRIPTIONS: dict[str, str] = {
-    "file": "the trial's events",
-    "plate": "the force plate's vertical force crossing its threshold",
-    "markers": "the markers: heel and toe relative to the pelvis (Zeni et al. 2008), refined by the foot's speed",
+#: How the marker-detected foot strikes are placed when the same foot also lands on a
+#: plate in the trial (docs/gait_events.md):
+#:
+#: - ``"plate_offset"`` (default): shifted by the median difference, in frames, between
+#:   that foot's plate strikes and the marker strikes found within the merge tolerance
+#:   of them in the same trial; unshifted when the foot has no such pair. The marker
+#:   strikes come 0-4 frames early on the reference trials (mean 2.4, over the 10
+#:   strikes of the two C3D trials with events), by an amount that depends on the
+#:   speed and the marker placement; the trial's own plate events calibrate it, the
+#:   principle of Vicon Nexus' "Autocorrelate Events" and of Visual3D's pattern
+#:   recognition (Stanhope et al. 1990, Med Biol Eng Comput 28:355-360), which place
+#:   the events off the plates from the foot's kinematics at the plate-detected ones
+#:   (this is the simplest form of it: a constant offset). Foot offs are not shifted.
+#: - ``"as_detected"``: the markers' strikes as found (this package before issue 20.4).
+MarkerStrikes = Literal["plate_offset", "as_detected"]
+
+MARKER_STRIKES: tuple[str, ...] = get_args(MarkerStrikes)
+
+def _check_marker_strikes(rule: str) -> None:
+    if rule not in MARKER_STRIKES:
+        raise SignalError(f"marker_strikes must be one of {', '.join(MARKER_STRIKES)}, got {rule!r}")
+
+
+_PLATE_STRIKE_TEXT: dict[str, str] = {
+    "last_unloaded": "the last frame before the force plate's vertical force exceeds its threshold (foot strike; BTK's convention) "
+    "and the first frame after it falls to it (foot off)",
+    "first_loaded": "the first frame the force plate's vertical force exceeds its threshold (foot strike) "
+    "and the first frame after it falls to it (foot off)",
 }
+_MARKER_TEXT = "the markers: heel and toe relative to the pelvis (Zeni et al. 2008), refined by the foot's speed"
+
+
+def event_source_descriptions(
+    plate_strike: PlateStrike = "last_unloaded", marker_strikes: MarkerStrikes = "plate_offset"
+) -> dict[str, str]:
+    """What each event source (:data:`EventSource`) means under these rules, for the
+    summaries (``summary.json``'s ``event_sources``)."""
+    _check_plate_strike(plate_strike)
+    _check_marker_strikes(marker_strikes)
+    markers = _MARKER_TEXT
+    if marker_strikes == "plate_offset":
+        markers += ("; the strikes shifted by the median offset between that foot's plate strikes and the marker "
+                    "strikes in the same trial, when it has both")
+    return {"file": "the trial's events", "plate": _PLATE_STRIKE_TEXT[plate_strike], "markers": markers}
+
+
+#: What each source means under the default rules, for the summaries.
+EVENT_SOURCE_DESCRIPTIONS: dict[str, str] = event_source_descriptions()
+
+
+def plate_offset_frames(plate_strikes: np.ndarray, marker_strikes: np.ndarray, tolerance: int) -> int | None:
+    """Median of ``plate − marker`` over the plate strikes that have a marker strike
+    within ``tolerance`` frames (the nearest), rounded to a frame; None without a pair.
+
+    Examples
+    --------
+    >>> plate_offset_frames(np.array([134]), np.array([130, 377]), 20)
+    4
+    """
+    gaps = []
+    for frame in np.asarray(plate_strikes, dtype=int):
+        if marker_strikes.size:
+            nearest = int(marker_strikes[np.argmin(np.abs(marker_strikes - frame))])
+            if abs(nearest - frame) <= tolerance:
+                gaps.append(frame - nearest)
+    return int(np.rint(np.median(gaps))) if gaps else None
 
 
 @dataclass(frozen=True)
@@ -186,6 +251,8 @@ def gait_cycles(
     events: Literal["auto", "file", "detect"] = "auto",
     strike_tolerance_s: float = 0.05,
     merge_tolerance_s: float = 0.2,
+    plate_strike: PlateStrike = "last_unloaded",
+    marker_strikes: MarkerStrikes = "plate_offset",
 ) -> list[Cycle]:
     """Full gait cycles of one side: foot strike to next foot strike of the same side.
 
@@ -201,7 +268,10 @@ def gait_cycles(
     (:func:`detect_foot_strikes_from_plates`, used where a foot lands on a plate) with
     the markers (:func:`detect_events_from_markers`, for the events off the plates; a
     marker event within ``merge_tolerance_s`` of a plate event is the same event). The
-    foot off of a cycle is the first one strictly between its two strikes.
+    plate's strike frame follows ``plate_strike``; the marker strikes are shifted by
+    the trial's own plate-to-marker offset of that foot under ``marker_strikes``
+    (docs/gait_events.md). The foot off of a cycle is the first one strictly between
+    its two strikes.
 
     Parameters
     ----------
@@ -220,6 +290,10 @@ def gait_cycles(
         stance to count as on that plate, s (see :func:`stance_plate`).
     merge_tolerance_s
         Plate and marker events closer than this are one event, s.
+    plate_strike
+        ``"last_unloaded"`` (default) or ``"first_loaded"``: :data:`PlateStrike`.
+    marker_strikes
+        ``"plate_offset"`` (default) or ``"as_detected"``: :data:`MarkerStrikes`.
 
     Returns
     -------
@@ -234,6 +308,8 @@ def gait_cycles(
     side = _check_side(side)
     if events not in ("auto", "file", "detect"):
         raise SignalError(f"events must be 'auto', 'file' or 'detect', got {events!r}")
+    _check_plate_strike(plate_strike)
+    _check_marker_strikes(marker_strikes)
     rate = trial.point_rate_hz
     file_strikes = _event_frames(trial, side, "foot_strike")
     use_file = events == "file" or (events == "auto" and file_strikes.size > 0)
@@ -243,14 +319,10 @@ def gait_cycles(
 
     def detect() -> tuple[np.ndarray, np.ndarray]:
         tolerance = max(1, int(round(merge_tolerance_s * rate)))
-        plate_fs = np.array(
-            sorted(
-                c.foot_strike_frame
-                for c in contacts
-                if c.side == side and not c.mixed and c.foot_strike_frame is not None
-            ),
-            dtype=int,
+        strikes_on_plates = (
+            plate_strike_frame(c, plate_strike) for c in contacts if c.side == side and not c.mixed
         )
+        plate_fs = np.array(sorted(f for f in strikes_on_plates if f is not None), dtype=int)
         plate_fo = np.array(
             sorted(
                 c.foot_off_frame
@@ -273,6 +345,11 @@ def gait_cycles(
             if plate_fs.size < 2:
                 raise
             marker_fs = marker_fo = np.zeros(0, dtype=int)
+        if marker_strikes == "plate_offset":
+            offset = plate_offset_frames(plate_fs, marker_fs, tolerance)
+            if offset:
+                marker_fs = marker_fs + offset
+                marker_fs = marker_fs[(marker_fs >= 0) & (marker_fs < trial.n_frames)]
         plate_frames.update(int(f) for f in np.concatenate([plate_fs, plate_fo]))
         return (
             _merge(plate_fs, marker_fs, tolerance),

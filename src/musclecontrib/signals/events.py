@@ -8,6 +8,7 @@ from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
+from typing import Literal, get_args
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -25,6 +26,38 @@ from musclecontrib.signals.common import (
 )
 from musclecontrib.signals.contacts import PlateContact, plate_contacts
 from musclecontrib.trial import Side, Trial
+
+#: Which frame of a plate's loading is the foot strike (docs/gait_events.md):
+#:
+#: - ``"last_unloaded"`` (default): the last frame at or below the threshold before the
+#:   contact, the frame of the loading instant or the one just before it. The
+#:   convention of BTK's ``VerticalGroundReactionForceGaitEventDetector`` (Barre &
+#:   Armand 2014, Comput Methods Programs Biomed 114:80-87; the last sample "lower than
+#:   the threshold" left of the force's maximum), and the one the Vicon Nexus events of
+#:   the reference data follow: over the 4 plate strikes of the two C3D trials with
+#:   events it lies 0-1 frame from the file's (mean 0.75).
+#: - ``"first_loaded"``: the first frame above the threshold (this package before
+#:   issue 20.4): 1-2 frames after the file's (mean 1.75) on the same strikes.
+#:
+#: The foot off is the first frame at or below the threshold after the contact in both
+#: (BTK's convention too).
+PlateStrike = Literal["last_unloaded", "first_loaded"]
+
+PLATE_STRIKES: tuple[str, ...] = get_args(PlateStrike)
+
+
+def _check_plate_strike(rule: str) -> None:
+    if rule not in PLATE_STRIKES:
+        raise SignalError(f"plate_strike must be one of {', '.join(PLATE_STRIKES)}, got {rule!r}")
+
+
+def plate_strike_frame(contact: PlateContact, rule: PlateStrike = "last_unloaded") -> int | None:
+    """The foot-strike frame of a plate contact under ``rule`` (:data:`PlateStrike`);
+    None when the plate is loaded from the first frame (no strike recorded)."""
+    _check_plate_strike(rule)
+    if contact.foot_strike_frame is None:
+        return None
+    return contact.foot_strike_frame - 1 if rule == "last_unloaded" else contact.foot_strike_frame
 
 
 @dataclass(frozen=True)
@@ -55,12 +88,14 @@ def detect_foot_strikes_from_plates(
     *,
     foot_marker_labels: Mapping[str, Sequence[str]] = DEFAULT_FOOT_MARKERS,
     min_contact_s: float = 0.1,
+    strike: PlateStrike = "last_unloaded",
 ) -> PlateEvents:
     """Foot strikes and foot offs of one side on the force plates.
 
     Each plate contact (:func:`plate_contacts`) is given to the foot whose markers are
     closest to the CoP in the horizontal plane (defined by :attr:`Trial.vertical`).
-    The foot strike is the contact's first loaded frame, the foot off its first
+    The foot strike is the last unloaded frame before the contact (``strike``, see
+    :data:`PlateStrike`), the foot off the contact's first
     unloaded frame; a contact loaded from the first frame has no recorded strike, one
     loaded to the last frame no recorded foot off. Contacts of both feet on one plate
     (``mixed``) give no event. The load threshold is the plate's
@@ -76,6 +111,8 @@ def detect_foot_strikes_from_plates(
         Foot markers per side.
     min_contact_s
         Shorter loaded runs are ignored, s.
+    strike
+        ``"last_unloaded"`` or ``"first_loaded"`` (:data:`PlateStrike`).
 
     Returns
     -------
@@ -83,6 +120,7 @@ def detect_foot_strikes_from_plates(
         Strike and foot-off frames of that side (possibly empty).
     """
     side = _check_side(side)
+    _check_plate_strike(strike)
     contacts = tuple(
         c
         for c in plate_contacts(
@@ -90,7 +128,8 @@ def detect_foot_strikes_from_plates(
         )
         if c.side == side and not c.mixed
     )
-    strikes = sorted(c.foot_strike_frame for c in contacts if c.foot_strike_frame is not None)
+    frames = (plate_strike_frame(c, strike) for c in contacts)
+    strikes = sorted(f for f in frames if f is not None)
     offs = sorted(c.foot_off_frame for c in contacts if c.foot_off_frame is not None)
     return PlateEvents(
         side=side,
