@@ -95,6 +95,7 @@ nav:
       - Reading C3D files: c3d_reading.md
       - Marker protocols: protocols.md
       - OpenSim's files (TRC, MOT, ExternalLoads): opensim_files.md
+      - Gait events when the file has none: gait_events.md
       - Subject-specific knee contact points: knee_contact_points.md
       - Patellofemoral mechanism on TLEM 2.0: patellofemoral_tlem2.md
       - The muscle cost: muscle_cost.md
