@@ -129,11 +129,28 @@ def test_the_pipeline_layers_import_no_circle() -> None:
     assert not cycles, f"import circles among the package's modules: {described}"
 
 
+def _imports_of(graph: dict[str, set[str]], unit: str) -> set[str]:
+    """What a module, or a package with all its submodules, imports from outside itself."""
+    members = [m for m in graph if m == unit or m.startswith(unit + ".")]
+    return {t for m in members for t in graph[m] if not (t == unit or t.startswith(unit + "."))}
+
+
 @pytest.mark.parametrize("caller", ["musclecontrib.cli", "musclecontrib.batch"])
 def test_cli_and_batch_call_the_pipeline_not_each_other(caller: str) -> None:
-    """The CLI and the batch are thin callers of the pipeline layer."""
+    """The CLI (a package) and the batch are thin callers of the pipeline layer."""
     graph = import_graph()
-    assert "musclecontrib.pipeline" in graph[caller]
-    other = "musclecontrib.batch" if caller == "musclecontrib.cli" else "musclecontrib.cli"
+    assert caller in graph
+    imports = _imports_of(graph, caller)
+    assert "musclecontrib.pipeline" in imports
     if caller == "musclecontrib.batch":
-        assert other not in graph[caller], "batch must not import the CLI"
+        assert not any(t == "musclecontrib.cli" or t.startswith("musclecontrib.cli.") for t in imports), \
+            "batch must not import the CLI"
+
+
+def test_no_module_of_the_cli_package_is_imported_from_outside_it_but_its_entry_point() -> None:
+    """The library never calls the command line: only ``musclecontrib.__main__`` (``python -m
+    musclecontrib``) imports it, and only the package itself (``app``, ``main``)."""
+    graph = import_graph()
+    users = {m: sorted(t for t in targets if t == "musclecontrib.cli" or t.startswith("musclecontrib.cli."))
+             for m, targets in graph.items() if not (m == "musclecontrib.cli" or m.startswith("musclecontrib.cli."))}
+    assert {m: t for m, t in users.items() if t} == {"musclecontrib.__main__": ["musclecontrib.cli"]}

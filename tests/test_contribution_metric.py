@@ -120,7 +120,8 @@ def test_default_metric_remainder_on_the_paper_participant(gait2_dyn) -> None:
 
 
 def test_cli_default_is_the_package_default() -> None:
-    from musclecontrib.cli import ContributionMetricOpt, _analysis_settings
+    from musclecontrib.cli.options import ContributionMetricOpt
+    from musclecontrib.cli.settings import _analysis_settings
 
     assert ContributionMetricOpt.default == DEFAULT_METRIC
     settings = _analysis_settings("right", "parallel", "ior", "none", "daqp", "tlem2", 1e-2, "all")

@@ -216,7 +216,7 @@ def test_spike_settings_round_trip_and_default_on() -> None:
 
 
 def test_marker_spikes_are_removed_before_filtering_and_reported(schreiber_walk: Path, schreiber_kinematics) -> None:
-    from musclecontrib.cli import _format_kinematics
+    from musclecontrib.cli.printing import _format_kinematics
     from musclecontrib.pipeline import prepare_markers, prepare_markers_with_report
 
     walk = read_trial(schreiber_walk)

@@ -122,7 +122,7 @@ def test_the_preset_keeps_the_results_it_had_before_the_defaults_changed(tmp_pat
 
 
 def test_options_given_on_the_command_line_override_the_preset() -> None:
-    from musclecontrib.cli import _SETTING_OPTIONS, _analysis_settings, _with_base
+    from musclecontrib.cli.settings import _SETTING_OPTIONS, _analysis_settings, _with_base
 
     class Given:  # a click context whose given options are ``names``
         def __init__(self, *names: str) -> None:
