@@ -135,7 +135,7 @@ def add_polynomial_contact_rows(ex: _Expressions, poly: TibiofemoralPolynomials,
     Parameters
     ----------
     ex
-        The limb's expression helper (:class:`musclecontrib.model.joints._LimbExpressions`).
+        The limb's expression helper (:class:`musclecontrib.model.joint_rows.LimbExpressions`).
     poly
         The trajectories.
     knee
