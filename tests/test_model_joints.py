@@ -81,16 +81,6 @@ def test_row_counts_names_and_dof() -> None:
     assert "ankle.tical" not in universal.row_names and len(universal.forces_of_interest) == 17
 
 
-def test_joint_constants_at_the_reference_pose() -> None:
-    p = JointParameters()
-    assert p.medial_radius_m == pytest.approx(0.0208)
-    assert p.lateral_radius_m == pytest.approx(0.0196)
-    assert p.acl_length_m == pytest.approx(0.03970, abs=5e-6)
-    assert p.pcl_length_m == pytest.approx(0.02544, abs=5e-6)
-    assert p.mcl_length_m == pytest.approx(0.08722, abs=5e-6)
-    assert np.linalg.norm(p.patella_axis) == pytest.approx(1.0)
-
-
 @pytest.mark.parametrize("ankle", ["parallel", "universal"])
 def test_reference_pose_is_assembled_and_rank_gives_the_dof(ankle: str) -> None:
     model = make_model(ankle)
@@ -308,25 +298,6 @@ def test_joint_alignment_recovers_a_known_offset() -> None:
 
 
 # ------------------------------------------------------------------ ankle points
-def test_authors_offset_is_delps_talus_origin_scaled_to_the_shank() -> None:
-    from musclecontrib.model.joints import (
-        DELP_MALLEOLI_TO_TALUS_M,
-        DELP_SHANK_LENGTH_M,
-        ankle_points_offset,
-    )
-
-    assert np.allclose(ankle_points_offset("method", 0.4), 0.0)
-    # Delp 1990: talus origin 26.6 mm below and 0.5 mm behind the mid-malleoli, shank 391.4 mm
-    assert DELP_MALLEOLI_TO_TALUS_M * 1e3 == pytest.approx([-0.5, -26.6, 0.0], abs=1e-9)
-    assert DELP_SHANK_LENGTH_M == pytest.approx(0.39143, abs=1e-5)
-    half = ankle_points_offset("authors_offset", DELP_SHANK_LENGTH_M / 2)
-    assert half * 1e3 == pytest.approx([-0.25, -13.3, 0.0], abs=1e-9)
-    with pytest.raises(ModelError, match="ankle points"):
-        ankle_points_offset("talus", 0.4)
-    with pytest.raises(ModelError, match="shank length"):
-        ankle_points_offset("authors_offset", float("nan"))
-
-
 @pytest.mark.parametrize("ankle", ["parallel", "universal"])
 def test_shifted_ankle_points_move_the_foot_rotation_centre_not_the_dof(ankle: str) -> None:
     from dataclasses import replace

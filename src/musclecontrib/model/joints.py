@@ -152,7 +152,8 @@ class LowerLimbModel:
     parameters
         Joint constants (in the joint reference frames of METHOD.md §3).
     alignment
-        ``{"knee": A_knee, "ankle": A_ankle}`` 3×3 rotations (see the module docstring).
+        ``{"knee": A_knee, "ankle": A_ankle}`` 3×3 rotations (see
+        :mod:`musclecontrib.model.joint_parameters`).
     markers
         Marker specifications, in the order of :attr:`marker_labels`.
     constraints
@@ -204,8 +205,9 @@ class LowerLimbModel:
             :func:`universal_ankle_angle_from_q` to take the trial mean instead.
         alignment
             Optional ``{"knee": A, "ankle": A}`` rotations of the distal SCS relative to
-            the proximal one at the joint's reference pose (module docstring;
-            :func:`joint_alignment_from_q`). Missing keys: identity.
+            the proximal one at the joint's reference pose
+            (:mod:`musclecontrib.model.joint_parameters`; :func:`joint_alignment_from_q`).
+            Missing keys: identity.
 
         Returns
         -------
