@@ -52,8 +52,8 @@ def per_frame_baseline(dyn, settings: ContributionSettings) -> tuple[np.ndarray,
         c_pinv = np.linalg.pinv(c)
         u = np.linalg.svd(c, full_matrices=True)[0]
         z_k = z @ u[:, n_forces:]
-        h = cop_wrench_matrix(q[k:k + 1], dyn.cop_m[k:k + 1])[0] if dyn.stance[k] else np.zeros((48, 6))
-        lg = com_wrench_matrix(q[k:k + 1], subject.model, subject.inertia)[0]
+        h = cop_wrench_matrix(q[k : k + 1], dyn.cop_m[k : k + 1])[0] if dyn.stance[k] else np.zeros((48, 6))
+        lg = com_wrench_matrix(q[k : k + 1], subject.model, subject.inertia)[0]
         a = np.hstack([-(z_k.T @ h), z_k.T @ lg])
         solve = metric[k] @ np.linalg.pinv(a @ metric[k])
         if not dyn.stance[k]:
@@ -85,17 +85,23 @@ def main(argv: list[str] | None = None) -> int:
         print(f"no reference data in {args.data}: nothing to benchmark", file=sys.stderr)
         return 1
     settings = ContributionSettings()
-    print(f"{'trial':15s} {'frames':>6s} {'contributors':>12s} {'vectorised ms':>14s} {'per frame ms':>13s} "
-          f"{'loop baseline ms':>17s} {'speed-up':>9s} {'peak MiB':>9s} {'max |diff| N':>13s}")
+    print(
+        f"{'trial':15s} {'frames':>6s} {'contributors':>12s} {'vectorised ms':>14s} {'per frame ms':>13s} "
+        f"{'loop baseline ms':>17s} {'speed-up':>9s} {'peak MiB':>9s} {'max |diff| N':>13s}"
+    )
     for name, path, static in trials:
         analysis = AnalysisSettings(geometry="tlem2")
-        kin = run_kinematics(read_trial(path), static=read_trial(static) if static else None, settings=analysis.kinematics)
+        kin = run_kinematics(
+            read_trial(path), static=read_trial(static) if static else None, settings=analysis.kinematics
+        )
         dyn = run_static_optimisation(kin, analysis)
         contrib = compute_contributions(dyn, settings)  # warm-up (imports, caches)
         w_ref, l_ref = per_frame_baseline(dyn, settings)
         ok = contrib.computed
-        diff = max(float(np.max(np.abs(contrib.wrench[ok, :-1] - w_ref[ok]))),
-                   float(np.max(np.abs(contrib.forces_n[ok, :-1] - l_ref[ok]))))
+        diff = max(
+            float(np.max(np.abs(contrib.wrench[ok, :-1] - w_ref[ok]))),
+            float(np.max(np.abs(contrib.forces_n[ok, :-1] - l_ref[ok]))),
+        )
         fast = _median_time(lambda: compute_contributions(dyn, settings), args.repeat)
         slow = _median_time(lambda: per_frame_baseline(dyn, settings), max(1, args.repeat // 3))
         tracemalloc.start()
@@ -103,8 +109,10 @@ def main(argv: list[str] | None = None) -> int:
         peak = tracemalloc.get_traced_memory()[1] / 2**20
         tracemalloc.stop()
         n = dyn.frames.size
-        print(f"{name:15s} {n:6d} {contrib.n_contributors:12d} {1e3 * fast:14.1f} {1e3 * fast / n:13.3f} "
-              f"{1e3 * slow:17.1f} {slow / fast:8.1f}x {peak:9.1f} {diff:13.2e}")
+        print(
+            f"{name:15s} {n:6d} {contrib.n_contributors:12d} {1e3 * fast:14.1f} {1e3 * fast / n:13.3f} "
+            f"{1e3 * slow:17.1f} {slow / fast:8.1f}x {peak:9.1f} {diff:13.2e}"
+        )
     return 0
 
 

@@ -46,8 +46,12 @@ def _load() -> str:
 
 def baseline_module(rev: str) -> ModuleType:
     """``src/musclecontrib/report/figures.py`` at git revision ``rev`` as a module."""
-    source = subprocess.run(["git", "-C", str(ROOT), "show", f"{rev}:src/musclecontrib/report/figures.py"],
-                            check=True, capture_output=True, text=True).stdout
+    source = subprocess.run(
+        ["git", "-C", str(ROOT), "show", f"{rev}:src/musclecontrib/report/figures.py"],
+        check=True,
+        capture_output=True,
+        text=True,
+    ).stdout
     folder = Path(tempfile.mkdtemp(prefix="bench_figures_"))
     path = folder / "baseline_figures.py"
     path.write_text(source, encoding="utf-8")
@@ -114,8 +118,10 @@ def main(argv: list[str] | None = None) -> None:
                     start = time.perf_counter()
                     write(pooled, dyn, out / name.split()[0])
                     best[k] = min(best[k], time.perf_counter() - start)
-        print(f"{name:26s} new {best['new']:.3f} s per limb, old {best['old']:.3f} s per limb, "
-              f"old/new = {best['old'] / best['new']:.1f}×")
+        print(
+            f"{name:26s} new {best['new']:.3f} s per limb, old {best['old']:.3f} s per limb, "
+            f"old/new = {best['old'] / best['new']:.1f}×"
+        )
     print(f"load average after: {_load()}")
 
 

@@ -54,6 +54,7 @@ def trial_options(options: list[str], participant: str) -> list[str]:
         raise RuntimeError(f"no knee contact points file for participant {participant}")
     return [o.replace("{knee_contact_file}", str(KNEE_CONTACT_FILES[participant])) for o in options]
 
+
 #: Goals of issue 13 (BW; R² dimensionless).
 GOALS = {"rmse_cycle_bw": 0.35, "medial_r2": 0.8, "peak_error_bw": 0.3}
 
@@ -111,8 +112,11 @@ def _mean_sd(rows: list[dict[str, float]], key: str) -> tuple[float, float]:
 def print_trial_table(label: str, trials: list[str], rows: list[dict[str, float]]) -> None:
     """Per trial and mean ± SD: RMSE (cycle, stance; BW and N), peak errors, r, R²."""
     print(f"\n== {label}: per trial (RMSE in BW [N]; peak errors est − meas in BW [% cycle])")
-    head = (f"{'trial':<24} {'failed':>6} " + " ".join(f"{c + ' cyc':>17} {c + ' st':>17}" for c in ("med", "lat", "tot"))
-            + f" {'med P1':>14} {'med P2':>14} {'lat P1':>14} {'lat P2':>14} {'med r/R²':>12} {'lat r/R²':>12} {'tot r/R²':>12}")
+    head = (
+        f"{'trial':<24} {'failed':>6} "
+        + " ".join(f"{c + ' cyc':>17} {c + ' st':>17}" for c in ("med", "lat", "tot"))
+        + f" {'med P1':>14} {'med P2':>14} {'lat P1':>14} {'lat P2':>14} {'med r/R²':>12} {'lat r/R²':>12} {'tot r/R²':>12}"
+    )
     print(head)
 
     def line(name: str, get) -> str:  # type: ignore[no-untyped-def]
@@ -128,7 +132,12 @@ def print_trial_table(label: str, trials: list[str], rows: list[dict[str, float]
         return " ".join(cells)
 
     for name, row in zip(trials, rows):
-        print(line(name, lambda k, d, row=row: f"{row.get(k, float('nan')):+.{d}f}" if d else f"{row.get(k, float('nan')):.0f}"))
+        print(
+            line(
+                name,
+                lambda k, d, row=row: f"{row.get(k, float('nan')):+.{d}f}" if d else f"{row.get(k, float('nan')):.0f}",
+            )
+        )
 
     def mean_sd(k: str, d: int) -> str:
         m, s = _mean_sd(rows, k)
@@ -139,11 +148,21 @@ def print_trial_table(label: str, trials: list[str], rows: list[dict[str, float]
 
 def print_variant_table(results: dict[str, list[dict[str, float]]]) -> None:
     """Mean ± SD over trials of the headline metrics, one row per variant."""
-    print("\n== variants side by side (mean ± SD over trials; BW; goals: RMSE ≤ 0.35, medial R² ≥ 0.8, |peak error| ≤ 0.3)")
-    keys = [("failed", "failed_frames", 0), ("med RMSE", "medial.cycle.rmse_bw", 2), ("lat RMSE", "lateral.cycle.rmse_bw", 2),
-            ("tot RMSE", "total.cycle.rmse_bw", 2), ("med R²", "medial.cycle.r2", 2), ("med r", "medial.cycle.r", 2),
-            ("med P1 err", "medial.first_peak.error_bw", 2), ("med P2 err", "medial.second_peak.error_bw", 2),
-            ("lat P1 err", "lateral.first_peak.error_bw", 2), ("lat P2 err", "lateral.second_peak.error_bw", 2)]
+    print(
+        "\n== variants side by side (mean ± SD over trials; BW; goals: RMSE ≤ 0.35, medial R² ≥ 0.8, |peak error| ≤ 0.3)"
+    )
+    keys = [
+        ("failed", "failed_frames", 0),
+        ("med RMSE", "medial.cycle.rmse_bw", 2),
+        ("lat RMSE", "lateral.cycle.rmse_bw", 2),
+        ("tot RMSE", "total.cycle.rmse_bw", 2),
+        ("med R²", "medial.cycle.r2", 2),
+        ("med r", "medial.cycle.r", 2),
+        ("med P1 err", "medial.first_peak.error_bw", 2),
+        ("med P2 err", "medial.second_peak.error_bw", 2),
+        ("lat P1 err", "lateral.first_peak.error_bw", 2),
+        ("lat P2 err", "lateral.second_peak.error_bw", 2),
+    ]
     print(f"{'variant':<28}" + "".join(f"{k[0]:>16}" for k in keys))
     for label, rows in results.items():
         cells = []
@@ -169,8 +188,14 @@ def participant_figure(name: str, by_variant: dict[str, list[dict[str, Any]]], p
     fig, axes = plt.subplots(1, 2, figsize=(11, 4.2), sharey=True)
     for ax, contact in zip(axes, ("medial", "lateral")):
         curves_list = [("measured in vivo", "black", [m["contacts"][contact]["measured_mean_bw"] for m in first])]
-        curves_list += [(f"estimated: {label}", colours[k % len(colours)], [m["contacts"][contact]["estimated_mean_bw"] for m in group])
-                        for k, (label, group) in enumerate(by_variant.items())]
+        curves_list += [
+            (
+                f"estimated: {label}",
+                colours[k % len(colours)],
+                [m["contacts"][contact]["estimated_mean_bw"] for m in group],
+            )
+            for k, (label, group) in enumerate(by_variant.items())
+        ]
         for text, colour, curves in curves_list:
             values = np.array(curves, dtype=float)
             mean = np.nanmean(values, axis=0)
@@ -193,17 +218,23 @@ def participant_figure(name: str, by_variant: dict[str, list[dict[str, Any]]], p
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    parser.add_argument("--data", default=None, help="reference data folder (default ../shared/data or $MUSCLECONTRIB_SHARED_DATA)")
+    parser.add_argument(
+        "--data", default=None, help="reference data folder (default ../shared/data or $MUSCLECONTRIB_SHARED_DATA)"
+    )
     parser.add_argument("--out", default="bench-in-vivo", help="folder for the analyses and metrics.json")
     parser.add_argument("--variants", default=",".join(VARIANTS), help="comma-separated labels of VARIANTS")
-    parser.add_argument("--figures", default=str(ROOT / "docs" / "figures"), help="folder of the per-participant figures")
+    parser.add_argument(
+        "--figures", default=str(ROOT / "docs" / "figures"), help="folder of the per-participant figures"
+    )
     parser.add_argument("--force", action="store_true", help="rerun analyses already in --out")
     args = parser.parse_args(argv)
 
     folder = _data_dir(args.data) / "grand_challenge"
     trials = sorted(folder.glob("*.mat")) if folder.is_dir() else []
     if not trials:
-        print(f"bench_in_vivo: skipped: no Grand Challenge trials in {folder} (set --data or MUSCLECONTRIB_SHARED_DATA)")
+        print(
+            f"bench_in_vivo: skipped: no Grand Challenge trials in {folder} (set --data or MUSCLECONTRIB_SHARED_DATA)"
+        )
         return 0
     labels = [v.strip() for v in args.variants.split(",") if v.strip()]
     unknown = [v for v in labels if v not in VARIANTS]
@@ -217,21 +248,26 @@ def main(argv: list[str] | None = None) -> int:
         per_trial = []
         for trial in trials:
             target = out / re.sub(r"[^A-Za-z0-9]+", "_", label) / trial.stem
-            metrics, seconds = run_trial(trial, target, trial_options(VARIANTS[label], participant_of(trial)),
-                                         force=args.force)
+            metrics, seconds = run_trial(
+                trial, target, trial_options(VARIANTS[label], participant_of(trial)), force=args.force
+            )
             metrics["participant"] = participant_of(trial)
             metrics["seconds"] = seconds
             per_trial.append(metrics)
-            print(f"{label:<28} {trial.name:<26} failed {metrics['failed_frames']:>3}  "
-                  f"medial RMSE {metrics['contacts']['medial']['cycle']['rmse_bw']:.2f} BW", flush=True)
+            print(
+                f"{label:<28} {trial.name:<26} failed {metrics['failed_frames']:>3}  "
+                f"medial RMSE {metrics['contacts']['medial']['cycle']['rmse_bw']:.2f} BW",
+                flush=True,
+            )
         everything["variants"][label] = {"options": VARIANTS[label], "trials": per_trial}
         flat[label] = [_flat(m) for m in per_trial]
     for label in labels:
         print_trial_table(label, [t.stem for t in trials], flat[label])
     print_variant_table(flat)
     for name in sorted({participant_of(t) for t in trials}):
-        by_variant = {label: [m for m in everything["variants"][label]["trials"] if m["participant"] == name]
-                      for label in labels}
+        by_variant = {
+            label: [m for m in everything["variants"][label]["trials"] if m["participant"] == name] for label in labels
+        }
         figure = participant_figure(name, by_variant, Path(args.figures) / f"in_vivo_{name}.png")
         print(f"figure     {figure}")
     out.mkdir(parents=True, exist_ok=True)

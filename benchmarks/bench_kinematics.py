@@ -58,9 +58,11 @@ def main(argv: list[str] | None = None) -> int:
         results = {}
         for _ in range(max(args.repeats, 1)):
             for label, stride in variants.items():
+
                 def solver(*a, _stride=stride, **k):  # type: ignore[no-untyped-def]
                     k.pop("continuation", None)  # the pipeline's choice is replaced by the variant's
                     return kinematics.solve_kinematics_continuation(*a, **k, stride=_stride)
+
                 pipeline.solve_kinematics_with_restarts = solver
                 tic = time.process_time()
                 out = pipeline.run_kinematics(trial, static=still)
@@ -68,12 +70,16 @@ def main(argv: list[str] | None = None) -> int:
                 results[label] = out.result
         pipeline.solve_kinematics_with_restarts = original
         plain = results["plain"]
-        print(f"{name} ({plain.q.shape[0]} frames): run_kinematics CPU s (fastest of {args.repeats}), "
-              "Newton iterations, converged, max |Q − Q_plain|")
+        print(
+            f"{name} ({plain.q.shape[0]} frames): run_kinematics CPU s (fastest of {args.repeats}), "
+            "Newton iterations, converged, max |Q − Q_plain|"
+        )
         for label, res in results.items():
             diff = float(np.nanmax(np.abs(res.q - plain.q)))
-            print(f"  {label:<20} {best[label]:7.3f} s ({best['plain'] / best[label]:4.2f}x)  "
-                  f"{int(res.iterations.sum()):6d} it  {int(res.converged.sum())}/{res.converged.size}  {diff:.1e} m")
+            print(
+                f"  {label:<20} {best[label]:7.3f} s ({best['plain'] / best[label]:4.2f}x)  "
+                f"{int(res.iterations.sum()):6d} it  {int(res.converged.sum())}/{res.converged.size}  {diff:.1e} m"
+            )
     return 0
 
 

@@ -214,9 +214,7 @@ def _row(what: str, model: str, frames: str, seconds: float | None, opensim: Ope
 
 def print_table(opensim: OpenSimTiming, ours: list[OursTiming]) -> None:
     """The side-by-side table (ms per frame and OpenSim / this ratios)."""
-    print(
-        f"  {'what':<34} {'model':<24} {'frames':>9} {'ms/frame':>10} {'OS run÷':>10} {'OS marg÷':>10}"
-    )
+    print(f"  {'what':<34} {'model':<24} {'frames':>9} {'ms/frame':>10} {'OS run÷':>10} {'OS marg÷':>10}")
     os_model = f"{opensim.n_muscles} muscles+{opensim.n_other_actuators} res."
     os_frames = f"{opensim.frames}"
     print(_row("OpenSim SO, run() / frames", os_model, os_frames, opensim.per_frame_s, opensim))
@@ -249,10 +247,16 @@ def main(argv: list[str] | None = None) -> int:
 
     folder = args.data / "opensim_gait2392"
     gait2 = args.data / "moissenet_example" / "gait2.mat"
-    needed = [folder / name for name in (
-        "subject01.osim", "subject01_walk1_ik.mot", "subject01_walk1_grf.mot", "subject01_walk1_grf.xml",
-        "reserve_actuators.xml",
-    )] + [gait2]
+    needed = [
+        folder / name
+        for name in (
+            "subject01.osim",
+            "subject01_walk1_ik.mot",
+            "subject01_walk1_grf.mot",
+            "subject01_walk1_grf.xml",
+            "reserve_actuators.xml",
+        )
+    ] + [gait2]
     missing = [str(p.relative_to(args.data)) for p in needed if not p.exists()]
     if missing:
         print(f"reference data absent under {args.data} ({', '.join(missing)}): nothing to benchmark")

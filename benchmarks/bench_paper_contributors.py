@@ -43,12 +43,15 @@ def _data_dir(given: str | None) -> Path:
     return Path(env) if env else ROOT.parent / "shared" / "data"
 
 
-def run_variant(trial: Path, emg: Path | None, out: Path, options: list[str], *, force: bool = False) -> tuple[dict[str, Any], float]:
+def run_variant(
+    trial: Path, emg: Path | None, out: Path, options: list[str], *, force: bool = False
+) -> tuple[dict[str, Any], float]:
     """``analyse`` the trial with ``options`` into ``out`` (reused unless ``force``);
     its ``summary.json`` and the run time, s (0 when reused)."""
     summary = out / "summary.json"
-    elapsed = run_analyse(trial, out, options + (["--emg", str(emg)] if emg is not None else []),
-                          done_when=summary.name, force=force)
+    elapsed = run_analyse(
+        trial, out, options + (["--emg", str(emg)] if emg is not None else []), done_when=summary.name, force=force
+    )
     return json.loads(summary.read_text()), elapsed
 
 
@@ -62,7 +65,9 @@ def failed_frames(summary: dict[str, Any]) -> int:
     return -1
 
 
-def print_table(table: dict[str, Any], checked: dict[str, list[dict[str, Any]]], summaries: dict[str, dict[str, Any]]) -> None:
+def print_table(
+    table: dict[str, Any], checked: dict[str, list[dict[str, Any]]], summaries: dict[str, dict[str, Any]]
+) -> None:
     """Per statement: met (✓) or not (·) per variant; then the totals, EMG and failures."""
     labels = list(checked)
     width = max(8, *(len(label) for label in labels)) + 1
@@ -88,9 +93,13 @@ def print_table(table: dict[str, Any], checked: dict[str, list[dict[str, Any]]],
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    parser.add_argument("--data", default=None, help="reference data folder (default ../shared/data or $MUSCLECONTRIB_SHARED_DATA)")
+    parser.add_argument(
+        "--data", default=None, help="reference data folder (default ../shared/data or $MUSCLECONTRIB_SHARED_DATA)"
+    )
     parser.add_argument("--out", default="bench-paper-contributors", help="folder for the analyses and the JSON")
-    parser.add_argument("--variants", nargs="+", default=["default"], help=f"labels of VARIANTS ({', '.join(VARIANTS)})")
+    parser.add_argument(
+        "--variants", nargs="+", default=["default"], help=f"labels of VARIANTS ({', '.join(VARIANTS)})"
+    )
     parser.add_argument("--force", action="store_true", help="rerun analyses already in --out")
     args = parser.parse_args(argv)
 
@@ -99,25 +108,38 @@ def main(argv: list[str] | None = None) -> int:
     folder = _data_dir(args.data) / "moissenet_example"
     trial, emg, statements = folder / "gait2.mat", folder / "emg.mat", folder / "paper_contributors.json"
     if not trial.exists() or not statements.exists():
-        print(f"bench_paper_contributors: skipped: no {trial.name} or {statements.name} in {folder} "
-              "(set --data or MUSCLECONTRIB_SHARED_DATA)")
+        print(
+            f"bench_paper_contributors: skipped: no {trial.name} or {statements.name} in {folder} "
+            "(set --data or MUSCLECONTRIB_SHARED_DATA)"
+        )
         return 0
     labels = [v for part in args.variants for v in part.split(",") if v.strip()]
     unknown = [v for v in labels if v not in VARIANTS]
     if unknown:
-        print(f"bench_paper_contributors: unknown variant(s) {', '.join(unknown)}; known: {', '.join(VARIANTS)}", file=sys.stderr)
+        print(
+            f"bench_paper_contributors: unknown variant(s) {', '.join(unknown)}; known: {', '.join(VARIANTS)}",
+            file=sys.stderr,
+        )
         return 2
     table = json.loads(statements.read_text())
     out = Path(args.out)
     checked: dict[str, list[dict[str, Any]]] = {}
     summaries: dict[str, dict[str, Any]] = {}
     for label in labels:
-        summary, seconds = run_variant(trial, emg if emg.exists() else None, out / re.sub(r"[^A-Za-z0-9]+", "_", label),
-                                       VARIANTS[label], force=args.force)
+        summary, seconds = run_variant(
+            trial,
+            emg if emg.exists() else None,
+            out / re.sub(r"[^A-Za-z0-9]+", "_", label),
+            VARIANTS[label],
+            force=args.force,
+        )
         summaries[label] = summary
         checked[label] = paper_statements(summary["top_contributors"], table)
-        print(f"{label:<16} {sum(e['met'] for e in checked[label])}/{len(checked[label])} statements met  "
-              f"({seconds:.0f} s)", flush=True)
+        print(
+            f"{label:<16} {sum(e['met'] for e in checked[label])}/{len(checked[label])} statements met  "
+            f"({seconds:.0f} s)",
+            flush=True,
+        )
     print_table(table, checked, summaries)
     everything = {
         "trial": trial.name,

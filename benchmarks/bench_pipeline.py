@@ -94,7 +94,7 @@ def tile_trial(trial: Any, copies: int) -> Any:
             out += shift.reshape((len(index),) + (1,) * (out.ndim - 2) + (3,))
         else:
             for c in columns:
-                out[:, c:c + 3] += shift
+                out[:, c : c + 3] += shift
         return out
 
     segment_q = {name: moved(q, (3, 6)) for name, q in trial.segment_q.items()}  # rP, rD
@@ -108,8 +108,11 @@ def tile_trial(trial: Any, copies: int) -> Any:
     events += [Event((start + k * period) / rate + o, "right", "foot_off") for k in range(copies) for o in offs_in]
     markers = trial.markers_m[index] if trial.markers_m.size else np.zeros((len(index), 0, 3))
     return trial.replace(
-        segment_q=segment_q, segment_markers_m=segment_markers, plates=plates,
-        events=tuple(sorted(events, key=lambda e: e.time_s)), markers_m=markers,
+        segment_q=segment_q,
+        segment_markers_m=segment_markers,
+        plates=plates,
+        events=tuple(sorted(events, key=lambda e: e.time_s)),
+        markers_m=markers,
     )
 
 
@@ -199,7 +202,9 @@ def bench_batch(gait2: Path, n_trials: int, workers: list[int]) -> dict[int, dic
             wall = time.perf_counter() - tic
             tasks = [t.seconds for t in report.done if t.seconds is not None]
             out[w] = {
-                "done": len(report.done), "failed": len(report.failed), "wall_s": wall,
+                "done": len(report.done),
+                "failed": len(report.failed),
+                "wall_s": wall,
                 "trials_per_min": 60.0 * len(report.done) / wall,
                 "mean_task_s": float(np.mean(tasks)) if tasks else float("nan"),
             }
@@ -233,14 +238,20 @@ print("RESULT" + json.dumps(out))
 """
 
 
-def bench_baseline(baseline: Path, gait2: Path, geometry: str, copies: list[int], repeats: int,
-                   rounds: int = 2) -> dict[str, dict[int, tuple[int, float]]]:
+def bench_baseline(
+    baseline: Path, gait2: Path, geometry: str, copies: list[int], repeats: int, rounds: int = 2
+) -> dict[str, dict[int, tuple[int, float]]]:
     """Whole-analyse seconds per tiled trial for the baseline tree and this one, in
     alternating subprocesses (fastest over ``rounds``)."""
     import subprocess
 
-    script = _TOTAL_SCRIPT.format(bench=str(Path(__file__).resolve().parent), gait2=str(gait2), geometry=geometry,
-                                  copies=list(copies), repeats=repeats)
+    script = _TOTAL_SCRIPT.format(
+        bench=str(Path(__file__).resolve().parent),
+        gait2=str(gait2),
+        geometry=geometry,
+        copies=list(copies),
+        repeats=repeats,
+    )
     trees = {"baseline": Path(baseline).resolve(), "this": ROOT / "src"}
     best: dict[str, dict[int, tuple[int, float]]] = {name: {} for name in trees}
     for _ in range(rounds):
@@ -248,7 +259,7 @@ def bench_baseline(baseline: Path, gait2: Path, geometry: str, copies: list[int]
             env = dict(os.environ, PYTHONPATH=str(tree))
             done = subprocess.run([sys.executable, "-c", script], env=env, capture_output=True, text=True, check=True)
             line = [x for x in done.stdout.splitlines() if x.startswith("RESULT")][-1]
-            for key, (frames, seconds) in json.loads(line[len("RESULT"):]).items():
+            for key, (frames, seconds) in json.loads(line[len("RESULT") :]).items():
                 old = best[name].get(int(key))
                 if old is None or seconds < old[1]:
                     best[name][int(key)] = (int(frames), float(seconds))
@@ -273,7 +284,9 @@ main()
 """
 
 
-def bench_cli(files: dict[int, Path], trees: dict[str, Path], runs: int) -> dict[str, dict[int, list[dict[str, float]]]]:
+def bench_cli(
+    files: dict[int, Path], trees: dict[str, Path], runs: int
+) -> dict[str, dict[int, list[dict[str, float]]]]:
     """Each ``musclecontrib analyse FILE --timings`` as its own process, ``runs`` times per
     file and tree, alternating (tree by tree within a round, file by file within a tree).
 
@@ -295,23 +308,29 @@ def bench_cli(files: dict[int, Path], trees: dict[str, Path], runs: int) -> dict
                     before = resource.getrusage(resource.RUSAGE_CHILDREN)
                     spawn = time.time()
                     tic = time.perf_counter()
-                    done = subprocess.run([sys.executable, "-c", _CLI_DRIVER, "analyse", str(path), "--out", str(folder),
-                                           "--timings"], env=env, capture_output=True, text=True)
+                    done = subprocess.run(
+                        [sys.executable, "-c", _CLI_DRIVER, "analyse", str(path), "--out", str(folder), "--timings"],
+                        env=env,
+                        capture_output=True,
+                        text=True,
+                    )
                     wall = time.perf_counter() - tic
                     after = resource.getrusage(resource.RUSAGE_CHILDREN)
                     if done.returncode != 0:
                         raise RuntimeError(f"{name} tree, {path.name}: exit {done.returncode}: {done.stderr[-2000:]}")
                     first = [float(x.split()[1]) for x in done.stderr.splitlines() if x.startswith("FIRST_STAGE ")]
                     timings = json.loads((folder / "summary.json").read_text(encoding="utf-8"))["timings"]
-                    out[name][copies].append({
-                        "wall_s": wall,
-                        "cpu_s": (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime),
-                        "sys_s": after.ru_stime - before.ru_stime,
-                        "startup_s": first[0] - spawn if first else float("nan"),
-                        "stages_s": float(timings["total_s"]),
-                        "frames": int(timings["frames"]),
-                        **{f"stage_{stage}": float(v) for stage, v in timings["seconds"].items()},
-                    })
+                    out[name][copies].append(
+                        {
+                            "wall_s": wall,
+                            "cpu_s": (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime),
+                            "sys_s": after.ru_stime - before.ru_stime,
+                            "startup_s": first[0] - spawn if first else float("nan"),
+                            "stages_s": float(timings["total_s"]),
+                            "frames": int(timings["frames"]),
+                            **{f"stage_{stage}": float(v) for stage, v in timings["seconds"].items()},
+                        }
+                    )
     return out
 
 
@@ -337,10 +356,18 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--workers", type=int, nargs="+", default=[1, 2])
     parser.add_argument("--no-opensim", action="store_true")
     parser.add_argument("--no-batch", action="store_true")
-    parser.add_argument("--baseline", type=Path, default=None,
-                        help="a source tree (the folder holding musclecontrib/) to compare the whole analyse with")
-    parser.add_argument("--cli-runs", type=int, default=5,
-                        help="runs of the command line per trial length (and tree); 0: none (median kept)")
+    parser.add_argument(
+        "--baseline",
+        type=Path,
+        default=None,
+        help="a source tree (the folder holding musclecontrib/) to compare the whole analyse with",
+    )
+    parser.add_argument(
+        "--cli-runs",
+        type=int,
+        default=5,
+        help="runs of the command line per trial length (and tree); 0: none (median kept)",
+    )
     parser.add_argument("--json", type=Path, default=None, help="also write the numbers to this JSON file")
     args = parser.parse_args(argv)
 
@@ -367,8 +394,10 @@ def main(argv: list[str] | None = None) -> int:
     copies = list(args.copies)
     n_frames = [frames[c] for c in copies]
     result: dict[str, Any] = {"load_start": os.getloadavg(), "frames": n_frames, "stages": {}}
-    print(f"\nanalyse, {args.geometry}, gait2.mat cycle tiled {copies}× = {n_frames} analysed frames "
-          f"(fastest of {args.repeats} per stage), seconds:")
+    print(
+        f"\nanalyse, {args.geometry}, gait2.mat cycle tiled {copies}× = {n_frames} analysed frames "
+        f"(fastest of {args.repeats} per stage), seconds:"
+    )
     head = "".join(f"{f'{c}×':>9}" for c in copies)
     print(f"  {'stage':<14}{head} {'marginal ms/frame':>18} {'fixed s':>8}")
     total = [sum(rows[c].values()) for c in copies]
@@ -395,44 +424,66 @@ def main(argv: list[str] | None = None) -> int:
                 tile_mat(gait2, path, c)
             cli = bench_cli(files, trees, args.cli_runs)
         result["cli"] = {}
-        print(f"\ncommand line: `musclecontrib analyse gait2_xN.mat --timings` (gait2.mat's cycle tiled N×, "
-              f"tile_mat), each its own process, median of {args.cli_runs} runs alternating; load {_load()}:")
-        print(f"  {'tree':<9}{'N×':>4}{'frames':>8}{'wall s':>8}{'cpu s':>7}{'sys s':>7}{'start s':>8}"
-              f"{'stages s':>9}{'outside s':>10}")
+        print(
+            f"\ncommand line: `musclecontrib analyse gait2_xN.mat --timings` (gait2.mat's cycle tiled N×, "
+            f"tile_mat), each its own process, median of {args.cli_runs} runs alternating; load {_load()}:"
+        )
+        print(
+            f"  {'tree':<9}{'N×':>4}{'frames':>8}{'wall s':>8}{'cpu s':>7}{'sys s':>7}{'start s':>8}"
+            f"{'stages s':>9}{'outside s':>10}"
+        )
         for name, by_copies in cli.items():
             fr = [int(by_copies[c][0]["frames"]) for c in copies]
             walls = [_median(by_copies[c], "wall_s") for c in copies]
             row: dict[str, Any] = {"frames": fr, "runs": {str(c): by_copies[c] for c in copies}}
             for c, f in zip(copies, fr):
                 m = {key: _median(by_copies[c], key) for key in ("wall_s", "cpu_s", "sys_s", "startup_s", "stages_s")}
-                print(f"  {name:<9}{c:>4}{f:>8}{m['wall_s']:8.3f}{m['cpu_s']:7.3f}{m['sys_s']:7.3f}{m['startup_s']:8.3f}"
-                      f"{m['stages_s']:9.3f}{m['wall_s'] - m['stages_s']:10.3f}")
+                print(
+                    f"  {name:<9}{c:>4}{f:>8}{m['wall_s']:8.3f}{m['cpu_s']:7.3f}{m['sys_s']:7.3f}{m['startup_s']:8.3f}"
+                    f"{m['stages_s']:9.3f}{m['wall_s'] - m['stages_s']:10.3f}"
+                )
             slope, intercept = _fit(fr, walls)
             cpu_slope, _ = _fit(fr, [_median(by_copies[c], "cpu_s") for c in copies])
-            stage_slopes = {stage: 1e3 * _fit(fr, [_median(by_copies[c], f"stage_{stage}") for c in copies])[0]
-                            for stage in STAGES if any(f"stage_{stage}" in by_copies[c][0] for c in copies)}
-            row.update(marginal_ms_per_frame=1e3 * slope, fixed_s=intercept, cpu_marginal_ms_per_frame=1e3 * cpu_slope,
-                       stage_marginal_ms_per_frame=stage_slopes,
-                       startup_s={str(c): _median(by_copies[c], "startup_s") for c in copies})
+            stage_slopes = {
+                stage: 1e3 * _fit(fr, [_median(by_copies[c], f"stage_{stage}") for c in copies])[0]
+                for stage in STAGES
+                if any(f"stage_{stage}" in by_copies[c][0] for c in copies)
+            }
+            row.update(
+                marginal_ms_per_frame=1e3 * slope,
+                fixed_s=intercept,
+                cpu_marginal_ms_per_frame=1e3 * cpu_slope,
+                stage_marginal_ms_per_frame=stage_slopes,
+                startup_s={str(c): _median(by_copies[c], "startup_s") for c in copies},
+            )
             result["cli"][name] = row
-            print(f"  {name}: {1e3 * slope:.3f} ms per marginal frame (wall; CPU {1e3 * cpu_slope:.3f}), fixed "
-                  f"{intercept:.3f} s; by stage (--timings) "
-                  + ", ".join(f"{stage} {v:.3f}" for stage, v in stage_slopes.items()) + " ms/frame")
+            print(
+                f"  {name}: {1e3 * slope:.3f} ms per marginal frame (wall; CPU {1e3 * cpu_slope:.3f}), fixed "
+                f"{intercept:.3f} s; by stage (--timings) "
+                + ", ".join(f"{stage} {v:.3f}" for stage, v in stage_slopes.items())
+                + " ms/frame"
+            )
         cli_marginal = result["cli"]["this"]["marginal_ms_per_frame"] / 1e3
-        print(f"  this tree: command line {1e3 * cli_marginal:.3f} ms per marginal frame against "
-              f"{1e3 * marginal:.3f} warm in one process ({cli_marginal / marginal:.2f}×)")
+        print(
+            f"  this tree: command line {1e3 * cli_marginal:.3f} ms per marginal frame against "
+            f"{1e3 * marginal:.3f} warm in one process ({cli_marginal / marginal:.2f}×)"
+        )
         if "baseline" in result["cli"]:
             base = result["cli"]["baseline"]
-            print(f"  baseline/this: marginal frame {base['marginal_ms_per_frame'] / (1e3 * cli_marginal):.2f}×, "
-                  f"start-up {base['startup_s'][str(copies[0])] / result['cli']['this']['startup_s'][str(copies[0])]:.2f}×,"
-                  f" one cycle's wall {_median(cli['baseline'][copies[0]], 'wall_s') / _median(cli['this'][copies[0]], 'wall_s'):.2f}×")
+            print(
+                f"  baseline/this: marginal frame {base['marginal_ms_per_frame'] / (1e3 * cli_marginal):.2f}×, "
+                f"start-up {base['startup_s'][str(copies[0])] / result['cli']['this']['startup_s'][str(copies[0])]:.2f}×,"
+                f" one cycle's wall {_median(cli['baseline'][copies[0]], 'wall_s') / _median(cli['this'][copies[0]], 'wall_s'):.2f}×"
+            )
 
     if base_dataset is not None:
         writers = bench_writers(base_dataset)
         result["writers_s"] = writers
-        print(f"\nresults.nc writer ({len(base_dataset.data_vars)} variables, {frames[copies[0]]} frames): "
-              f"h5netcdf {1e3 * writers['h5netcdf']:.1f} ms, netCDF4 {1e3 * writers['netcdf4']:.1f} ms "
-              f"({writers['h5netcdf'] / writers['netcdf4']:.1f}× faster)")
+        print(
+            f"\nresults.nc writer ({len(base_dataset.data_vars)} variables, {frames[copies[0]]} frames): "
+            f"h5netcdf {1e3 * writers['h5netcdf']:.1f} ms, netCDF4 {1e3 * writers['netcdf4']:.1f} ms "
+            f"({writers['h5netcdf'] / writers['netcdf4']:.1f}× faster)"
+        )
 
     if args.baseline is not None:
         runs = bench_baseline(args.baseline, gait2, args.geometry, copies, args.repeats)
@@ -444,9 +495,11 @@ def main(argv: list[str] | None = None) -> int:
             slopes[name], intercept = _fit(fr, sec)
             cells = "".join(f"{v:9.3f}" for v in sec)
             print(f"  {name:<14}{cells} {1e3 * slopes[name]:18.3f} {intercept:8.3f}")
-        print(f"  marginal frame: this tree is {slopes['baseline'] / slopes['this']:.2f}× faster than the baseline; "
-              f"one cycle ({runs['this'][copies[0]][0]} frames): "
-              f"{runs['baseline'][copies[0]][1] / runs['this'][copies[0]][1]:.2f}× faster")
+        print(
+            f"  marginal frame: this tree is {slopes['baseline'] / slopes['this']:.2f}× faster than the baseline; "
+            f"one cycle ({runs['this'][copies[0]][0]} frames): "
+            f"{runs['baseline'][copies[0]][1] / runs['this'][copies[0]][1]:.2f}× faster"
+        )
 
     if not args.no_opensim:
         try:
@@ -458,27 +511,41 @@ def main(argv: list[str] | None = None) -> int:
 
             osim.Logger.setLevelString("error")
             timing = bench_opensim(osim, args.data / "opensim_gait2392")
-            result["opensim"] = {"version": osim.__version__, "marginal_ms_per_frame": 1e3 * timing.marginal_per_frame_s,
-                                 "per_frame_ms": 1e3 * timing.per_frame_s, "frames": timing.frames,
-                                 "ratio_marginal": timing.marginal_per_frame_s / marginal}
-            print(f"\nOpenSim {osim.__version__} StaticOptimization, gait2392 ({timing.n_muscles} muscles + "
-                  f"{timing.n_other_actuators} reserves), {timing.frames} frames: marginal "
-                  f"{1e3 * timing.marginal_per_frame_s:.1f} ms/frame, run()/frames {1e3 * timing.per_frame_s:.1f} ms/frame")
+            result["opensim"] = {
+                "version": osim.__version__,
+                "marginal_ms_per_frame": 1e3 * timing.marginal_per_frame_s,
+                "per_frame_ms": 1e3 * timing.per_frame_s,
+                "frames": timing.frames,
+                "ratio_marginal": timing.marginal_per_frame_s / marginal,
+            }
+            print(
+                f"\nOpenSim {osim.__version__} StaticOptimization, gait2392 ({timing.n_muscles} muscles + "
+                f"{timing.n_other_actuators} reserves), {timing.frames} frames: marginal "
+                f"{1e3 * timing.marginal_per_frame_s:.1f} ms/frame, run()/frames {1e3 * timing.per_frame_s:.1f} ms/frame"
+            )
             if cli_marginal is not None:
                 result["opensim"]["ratio_cli_marginal"] = timing.marginal_per_frame_s / cli_marginal
-                print(f"  command line marginal {1e3 * cli_marginal:.3f} ms/frame: OpenSim SO alone is "
-                      f"{timing.marginal_per_frame_s / cli_marginal:.1f}× slower per marginal frame (goal ≥ 100×)")
-            print(f"  whole analyse warm in one process, marginal {1e3 * marginal:.3f} ms/frame: OpenSim SO alone is "
-                  f"{timing.marginal_per_frame_s / marginal:.1f}× slower per marginal frame")
+                print(
+                    f"  command line marginal {1e3 * cli_marginal:.3f} ms/frame: OpenSim SO alone is "
+                    f"{timing.marginal_per_frame_s / cli_marginal:.1f}× slower per marginal frame (goal ≥ 100×)"
+                )
+            print(
+                f"  whole analyse warm in one process, marginal {1e3 * marginal:.3f} ms/frame: OpenSim SO alone is "
+                f"{timing.marginal_per_frame_s / marginal:.1f}× slower per marginal frame"
+            )
 
     if not args.no_batch:
         batch = bench_batch(gait2, args.batch_trials, args.workers)
         result["batch"] = batch
-        print(f"\nbatch of {args.batch_trials} one-cycle trials (gait2.mat links), local Dask cluster, "
-              "wall time incl. cluster start and group step:")
+        print(
+            f"\nbatch of {args.batch_trials} one-cycle trials (gait2.mat links), local Dask cluster, "
+            "wall time incl. cluster start and group step:"
+        )
         for w, b in batch.items():
-            print(f"  {w} worker(s): {b['done']} done, {b['failed']} failed in {b['wall_s']:.1f} s = "
-                  f"{b['trials_per_min']:.1f} trials/min (mean task {b['mean_task_s']:.2f} s)")
+            print(
+                f"  {w} worker(s): {b['done']} done, {b['failed']} failed in {b['wall_s']:.1f} s = "
+                f"{b['trials_per_min']:.1f} trials/min (mean task {b['mean_task_s']:.2f} s)"
+            )
     result["load_end"] = os.getloadavg()
     print(f"\nload average {_load()} (end)")
     if args.json is not None:

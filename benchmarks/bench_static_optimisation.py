@@ -49,7 +49,13 @@ def _problem(dyn):  # type: ignore[no-untyped-def]
 
     kin = dyn.kinematics
     return build_problem(
-        dyn.lever_arms, dyn.k1, dyn.z, dyn.mass_matrix, kin.qddot[dyn.frames], dyn.gravity, dyn.ground,
+        dyn.lever_arms,
+        dyn.k1,
+        dyn.z,
+        dyn.mass_matrix,
+        kin.qddot[dyn.frames],
+        dyn.gravity,
+        dyn.ground,
         kin.subject.model.forces_of_interest,
     )
 
@@ -61,7 +67,8 @@ def bench_solvers(dyn, slsqp_frames: int, repeat: int = 3) -> None:  # type: ign
     problem = _problem(dyn)
     subsets = {
         solver: replace(problem, a_eq=problem.a_eq[:slsqp_frames], b_eq=problem.b_eq[:slsqp_frames])
-        if solver == "slsqp" else problem
+        if solver == "slsqp"
+        else problem
         for solver in available_solvers()
     }
     results, best = {}, {}

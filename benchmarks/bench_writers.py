@@ -44,8 +44,10 @@ def main(argv: list[str] | None = None) -> int:
     contrib = compute_contributions(dyn, settings.contributions)
     ds = with_contributions(static_dataset(dyn, settings), dyn, contrib, contribution_curves(dyn, contrib))
     names = list(ds.data_vars)
-    print(f"results.nc of gait2.mat: {len(names)} data variables, {len(ds.coords)} coordinates; "
-          f"load average {', '.join(f'{x:.2f}' for x in os.getloadavg())}")
+    print(
+        f"results.nc of gait2.mat: {len(names)} data variables, {len(ds.coords)} coordinates; "
+        f"load average {', '.join(f'{x:.2f}' for x in os.getloadavg())}"
+    )
     engines = ("h5netcdf", "netcdf4", "scipy")
     print(f"  {'variables':>9} " + " ".join(f"{e + ' ms':>12}" for e in engines))
     with tempfile.TemporaryDirectory() as tmp:
@@ -62,8 +64,10 @@ def main(argv: list[str] | None = None) -> int:
             print(f"  {count:>9} " + " ".join(cells))
         ds.to_netcdf(Path(tmp) / "a.nc", engine="h5netcdf")
         ds.to_netcdf(Path(tmp) / "b.nc", engine="netcdf4")
-        with xr.open_dataset(Path(tmp) / "a.nc", engine="h5netcdf") as a, \
-                xr.open_dataset(Path(tmp) / "b.nc", engine="h5netcdf") as b:
+        with (
+            xr.open_dataset(Path(tmp) / "a.nc", engine="h5netcdf") as a,
+            xr.open_dataset(Path(tmp) / "b.nc", engine="h5netcdf") as b,
+        ):
             xr.testing.assert_identical(a.load(), b.load())
     print("  h5netcdf and netCDF4 files read back identical (xarray.testing.assert_identical)")
     return 0

@@ -33,7 +33,9 @@ def main(folder: str) -> None:
             continue
         plates = ", ".join(str(p["type"]) for p in report["plates"]) or "none"
         isolated = any(n.startswith("structure:") for n in report["notes"])
-        reader = report["reader"] + (" (after a child-process check)" if isolated and report["reader"] == "ezc3d" else "")
+        reader = report["reader"] + (
+            " (after a child-process check)" if isolated and report["reader"] == "ezc3d" else ""
+        )
         m = report["markers"]["count"]
         print(
             f"| {path.name} | {order} | {reader} | {plates} | {m} × {report['frames']} @ {report['point_rate_hz']:g} "

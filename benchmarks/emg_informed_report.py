@@ -49,16 +49,21 @@ def main(argv: list[str]) -> int:
         pct, ranked = second_peak_contributors(folder / "results.nc")
         names = [n for n, _ in ranked]
         positive = sum(v for _, v in ranked if v > 0)
-        gas = {m: (names.index(m) + 1, dict(ranked)[m] / positive if positive else float("nan"))
-               for m in ("gastrocnemius_medialis", "gastrocnemius_lateralis")}
+        gas = {
+            m: (names.index(m) + 1, dict(ranked)[m] / positive if positive else float("nan"))
+            for m in ("gastrocnemius_medialis", "gastrocnemius_lateralis")
+        }
         gains = {m: info["muscles"][m]["gain_bw"] for m in gas if m in info["muscles"]}
         loo = info.get("leave_one_out_concordance_percent") or {}
         conc = info.get("concordance_percent") or {}
-        print(f"{folder.name:<22} coupled {info['coupled_qp_s']:.2f} s / per frame {info['per_frame_qp_s']:.2f} s "
-              f"= {info['time_ratio']}x polished {info['polished']} failed {len(data['qp']['failed'])} | "
-              f"P2 at {pct:.0f} %: " + ", ".join(f"{m.split('_')[1][:3]} rank {r} share {s:+.2f}" for m, (r, s) in gas.items())
-              + f" top3 {names[:3]} | gains {gains} | concordance {conc.get('mean')} (not independent), "
-              f"leave-one-out {loo.get('mean')}")
+        print(
+            f"{folder.name:<22} coupled {info['coupled_qp_s']:.2f} s / per frame {info['per_frame_qp_s']:.2f} s "
+            f"= {info['time_ratio']}x polished {info['polished']} failed {len(data['qp']['failed'])} | "
+            f"P2 at {pct:.0f} %: "
+            + ", ".join(f"{m.split('_')[1][:3]} rank {r} share {s:+.2f}" for m, (r, s) in gas.items())
+            + f" top3 {names[:3]} | gains {gains} | concordance {conc.get('mean')} (not independent), "
+            f"leave-one-out {loo.get('mean')}"
+        )
     return 0
 
 

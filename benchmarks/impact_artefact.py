@@ -77,8 +77,10 @@ def _dynamics(raw_kin: Any, raw_trial: Any, grf_filter: str, edges: str) -> Any:
     the variant says (the toolbox kinematics do not depend on the plate)."""
     settings = _settings(grf_filter)
     cutoffs = settings.kinematics.grf_cutoffs_hz(markers_filtered=False)
-    plates = tuple(filter_plate_wrench(p, raw_trial.point_rate_hz, cutoffs, raw_trial.vertical, edges=edges)  # type: ignore[arg-type]
-                   for p in raw_trial.plates)
+    plates = tuple(
+        filter_plate_wrench(p, raw_trial.point_rate_hz, cutoffs, raw_trial.vertical, edges=edges)  # type: ignore[arg-type]
+        for p in raw_trial.plates
+    )
     kin = replace(raw_kin, trial=raw_trial.replace(plates=plates), settings=settings.kinematics)
     return run_static_optimisation(kin, settings)
 
@@ -91,8 +93,10 @@ def _curves(dyn: Any, trial: Any) -> dict[str, Any]:
     out: dict[str, Any] = {"percent": pct}
     for contact in CONTACTS:
         key = f"knee.{contact}_contact"
-        out[contact] = {"estimated": dyn.result.forces_n[:, names.index(key)] / bw,
-                        "measured": trial.measured_forces_n[key][dyn.frames] / bw}
+        out[contact] = {
+            "estimated": dyn.result.forces_n[:, names.index(key)] / bw,
+            "measured": trial.measured_forces_n[key][dyn.frames] / bw,
+        }
     return out
 
 
@@ -138,10 +142,20 @@ def spike_anatomy(before: Any, after: Any, kin: Any, trial: Any) -> dict[str, An
         "shear_filtered_bw": float(after.wrench[i, ap] / bw),
         "vertical_raw_bw": float(before.wrench[i, 1] / bw),
         "vertical_filtered_bw": float(after.wrench[i, 1] / bw),
-        "medial_change_bw": float((before.result.forces_n[i, names.index("knee.medial_contact")]
-                                   - after.result.forces_n[i, names.index("knee.medial_contact")]) / bw),
-        "lateral_change_bw": float((before.result.forces_n[i, names.index("knee.lateral_contact")]
-                                    - after.result.forces_n[i, names.index("knee.lateral_contact")]) / bw),
+        "medial_change_bw": float(
+            (
+                before.result.forces_n[i, names.index("knee.medial_contact")]
+                - after.result.forces_n[i, names.index("knee.medial_contact")]
+            )
+            / bw
+        ),
+        "lateral_change_bw": float(
+            (
+                before.result.forces_n[i, names.index("knee.lateral_contact")]
+                - after.result.forces_n[i, names.index("knee.lateral_contact")]
+            )
+            / bw
+        ),
         "lines_changed_n": {before.paths.line_names[k]: float(change[k]) for k in top},
     }
 
@@ -150,9 +164,13 @@ def other_trials(data: Path) -> dict[str, Any]:
     """gait2.mat (toolbox, 100 Hz) and the Schreiber C3D trial (with its static trial),
     per ``grf_filter``: failed frames and the peaks (BW) of the medial, lateral and
     total tibiofemoral contact and of the hip contact's magnitude."""
-    cases = {"gait2.mat": (data / "moissenet_example" / "gait2.mat", None),
-             "schreiber 2014001_C1_01": (data / "schreiber2019" / "2014001_C1_01.c3d",
-                                         data / "schreiber2019" / "2014001_ST.c3d")}
+    cases = {
+        "gait2.mat": (data / "moissenet_example" / "gait2.mat", None),
+        "schreiber 2014001_C1_01": (
+            data / "schreiber2019" / "2014001_C1_01.c3d",
+            data / "schreiber2019" / "2014001_ST.c3d",
+        ),
+    }
     out: dict[str, Any] = {}
     for name, (walk, static) in cases.items():
         if not walk.exists():
@@ -168,8 +186,10 @@ def other_trials(data: Path) -> dict[str, Any]:
             hip = np.linalg.norm(f[:, [names.index(f"hip.contact.{a}") for a in "xyz"]], axis=1)
             out[f"{name} / {grf_filter}"] = {
                 "failed_frames": int(dyn.result.failed_frames.size),
-                "peak_medial_bw": float(np.nanmax(med)), "peak_lateral_bw": float(np.nanmax(lat)),
-                "peak_total_bw": float(np.nanmax(med + lat)), "peak_hip_bw": float(np.nanmax(hip)),
+                "peak_medial_bw": float(np.nanmax(med)),
+                "peak_lateral_bw": float(np.nanmax(lat)),
+                "peak_total_bw": float(np.nanmax(med + lat)),
+                "peak_hip_bw": float(np.nanmax(hip)),
             }
     return out
 
@@ -218,7 +238,9 @@ def figure(trial_name: str, trial: Any, before: Any, after: Any, path: Path) -> 
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    parser.add_argument("--data", default=None, help="reference data folder (default ../shared/data or $MUSCLECONTRIB_SHARED_DATA)")
+    parser.add_argument(
+        "--data", default=None, help="reference data folder (default ../shared/data or $MUSCLECONTRIB_SHARED_DATA)"
+    )
     parser.add_argument("--out", default="impact.json", help="JSON of every number printed")
     parser.add_argument("--figure", default=str(ROOT / "docs" / "figures" / "impact_before_after.png"))
     parser.add_argument("--trial", default="JW_GC1_ngait2", help="trial (file stem) of the figure")
@@ -231,8 +253,10 @@ def main(argv: list[str] | None = None) -> int:
         print(f"impact_artefact: skipped: no Grand Challenge trials in {folder}")
         return 0
     everything: dict[str, Any] = {"variants": {k: list(v) for k, v in VARIANTS.items()}, "trials": {}}
-    print(f"{'trial':<20} {'variant':<22} {'failed':>6}  max excess first 10 % / first 5 % (BW @ %cycle)"
-          f"{'':<14} RMSE (BW)")
+    print(
+        f"{'trial':<20} {'variant':<22} {'failed':>6}  max excess first 10 % / first 5 % (BW @ %cycle)"
+        f"{'':<14} RMSE (BW)"
+    )
     print(f"{'':<51}{'medial 10 %':>14}{'medial 5 %':>14}{'lateral 10 %':>14}{'lateral 5 %':>14}{'med':>7}{'lat':>7}")
     for path in files:
         trial = read_trial(path)
@@ -243,36 +267,54 @@ def main(argv: list[str] | None = None) -> int:
         everything["trials"][path.stem] = entry
         for label in VARIANTS:
             m = entry[label]
-            cells = "".join(f"{m[c][f'max_excess_first{w}_bw']:+8.2f} @{m[c][f'max_excess_first{w}_percent']:4.1f}"
-                            for c in CONTACTS for w in (10, 5))
-            print(f"{path.stem:<20} {label:<22} {m['failed_frames']:>6}  {cells}"
-                  f"{m['medial']['rmse_bw']:7.3f}{m['lateral']['rmse_bw']:7.3f}", flush=True)
+            cells = "".join(
+                f"{m[c][f'max_excess_first{w}_bw']:+8.2f} @{m[c][f'max_excess_first{w}_percent']:4.1f}"
+                for c in CONTACTS
+                for w in (10, 5)
+            )
+            print(
+                f"{path.stem:<20} {label:<22} {m['failed_frames']:>6}  {cells}"
+                f"{m['medial']['rmse_bw']:7.3f}{m['lateral']['rmse_bw']:7.3f}",
+                flush=True,
+            )
         if path.stem == args.trial:
             print(f"figure {figure(path.stem, trial, runs['none'], runs['consistent'], Path(args.figure))}")
     print("\nmean over trials")
     for label in VARIANTS:
         rows = [everything["trials"][t][label] for t in everything["trials"]]
-        mean = {f"{c}.{k}": float(np.mean([r[c][k] for r in rows])) for c in CONTACTS
-                for k in ("max_excess_first10_bw", "max_excess_first5_bw", "rmse_bw")}
+        mean = {
+            f"{c}.{k}": float(np.mean([r[c][k] for r in rows]))
+            for c in CONTACTS
+            for k in ("max_excess_first10_bw", "max_excess_first5_bw", "rmse_bw")
+        }
         over = sum(max(r[c]["max_excess_first10_bw"] for c in CONTACTS) > 0.5 for r in rows)
         over5 = sum(max(r[c]["max_excess_first5_bw"] for c in CONTACTS) > 0.5 for r in rows)
-        everything.setdefault("means", {})[label] = mean | {"trials_over_0.5_first10": over, "trials_over_0.5_first5": over5}
-        print(f"{label:<22} failed {sum(r['failed_frames'] for r in rows):>3}  "
-              + "  ".join(f"{k} {v:+.3f}" for k, v in mean.items())
-              + f"  trials > 0.5 BW: first 10 % {over}, first 5 % {over5}")
+        everything.setdefault("means", {})[label] = mean | {
+            "trials_over_0.5_first10": over,
+            "trials_over_0.5_first5": over5,
+        }
+        print(
+            f"{label:<22} failed {sum(r['failed_frames'] for r in rows):>3}  "
+            + "  ".join(f"{k} {v:+.3f}" for k, v in mean.items())
+            + f"  trials > 0.5 BW: first 10 % {over}, first 5 % {over5}"
+        )
     print("\nat the heel-strike spike (largest medial excess in the first 5 %, plate as read → consistent)")
     for name, entry in everything["trials"].items():
         s = entry["spike"]
         lines = ", ".join(f"{k} {v:+.0f}" for k, v in list(s["lines_changed_n"].items())[:4])
-        print(f"{name:<20} frame {s['frame']:>2} ({s['percent']:.1f} %): |ΔR| {s['ground_change_n']:.0f} N of |R| "
-              f"{s['ground_n']:.0f} N, |G·Q̈| {s['inertial_n']:.0f} N; shear {s['shear_raw_bw']:+.3f} → "
-              f"{s['shear_filtered_bw']:+.3f} BW, vertical {s['vertical_raw_bw']:.2f} → {s['vertical_filtered_bw']:.2f} BW; "
-              f"medial −{s['medial_change_bw']:.2f}, lateral −{s['lateral_change_bw']:.2f} BW; lines (N): {lines}")
+        print(
+            f"{name:<20} frame {s['frame']:>2} ({s['percent']:.1f} %): |ΔR| {s['ground_change_n']:.0f} N of |R| "
+            f"{s['ground_n']:.0f} N, |G·Q̈| {s['inertial_n']:.0f} N; shear {s['shear_raw_bw']:+.3f} → "
+            f"{s['shear_filtered_bw']:+.3f} BW, vertical {s['vertical_raw_bw']:.2f} → {s['vertical_filtered_bw']:.2f} BW; "
+            f"medial −{s['medial_change_bw']:.2f}, lateral −{s['lateral_change_bw']:.2f} BW; lines (N): {lines}"
+        )
     print("\nother trials (peaks over the analysed cycles, BW)")
     everything["other_trials"] = other_trials(_data_dir(args.data))
     for name, m in everything["other_trials"].items():
-        print(f"{name:<38} failed {m['failed_frames']:>3}  medial {m['peak_medial_bw']:.2f}  lateral "
-              f"{m['peak_lateral_bw']:.2f}  total {m['peak_total_bw']:.2f}  hip {m['peak_hip_bw']:.2f}")
+        print(
+            f"{name:<38} failed {m['failed_frames']:>3}  medial {m['peak_medial_bw']:.2f}  lateral "
+            f"{m['peak_lateral_bw']:.2f}  total {m['peak_total_bw']:.2f}  hip {m['peak_hip_bw']:.2f}"
+        )
     Path(args.out).write_text(json.dumps(everything, indent=1))
     print(f"\nwrote {args.out}")
     return 0

@@ -44,7 +44,6 @@ G = 9.80665
 def opensim_reactions(folder: Path) -> tuple[np.ndarray, dict[str, np.ndarray], float]:
     """Times (s), ``{"hip", "knee"}`` reaction magnitudes (N) and the model mass (kg)."""
     import opensim as osim
-
     from bench_opensim import T_END, T_START, _analyze_setup
 
     with tempfile.TemporaryDirectory(prefix="opensim_jr_") as tmp, contextlib.chdir(tmp):
@@ -102,8 +101,12 @@ def ours(folder: Path, sex: str) -> tuple[np.ndarray, dict[str, np.ndarray], flo
     from musclecontrib.signals import contact_intervals
     from musclecontrib.trial import Event
 
-    walk = read_trial(folder / "subject01_walk1.trc", external_loads=folder / "subject01_walk1_grf.xml",
-                      osim=folder / "subject01.osim", sex=sex)
+    walk = read_trial(
+        folder / "subject01_walk1.trc",
+        external_loads=folder / "subject01_walk1_grf.xml",
+        osim=folder / "subject01.osim",
+        sex=sex,
+    )
     events = []
     for plate in walk.plates:  # this script only: see the module docstring
         for start, end in contact_intervals(plate.loaded(walk.vertical)):
@@ -119,8 +122,16 @@ def ours(folder: Path, sex: str) -> tuple[np.ndarray, dict[str, np.ndarray], flo
         with xr.open_dataset(Path(tmp) / "results.nc", engine="h5netcdf") as ds:
             force = ds["joint_force"].load()
             times = ds["time_s"].values
-    hip = np.linalg.norm(np.stack([force.sel(force=f"hip_contact_{a}").values for a in
-                                   ("anterior_posterior", "superior_inferior", "medial_lateral")], axis=1), axis=1)
+    hip = np.linalg.norm(
+        np.stack(
+            [
+                force.sel(force=f"hip_contact_{a}").values
+                for a in ("anterior_posterior", "superior_inferior", "medial_lateral")
+            ],
+            axis=1,
+        ),
+        axis=1,
+    )
     knee = force.sel(force="tibiofemoral_medial").values + force.sel(force="tibiofemoral_lateral").values
     return times, {"hip": hip, "knee": knee}, float(walk.subject.mass_kg), data
 
@@ -136,23 +147,34 @@ def main() -> None:
     start, end = float(t_us[0]), float(t_os[-1])
     print(f"OpenSim model mass {m_os:.1f} kg; ours {m_us:.1f} kg; frames t = {start:.3f}-{end:.3f} s")
     qp = data["qp"]
-    print(f"ours: {qp['frames']} frames, {len(qp['failed'])} failed QP frames; cycle(s) "
-          + ", ".join(f"{c['start_s']:.3f}-{c['end_s']:.3f} s" for c in data.get("cycles", [])))
+    print(
+        f"ours: {qp['frames']} frames, {len(qp['failed'])} failed QP frames; cycle(s) "
+        + ", ".join(f"{c['start_s']:.3f}-{c['end_s']:.3f} s" for c in data.get("cycles", []))
+    )
     for r in data["kinematics"]["landmarks"]["reconstructed_from_static"]:
-        print(f"rebuilt {', '.join(r['reconstructed'])} through {', '.join(r['from'])}: residual "
-              f"{r['residual_mm']['mean']} mm mean, {r['residual_mm']['max']} mm max")
+        print(
+            f"rebuilt {', '.join(r['reconstructed'])} through {', '.join(r['from'])}: residual "
+            f"{r['residual_mm']['mean']} mm mean, {r['residual_mm']['max']} mm max"
+        )
     print("\n| joint | OpenSim JointReaction peak (BW) | at t (s) | musclecontrib peak (BW) | at t (s) |")
     print("|---|---|---|---|---|")
-    for key, ours_name in (("hip", "hip contact force (magnitude)"), ("knee", "tibiofemoral contact (medial + lateral)")):
+    for key, ours_name in (
+        ("hip", "hip contact force (magnitude)"),
+        ("knee", "tibiofemoral contact (medial + lateral)"),
+    ):
         w_os = (t_os >= start - 1e-9) & (t_os <= end + 1e-9)
         w_us = (t_us >= start - 1e-9) & (t_us <= end + 1e-9)
         bw_os, bw_us = f_os[key] / (m_os * G), f_us[key] / (m_us * G)
         i, j = np.argmax(np.where(w_os, bw_os, -np.inf)), np.argmax(np.where(w_us, bw_us, -np.inf))
         print(f"| {key} (ours: {ours_name}) | {bw_os[i]:.2f} | {t_os[i]:.3f} | {bw_us[j]:.2f} | {t_us[j]:.3f} |")
-    print(f"\nOpenSim over its whole window t = {t_os[0]:.2f}-{t_os[-1]:.2f} s: hip "
-          f"{np.max(f_os['hip']) / (m_os * G):.2f} BW, knee {np.max(f_os['knee']) / (m_os * G):.2f} BW")
-    print(f"ours over the whole cycle: hip {np.max(f_us['hip']) / (m_us * G):.2f} BW, "
-          f"tibiofemoral {np.max(f_us['knee']) / (m_us * G):.2f} BW")
+    print(
+        f"\nOpenSim over its whole window t = {t_os[0]:.2f}-{t_os[-1]:.2f} s: hip "
+        f"{np.max(f_os['hip']) / (m_os * G):.2f} BW, knee {np.max(f_os['knee']) / (m_os * G):.2f} BW"
+    )
+    print(
+        f"ours over the whole cycle: hip {np.max(f_us['hip']) / (m_us * G):.2f} BW, "
+        f"tibiofemoral {np.max(f_us['knee']) / (m_us * G):.2f} BW"
+    )
 
 
 if __name__ == "__main__":

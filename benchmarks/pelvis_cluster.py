@@ -78,18 +78,29 @@ def main() -> None:
     report = derived["kinematics"]["landmarks"]
     for entry in report["unnamed_markers"]:
         if entry["status"] != "far":
-            print(f"{entry['marker']:<12} {entry['status']:<10} segment {entry['segment']}, nearest "
-                  f"{entry['nearest_segment']} at {entry['static_distance_mm']} mm, rigidity RMS {entry['rigidity_rms_mm']} mm")
+            print(
+                f"{entry['marker']:<12} {entry['status']:<10} segment {entry['segment']}, nearest "
+                f"{entry['nearest_segment']} at {entry['static_distance_mm']} mm, rigidity RMS {entry['rigidity_rms_mm']} mm"
+            )
     far = [e["marker"] for e in report["unnamed_markers"] if e["status"] == "far"]
     print(f"far from every segment: {', '.join(far) or 'none'}")
     for r in report["reconstructed_from_static"]:
-        print(f"rebuilt {', '.join(r['reconstructed'])} through {', '.join(r['from'])}: residual "
-              f"{r['residual_mm']['mean']} mm mean, {r['residual_mm']['max']} mm max, {r['frames_without_fit']} frames without fit")
-    print(f"QP: original {original['qp']['frames']} frames, {len(original['qp']['failed'])} failed; "
-          f"derived {derived['qp']['frames']} frames, {len(derived['qp']['failed'])} failed")
+        print(
+            f"rebuilt {', '.join(r['reconstructed'])} through {', '.join(r['from'])}: residual "
+            f"{r['residual_mm']['mean']} mm mean, {r['residual_mm']['max']} mm max, {r['frames_without_fit']} frames without fit"
+        )
+    print(
+        f"QP: original {original['qp']['frames']} frames, {len(original['qp']['failed'])} failed; "
+        f"derived {derived['qp']['frames']} frames, {len(derived['qp']['failed'])} failed"
+    )
     print("| peak (BW, mean cycle) | original (spines measured) | derived (spines from the cluster) |")
     print("|---|---|---|")
-    for key in ("hip_contact_superior_inferior", "tibiofemoral_total", "patellofemoral_anterior_posterior", "patellar_tendon"):
+    for key in (
+        "hip_contact_superior_inferior",
+        "tibiofemoral_total",
+        "patellofemoral_anterior_posterior",
+        "patellar_tendon",
+    ):
         print(f"| {key} | {original['peaks_bw'][key]['value']:+.3f} | {derived['peaks_bw'][key]['value']:+.3f} |")
 
 

@@ -65,8 +65,10 @@ def main(argv: list[str] | None = None) -> int:
         data = run(trial, Path(tmp) / "run")
         profiler.stop()
         wall = time.perf_counter() - tic
-    print(f"{musclecontrib.__file__}: {data['qp']['frames']} frames in {wall:.3f} s; "
-          f"load average {', '.join(f'{x:.2f}' for x in os.getloadavg())}")
+    print(
+        f"{musclecontrib.__file__}: {data['qp']['frames']} frames in {wall:.3f} s; "
+        f"load average {', '.join(f'{x:.2f}' for x in os.getloadavg())}"
+    )
     print(profiler.output_text(unicode=False, color=False))
     return 0
 

@@ -26,12 +26,13 @@ from scipy.optimize import least_squares
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "tests"))
 
+from test_reconstruction import _drop, _peaks  # noqa: E402
+
 from musclecontrib.io import read_trial  # noqa: E402
 from musclecontrib.pipeline import AnalysisSettings, run_kinematics, run_static_optimisation  # noqa: E402
-from musclecontrib.reconstruction import rigid_fit  # noqa: E402
 from musclecontrib.qp_infeasibility import summary as infeasibility_summary  # noqa: E402
+from musclecontrib.reconstruction import rigid_fit  # noqa: E402
 from musclecontrib.stage_data import KinematicsSettings  # noqa: E402
-from test_reconstruction import _drop, _peaks  # noqa: E402
 
 REMOVED = ("R_IAS", "R_FTC", "L_FTC")
 
@@ -72,8 +73,10 @@ def main() -> int:
     dyn = run_static_optimisation(kin, settings)
     rebuilt = _peaks(dyn)
     print(f"--ankle {args.ankle} --ankle-points {args.ankle_points}")
-    print(f"removed {', '.join(REMOVED)}; QP frames failed: {dyn.result.failed_frames.size} "
-          f"(full run: {full_dyn.result.failed_frames.size})")
+    print(
+        f"removed {', '.join(REMOVED)}; QP frames failed: {dyn.result.failed_frames.size} "
+        f"(full run: {full_dyn.result.failed_frames.size})"
+    )
     for run in infeasibility_summary(dyn.infeasibility, dyn.frames):
         print(f"  frames {run['frames'][0]}-{run['frames'][1]} ({run['count']}): {run['why']}")
     for label in ("R_IAS", "R_FTC"):
@@ -97,11 +100,13 @@ def main() -> int:
     local, flexion = local[ok], full_kin.angles_deg["knee"][ok, 0]
     size = np.linalg.norm(local, axis=1)
     mean = local.mean(axis=0)
-    print(f"R_FTC rebuilt alone: {1000 * size.mean():.1f} mm mean; in the thigh SCS the mean error is "
-          f"{1000 * np.linalg.norm(mean):.1f} mm (X, Y, Z = {', '.join(f'{1000 * c:+.1f}' for c in mean)} mm), "
-          f"the varying part {1000 * np.sqrt(((local - mean) ** 2).sum(axis=1).mean()):.1f} mm RMS; "
-          f"{1000 * size[flexion < 10].mean():.1f} mm below 10 deg of knee flexion, "
-          f"{1000 * size[flexion > 40].mean():.1f} mm above 40 deg")
+    print(
+        f"R_FTC rebuilt alone: {1000 * size.mean():.1f} mm mean; in the thigh SCS the mean error is "
+        f"{1000 * np.linalg.norm(mean):.1f} mm (X, Y, Z = {', '.join(f'{1000 * c:+.1f}' for c in mean)} mm), "
+        f"the varying part {1000 * np.sqrt(((local - mean) ** 2).sum(axis=1).mean()):.1f} mm RMS; "
+        f"{1000 * size[flexion < 10].mean():.1f} mm below 10 deg of knee flexion, "
+        f"{1000 * size[flexion > 40].mean():.1f} mm above 40 deg"
+    )
     print("floor of any rigid reconstruction (best constant template, trained on the walking trial itself):")
     for label, others in floors.items():
         error = best_template_error_m(others, trial.marker(label))

@@ -46,9 +46,22 @@ VARIANTS: dict[str, list[str]] = {
     # Combinations weighed for the default (docs/default_choice.md).
     "auto + consistent + lines": ["--ankle-points", "auto", "--grf-filter", "consistent", "--muscle-cost", "lines"],
     "auto + consistent + muscle": ["--ankle-points", "auto", "--grf-filter", "consistent", "--muscle-cost", "muscle"],
-    "auto + consistent + activation2": ["--ankle-points", "auto", "--grf-filter", "consistent",
-                                        "--muscle-cost", "activation2"],
-    "method + consistent + muscle": ["--ankle-points", "method", "--grf-filter", "consistent", "--muscle-cost", "muscle"],
+    "auto + consistent + activation2": [
+        "--ankle-points",
+        "auto",
+        "--grf-filter",
+        "consistent",
+        "--muscle-cost",
+        "activation2",
+    ],
+    "method + consistent + muscle": [
+        "--ankle-points",
+        "method",
+        "--grf-filter",
+        "consistent",
+        "--muscle-cost",
+        "muscle",
+    ],
 }
 
 

@@ -95,8 +95,9 @@ def trials(data: Path) -> list[tuple[str, Any]]:
         ("Schreiber", data / "schreiber2019" / "2014001_C1_01.c3d", data / "schreiber2019" / "2014001_ST.c3d"),
     ):
         if walk.exists():
-            kin = run_kinematics(read_trial(walk), static=read_trial(static) if static else None,
-                                 settings=settings.kinematics)
+            kin = run_kinematics(
+                read_trial(walk), static=read_trial(static) if static else None, settings=settings.kinematics
+            )
             out.append((name, run_static_optimisation(kin, settings)))
     return out
 
@@ -122,8 +123,14 @@ def evaluate(dyn: Any, settings: ContributionSettings) -> dict[str, Any]:
     gross = np.max(np.sum(np.abs(shares[idx]), axis=1))
     net = np.max(np.abs(np.sum(shares[idx], axis=1)))
     ratios = dict(ratios) | {"grf.vertical": float(gross / net)}
-    return {"contrib": contrib, "muscles": muscles, "closure": closure, "remainder": remainder,
-            "support": support_peak, "cancellation": ratios}
+    return {
+        "contrib": contrib,
+        "muscles": muscles,
+        "closure": closure,
+        "remainder": remainder,
+        "support": support_peak,
+        "cancellation": ratios,
+    }
 
 
 def _fmt(v: float, digits: int = 2) -> str:
@@ -136,11 +143,15 @@ def remainder_table(results: dict[str, dict[str, Any]]) -> str:
     head = "| force | " + " | ".join(labels) + " |\n| --- |" + " --- |" * len(labels) + "\n"
     rows = []
     for title, key in FORCES:
-        cells = [f"{_fmt(r['remainder'][key])} ({_fmt(r['support'][key])}); ×{_fmt(r['cancellation'][key], 1)}"
-                 for r in results.values()]
+        cells = [
+            f"{_fmt(r['remainder'][key])} ({_fmt(r['support'][key])}); ×{_fmt(r['cancellation'][key], 1)}"
+            for r in results.values()
+        ]
         rows.append(f"| {title} | " + " | ".join(cells) + " |")
-    closure = [f"{r['closure']['grf_max_abs_error_bw']:.0e} / {r['closure']['lambda1_max_abs_error_bw']:.0e}"
-               for r in results.values()]
+    closure = [
+        f"{r['closure']['grf_max_abs_error_bw']:.0e} / {r['closure']['lambda1_max_abs_error_bw']:.0e}"
+        for r in results.values()
+    ]
     rows.append("| closure GRF / λ1 (BW) | " + " | ".join(closure) + " |")
     return head + "\n".join(rows) + "\n"
 
@@ -165,8 +176,10 @@ def _at_peak_text(fc: Any, window: tuple[float, float], k: int = 4) -> str:
     window_max = np.nanmax(np.where(inside[:, None], fc.curves, np.nan), axis=0)
     ranked = [j for j in np.argsort(-np.nan_to_num(window_max, nan=-np.inf)) if fc.contributor_names[j] != "motion"]
     peaks = ", ".join(f"{fc.contributor_names[j]} {window_max[j]:.2f}" for j in ranked[:k])
-    return (f"at {fc.percent[i]:.0f} % (force {fc.total[i]:.2f}): {cells}; motion {motion:.2f}. "
-            f"Largest in {window[0]:.0f}–{window[1]:.0f} %: {peaks}")
+    return (
+        f"at {fc.percent[i]:.0f} % (force {fc.total[i]:.2f}): {cells}; motion {motion:.2f}. "
+        f"Largest in {window[0]:.0f}–{window[1]:.0f} %: {peaks}"
+    )
 
 
 def contributors_table(results: dict[str, dict[str, Any]], dyn: Any) -> str:
@@ -174,10 +187,14 @@ def contributors_table(results: dict[str, dict[str, Any]], dyn: Any) -> str:
     labels = list(results)
     head = "| force | " + " | ".join(labels) + " |\n| --- |" + " --- |" * len(labels) + "\n"
     rows = []
-    curves = {label: {name: force_curves(r["muscles"], dyn, name) for name in
-                      ("grf_vertical", *(n for _, n in PAPER_FORCES))} for label, r in results.items()}
+    curves = {
+        label: {name: force_curves(r["muscles"], dyn, name) for name in ("grf_vertical", *(n for _, n in PAPER_FORCES))}
+        for label, r in results.items()
+    }
     for title, window in (("vertical GRF, 1st peak", (0.0, 25.0)), ("vertical GRF, 2nd peak", (30.0, 60.0))):
-        rows.append(f"| {title} | " + " | ".join(_at_peak_text(c["grf_vertical"], window) for c in curves.values()) + " |")
+        rows.append(
+            f"| {title} | " + " | ".join(_at_peak_text(c["grf_vertical"], window) for c in curves.values()) + " |"
+        )
     for title, name in PAPER_FORCES:
         rows.append(f"| {title} | " + " | ".join(_top_text(c[name]) for c in curves.values()) + " |")
     return head + "\n".join(rows) + "\n"
@@ -198,17 +215,28 @@ def invariance(dyn: Any, settings: ContributionSettings) -> float:
 
 def sweep_table(dyn: Any, base: ContributionSettings) -> str:
     """Markdown: the default metric under a sweep of the reaction weight and of the length factor."""
-    keys = (("vertical GRF", "grf.vertical"), ("TF med.", "tibiofemoral_medial"), ("TF lat.", "tibiofemoral_lateral"),
-            ("ankle", "ankle_contact_superior_inferior"), ("hip SI", "hip_contact_superior_inferior"))
-    head = ("| setting | " + " | ".join(f"{t} motion; ×" for t, _ in keys) + " |\n| --- |" + " --- |" * len(keys) + "\n")
+    keys = (
+        ("vertical GRF", "grf.vertical"),
+        ("TF med.", "tibiofemoral_medial"),
+        ("TF lat.", "tibiofemoral_lateral"),
+        ("ankle", "ankle_contact_superior_inferior"),
+        ("hip SI", "hip_contact_superior_inferior"),
+    )
+    head = "| setting | " + " | ".join(f"{t} motion; ×" for t, _ in keys) + " |\n| --- |" + " --- |" * len(keys) + "\n"
     rows = []
     for label, settings in (
-        *((f"reaction weight {w:g}", replace(base, reaction_weight=w)) for w in (1e-3, 3e-3, 1e-2, 3e-2, 1e-1, 3e-1, 1.0)),
+        *(
+            (f"reaction weight {w:g}", replace(base, reaction_weight=w))
+            for w in (1e-3, 3e-3, 1e-2, 3e-2, 1e-1, 3e-1, 1.0)
+        ),
         *((f"length factor {f:g}", replace(base, length_factor=f)) for f in (0.25, 0.5, 1.0, 2.0, 4.0)),
     ):
         r = evaluate(dyn, settings)
-        rows.append(f"| {label} | " + " | ".join(
-            f"{_fmt(r['remainder'][k])}; ×{_fmt(r['cancellation'][k], 1)}" for _, k in keys) + " |")
+        rows.append(
+            f"| {label} | "
+            + " | ".join(f"{_fmt(r['remainder'][k])}; ×{_fmt(r['cancellation'][k], 1)}" for _, k in keys)
+            + " |"
+        )
     return head + "\n".join(rows) + "\n"
 
 
@@ -217,9 +245,13 @@ def report(data: Path) -> str:
     parts = []
     for name, dyn in trials(data):
         results = {label: evaluate(dyn, settings) for label, settings in VARIANTS}
-        parts.append(f"## {name}\n\nMotion remainder peak (its support part), BW; cancellation ratio ×.\n\n"
-                     + remainder_table(results))
-        parts.append("\nMain contributors (mean cycle, BW; positive / negative):\n\n" + contributors_table(results, dyn))
+        parts.append(
+            f"## {name}\n\nMotion remainder peak (its support part), BW; cancellation ratio ×.\n\n"
+            + remainder_table(results)
+        )
+        parts.append(
+            "\nMain contributors (mean cycle, BW; positive / negative):\n\n" + contributors_table(results, dyn)
+        )
         inv = " | ".join(f"{label} {invariance(dyn, settings):.1e}" for label, settings in VARIANTS)
         parts.append(f"\nSame trial in millimetres, largest change of a contribution (BW): {inv}\n")
         parts.append(f"\nSweep, default metric ({DEFAULT_METRIC}):\n\n" + sweep_table(dyn, ContributionSettings()))

@@ -46,8 +46,9 @@ def walk_records(data: bytes) -> list[dict[str, int]]:
         record = {"start": pos, "n_name": n_name, "gid": gid, "offset_at": at, "next": at + offset if offset else 0}
         if gid > 0:
             n_dims = data[at + 3]
-            record.update(type=struct.unpack_from("b", data, at + 2)[0], n_dims=n_dims, dims_at=at + 4,
-                          data_at=at + 4 + n_dims)
+            record.update(
+                type=struct.unpack_from("b", data, at + 2)[0], n_dims=n_dims, dims_at=at + 4, data_at=at + 4 + n_dims
+            )
         records.append(record)
         if offset == 0:
             break
@@ -96,8 +97,16 @@ def to_sgi(data: bytes) -> bytes:
     if order != "<":
         raise ValueError("to_sgi takes an Intel file")
     out = bytearray(data)
-    for start, end, dtype in ((2, 12, "u2"), (12, 16, "f4"), (16, 20, "u2"), (20, 24, "f4"), (24, 304, "u2"),
-                              (304, 376, "f4"), (394, 396, "u2"), (468, 512, "u2")):
+    for start, end, dtype in (
+        (2, 12, "u2"),
+        (12, 16, "f4"),
+        (16, 20, "u2"),
+        (20, 24, "f4"),
+        (24, 304, "u2"),
+        (304, 376, "f4"),
+        (394, 396, "u2"),
+        (468, 512, "u2"),
+    ):
         _swap(out, start, end, dtype)
     out[_parameter_start(data) + 3] = MIPS
     for record in walk_records(data):

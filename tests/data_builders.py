@@ -25,9 +25,7 @@ import numpy as np
 
 #: Corners (mm) of a 600 x 400 mm plate whose z axis points down (C3D convention),
 #: lab frame Z up: x_plate = lab +Y, y_plate = lab +X.
-DEFAULT_CORNERS_MM = np.array(
-    [[600.0, 400.0, 0.0], [600.0, 0.0, 0.0], [0.0, 0.0, 0.0], [0.0, 400.0, 0.0]]
-)
+DEFAULT_CORNERS_MM = np.array([[600.0, 400.0, 0.0], [600.0, 0.0, 0.0], [0.0, 0.0, 0.0], [0.0, 400.0, 0.0]])
 
 _INT, _FLOAT, _CHAR = 2, 4, -1  # ezc3d parameter type codes
 

@@ -23,7 +23,9 @@ from musclecontrib.analysis import (
 def test_pooling_and_statistics() -> None:
     values = np.arange(12.0).reshape(4, 3)
     pooling = np.array([[1.0, 1.0, 0.0], [0.0, 0.0, 1.0]])
-    np.testing.assert_allclose(pool_lines(values, pooling), np.column_stack([values[:, 0] + values[:, 1], values[:, 2]]))
+    np.testing.assert_allclose(
+        pool_lines(values, pooling), np.column_stack([values[:, 0] + values[:, 1], values[:, 2]])
+    )
     mean, sd = cycle_mean_sd(np.stack([np.zeros(5), 2 * np.ones(5)]))
     np.testing.assert_allclose(mean, 1.0)
     np.testing.assert_allclose(sd, np.sqrt(2.0))
@@ -113,7 +115,12 @@ def test_emg_channels_of_the_analysed_limb_only() -> None:
     mapping = load_emg_mapping()
     muscles = ["soleus", "tibialis_anterior", "rectus_femoris"]
     assert [emg_channel_side(x) for x in ("R_soleus", "L.Quads", "RightSoleus", "soleus_l", "rf", "soleus")] == [
-        "right", "left", "right", "left", None, None,
+        "right",
+        "left",
+        "right",
+        "left",
+        None,
+        None,
     ]
     pairs, why = limb_emg_channels(["R_soleus", "L_soleus", "L_tibant"], mapping, muscles)
     assert pairs == [("R_soleus", "soleus")] and why is None
@@ -149,9 +156,15 @@ def test_emg_labels_match_in_any_spelling() -> None:
     from musclecontrib.analysis import emg_muscle, load_emg_mapping
 
     mapping = load_emg_mapping()
-    spelled = {"R Tibialis Anterior": "tibialis_anterior", "L.Vastus-Lateralis": "vastus_lateralis",
-               "L_ST": "semitendinosus", "R_PE": "peroneus_longus", "TFL_r": "tensor_fasciae_latae",
-               "R_GL": None, "GM": None}  # ambiguous abbreviations are not guessed
+    spelled = {
+        "R Tibialis Anterior": "tibialis_anterior",
+        "L.Vastus-Lateralis": "vastus_lateralis",
+        "L_ST": "semitendinosus",
+        "R_PE": "peroneus_longus",
+        "TFL_r": "tensor_fasciae_latae",
+        "R_GL": None,
+        "GM": None,
+    }  # ambiguous abbreviations are not guessed
     assert {label: emg_muscle(label, mapping) for label in spelled} == spelled
 
 
@@ -202,7 +215,14 @@ def test_curve_peaks_one_hump_has_no_second_peak() -> None:
     assert len(found.humps) == 1 and found.second is None
     assert found.first.percent == 40.0
     # The same wiggle made prominent enough is a hump.
-    assert len(curve_peaks(_hump(40, 2.0, width=12.0) + _hump(10, 2.0 * PEAK_PROMINENCE_FRACTION * 2, width=2.0), 62.0).humps) == 2
+    assert (
+        len(
+            curve_peaks(
+                _hump(40, 2.0, width=12.0) + _hump(10, 2.0 * PEAK_PROMINENCE_FRACTION * 2, width=2.0), 62.0
+            ).humps
+        )
+        == 2
+    )
 
 
 def test_curve_peaks_flags_peaks_at_the_edges() -> None:
@@ -239,8 +259,11 @@ def test_curve_peaks_rank_by_height_not_prominence() -> None:
     late hump, which stands on a falling slope; the two highest humps are kept."""
     from musclecontrib.analysis import curve_peaks
 
-    curve = np.interp(_PCT, [0, 2, 4, 23, 40, 48, 56, 60, 66, 70, 100],
-                      [0.2, 0.68, 0.44, 1.68, 0.70, 0.84, 0.91, 0.84, 0.25, 0.02, 0.02])
+    curve = np.interp(
+        _PCT,
+        [0, 2, 4, 23, 40, 48, 56, 60, 66, 70, 100],
+        [0.2, 0.68, 0.44, 1.68, 0.70, 0.84, 0.91, 0.84, 0.25, 0.02, 0.02],
+    )
     found = curve_peaks(curve, 66.0)
     transient = next(p for p in found.humps if p.percent <= 3)
     late = next(p for p in found.humps if 50 <= p.percent <= 60)

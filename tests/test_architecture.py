@@ -143,14 +143,18 @@ def test_cli_and_batch_call_the_pipeline_not_each_other(caller: str) -> None:
     imports = _imports_of(graph, caller)
     assert "musclecontrib.pipeline" in imports
     if caller == "musclecontrib.batch":
-        assert not any(t == "musclecontrib.cli" or t.startswith("musclecontrib.cli.") for t in imports), \
+        assert not any(t == "musclecontrib.cli" or t.startswith("musclecontrib.cli.") for t in imports), (
             "batch must not import the CLI"
+        )
 
 
 def test_no_module_of_the_cli_package_is_imported_from_outside_it_but_its_entry_point() -> None:
     """The library never calls the command line: only ``musclecontrib.__main__`` (``python -m
     musclecontrib``) imports it, and only the package itself (``app``, ``main``)."""
     graph = import_graph()
-    users = {m: sorted(t for t in targets if t == "musclecontrib.cli" or t.startswith("musclecontrib.cli."))
-             for m, targets in graph.items() if not (m == "musclecontrib.cli" or m.startswith("musclecontrib.cli."))}
+    users = {
+        m: sorted(t for t in targets if t == "musclecontrib.cli" or t.startswith("musclecontrib.cli."))
+        for m, targets in graph.items()
+        if not (m == "musclecontrib.cli" or m.startswith("musclecontrib.cli."))
+    }
     assert {m: t for m, t in users.items() if t} == {"musclecontrib.__main__": ["musclecontrib.cli"]}

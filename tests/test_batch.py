@@ -71,10 +71,14 @@ def test_settings_round_trip() -> None:
 
 def test_group_summary_statistics() -> None:
     summaries = {
-        "t1": {"peaks_bw": {"acl": {"value": 1.0, "percent": 10.0}},
-               "top_contributors": {"acl": {"positive": ["soleus", "vastus"], "negative": ["gravity"]}}},
-        "t2": {"peaks_bw": {"acl": {"value": 3.0, "percent": 14.0}, "pcl": {"value": 0.5, "percent": 40.0}},
-               "top_contributors": {"acl": {"positive": ["soleus"], "negative": []}}},
+        "t1": {
+            "peaks_bw": {"acl": {"value": 1.0, "percent": 10.0}},
+            "top_contributors": {"acl": {"positive": ["soleus", "vastus"], "negative": ["gravity"]}},
+        },
+        "t2": {
+            "peaks_bw": {"acl": {"value": 3.0, "percent": 14.0}, "pcl": {"value": 0.5, "percent": 40.0}},
+            "top_contributors": {"acl": {"positive": ["soleus"], "negative": []}},
+        },
     }
     group = group_summary(summaries)
     assert group["n_trials"] == 2 and group["trials"] == ["t1", "t2"]
@@ -86,14 +90,16 @@ def test_group_summary_statistics() -> None:
     assert group["top_contributors"]["acl"]["negative"] == {"gravity": 1}
 
 
-
 def test_group_summary_pools_the_measured_peaks() -> None:
     """Trials with forces measured in vivo: the pooled measured peaks and estimated −
     measured, also per limb (the issue's mean medial peak was computed by hand)."""
+
     def one(side: str, measured: float, estimated: float) -> dict:
-        return {"subject": {"side": side},
-                "peaks_bw": {"tibiofemoral_medial": {"value": estimated, "percent": 14.0}},
-                "measured_peaks_bw": {"tibiofemoral_medial": {"value": measured, "percent": 20.0}}}
+        return {
+            "subject": {"side": side},
+            "peaks_bw": {"tibiofemoral_medial": {"value": estimated, "percent": 14.0}},
+            "measured_peaks_bw": {"tibiofemoral_medial": {"value": measured, "percent": 20.0}},
+        }
 
     group = group_summary({"a": one("right", 1.5, 2.3), "b": one("right", 1.7, 2.4), "c": one("left", 2.0, 2.0)})
     assert group["measured_trials"] == ["a", "b", "c"]
@@ -103,6 +109,7 @@ def test_group_summary_pools_the_measured_peaks() -> None:
     right = group["by_side"]["right"]["measured_vs_estimated"]["tibiofemoral_medial"]["value"]
     assert right["estimated_minus_measured"]["mean"] == pytest.approx(0.75) and right["measured"]["n"] == 2
     assert "measured_vs_estimated" not in group_summary({"x": {"peaks_bw": {}}})
+
 
 def test_bad_arguments(tmp_path: Path) -> None:
     with pytest.raises(MuscleContribError, match="no trial"):
@@ -125,7 +132,9 @@ def test_failed_task_removes_stale_results(tmp_path: Path) -> None:
     assert (out / "error.txt").read_text(encoding="utf-8").splitlines()[0] == result["error"]
 
 
-def test_batch_on_real_trials(tmp_path: Path, moissenet_gait: Path, schreiber_walk: Path, schreiber_static: Path) -> None:
+def test_batch_on_real_trials(
+    tmp_path: Path, moissenet_gait: Path, schreiber_walk: Path, schreiber_static: Path
+) -> None:
     inputs = tmp_path / "trials"
     inputs.mkdir()
     gait = Path(shutil.copy(moissenet_gait, inputs / "gait2.mat"))
@@ -134,7 +143,9 @@ def test_batch_on_real_trials(tmp_path: Path, moissenet_gait: Path, schreiber_wa
     corrupt = inputs / "corrupt.c3d"
     corrupt.write_bytes(schreiber_walk.read_bytes()[:3000])
     subjects = tmp_path / "subjects.csv"
-    subjects.write_text("file,mass_kg,height_m,sex,static\ngait2.mat,70.5,,,\nwalk.c3d,,,,trials/walk_ST.c3d\n", encoding="utf-8")
+    subjects.write_text(
+        "file,mass_kg,height_m,sex,static\ngait2.mat,70.5,,,\nwalk.c3d,,,,trials/walk_ST.c3d\n", encoding="utf-8"
+    )
     out = tmp_path / "out"
 
     # A real local cluster (the default), one worker; the static trial goes through Dask.
@@ -165,7 +176,11 @@ def test_batch_on_real_trials(tmp_path: Path, moissenet_gait: Path, schreiber_wa
     # A skipped trial reports the static trial it was analysed with (its inputs.json).
     assert [t["static"] for t in _batch_json(out)["trials"]] == [None, str(static.absolute()), None]
     assert {n: (out / n / "summary.json").stat().st_mtime_ns for n in ("gait2", "walk")} == stamps
-    assert json.loads((out / "batch.json").read_text(encoding="utf-8"))["counts"] == {"done": 0, "skipped": 2, "failed": 1}
+    assert json.loads((out / "batch.json").read_text(encoding="utf-8"))["counts"] == {
+        "done": 0,
+        "skipped": 2,
+        "failed": 1,
+    }
     assert json.loads((out / "group_summary.json").read_text(encoding="utf-8"))["n_trials"] == 2
 
     # force=True reruns (in-process scheduler to keep the test short).
@@ -229,7 +244,11 @@ def test_static_pattern_failures_name_the_trial_and_pattern(tmp_path: Path) -> N
             (folder / name).write_bytes(b"not read")
     out = tmp_path / "out"
     report = run_batch(
-        [alone / "walk.c3d", crowded / "walk.c3d"], out, scheduler="synchronous", static_pattern="*_ST.c3d", progress=False
+        [alone / "walk.c3d", crowded / "walk.c3d"],
+        out,
+        scheduler="synchronous",
+        static_pattern="*_ST.c3d",
+        progress=False,
     )
     assert [t.status for t in report.trials] == ["failed", "failed"]
     none, several = (t.error or "" for t in report.trials)
@@ -259,7 +278,9 @@ def test_batch_marker_map_errors(tmp_path: Path) -> None:
     bad.write_text("{not json", encoding="utf-8")
     report = run_batch([trial], out, scheduler="synchronous", marker_map=bad, progress=False)
     assert report.trials[0].status == "failed"
-    assert str(bad) in (report.trials[0].error or "") and "invalid JSON marker mapping" in (report.trials[0].error or "")
+    assert str(bad) in (report.trials[0].error or "") and "invalid JSON marker mapping" in (
+        report.trials[0].error or ""
+    )
     assert _batch_json(out)["marker_map"] == str(bad)
 
 
@@ -272,7 +293,9 @@ def test_batch_command_marker_map_and_static_pattern(
     mapping = _renamed_copy(schreiber_walk, lab / "s01_walk.c3d")
     assert _renamed_copy(schreiber_static, lab / "s01_ST.c3d") == mapping
     map_file = tmp_path / "map.csv"
-    map_file.write_text("file_label,protocol_label\n" + "".join(f"{k},{v}\n" for k, v in mapping.items()), encoding="utf-8")
+    map_file.write_text(
+        "file_label,protocol_label\n" + "".join(f"{k},{v}\n" for k, v in mapping.items()), encoding="utf-8"
+    )
     common = [str(lab / "*.c3d"), "--static-pattern", "*_ST.c3d", "--scheduler", "synchronous", "--json"]
 
     # Without the map, the protocol's markers are missing: the trial fails, naming them.
@@ -311,8 +334,11 @@ def test_group_results_pool_all_cycles(tmp_path: Path, moissenet_gait: Path, sch
     assert [t.status for t in report.trials] == ["done", "done"]
     group = json.loads((out / "group_summary.json").read_text(encoding="utf-8"))
     assert group["group_results"] == {"file": "group_results.nc", "n_trials": 2, "n_cycles": 2}
-    with xr.open_dataset(out / "group_results.nc") as pooled, xr.open_dataset(out / "gait2" / "results.nc") as a, \
-            xr.open_dataset(out / "walk" / "results.nc") as b:
+    with (
+        xr.open_dataset(out / "group_results.nc") as pooled,
+        xr.open_dataset(out / "gait2" / "results.nc") as a,
+        xr.open_dataset(out / "walk" / "results.nc") as b,
+    ):
         both = np.stack([a["contribution_mean_bw"].values, b["contribution_mean_bw"].values])
         np.testing.assert_allclose(pooled["contribution_mean_bw"].values, both.mean(axis=0), atol=1e-12)
         np.testing.assert_allclose(pooled["contribution_sd_bw"].values, both.std(axis=0, ddof=1), atol=1e-12)
@@ -324,8 +350,9 @@ def test_group_results_pool_all_cycles(tmp_path: Path, moissenet_gait: Path, sch
     # Another geometry: its contributors differ, so it is left out with the reason.
     other = tmp_path / "delp"
     run_batch([gait], other, settings=AnalysisSettings(geometry="delp1990"), scheduler="synchronous", progress=False)
-    dataset, skipped = group_dataset([out / "gait2" / "results.nc", other / "gait2" / "results.nc",
-                                      tmp_path / "nowhere.nc"])
+    dataset, skipped = group_dataset(
+        [out / "gait2" / "results.nc", other / "gait2" / "results.nc", tmp_path / "nowhere.nc"]
+    )
     assert dataset is not None and int(dataset.attrs["n_trials"]) == 1
     assert "differ" in skipped[str(other / "gait2" / "results.nc")]
     assert "unreadable" in skipped[str(tmp_path / "nowhere.nc")]
@@ -372,8 +399,12 @@ def test_group_step_uses_the_workers_mean_cycles(tmp_path: Path, moissenet_gait:
 
 def test_analysis_jobs_split_a_trial_on_both_sides() -> None:
     jobs = analysis_jobs(["walk1", "walk2", "walk1_left"], ["right", "both", "left"])
-    assert jobs == [(0, "right", "walk1"), (1, "right", "walk2_right"), (1, "left", "walk2_left"),
-                    (2, "left", "walk1_left")]
+    assert jobs == [
+        (0, "right", "walk1"),
+        (1, "right", "walk2_right"),
+        (1, "left", "walk2_left"),
+        (2, "left", "walk1_left"),
+    ]
     # A folder name already taken is numbered.
     assert analysis_jobs(["a", "a_right"], ["both", "right"])[2] == (1, "right", "a_right-2")
     settings = AnalysisSettings().to_dict()
@@ -384,12 +415,15 @@ def test_analysis_jobs_split_a_trial_on_both_sides() -> None:
 def test_batch_on_both_sides(tmp_path: Path, schreiber_walk: Path, schreiber_static: Path) -> None:
     """--side both: one folder and one outcome per limb, each analysed on its side."""
     out = tmp_path / "out"
-    result = runner.invoke(app, ["batch", str(schreiber_walk), "--out", str(out), "--side", "both",
-                                 "--scheduler", "synchronous", "--json"])
+    result = runner.invoke(
+        app, ["batch", str(schreiber_walk), "--out", str(out), "--side", "both", "--scheduler", "synchronous", "--json"]
+    )
     assert result.exit_code == 0, result.output
     trials = _batch_json(out)["trials"]
     assert [(Path(t["output"]).name, t["side"], t["status"]) for t in trials] == [
-        ("2014001_C1_01_right", "right", "done"), ("2014001_C1_01_left", "left", "done")]
+        ("2014001_C1_01_right", "right", "done"),
+        ("2014001_C1_01_left", "left", "done"),
+    ]
     for limb in ("right", "left"):
         summary = json.loads((out / f"2014001_C1_01_{limb}" / "summary.json").read_text(encoding="utf-8"))
         assert summary["subject"]["side"] == limb
@@ -412,8 +446,10 @@ def test_group_summary_by_side() -> None:
 def test_a_done_trial_with_failed_qp_frames_records_how_many_and_why() -> None:
     from musclecontrib.batch import TrialOutcome, _qp_failures
 
-    qp = {"failed": [329, 330, 331], "infeasibility": [
-        {"frames": [329, 331], "why": "infeasible at the ankle by 3.1 N"}]}
+    qp = {
+        "failed": [329, 330, 331],
+        "infeasibility": [{"frames": [329, 331], "why": "infeasible at the ankle by 3.1 N"}],
+    }
     record = _qp_failures({"qp": qp})
     assert record == {"qp_failed_frames": 3, "qp_failure": "frames 329–331: infeasible at the ankle by 3.1 N"}
     assert _qp_failures({"qp": {"failed": []}}) == {"qp_failed_frames": 0, "qp_failure": None}
@@ -439,10 +475,23 @@ def test_a_batch_of_opensim_trials_takes_each_ones_ground_reactions_by_opensims_
     subjects = tmp_path / "subjects.csv"
     subjects.write_text("file,mass_kg,sex\nsubject01_walk1,72.6,male\nsubject01_walk2,72.6,male\n")
     out = tmp_path / "out"
-    result = CliRunner().invoke(app, [
-        "batch", str(data / "*.trc"), "--out", str(out), "--static-pattern", "*_static.trc",
-        "--protocol", "opensim-gait2392", "--subjects", str(subjects), "--scheduler", "synchronous",
-    ])
+    result = CliRunner().invoke(
+        app,
+        [
+            "batch",
+            str(data / "*.trc"),
+            "--out",
+            str(out),
+            "--static-pattern",
+            "*_static.trc",
+            "--protocol",
+            "opensim-gait2392",
+            "--subjects",
+            str(subjects),
+            "--scheduler",
+            "synchronous",
+        ],
+    )
     assert result.exit_code == 1, result.output  # one trial failed, the other carried on
     report = json.loads((out / "batch.json").read_text())
     status = {Path(t["file"]).stem: t for t in report["trials"]}

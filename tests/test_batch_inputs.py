@@ -21,7 +21,10 @@ def test_output_names_are_unique_and_stable() -> None:
 def test_read_subjects(tmp_path: Path) -> None:
     good = tmp_path / "subjects.csv"
     good.write_text("file,mass_kg,height_m,sex\ngait2.mat,70,1.75,F\nwalk.c3d,,1.6,\n", encoding="utf-8")
-    assert read_subjects(good) == {"gait2.mat": {"mass_kg": 70.0, "height_m": 1.75, "sex": "F"}, "walk.c3d": {"height_m": 1.6}}
+    assert read_subjects(good) == {
+        "gait2.mat": {"mass_kg": 70.0, "height_m": 1.75, "sex": "F"},
+        "walk.c3d": {"height_m": 1.6},
+    }
     bad = tmp_path / "bad.csv"
     bad.write_text("file,mass_kg\nwalk.c3d,heavy\n", encoding="utf-8")
     with pytest.raises(MuscleContribError, match=r"bad\.csv: row 2, column mass_kg"):
@@ -65,7 +68,9 @@ def test_find_static_by_pattern(tmp_path: Path) -> None:
     (two / "walk.c3d").write_bytes(b"")
     (two / "calib.c3d").write_bytes(b"")
     assert find_static(two / "walk.c3d", "*.c3d") == two / "calib.c3d"
-    with pytest.raises(MuscleContribError, match=r"walk01\.c3d: 2 files match the static pattern '\*\.c3d'.*S1_ST\.c3d, walk02\.c3d"):
+    with pytest.raises(
+        MuscleContribError, match=r"walk01\.c3d: 2 files match the static pattern '\*\.c3d'.*S1_ST\.c3d, walk02\.c3d"
+    ):
         find_static(one / "walk01.c3d", "*.c3d")
     with pytest.raises(MuscleContribError, match=r"walk01\.c3d: no static trial matches '\*_static\.c3d' in .*one"):
         find_static(one / "walk01.c3d", "*_static.c3d")

@@ -87,8 +87,12 @@ def test_plate_wrench_equals_ezc3d_extraction() -> None:
     from musclecontrib.io.forceplates import plate_types, raw_plates
 
     compared = 0
-    for name in ("PiG__PiG_Motion-FlatFoot-Full.c3d", "c3d.org__sample02__DEC_INT.C3D",
-                 "c3d.org__sample10__type-2a.c3d", "others__ADemo1_rewrite_c3d_pc_float.c3d"):
+    for name in (
+        "PiG__PiG_Motion-FlatFoot-Full.c3d",
+        "c3d.org__sample02__DEC_INT.C3D",
+        "c3d.org__sample10__type-2a.c3d",
+        "others__ADemo1_rewrite_c3d_pc_float.c3d",
+    ):
         path = CORPUS / name
         layout = check_structure(path, path.read_bytes())
         samples = read_samples(path, layout)
@@ -303,7 +307,9 @@ _SGI_LAYOUTS = {  # layouts SGI writers leave; each read with the Intel source's
     "last offset at the data start": (c3d_defects.last_offset_past_section,),
     "last offset into the samples": (lambda data: c3d_defects.last_offset_past_section(data, 100),),
     "last offset 32767": (
-        lambda data: c3d_defects.last_offset_past_section(data, 32767 - 5120 + c3d_defects.walk_records(data)[-1]["offset_at"]),
+        lambda data: c3d_defects.last_offset_past_section(
+            data, 32767 - 5120 + c3d_defects.walk_records(data)[-1]["offset_at"]
+        ),
     ),
     "one block fewer declared": (lambda data: c3d_defects.set_parameter_blocks(data, 8),),
     "one block more declared": (lambda data: c3d_defects.set_parameter_blocks(data, 10),),

@@ -8,9 +8,9 @@ import sys
 from pathlib import Path
 
 import pytest
+from typer.testing import CliRunner
 
 from musclecontrib.cli import app
-from typer.testing import CliRunner
 
 runner = CliRunner()
 
@@ -59,15 +59,21 @@ def test_inspect_rejects_a_corrupt_file(tmp_path: Path, schreiber_walk: Path) ->
 
 
 def test_ankle_points_choice_is_checked(moissenet_gait: Path, tmp_path: Path) -> None:
-    for command in (["kinematics", str(moissenet_gait)], ["analyse", str(moissenet_gait), "--out", str(tmp_path / "o")]):
+    for command in (
+        ["kinematics", str(moissenet_gait)],
+        ["analyse", str(moissenet_gait), "--out", str(tmp_path / "o")],
+    ):
         result = runner.invoke(app, [*command, "--ankle-points", "talus"])
         assert result.exit_code == 2
         assert "--ankle-points must be one of method, authors_offset, tlem_talocrural" in result.output
 
 
 def test_patellofemoral_choice_is_checked(moissenet_gait: Path, tmp_path: Path) -> None:
-    for command in (["kinematics", str(moissenet_gait)], ["analyse", str(moissenet_gait), "--out", str(tmp_path / "o")],
-                    ["batch", str(moissenet_gait), "--out", str(tmp_path / "b")]):
+    for command in (
+        ["kinematics", str(moissenet_gait)],
+        ["analyse", str(moissenet_gait), "--out", str(tmp_path / "o")],
+        ["batch", str(moissenet_gait), "--out", str(tmp_path / "b")],
+    ):
         result = runner.invoke(app, [*command, "--patellofemoral", "sancisi"])
         assert result.exit_code == 2
         assert "--patellofemoral must be one of method, tlem2, tlem2_a6, got 'sancisi'" in result.output
@@ -120,7 +126,10 @@ def test_analyse_writes_results_and_summary(tmp_path: Path, moissenet_gait: Path
     top = data["top_contributors"]
     assert {"grf_vertical", "free_moment", "patellar_tendon", "tibia_bone"} <= set(top)
     assert set(top["patellar_tendon"]["positive"]) <= {
-        "vastus_medialis", "vastus_intermedius", "vastus_lateralis", "rectus_femoris"
+        "vastus_medialis",
+        "vastus_intermedius",
+        "vastus_lateralis",
+        "rectus_femoris",
     }
     assert top["patellar_tendon"]["negative"] == []
     assert (out / "results.nc").stat().st_size > 0
@@ -132,14 +141,18 @@ def test_analyse_writes_results_and_summary(tmp_path: Path, moissenet_gait: Path
     with xr.open_dataset(out / "results.nc") as ds:
         total = ds["contribution_force"].sum("contributor")
         assert float(abs(total - ds["joint_force"]).max()) < 1e-6 * ds.attrs["body_weight_n"]
-        force = ds["contribution_ground_wrench"].sum("contributor").sel(wrench_component=["force.x", "force.y", "force.z"])
+        force = (
+            ds["contribution_ground_wrench"].sum("contributor").sel(wrench_component=["force.x", "force.y", "force.z"])
+        )
         measured = ds["ground_reaction_force"].where(ds["stance"], 0.0)
         assert float(abs(force.values - measured.values).max()) < 1e-6 * ds.attrs["body_weight_n"]
         mean = ds["contribution_mean_bw"].sum("contributor")
         assert float(abs(mean - ds["target_mean_bw"]).max()) < 1e-6
         assert set(ds["contributor"].values[-2:]) == {"gravity", "motion"}
         support = ds["support_mean_bw"].sel(target="grf_vertical")
-        assert float(support.max()) == pytest.approx(data["closure"]["remainder_support_peak_bw"]["grf.force.y"], rel=0.2)
+        assert float(support.max()) == pytest.approx(
+            data["closure"]["remainder_support_peak_bw"]["grf.force.y"], rel=0.2
+        )
         assert ds["contribution_mean_bw"].attrs["units"] == "BW"
     assert data["settings"]["contributions"]["reaction_columns"] == "all"
     assert data["contribution_metric"] == data["settings"]["contributions"]["metric"] == "subject_length"
@@ -152,8 +165,20 @@ def test_analyse_writes_results_and_summary(tmp_path: Path, moissenet_gait: Path
 
 def test_analyse_contribution_weights(tmp_path: Path, moissenet_gait: Path) -> None:
     out = tmp_path / "out"
-    result = runner.invoke(app, ["analyse", str(moissenet_gait), "--out", str(out), "--json",
-                                 "--reaction-columns", "all_but_free_moment", "--reaction-weight", "0.02"])
+    result = runner.invoke(
+        app,
+        [
+            "analyse",
+            str(moissenet_gait),
+            "--out",
+            str(out),
+            "--json",
+            "--reaction-columns",
+            "all_but_free_moment",
+            "--reaction-weight",
+            "0.02",
+        ],
+    )
     assert result.exit_code == 0, result.output
     data = json.loads(result.stdout)
     assert data["contribution_settings"]["reaction_columns"] == "all_but_free_moment"
@@ -164,8 +189,20 @@ def test_analyse_contribution_weights(tmp_path: Path, moissenet_gait: Path) -> N
 
     with xr.open_dataset(out / "results.nc") as ds:
         assert ds.attrs["contribution_metric"] == "subject_length"
-    authors = runner.invoke(app, ["analyse", str(moissenet_gait), "--out", str(tmp_path / "authors"), "--json",
-                                  "--contribution-metric", "authors_bstar", "--reaction-columns", "all_but_sixth"])
+    authors = runner.invoke(
+        app,
+        [
+            "analyse",
+            str(moissenet_gait),
+            "--out",
+            str(tmp_path / "authors"),
+            "--json",
+            "--contribution-metric",
+            "authors_bstar",
+            "--reaction-columns",
+            "all_but_sixth",
+        ],
+    )
     assert authors.exit_code == 0, authors.output
     assert json.loads(authors.stdout)["contribution_metric"] == "authors_bstar"
     with xr.open_dataset(tmp_path / "authors" / "results.nc") as ds:
@@ -203,13 +240,17 @@ def test_batch_and_export_commands(tmp_path: Path, moissenet_gait: Path, schreib
     again = json.loads(runner.invoke(app, ["batch", str(data / "*"), "--out", str(out), "--json"]).stdout)
     assert {Path(t["file"]).name: t["status"] for t in again["trials"]}["gait2.mat"] == "skipped"
     folder = out / "gait2"
-    exported = runner.invoke(app, ["export", str(folder), "--quantities", "muscle_forces,contributions,frame_contributions"])
+    exported = runner.invoke(
+        app, ["export", str(folder), "--quantities", "muscle_forces,contributions,frame_contributions"]
+    )
     assert exported.exit_code == 0, exported.output
     assert (folder / "muscle_forces.csv").read_text().startswith("frame,time_s [s],adductor_brevis [N],")
     assert not (folder / "joint_forces.csv").exists()  # not among the chosen quantities
     frame_header, frame_rows = (folder / "frame_contributions.csv").read_text().split("\n", 1)
     assert ",patellar_tendon [N]," in frame_header and "\nvastus_medialis,muscle," in frame_rows
-    assert ",grf_vertical mean [BW],grf_vertical sd [BW]," in (folder / "contributions.csv").read_text().split("\n", 1)[0]
+    assert (
+        ",grf_vertical mean [BW],grf_vertical sd [BW]," in (folder / "contributions.csv").read_text().split("\n", 1)[0]
+    )
     assert "version=1\nnRows=103" in (folder / "joint_forces.sto").read_text()
     assert (folder / "muscle_forces.sto").read_text().count("\t") > 38 * 103  # per muscle by default
     unknown = runner.invoke(app, ["export", str(folder), "--quantities", "forces"])
@@ -220,7 +261,9 @@ def test_batch_and_export_commands(tmp_path: Path, moissenet_gait: Path, schreib
     (out / "gait2" / "joint_forces.csv").unlink(missing_ok=True)
     exported = runner.invoke(app, ["export", str(out), "--no-sto"])
     assert exported.exit_code == 0, exported.output
-    assert (out / "gait2" / "joint_forces.csv").is_file() and not (out / "corrupt").joinpath("joint_forces.csv").exists()
+    assert (out / "gait2" / "joint_forces.csv").is_file() and not (out / "corrupt").joinpath(
+        "joint_forces.csv"
+    ).exists()
     reported = runner.invoke(app, ["report", str(out)])
     assert reported.exit_code == 0, reported.output
     assert f"wrote {out / 'report.html'}, {out / 'gait2' / 'report.html'}" in reported.output
@@ -237,8 +280,20 @@ def test_analyse_emg_map(tmp_path: Path, moissenet_gait: Path) -> None:
         pytest.skip(f"{emg} absent")
     table = tmp_path / "channels.json"
     table.write_text(json.dumps({"channels": {"soleus": "gastrocnemius_lateralis"}}))
-    result = runner.invoke(app, ["analyse", str(moissenet_gait), "--emg", str(emg), "--emg-map", str(table),
-                                 "--out", str(tmp_path / "out"), "--json"])
+    result = runner.invoke(
+        app,
+        [
+            "analyse",
+            str(moissenet_gait),
+            "--emg",
+            str(emg),
+            "--emg-map",
+            str(table),
+            "--out",
+            str(tmp_path / "out"),
+            "--json",
+        ],
+    )
     assert result.exit_code == 0, result.output
     data = json.loads(result.stdout)
     assert data["emg_concordance_percent"]["channels"] == {"soleus": "gastrocnemius_lateralis"}
@@ -268,13 +323,31 @@ def test_analyse_timings(tmp_path: Path, moissenet_gait: Path) -> None:
     assert plain.exit_code == 0 and "timings" not in json.loads(plain.stdout)
 
 
-def test_analyse_both_sides_reports_the_limb_it_cannot_analyse(tmp_path: Path, pig_walk: Path, pig_static: Path) -> None:
+def test_analyse_both_sides_reports_the_limb_it_cannot_analyse(
+    tmp_path: Path, pig_walk: Path, pig_static: Path
+) -> None:
     """The Plug-in-Gait pair's right stance is off its plate: --side both analyses the
     left limb into DIR/left, says why the right one is not analysed, and exits 1."""
     walk, static = pig_walk, pig_static
     out = tmp_path / "both"
-    result = runner.invoke(app, ["analyse", str(walk), "--static", str(static), "--protocol", "plug-in-gait",
-                                 "--sex", "female", "--side", "both", "--out", str(out), "--json"])
+    result = runner.invoke(
+        app,
+        [
+            "analyse",
+            str(walk),
+            "--static",
+            str(static),
+            "--protocol",
+            "plug-in-gait",
+            "--sex",
+            "female",
+            "--side",
+            "both",
+            "--out",
+            str(out),
+            "--json",
+        ],
+    )
     assert result.exit_code == 1, result.output
     data = json.loads(result.output)
     assert "no full right cycle" in data["right"]["error"] and "--side left" in data["right"]["error"]
@@ -296,8 +369,20 @@ def test_report_and_export_on_a_both_limbs_folder(tmp_path: Path, schreiber_walk
     """The folder analyse --side both wrote: report puts both limbs side by side, export
     writes each limb's files in its folder (issue 23: both said DIR/results.nc was missing)."""
     out = tmp_path / "both"
-    result = runner.invoke(app, ["analyse", str(schreiber_walk), "--static", str(schreiber_static), "--side", "both",
-                                 "--out", str(out), "--json"])
+    result = runner.invoke(
+        app,
+        [
+            "analyse",
+            str(schreiber_walk),
+            "--static",
+            str(schreiber_static),
+            "--side",
+            "both",
+            "--out",
+            str(out),
+            "--json",
+        ],
+    )
     assert result.exit_code == 0, result.output
     exported = runner.invoke(app, ["export", str(out)])
     assert exported.exit_code == 0, exported.output
@@ -311,10 +396,15 @@ def test_report_and_export_on_a_both_limbs_folder(tmp_path: Path, schreiber_walk
     assert 'id="right-peaks-table"' in text and 'id="left-peaks-table"' in text
     right = json.loads((out / "right" / "summary.json").read_text())["peaks_bw"]["tibiofemoral_total"]["value"]
     left = json.loads((out / "left" / "summary.json").read_text())["peaks_bw"]["tibiofemoral_total"]["value"]
-    assert f'<tr><td>tibiofemoral total</td><td>value</td><td class="num">{right:+.3f}</td><td class="num">{left:+.3f}</td>' in text
+    assert (
+        f'<tr><td>tibiofemoral total</td><td>value</td><td class="num">{right:+.3f}</td><td class="num">{left:+.3f}</td>'
+        in text
+    )
 
 
-@pytest.mark.parametrize(("option", "value", "words"), [("--emg-weight", "-1", "--emg-weight"), ("--emg-delay", "2", "--emg-delay")])
+@pytest.mark.parametrize(
+    ("option", "value", "words"), [("--emg-weight", "-1", "--emg-weight"), ("--emg-delay", "2", "--emg-delay")]
+)
 def test_analyse_refuses_bad_emg_informed_options(tmp_path, option, value, words) -> None:
     from musclecontrib.cli import app
 

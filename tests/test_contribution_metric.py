@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-
 import numpy as np
 import pytest
 from unit_scaling import MILLIMETRES_PER_METRE, millimetre_dynamics, reduced_residual
@@ -39,7 +38,8 @@ def test_contributions_do_not_depend_on_the_unit_of_length(fixture: str, request
     # and gravity were recomputed from the scaled geometry, and the millimetre dynamics
     # still satisfy the equations of motion (in mN·mm, hence the k² scale).
     assert mm.kinematics.subject.model.segments["shank"].length_m == pytest.approx(
-        k * dyn.kinematics.subject.model.segments["shank"].length_m)
+        k * dyn.kinematics.subject.model.segments["shank"].length_m
+    )
     stance = np.flatnonzero(dyn.stance)
     assert np.allclose(mm.cop_m[stance], k * dyn.cop_m[stance])
     assert not np.allclose(mm.mass_matrix, dyn.mass_matrix)
@@ -76,27 +76,39 @@ def test_metric_factors_are_consistent(gait2_dyn) -> None:
     assert lengths["length"]["foot"] == pytest.approx(subject.model.segments["foot"].length_m)
     assert lengths["gyration_radius"]["patella"] == 0.0 and 0.03 < lengths["gyration_radius"]["thigh"] < 0.3
     for metric in METRICS:
-        f = metric_factors(ContributionSettings(metric=metric), q, subject.model, subject.inertia,  # type: ignore[arg-type]
-                           dyn.kinematics.trial.vertical)
+        f = metric_factors(
+            ContributionSettings(metric=metric),
+            q,
+            subject.model,
+            subject.inertia,  # type: ignore[arg-type]
+            dyn.kinematics.trial.vertical,
+        )
         n_r = f.n[:, :6, :6]
         assert np.allclose(f.reaction_metric, np.linalg.inv(n_r @ np.swapaxes(n_r, 1, 2)))
         assert np.allclose(f.n[:, :6, 6:], 0.0) and np.allclose(f.n[:, 6:, :6], 0.0)  # block-diagonal
     # The authors' coordinates: each moment is B*·t, B* = [w×u, u×v, −v×w] of its segment.
-    f = metric_factors(ContributionSettings(metric="authors_bstar", reaction_weight=1.0), q, subject.model,
-                       subject.inertia, dyn.kinematics.trial.vertical)
+    f = metric_factors(
+        ContributionSettings(metric="authors_bstar", reaction_weight=1.0),
+        q,
+        subject.model,
+        subject.inertia,
+        dyn.kinematics.trial.vertical,
+    )
     shank = q[:, 12:24]
     u, v, w = shank[:, 0:3], shank[:, 3:6] - shank[:, 6:9], shank[:, 9:12]
     b_star = np.stack([np.cross(w, u), np.cross(u, v), -np.cross(v, w)], axis=-1)
     assert np.allclose(f.n[:, 15:18, 15:18], b_star)
     # Gauss: the inertial block is diag(I/m, I_C⁻¹) (the acceleration energy).
-    f = metric_factors(ContributionSettings(metric="gauss"), q[:1], subject.model, subject.inertia,
-                       dyn.kinematics.trial.vertical)
+    f = metric_factors(
+        ContributionSettings(metric="gauss"), q[:1], subject.model, subject.inertia, dyn.kinematics.trial.vertical
+    )
     thigh = f.n[0, 24:30, 24:30]
     metric = np.linalg.inv(thigh @ thigh.T)
     inertia = subject.inertia["thigh"]
     assert np.allclose(metric[:3, :3], np.eye(3) / inertia.mass_kg)
-    assert np.allclose(np.linalg.eigvalsh(np.linalg.inv(metric[3:, 3:])),
-                       np.linalg.eigvalsh(inertia.inertia_com_scs_kgm2), rtol=1e-6)
+    assert np.allclose(
+        np.linalg.eigvalsh(np.linalg.inv(metric[3:, 3:])), np.linalg.eigvalsh(inertia.inertia_com_scs_kgm2), rtol=1e-6
+    )
 
 
 def test_default_metric_remainder_on_the_paper_participant(gait2_dyn) -> None:
@@ -116,7 +128,6 @@ def test_default_metric_remainder_on_the_paper_participant(gait2_dyn) -> None:
     ankle = "ankle_contact_superior_inferior"
     assert new["remainder_peak_bw"][ankle] < 1.1 < old["remainder_peak_bw"][ankle]
     assert new["remainder_peak_bw"][ankle] < old["remainder_peak_bw"][ankle] / 10  # 1.01 against 14.5 BW
-
 
 
 def test_cli_default_is_the_package_default() -> None:

@@ -10,8 +10,8 @@ import pytest
 
 from musclecontrib.contributions import (
     GRAVITY,
-    MOTION,
     METRICS,
+    MOTION,
     ContributionSettings,
     cancellation_ratios,
     closure_errors,
@@ -30,7 +30,6 @@ from musclecontrib.errors import MuscleContribError
 from musclecontrib.pipeline import AnalysisSettings, KinematicsSettings, run_kinematics, run_static_optimisation
 from musclecontrib.signals import Cycle
 from musclecontrib.synthetic import make_walking_trial
-
 
 # ------------------------------------------------------------------------ fixtures
 #: The N·m metric (the paper as written), for the tests that pin its numbers.
@@ -251,7 +250,9 @@ def test_free_moment_column_choice(fixture: str, request: pytest.FixtureRequest)
     assert np.allclose(np.diag(s)[:6], [1e-2] * 3 + [1e-2 if i != axis else 1.0 for i in range(3)])
     assert np.allclose(s, np.diag(np.diag(s)))
     both = compute_contributions(dyn, NEWTON_METRE)
-    five = compute_contributions(dyn, ContributionSettings(reaction_columns="all_but_free_moment", metric="newton_metre"))
+    five = compute_contributions(
+        dyn, ContributionSettings(reaction_columns="all_but_free_moment", metric="newton_metre")
+    )
     stance = dyn.stance
     lines = slice(0, -2)
     free_all = np.abs(both.free_moment_nm[stance][:, lines]).sum()
@@ -266,12 +267,20 @@ def test_free_moment_column_choice(fixture: str, request: pytest.FixtureRequest)
 
 def test_settings_are_checked_and_serialisable() -> None:
     assert json.loads(json.dumps(ContributionSettings().to_dict())) == {
-        "reaction_weight": 0.01, "reaction_columns": "all", "metric": "subject_length", "length_factor": 1.0,
+        "reaction_weight": 0.01,
+        "reaction_columns": "all",
+        "metric": "subject_length",
+        "length_factor": 1.0,
         "rank_rtol": 1e-9,
     }
-    for bad in ({"reaction_weight": 0.0}, {"reaction_weight": float("nan")}, {"reaction_columns": "five"},
-                {"metric": "metre"}, {"length_factor": -1.0}, {"metric": "authors_bstar",
-                                                               "reaction_columns": "all_but_free_moment"}):
+    for bad in (
+        {"reaction_weight": 0.0},
+        {"reaction_weight": float("nan")},
+        {"reaction_columns": "five"},
+        {"metric": "metre"},
+        {"length_factor": -1.0},
+        {"metric": "authors_bstar", "reaction_columns": "all_but_free_moment"},
+    ):
         with pytest.raises(MuscleContribError):
             ContributionSettings(**bad)  # type: ignore[arg-type]
 
@@ -306,7 +315,9 @@ def test_soleus_supports_the_body_in_late_stance(fixture: str, request: pytest.F
     up = muscles.wrench[:, :, :3] @ muscles.vertical / dyn.body_weight_n
     curves = mean_cycle(up, muscles.frames, dyn.cycles)
     measured = mean_cycle(np.where(dyn.stance, dyn.wrench[:, :3] @ muscles.vertical, 0.0), dyn.frames, dyn.cycles)
-    table = top_contributors(curves[:, :-2], muscles.contributor_names[:-2], np.max(np.abs(measured)) / dyn.body_weight_n)
+    table = top_contributors(
+        curves[:, :-2], muscles.contributor_names[:-2], np.max(np.abs(measured)) / dyn.body_weight_n
+    )
     assert table["positive"][0]["name"] == "soleus"
     assert 25.0 <= table["positive"][0]["cycle_percent"] <= 60.0
 
@@ -367,8 +378,15 @@ def test_reaction_along_the_null_direction_goes_to_the_motion(gait2_dyn, metric:
         assert contrib.wrench[k, -1] @ q_w0 == pytest.approx(measured, rel=1e-9)
 
 
-@pytest.mark.parametrize(("columns", "metric"), [("all", "newton_metre"), ("all_but_free_moment", "newton_metre"),
-                                                 ("all", "subject_length"), ("all_but_sixth", "authors_bstar")])
+@pytest.mark.parametrize(
+    ("columns", "metric"),
+    [
+        ("all", "newton_metre"),
+        ("all_but_free_moment", "newton_metre"),
+        ("all", "subject_length"),
+        ("all_but_sixth", "authors_bstar"),
+    ],
+)
 def test_support_part_of_the_motion(gait2_dyn, columns: str, metric: str) -> None:
     """The support wrench is the measured reaction's part along w0 (Z_KᵀH·w0 = 0): it
     produces no generalised force, the rest of the motion is S²-orthogonal to w0, its
@@ -386,8 +404,10 @@ def test_support_part_of_the_motion(gait2_dyn, columns: str, metric: str) -> Non
     assert np.max(np.abs(no_work)) < 1e-9 * bw
     rest = motion - sup
     assert np.max(np.abs(np.einsum("mk,mkl,ml->m", rest[stance], op.reaction_metric[stance], w0[stance]))) < 1e-9 * bw
-    assert np.max(np.abs(np.einsum("mk,mk->m", sup[stance], w0[stance]) ** 2
-                         - np.sum(sup[stance] ** 2, axis=1))) < 1e-6 * bw**2  # parallel to w0
+    assert (
+        np.max(np.abs(np.einsum("mk,mk->m", sup[stance], w0[stance]) ** 2 - np.sum(sup[stance] ** 2, axis=1)))
+        < 1e-6 * bw**2
+    )  # parallel to w0
     lam = contrib.support_forces_n[op.index]
     residual = np.einsum("mdf,mf->md", op.zt_k1t, lam) + np.einsum("mdk,mk->md", op.zt_h, sup)
     assert np.max(np.abs(residual)) < 1e-8 * bw
@@ -416,8 +436,10 @@ def test_support_is_a_force_through_the_hip_centre(gait2_dyn, gait2_contrib) -> 
 def test_no_support_with_the_universal_ankle() -> None:
     """With the universal ankle the limb has 6 DoF: Z_KᵀH is square and regular, every
     ground wrench direction is assignable, and the support is zero."""
-    dyn = run_static_optimisation(run_kinematics(make_walking_trial(), settings=KinematicsSettings(ankle="universal")),
-                                  AnalysisSettings(kinematics=KinematicsSettings(ankle="universal")))
+    dyn = run_static_optimisation(
+        run_kinematics(make_walking_trial(), settings=KinematicsSettings(ankle="universal")),
+        AnalysisSettings(kinematics=KinematicsSettings(ankle="universal")),
+    )
     contrib = compute_contributions(dyn)
     assert contrib.computed.any() and dyn.stance.any()
     assert np.all(contrib.support_wrench[contrib.computed] == 0.0)

@@ -43,8 +43,12 @@ def test_cli_reference_lists_every_command_option_and_default():
             flag = param.opts[0]
             row = next((line for line in section.splitlines() if line.startswith(f"| `{flag}")), None)
             assert row is not None, (name, flag)
-            if param.show_default is not False and isinstance(param.default, (int, float, str)) \
-                    and not isinstance(param.default, bool) and param.default != "":
+            if (
+                param.show_default is not False
+                and isinstance(param.default, (int, float, str))
+                and not isinstance(param.default, bool)
+                and param.default != ""
+            ):
                 assert row.rstrip().endswith(f"| `{param.default}` |"), (name, flag, row)
 
 
@@ -92,24 +96,35 @@ def test_links_leaving_docs_become_text_and_missing_files_warn(tmp_path, caplog)
 def test_sphinx_roles_become_links_to_the_objects_they_name():
     griffe = pytest.importorskip("griffe")
     roles = _tool("griffe_sphinx_roles")
-    pkg = griffe.load("musclecontrib", search_paths=[str(PROJECT_ROOT / "src")],
-                      extensions=griffe.load_extensions(roles.SphinxRoles()))
+    pkg = griffe.load(
+        "musclecontrib",
+        search_paths=[str(PROJECT_ROOT / "src")],
+        extensions=griffe.load_extensions(roles.SphinxRoles()),
+    )
     text = pkg["io"]["read_trial"].docstring.value
     assert ":func:" not in text
-    assert ('<autoref identifier="musclecontrib.io.c3d.read_c3d" optional>'
-            "<code>musclecontrib.io.c3d.read_c3d</code></autoref>") in text
+    assert (
+        '<autoref identifier="musclecontrib.io.c3d.read_c3d" optional>'
+        "<code>musclecontrib.io.c3d.read_c3d</code></autoref>"
+    ) in text
     # a name re-exported by a package links to where it is defined; ~ shows the last part
     doc = roles.SphinxRoles()._rewrite(
         ":func:`~musclecontrib.contributions.compute_contributions` and :class:`xarray.Dataset`",
-        pkg["contributions"], pkg.modules_collection)
-    assert doc.startswith('<autoref identifier="musclecontrib.contributions.core.compute_contributions" '
-                          "optional><code>compute_contributions</code></autoref>")
+        pkg["contributions"],
+        pkg.modules_collection,
+    )
+    assert doc.startswith(
+        '<autoref identifier="musclecontrib.contributions.core.compute_contributions" '
+        "optional><code>compute_contributions</code></autoref>"
+    )
     assert doc.endswith(" and `xarray.Dataset`")  # outside the package: code, no link
 
 
 def test_rest_definition_lists_become_markdown_ones_outside_item_sections():
     roles = _tool("griffe_sphinx_roles")
-    text = "Metrics:\n\n``a``\n    First,\n    two lines.\n``b``\n    Second.\n\nParameters\n----------\nx\n    The x.\n"
+    text = (
+        "Metrics:\n\n``a``\n    First,\n    two lines.\n``b``\n    Second.\n\nParameters\n----------\nx\n    The x.\n"
+    )
     assert roles._definition_lists(text) == (
         "Metrics:\n\n``a``\n:   First,\n    two lines.\n\n``b``\n:   Second.\n\nParameters\n----------\nx\n    The x.\n"
     )
@@ -118,8 +133,7 @@ def test_rest_definition_lists_become_markdown_ones_outside_item_sections():
 def test_github_style_lists_become_python_markdown_lists():
     pytest.importorskip("mkdocs")
     hooks = _tool("mkdocs_hooks")
-    text = ("Para:\n- a\n  - b\n    more of b\n  - c\n- d\n\nThe year\n2014. is no list; nor\n"
-            "```text\n- in code\n```\n")
+    text = "Para:\n- a\n  - b\n    more of b\n  - c\n- d\n\nThe year\n2014. is no list; nor\n```text\n- in code\n```\n"
     assert hooks._github_lists(text) == (
         "Para:\n\n- a\n    - b\n      more of b\n    - c\n- d\n\nThe year\n2014. is no list; nor\n"
         "```text\n- in code\n```\n"

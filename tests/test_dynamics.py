@@ -173,15 +173,20 @@ def test_segment_mass_matrix_equals_sum_over_point_masses(subject, name):
     subj, _ = subject
     geom, inertia = subj.model.segments[name], subj.inertia[name]
     points, masses = _point_cloud(inertia)
-    reference = sum(mj * interpolation_matrix(geom.B_inv @ p).T @ interpolation_matrix(geom.B_inv @ p)
-                    for p, mj in zip(points, masses))
+    reference = sum(
+        mj * interpolation_matrix(geom.B_inv @ p).T @ interpolation_matrix(geom.B_inv @ p)
+        for p, mj in zip(points, masses)
+    )
     got = dy.segment_mass_matrix(geom, inertia)
     np.testing.assert_allclose(got, reference, rtol=1e-10, atol=1e-14)
     # The authors' public code puts I_C where the second moment belongs: that G differs
     # (and the tests above show ours is the kinetic energy).
     b_inv = geom.B_inv
-    faulty_j = b_inv @ (inertia.inertia_com_scs_kgm2
-                        + inertia.mass_kg * np.outer(inertia.com_scs_m, inertia.com_scs_m)) @ b_inv.T
+    faulty_j = (
+        b_inv
+        @ (inertia.inertia_com_scs_kgm2 + inertia.mass_kg * np.outer(inertia.com_scs_m, inertia.com_scs_m))
+        @ b_inv.T
+    )
     assert not np.allclose(faulty_j, dy.pseudo_inertia(geom, inertia), rtol=1e-3)
 
 
@@ -223,8 +228,7 @@ def test_angular_velocity_matrix(subject, rigid, name):
     sl = segment_slice(name)
     n_star = dy.angular_velocity_matrix(rigid["q"][:, sl])
     assert n_star.shape == (len(rigid["q"]), 3, 12)
-    np.testing.assert_allclose(np.einsum("nij,nj->ni", n_star, rigid["qdot"][:, sl]), rigid["omega"][:, k],
-                               atol=1e-11)
+    np.testing.assert_allclose(np.einsum("nij,nj->ni", n_star, rigid["qdot"][:, sl]), rigid["omega"][:, k], atol=1e-11)
     assert dy.angular_velocity_matrix(rigid["q"][0, sl]).shape == (3, 12)
 
 
@@ -241,9 +245,10 @@ def test_dalembert_g_qddot_equals_newton_euler_wrench(subject, rigid):
         m, i_c = subj.inertia[name].mass_kg, subj.inertia[name].inertia_com_scs_kgm2
         i_lab = rigid["rot"][:, k] @ i_c @ np.swapaxes(rigid["rot"][:, k], 1, 2)
         om, al = rigid["omega"][:, k], rigid["alpha"][:, k]
-        y[:, 6 * k: 6 * k + 3] = m * rigid["a_com"][:, k]
-        y[:, 6 * k + 3: 6 * k + 6] = (np.einsum("nij,nj->ni", i_lab, al)
-                                      + np.cross(om, np.einsum("nij,nj->ni", i_lab, om)))
+        y[:, 6 * k : 6 * k + 3] = m * rigid["a_com"][:, k]
+        y[:, 6 * k + 3 : 6 * k + 6] = np.einsum("nij,nj->ni", i_lab, al) + np.cross(
+            om, np.einsum("nij,nj->ni", i_lab, om)
+        )
     rng = np.random.default_rng(11)  # other rigid (virtual) velocities at the same configuration
     dq = _rigid_velocities_at(rigid["q"], rng.normal(size=(n, N_SEG, 3)), rng.normal(size=(n, N_SEG, 3)))
     lhs = np.einsum("ni,ij,nj->n", dq, g, rigid["qddot"])
@@ -259,9 +264,7 @@ def _rigid_velocities_at(q, omega, v_p):
         qi = q[:, sl]
         u, v, w = qi[:, 0:3], qi[:, 3:6] - qi[:, 6:9], qi[:, 9:12]
         om = omega[:, k]
-        qd[:, sl] = np.concatenate(
-            [np.cross(om, u), v_p[:, k], v_p[:, k] - np.cross(om, v), np.cross(om, w)], axis=1
-        )
+        qd[:, sl] = np.concatenate([np.cross(om, u), v_p[:, k], v_p[:, k] - np.cross(om, v), np.cross(om, w)], axis=1)
     return qd
 
 
@@ -275,12 +278,12 @@ def test_com_wrench_matrix_virtual_power(subject, rigid):
     power = np.einsum("nij,nj,ni->n", lg, y, rigid["qdot"])
     expected = np.zeros(len(power))
     for k, name in enumerate(DYNAMIC_SEGMENTS):
-        expected += np.sum(y[:, 6 * k: 6 * k + 3] * rigid["v_com"][:, k], axis=1)
+        expected += np.sum(y[:, 6 * k : 6 * k + 3] * rigid["v_com"][:, k], axis=1)
         if name != "patella":
-            expected += np.sum(y[:, 6 * k + 3: 6 * k + 6] * rigid["omega"][:, k], axis=1)
+            expected += np.sum(y[:, 6 * k + 3 : 6 * k + 6] * rigid["omega"][:, k], axis=1)
     np.testing.assert_allclose(power, expected, rtol=1e-10, atol=1e-9)
     k_pat = DYNAMIC_SEGMENTS.index("patella")
-    assert not np.any(lg[:, :, 6 * k_pat + 3: 6 * k_pat + 6])  # point mass: no moment columns
+    assert not np.any(lg[:, :, 6 * k_pat + 3 : 6 * k_pat + 6])  # point mass: no moment columns
     # LG maps into range(G), so Q̈ = G⁺·LG·Y solves G·Q̈ = LG·Y exactly (METHOD.md §7).
     g = dy.mass_matrix(subj.model, subj.inertia)
     np.testing.assert_allclose(g @ np.linalg.pinv(g, rcond=1e-10) @ lg, lg, atol=1e-9)
@@ -288,7 +291,7 @@ def test_com_wrench_matrix_virtual_power(subject, rigid):
     for k, name in enumerate(DYNAMIC_SEGMENTS):
         other = np.ones(48, dtype=bool)
         other[segment_slice(name)] = False
-        assert not np.any(lg[:, other, 6 * k: 6 * k + 6])
+        assert not np.any(lg[:, other, 6 * k : 6 * k + 6])
 
 
 # ----------------------------------------------------------------- gravity
@@ -451,8 +454,11 @@ def _file_inertia(path: Path):
     out = {}
     for k, name in ((1, "foot"), (2, "shank"), (3, "thigh")):
         s = seg[k]
-        out[name] = SegmentInertia(float(np.asarray(s.m).squeeze()), np.asarray(s.rCs, dtype=float).reshape(3),
-                                   np.asarray(s.Is, dtype=float).reshape(3, 3))
+        out[name] = SegmentInertia(
+            float(np.asarray(s.m).squeeze()),
+            np.asarray(s.rCs, dtype=float).reshape(3),
+            np.asarray(s.Is, dtype=float).reshape(3, 3),
+        )
     return out
 
 
@@ -478,8 +484,9 @@ def test_authors_inertial_data_against_ours(moissenet_gait):
         assert np.linalg.eigvalsh(g_theirs)[0] > 0
 
     geom = subj.model.segments["thigh"]
-    np.testing.assert_allclose(dy.segment_mass_matrix(geom, theirs["thigh"]),
-                               dy.segment_mass_matrix(geom, ours["thigh"]), rtol=1e-6, atol=1e-9)
+    np.testing.assert_allclose(
+        dy.segment_mass_matrix(geom, theirs["thigh"]), dy.segment_mass_matrix(geom, ours["thigh"]), rtol=1e-6, atol=1e-9
+    )
 
     shank_l = subj.model.segments["shank"].length_m
     np.testing.assert_allclose(theirs["shank"].com_scs_m, ours["shank"].com_scs_m, rtol=1e-6)
@@ -496,5 +503,4 @@ def test_authors_inertial_data_against_ours(moissenet_gait):
     assert ratio * foot_l == pytest.approx(0.093, abs=0.001)
     implied = segment_inertia("foot", "male", subj.body_mass_kg, ratio * foot_l)
     np.testing.assert_allclose(theirs["foot"].com_scs_m, implied.com_scs_m, rtol=0.01, atol=2e-5)
-    np.testing.assert_allclose(theirs["foot"].inertia_com_scs_kgm2, implied.inertia_com_scs_kgm2,
-                               rtol=0.1, atol=1e-5)
+    np.testing.assert_allclose(theirs["foot"].inertia_com_scs_kgm2, implied.inertia_com_scs_kgm2, rtol=0.1, atol=1e-5)

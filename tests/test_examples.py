@@ -6,7 +6,6 @@ import runpy
 from pathlib import Path
 
 import pytest
-
 from conftest import PROJECT_ROOT
 
 
@@ -40,8 +39,14 @@ def test_contribution_metrics_example(moissenet_gait: Path) -> None:
     results = {label: module["evaluate"](dyn, settings[label]) for label in ("newton_metre", "subject_length")}
     table = module["remainder_table"](results)
     assert table.count("\n") == len(module["FORCES"]) + 3 and "closure" in table
-    assert results["subject_length"]["remainder"]["tibiofemoral_medial"] < results["newton_metre"]["remainder"][
-        "tibiofemoral_medial"]
-    assert module["invariance"](dyn, settings["subject_length"]) < 1e-9 < 1e-2 < module["invariance"](
-        dyn, settings["newton_metre"])
+    assert (
+        results["subject_length"]["remainder"]["tibiofemoral_medial"]
+        < results["newton_metre"]["remainder"]["tibiofemoral_medial"]
+    )
+    assert (
+        module["invariance"](dyn, settings["subject_length"])
+        < 1e-9
+        < 1e-2
+        < module["invariance"](dyn, settings["newton_metre"])
+    )
     assert "vastus_medialis" in module["contributors_table"](results, dyn)

@@ -63,23 +63,41 @@ def _dataset() -> xr.Dataset:
             "ground_reaction_moment": (("frame", "component"), rng.normal(size=(n, 3)), {"units": "N m"}),
             "centre_of_pressure": (("frame", "component"), cop, {"units": "m"}),
             "stance": (("frame",), (np.arange(n) < 5).astype(np.int8)),
-            "contribution_ground_wrench": (("frame", "contributor", "wrench_component"),
-                                           rng.normal(size=(n, c, 6)), {"units": "N (force), N m (moment)"}),
+            "contribution_ground_wrench": (
+                ("frame", "contributor", "wrench_component"),
+                rng.normal(size=(n, c, 6)),
+                {"units": "N (force), N m (moment)"},
+            ),
             "contribution_free_moment": (("frame", "contributor"), rng.normal(size=(n, c)), {"units": "N m"}),
             "contribution_force": (("frame", "contributor", "force"), rng.normal(size=(n, c, 3)), {"units": "N"}),
-            "support_ground_wrench": (("frame", "wrench_component"), rng.normal(size=(n, 6)),
-                                      {"units": "N (force), N m (moment)"}),
+            "support_ground_wrench": (
+                ("frame", "wrench_component"),
+                rng.normal(size=(n, 6)),
+                {"units": "N (force), N m (moment)"},
+            ),
             "support_force": (("frame", "force"), rng.normal(size=(n, 3)), {"units": "N"}),
-            "contribution_mean_bw": (("cycle_percent", "contributor", "target"), rng.normal(size=(n_p, c, 2)),
-                                     {"units": "BW"}),
-            "contribution_sd_bw": (("cycle_percent", "contributor", "target"), rng.uniform(size=(n_p, c, 2)),
-                                   {"units": "BW"}),
+            "contribution_mean_bw": (
+                ("cycle_percent", "contributor", "target"),
+                rng.normal(size=(n_p, c, 2)),
+                {"units": "BW"},
+            ),
+            "contribution_sd_bw": (
+                ("cycle_percent", "contributor", "target"),
+                rng.uniform(size=(n_p, c, 2)),
+                {"units": "BW"},
+            ),
             "support_mean_bw": (("cycle_percent", "target"), rng.normal(size=(n_p, 2)), {"units": "BW"}),
             "target_mean_bw": (("cycle_percent", "target"), rng.normal(size=(n_p, 2)), {"units": "BW"}),
-            "contribution_moment_mean": (("cycle_percent", "contributor", "moment_target"),
-                                         rng.normal(size=(n_p, c, 2)), {"units": "BW·LL"}),
-            "contribution_moment_sd": (("cycle_percent", "contributor", "moment_target"),
-                                       rng.uniform(size=(n_p, c, 2)), {"units": "BW·LL"}),
+            "contribution_moment_mean": (
+                ("cycle_percent", "contributor", "moment_target"),
+                rng.normal(size=(n_p, c, 2)),
+                {"units": "BW·LL"},
+            ),
+            "contribution_moment_sd": (
+                ("cycle_percent", "contributor", "moment_target"),
+                rng.uniform(size=(n_p, c, 2)),
+                {"units": "BW·LL"},
+            ),
             "support_moment_mean": (("cycle_percent", "moment_target"), rng.normal(size=(n_p, 2)), {"units": "BW·LL"}),
             "target_moment_mean": (("cycle_percent", "moment_target"), rng.normal(size=(n_p, 2)), {"units": "BW·LL"}),
         },
@@ -166,8 +184,20 @@ def test_joint_forces_and_ground_reaction(tmp_path: Path) -> None:
         _close(cols[f"{f} [BW]"], ds["joint_force_bw"].sel(force=f).values)
     assert all(cols[f"{f} [N]"][3] == "" for f in forces)  # the failed frame: empty, not a made-up number
     header, cols = _read(written["ground_reaction"])
-    assert header == ["frame", "time_s [s]", "stance", "grf_x [N]", "grf_y [N]", "grf_z [N]",
-                      "grm_x [N m]", "grm_y [N m]", "grm_z [N m]", "cop_x [m]", "cop_y [m]", "cop_z [m]"]
+    assert header == [
+        "frame",
+        "time_s [s]",
+        "stance",
+        "grf_x [N]",
+        "grf_y [N]",
+        "grf_z [N]",
+        "grm_x [N m]",
+        "grm_y [N m]",
+        "grm_z [N m]",
+        "cop_x [m]",
+        "cop_y [m]",
+        "cop_z [m]",
+    ]
     assert cols["stance"] == ["1"] * 5 + ["0"] * 2
     _close(cols["grm_y [N m]"], ds["ground_reaction_moment"].sel(component="y").values)
     assert cols["cop_z [m]"][-2:] == ["", ""]
@@ -182,8 +212,10 @@ def test_cycle_means_sd_in_its_own_column(tmp_path: Path) -> None:
     assert len(header) == 2 + 2 * (3 + 2)
     _close(cols["cycle_percent [%]"], ds["cycle_percent"].values)
     assert set(cols["n_cycles"]) == {"2"}
-    for mean, sd, dim in (("joint_force_mean_bw", "joint_force_sd_bw", "force"),
-                          ("muscle_force_mean_bw", "muscle_force_sd_bw", "muscle")):
+    for mean, sd, dim in (
+        ("joint_force_mean_bw", "joint_force_sd_bw", "force"),
+        ("muscle_force_mean_bw", "muscle_force_sd_bw", "muscle"),
+    ):
         for name in ds[dim].values:
             _close(cols[f"{name} mean [BW]"], ds[mean].sel({dim: name}).values)
             _close(cols[f"{name} sd [BW]"], ds[sd].sel({dim: name}).values)
@@ -195,14 +227,22 @@ def test_contributions_mean_and_sd_columns(tmp_path: Path) -> None:
     header, cols = _read(export_csv(ds, tmp_path, quantities="contributions")["contributions"])
     _one_unit_per_column(header)
     assert header[:4] == ["contributor", "contributor_kind", "cycle_percent [%]", "n_cycles"]
-    assert header[4:] == ["grf_vertical mean [BW]", "grf_vertical sd [BW]", "acl mean [BW]", "acl sd [BW]",
-                          "grm_x mean [BW LL]", "grm_x sd [BW LL]", "free_moment mean [BW LL]",
-                          "free_moment sd [BW LL]"]
+    assert header[4:] == [
+        "grf_vertical mean [BW]",
+        "grf_vertical sd [BW]",
+        "acl mean [BW]",
+        "acl sd [BW]",
+        "grm_x mean [BW LL]",
+        "grm_x sd [BW LL]",
+        "free_moment mean [BW LL]",
+        "free_moment sd [BW LL]",
+    ]
     n_p = ds.sizes["cycle_percent"]
     names = list(ds["contributor"].values) + ["force", "support"]
     assert cols["contributor"] == [n for n in names for _ in range(n_p)]  # a block of rows per contributor
-    assert cols["contributor_kind"] == [k for k in ["muscle", "muscle", "gravity", "motion", "total", "support"]
-                                        for _ in range(n_p)]
+    assert cols["contributor_kind"] == [
+        k for k in ["muscle", "muscle", "gravity", "motion", "total", "support"] for _ in range(n_p)
+    ]
     contributor = np.array(cols["contributor"])
     for name in ds["contributor"].values:
         rows = np.flatnonzero(contributor == name)
@@ -211,8 +251,10 @@ def test_contributions_mean_and_sd_columns(tmp_path: Path) -> None:
             pick = {"contributor": name, "target": target}
             _close(np.array(cols[f"{target} mean [BW]"])[rows], ds["contribution_mean_bw"].sel(pick))
             _close(np.array(cols[f"{target} sd [BW]"])[rows], ds["contribution_sd_bw"].sel(pick))
-        _close(np.array(cols["free_moment sd [BW LL]"])[rows],
-               ds["contribution_moment_sd"].sel(contributor=name, moment_target="free_moment"))
+        _close(
+            np.array(cols["free_moment sd [BW LL]"])[rows],
+            ds["contribution_moment_sd"].sel(contributor=name, moment_target="free_moment"),
+        )
     force, support = np.flatnonzero(contributor == "force"), np.flatnonzero(contributor == "support")
     _close(np.array(cols["acl mean [BW]"])[force], ds["target_mean_bw"].sel(target="acl"))
     _close(np.array(cols["grm_x mean [BW LL]"])[support], ds["support_moment_mean"].sel(moment_target="grm_x"))
@@ -225,13 +267,22 @@ def test_frame_contributions(tmp_path: Path) -> None:
     _one_unit_per_column(header)
     assert header[:4] == ["contributor", "contributor_kind", "frame", "time_s [s]"]
     assert header[4:] == [f"{f} [N]" for f in ds["force"].values] + [
-        "grf_x [N]", "grf_y [N]", "grf_z [N]", "grm_x [N m]", "grm_y [N m]", "grm_z [N m]", "free_moment [N m]"]
+        "grf_x [N]",
+        "grf_y [N]",
+        "grf_z [N]",
+        "grm_x [N m]",
+        "grm_y [N m]",
+        "grm_z [N m]",
+        "free_moment [N m]",
+    ]
     contributor = np.array(cols["contributor"])
     gravity = np.flatnonzero(contributor == "gravity")
     assert [int(f) for f in np.array(cols["frame"])[gravity]] == list(ds["frame"].values)
     _close(np.array(cols["acl [N]"])[gravity], ds["contribution_force"].sel(contributor="gravity", force="acl"))
-    _close(np.array(cols["grm_z [N m]"])[gravity],
-           ds["contribution_ground_wrench"].sel(contributor="gravity", wrench_component="moment.z"))
+    _close(
+        np.array(cols["grm_z [N m]"])[gravity],
+        ds["contribution_ground_wrench"].sel(contributor="gravity", wrench_component="moment.z"),
+    )
     _close(np.array(cols["free_moment [N m]"])[gravity], ds["contribution_free_moment"].sel(contributor="gravity"))
     support = np.flatnonzero(contributor == "support")
     _close(np.array(cols["grf_y [N]"])[support], ds["support_ground_wrench"].sel(wrench_component="force.y"))
@@ -347,16 +398,23 @@ def test_sto_reads_in_opensim(tmp_path: Path) -> None:
     osim = pytest.importorskip("opensim")
     ds = _dataset()
     written = export_sto(ds, tmp_path, per_line=True)
-    for key, variable, dim in (("muscle_forces", "muscle_force", "muscle"), ("line_forces", "line_force", "line"),
-                               ("joint_forces", "joint_force", "force")):
+    for key, variable, dim in (
+        ("muscle_forces", "muscle_force", "muscle"),
+        ("line_forces", "line_force", "line"),
+        ("joint_forces", "joint_force", "force"),
+    ):
         expected = ds[variable].transpose("frame", dim).values
         keep = np.isfinite(expected).all(axis=1)  # failed frames are left out
         table = osim.TimeSeriesTable(str(written[key]))
         assert list(table.getColumnLabels()) == list(ds[dim].values)
         assert table.getNumRows() == keep.sum()
         np.testing.assert_allclose(np.asarray(table.getIndependentColumn()), ds["time_s"].values[keep])
-        values = np.array([[table.getDependentColumnAtIndex(j)[i] for j in range(table.getNumColumns())]
-                           for i in range(table.getNumRows())])
+        values = np.array(
+            [
+                [table.getDependentColumnAtIndex(j)[i] for j in range(table.getNumColumns())]
+                for i in range(table.getNumRows())
+            ]
+        )
         np.testing.assert_array_equal(values, expected[keep])
         storage = osim.Storage(str(written[key]))
         assert storage.getSize() == keep.sum()
@@ -372,8 +430,13 @@ def test_export_results_sources(tmp_path: Path) -> None:
     with pytest.raises(MuscleContribError, match="output folder"):
         export_results(ds)
     written = export_results(ds, tmp_path / "from_ds", quantities="muscle_forces", per_line=True)
-    assert sorted(written) == ["joint_forces_sto", "line_forces", "line_forces_sto", "muscle_forces",
-                               "muscle_forces_sto"]
+    assert sorted(written) == [
+        "joint_forces_sto",
+        "line_forces",
+        "line_forces_sto",
+        "muscle_forces",
+        "muscle_forces_sto",
+    ]
     run = tmp_path / "run"
     run.mkdir()
     ds.to_netcdf(run / "results.nc", engine="h5netcdf")
@@ -411,8 +474,10 @@ def test_on_a_real_results_file(tmp_path: Path, moissenet_gait: Path) -> None:
     assert len(_read(written["line_forces"])[0]) == 2 + 166
     header, cols = _read(written["contributions"])
     soleus = np.array(cols["contributor"]) == "soleus"
-    _close(np.array(cols["hip_contact_superior_inferior mean [BW]"])[soleus],
-           ds["contribution_mean_bw"].sel(contributor="soleus", target="hip_contact_superior_inferior").values)
+    _close(
+        np.array(cols["hip_contact_superior_inferior mean [BW]"])[soleus],
+        ds["contribution_mean_bw"].sel(contributor="soleus", target="hip_contact_superior_inferior").values,
+    )
     # Closure (METHOD.md §7) survives the export: muscles + gravity + motion = the force.
     contributor, kind = np.array(cols["contributor"]), np.array(cols["contributor_kind"])
     column = _values(cols["grf_vertical mean [BW]"])

@@ -42,7 +42,11 @@ def test_a_both_limbs_folder_and_its_export(trial_dir: Path, tmp_path: Path) -> 
     assert folder.kind == "limbs" and list(folder.members) == ["right", "left"]
     written = export_folder(tmp_path / "both", sto=False, quantities="joint_forces,cycle_means")
     assert sorted(p.relative_to(tmp_path / "both").as_posix() for p in written) == [
-        "left/cycle_means.csv", "left/joint_forces.csv", "right/cycle_means.csv", "right/joint_forces.csv"]
+        "left/cycle_means.csv",
+        "left/joint_forces.csv",
+        "right/cycle_means.csv",
+        "right/joint_forces.csv",
+    ]
     assert (tmp_path / "both" / "left" / "joint_forces.csv").read_text().startswith("frame,time_s [s],")
     # One limb only (the other could not be analysed): still a both-limbs folder.
     shutil.rmtree(tmp_path / "both" / "right")
@@ -54,8 +58,11 @@ def test_a_batch_folder_lists_its_trials_from_batch_json(trial_dir: Path, tmp_pa
     _copy(trial_dir, out / "walk1")
     _copy(trial_dir, out / "walk2")
     (out / "bad").mkdir()
-    trials = [{"output": "/elsewhere/walk2", "status": "done"}, {"output": "/elsewhere/walk1", "status": "skipped"},
-              {"output": "/elsewhere/bad", "status": "failed", "error": "bad.c3d: truncated"}]
+    trials = [
+        {"output": "/elsewhere/walk2", "status": "done"},
+        {"output": "/elsewhere/walk1", "status": "skipped"},
+        {"output": "/elsewhere/bad", "status": "failed", "error": "bad.c3d: truncated"},
+    ]
     (out / "batch.json").write_text(json.dumps({"trials": trials}))
     folder = describe_folder(out)
     assert folder.kind == "batch" and list(folder.members) == ["walk2", "walk1"]
@@ -63,7 +70,11 @@ def test_a_batch_folder_lists_its_trials_from_batch_json(trial_dir: Path, tmp_pa
     written = export_folder(out, quantities="joint_forces,cycle_means")
     assert {p.parent.name for p in written} == {"walk1", "walk2"}
     assert {p.name for p in written if p.parent.name == "walk1"} == {
-        "joint_forces.csv", "cycle_means.csv", "muscle_forces.sto", "joint_forces.sto"}
+        "joint_forces.csv",
+        "cycle_means.csv",
+        "muscle_forces.sto",
+        "joint_forces.sto",
+    }
     # Without batch.json, group_summary.json's trials.
     (out / "batch.json").unlink()
     (out / "group_summary.json").write_text(json.dumps({"trials": ["walk1"]}))

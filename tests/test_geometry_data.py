@@ -275,8 +275,14 @@ def test_tlem2_wrapping_surfaces() -> None:
 TLEM_REGISTRATION = {
     "pelvis": ("right_asis", "left_asis", "right_psis", "left_psis"),
     "femur": ("medial_epicondyle", "lateral_epicondyle", "greater_trochanter"),
-    "tibia": ("medial_malleolus", "lateral_malleolus", "fibular_head", "tibial_tuberosity",
-              "medial_condyle", "lateral_condyle"),  # fmt: skip
+    "tibia": (
+        "medial_malleolus",
+        "lateral_malleolus",
+        "fibular_head",
+        "tibial_tuberosity",
+        "medial_condyle",
+        "lateral_condyle",
+    ),  # fmt: skip
     "foot": ("first_metatarsal_contact", "fifth_metatarsal_contact", "heel_contact"),
 }
 

@@ -46,7 +46,9 @@ def test_missing_foot_is_reported_not_raised() -> None:
 def test_a_foot_missing_one_landmark_still_finds_its_contacts() -> None:
     trial = make_walking_trial()
     protocol = load_protocol("ior")
-    foot = [label for label in protocol.segment_labels("foot", "left").values() if label in protocol.required_labels("left")]
+    foot = [
+        label for label in protocol.segment_labels("foot", "left").values() if label in protocol.required_labels("left")
+    ]
     gone = foot[-1]  # a required foot landmark other than the first (the heel)
     assert len(foot) > 1
     keep = [i for i, label in enumerate(trial.marker_labels) if label != gone]
@@ -70,7 +72,11 @@ def test_gaps_count_frames_and_longest_run_per_marker() -> None:
     gaps = _gaps(dataclasses.replace(trial, markers_m=markers))
     by_label = {row["label"]: row for row in gaps["worst"]}
     assert gaps["markers_with_gaps"] == 3
-    assert by_label[trial.marker_labels[0]] == {"label": trial.marker_labels[0], "missing_frames": 7, "longest_gap_frames": 5}
+    assert by_label[trial.marker_labels[0]] == {
+        "label": trial.marker_labels[0],
+        "missing_frames": 7,
+        "longest_gap_frames": 5,
+    }
     assert by_label[trial.marker_labels[3]]["longest_gap_frames"] == trial.n_frames
     assert by_label[trial.marker_labels[5]]["missing_frames"] == 1
     assert gaps["markers_never_seen"] == [trial.marker_labels[3]]

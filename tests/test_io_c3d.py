@@ -9,9 +9,9 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from data_builders import PlateSpec, plate_channels, plate_frame, walking_markers, write_c3d
 from scipy.spatial import ConvexHull
 
-from data_builders import PlateSpec, plate_channels, plate_frame, walking_markers, write_c3d
 from musclecontrib.constants import STANDARD_GRAVITY_M_S2
 from musclecontrib.errors import (
     MissingSubjectDataError,
@@ -281,9 +281,7 @@ def test_byte_flipped_files(schreiber_walk: Path, tmp_path: Path) -> None:
         path = tmp_path / f"flip{position}.c3d"
         path.write_bytes(bytes(flipped))
         paths.append(str(path))
-    run = subprocess.run(
-        [sys.executable, "-c", _FLIP_SCRIPT, *paths], capture_output=True, text=True, timeout=60
-    )
+    run = subprocess.run([sys.executable, "-c", _FLIP_SCRIPT, *paths], capture_output=True, text=True, timeout=60)
     assert run.returncode == 0, run.stderr[-2000:]
     results = json.loads(run.stdout)
     for path, change in zip(paths, _CRASHING_CHANGES):
@@ -632,8 +630,14 @@ def test_cli_warns_of_a_value_set_aside(tmp_path: Path) -> None:
 def test_processing_values_as_text_and_widths(tmp_path: Path) -> None:
     groups = {
         "PROCESSING": {
-            "Bodymass": "0", "Height": "1650", "RLegLength": 880.0, "LLegLength": "875",
-            "RKneeWidth": 104.0, "LKneeWidth": 106.0, "RAnkleWidth": "71", "LAnkleWidth": 70.0,
+            "Bodymass": "0",
+            "Height": "1650",
+            "RLegLength": 880.0,
+            "LLegLength": "875",
+            "RKneeWidth": 104.0,
+            "LKneeWidth": 106.0,
+            "RAnkleWidth": "71",
+            "LAnkleWidth": 70.0,
         }
     }
     trial = read_c3d(_plate_trial(tmp_path, "text.c3d", groups=groups))
@@ -645,9 +649,12 @@ def test_processing_values_as_text_and_widths(tmp_path: Path) -> None:
     assert s.ankle_width_m == pytest.approx({"right": 0.071, "left": 0.070})
 
 
-@pytest.mark.parametrize(("height", "expected_m", "unit"), [(1.65, 1.65, "m"), (165.0, 1.65, "cm"), (1650.0, 1.65, None)])
-def test_processing_height_is_read_in_its_plausible_unit_with_a_note(tmp_path: Path, height: float, expected_m: float,
-                                                                  unit: str | None) -> None:
+@pytest.mark.parametrize(
+    ("height", "expected_m", "unit"), [(1.65, 1.65, "m"), (165.0, 1.65, "cm"), (1650.0, 1.65, None)]
+)
+def test_processing_height_is_read_in_its_plausible_unit_with_a_note(
+    tmp_path: Path, height: float, expected_m: float, unit: str | None
+) -> None:
     """PROCESSING lengths are mm by convention, not by statement: ``Height = 1.65`` is
     1.65 m (0.00165 m as mm is implausible), read so and said; 1650 stays mm, silently."""
     groups = {"PROCESSING": {"Bodymass": 60.0, "Height": height, "RLegLength": 0.88, "LLegLength": 880.0}}
@@ -680,8 +687,13 @@ def test_type1_plate_gives_its_force_and_cop(tmp_path: Path) -> None:
     f_plate = force_lab @ rot  # R^T F
     channels = np.column_stack([f_plate, cop_plate[:, :2], np.full(n, 1500.0)])  # Tz N·mm about plate z
     labels, markers = walking_markers(N_FRAMES)
-    path = write_c3d(tmp_path / "type1.c3d", markers=markers, labels=labels, analog_ratio=RATIO,
-                     plates=[PlateSpec(1, channels, channel_units=("N", "N", "N", "mm", "mm", "N.mm"))])
+    path = write_c3d(
+        tmp_path / "type1.c3d",
+        markers=markers,
+        labels=labels,
+        analog_ratio=RATIO,
+        plates=[PlateSpec(1, channels, channel_units=("N", "N", "N", "mm", "mm", "N.mm"))],
+    )
     trial = read_c3d(path)
     plate = trial.plates[0]
     assert plate.plate_type == 1
@@ -695,8 +707,12 @@ def test_subject_prefix_is_removed_from_marker_labels(tmp_path: Path) -> None:
     """Vicon Nexus writes ``Jane:LASI``: one subject's prefix goes, and the note says so."""
     labels, markers = walking_markers(N_FRAMES)
     prefixed = [f"Jane:{label}" for label in labels]
-    path = write_c3d(tmp_path / "nexus.c3d", markers=markers, labels=prefixed,
-                     groups={"SUBJECTS": {"LABEL_PREFIXES": "Jane:", "USES_PREFIXES": 1}})
+    path = write_c3d(
+        tmp_path / "nexus.c3d",
+        markers=markers,
+        labels=prefixed,
+        groups={"SUBJECTS": {"LABEL_PREFIXES": "Jane:", "USES_PREFIXES": 1}},
+    )
     trial = read_c3d(path)
     assert trial.marker_labels == tuple(labels)
     assert any(f"subject prefix 'Jane:' removed from {len(labels)} marker label(s)" in n for n in trial.notes)

@@ -26,7 +26,9 @@ def test_gait2_trial_and_subject(gait) -> None:
     assert gait.subject.sex == "male"
     np.testing.assert_array_equal(gait.vertical, [0.0, 1.0, 0.0])
     assert gait.markers_m.shape == (103, 0, 3) and gait.marker_labels == ()
-    assert {k: v.shape for k, v in gait.segment_q.items()} == {s: (103, 12) for s in ("foot", "shank", "thigh", "pelvis")}
+    assert {k: v.shape for k, v in gait.segment_q.items()} == {
+        s: (103, 12) for s in ("foot", "shank", "thigh", "pelvis")
+    }
     shapes = {k: v.shape for k, v in gait.segment_markers_m.items()}
     assert shapes == {"foot": (103, 3, 3), "shank": (103, 4, 3), "thigh": (103, 4, 3), "pelvis": (103, 3, 3)}
 
@@ -219,7 +221,12 @@ def test_grand_challenge_files_read_as_they_are(name: str, mass: float, height: 
     trial = read_toolbox(_grand_challenge(name))
     assert trial.point_rate_hz == 200.0 and trial.n_frames == frames
     assert trial.subject.mass_kg == pytest.approx(mass) and trial.subject.height_m == pytest.approx(height)
-    assert {k: v.shape[1] for k, v in trial.segment_markers_m.items()} == {"foot": 4, "shank": 5, "thigh": 5, "pelvis": 3}
+    assert {k: v.shape[1] for k, v in trial.segment_markers_m.items()} == {
+        "foot": 4,
+        "shank": 5,
+        "thigh": 5,
+        "pelvis": 3,
+    }
     measured = trial.measured_forces_n
     assert set(measured) == {"knee.medial_contact", "knee.lateral_contact"}
     bw = mass * STANDARD_GRAVITY_M_S2
@@ -255,7 +262,9 @@ def test_variant_names_and_measured_forces(tmp_path: Path) -> None:
 
 
 def test_measured_force_of_the_wrong_length_is_named(tmp_path: Path) -> None:
-    with pytest.raises(TrialReadError, match=r"bad\.mat: Force\.KneeMedial has 7 values, expected one per frame \(20\)"):
+    with pytest.raises(
+        TrialReadError, match=r"bad\.mat: Force\.KneeMedial has 7 values, expected one per frame \(20\)"
+    ):
         read_toolbox(_variant(tmp_path / "bad.mat", force_frames=7))
 
 

@@ -82,8 +82,11 @@ def test_trc_trial_is_opensim_y_up(opensim_folder: Path) -> None:
 
 
 def test_grf_columns_go_to_the_feet_the_xml_names(opensim_folder: Path) -> None:
-    trial = read_trial(opensim_folder / "subject01_walk1.trc", external_loads=opensim_folder / "subject01_walk1_grf.xml",
-                       osim=opensim_folder / "subject01.osim")
+    trial = read_trial(
+        opensim_folder / "subject01_walk1.trc",
+        external_loads=opensim_folder / "subject01_walk1_grf.xml",
+        osim=opensim_folder / "subject01.osim",
+    )
     assert [(p.name, p.foot) for p in trial.plates] == [("right", "right"), ("left", "left")]
     right = trial.plates[0]
     storage = read_storage(opensim_folder / "subject01_walk1_grf.mot")
@@ -100,8 +103,12 @@ def test_grf_columns_go_to_the_feet_the_xml_names(opensim_folder: Path) -> None:
     assert trial.subject.mass_kg == pytest.approx(72.6, abs=0.05)
     assert any("sum of the 12 bodies" in note for note in trial.notes)
     # --mass overrides the model's
-    assert read_trial(opensim_folder / "subject01_walk1.trc", osim=opensim_folder / "subject01.osim",
-                      mass_kg=70.0).subject.mass_kg == 70.0
+    assert (
+        read_trial(
+            opensim_folder / "subject01_walk1.trc", osim=opensim_folder / "subject01.osim", mass_kg=70.0
+        ).subject.mass_kg
+        == 70.0
+    )
 
 
 def test_grf_without_xml_found_by_column_names(opensim_folder: Path) -> None:
@@ -166,8 +173,10 @@ def test_foot_bodies() -> None:
 def test_osim_mass(opensim_folder: Path, tmp_path: Path) -> None:
     mass, count = osim_body_mass(opensim_folder / "subject01.osim")
     assert count == 12 and mass == pytest.approx(72.6, abs=0.05)
-    (tmp_path / "m.osim").write_text("<OpenSimDocument><Model><BodySet><objects><Body name='a'><mass>x</mass></Body>"
-                                     "</objects></BodySet></Model></OpenSimDocument>")
+    (tmp_path / "m.osim").write_text(
+        "<OpenSimDocument><Model><BodySet><objects><Body name='a'><mass>x</mass></Body>"
+        "</objects></BodySet></Model></OpenSimDocument>"
+    )
     with pytest.raises(TrialReadError, match=r"m\.osim: body 'a': mass 'x' is not a number"):
         osim_body_mass(tmp_path / "m.osim")
 
@@ -186,10 +195,17 @@ def test_inspect_a_trc_with_its_grf(opensim_folder: Path) -> None:
 
     from musclecontrib.cli import app
 
-    result = CliRunner().invoke(app, [
-        "inspect", str(opensim_folder / "subject01_walk1.trc"),
-        "--external-loads", str(opensim_folder / "subject01_walk1_grf.xml"), "--osim", str(opensim_folder / "subject01.osim"),
-    ])
+    result = CliRunner().invoke(
+        app,
+        [
+            "inspect",
+            str(opensim_folder / "subject01_walk1.trc"),
+            "--external-loads",
+            str(opensim_folder / "subject01_walk1_grf.xml"),
+            "--osim",
+            str(opensim_folder / "subject01.osim"),
+        ],
+    )
     assert result.exit_code == 0, result.output
     assert "load on the right foot (the file says)" in result.output
     assert "opensim-gait2392 (best): 10/18 landmarks; 8 from the static trial only" in result.output

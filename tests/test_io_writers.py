@@ -21,11 +21,19 @@ def _strict_load(path: Path):
 
 
 def test_non_finite_values_become_null_with_their_path_and_reason() -> None:
-    data = {"qp": {"max_equality_residual": float("inf"), "failed": [3, 4]},
-            "peaks": [1.5, np.float64("nan"), -np.inf], "n": np.int64(7), "ok": np.float32(0.5)}
+    data = {
+        "qp": {"max_equality_residual": float("inf"), "failed": [3, 4]},
+        "peaks": [1.5, np.float64("nan"), -np.inf],
+        "n": np.int64(7),
+        "ok": np.float32(0.5),
+    }
     clean, nulls = json_ready(data)
-    assert clean == {"qp": {"max_equality_residual": None, "failed": [3, 4]},
-                     "peaks": [1.5, None, None], "n": 7, "ok": 0.5}
+    assert clean == {
+        "qp": {"max_equality_residual": None, "failed": [3, 4]},
+        "peaks": [1.5, None, None],
+        "n": 7,
+        "ok": 0.5,
+    }
     assert set(nulls) == {"qp.max_equality_residual", "peaks[1]", "peaks[2]"}
     assert nulls["qp.max_equality_residual"].startswith("+inf")
     assert nulls["peaks[1]"].startswith("NaN")

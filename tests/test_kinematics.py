@@ -7,9 +7,9 @@ import time
 import numpy as np
 import pytest
 import scipy.io
+from model_fixtures import HIP_N, MARKERS, SEGMENTS, D  # noqa: E402
 
-from musclecontrib.errors import ConvergenceError, MissingMarkerError
-from musclecontrib.errors import MuscleContribError
+from musclecontrib.errors import ConvergenceError, MissingMarkerError, MuscleContribError
 from musclecontrib.kinematics import (
     derivatives,
     initial_patella_q,
@@ -29,9 +29,6 @@ from musclecontrib.model.segments import (
     q_from_frame,
     segment_slice,
 )
-
-from model_fixtures import D, HIP_N, MARKERS, SEGMENTS  # noqa: E402
-
 
 
 def rot_z(angle: np.ndarray) -> np.ndarray:
@@ -129,7 +126,7 @@ def chain_start(model: LowerLimbModel, q_true: np.ndarray, degrees: float, rng) 
     """A marker-built-like start: each segment turned by ``degrees`` about a random axis
     through its proximal joint centre, joint centres shared (spherical-joint chain)."""
     n = len(q_true)
-    origin = q_true[:, 36 + 3:36 + 6]
+    origin = q_true[:, 36 + 3 : 36 + 6]
     built = {}
     for seg in ("thigh", "shank", "foot"):
         axis = rng.normal(size=(n, 3))
@@ -210,7 +207,7 @@ def test_initial_patella_satisfies_the_patellofemoral_rows(model, motion) -> Non
     assert np.allclose(patella, q_true[:, segment_slice("patella")], atol=1e-9)
     # the patella sits in front of the femur
     x_thigh = model.scs_axes(q_true, "thigh")[:, :, 0]
-    ahead = np.sum((patella[:, 3:6] - q_true[:, 36 + 6:36 + 9]) * x_thigh, axis=1)
+    ahead = np.sum((patella[:, 3:6] - q_true[:, 36 + 6 : 36 + 9]) * x_thigh, axis=1)
     assert np.all(ahead > 0.02)
 
 
@@ -223,15 +220,19 @@ def test_derivatives_and_projection(model, motion) -> None:
     cons = model.constraints
     pd, pdd = derivatives(pelvis, rate, cutoff_hz=20.0)
     vel = np.einsum("nki,ni->nk", cons.jacobian(q_true, pelvis), qd) + np.einsum(
-        "nki,ni->nk", cons.jacobian_prescribed(q_true, pelvis), pd)
-    acc = (np.einsum("nki,ni->nk", cons.jacobian(q_true, pelvis), qdd)
-           + np.einsum("nki,ni->nk", cons.jacobian_prescribed(q_true, pelvis), pdd)
-           + cons.velocity_product(qd, pd))
+        "nki,ni->nk", cons.jacobian_prescribed(q_true, pelvis), pd
+    )
+    acc = (
+        np.einsum("nki,ni->nk", cons.jacobian(q_true, pelvis), qdd)
+        + np.einsum("nki,ni->nk", cons.jacobian_prescribed(q_true, pelvis), pdd)
+        + cons.velocity_product(qd, pd)
+    )
     assert np.abs(vel).max() < 1e-10 and np.abs(acc).max() < 1e-8
     # unprojected filtered velocities violate the constraints more than projected ones
     qd_f, _ = derivatives(q_true, rate, cutoff_hz=20.0)
     vel_f = np.einsum("nki,ni->nk", cons.jacobian(q_true, pelvis), qd_f) + np.einsum(
-        "nki,ni->nk", cons.jacobian_prescribed(q_true, pelvis), pd)
+        "nki,ni->nk", cons.jacobian_prescribed(q_true, pelvis), pd
+    )
     assert np.abs(vel_f).max() > 1e3 * np.abs(vel).max()
     # the projection is a small correction in the interior
     assert np.abs(qd - qd_f)[5:-5].max() < 0.05 * np.abs(qd_f).max()
@@ -261,11 +262,19 @@ def test_mko_on_the_authors_gait_cycle(moissenet_gait, ankle: str) -> None:
             measured[label] = rm[s][:, j]
     rms = {}
     for aligned in (False, True):
-        alignment = ({"knee": joint_alignment_from_q(q["thigh"], geometry["thigh"], q["shank"],
-                                                     geometry["shank"])} if aligned else None)
+        alignment = (
+            {"knee": joint_alignment_from_q(q["thigh"], geometry["thigh"], q["shank"], geometry["shank"])}
+            if aligned
+            else None
+        )
         model = LowerLimbModel.build(
-            geometry, hip_n, markers, ankle=ankle, alignment=alignment,
-            universal_ankle_angle_rad=universal_ankle_angle_from_q(q["shank"], q["foot"]))
+            geometry,
+            hip_n,
+            markers,
+            ankle=ankle,
+            alignment=alignment,
+            universal_ankle_angle_rad=universal_ankle_angle_from_q(q["shank"], q["foot"]),
+        )
         q0 = initial_q(model, q["foot"], q["shank"], q["thigh"])
         start = time.perf_counter()
         res = solve_kinematics(model, measured, q["pelvis"], q0)
@@ -295,7 +304,9 @@ def test_restarts_recover_a_frame_started_badly() -> None:
     q0 = initial_q(model, frames.segment_q["foot"][sl], frames.segment_q["shank"][sl], frames.segment_q["thigh"][sl])
     q0[7] = q0[7][::-1]  # a nonsensical start in one frame
     plain = solve_kinematics(model, frames.markers_m[sl], frames.segment_q["pelvis"][sl], q0, max_iter=15)
-    restarted = solve_kinematics_with_restarts(model, frames.markers_m[sl], frames.segment_q["pelvis"][sl], q0, max_iter=15)
+    restarted = solve_kinematics_with_restarts(
+        model, frames.markers_m[sl], frames.segment_q["pelvis"][sl], q0, max_iter=15
+    )
     assert not plain.converged[7]
     assert restarted.converged.all()
     np.testing.assert_array_equal(restarted.q[plain.converged], plain.q[plain.converged])

@@ -4,13 +4,13 @@ from __future__ import annotations
 
 import numpy as np
 
+# the shared fixtures (subject, paths, cycle) and helpers of the muscle-geometry tests
+from muscle_fixtures import cycle, gait_angles, subject  # noqa: F401
+
 from musclecontrib.joint_angles import joint_angles_deg
 from musclecontrib.model.muscles import constrained_motion, joint_angle_jacobian
 from musclecontrib.model.segments import scs_axes
 from musclecontrib.model.subject import SubjectModel
-
-# the shared fixtures (subject, paths, cycle) and helpers of the muscle-geometry tests
-from muscle_fixtures import cycle, gait_angles, subject  # noqa: F401
 
 
 def test_knee_angle_is_the_kinematics_angle(subject: SubjectModel, cycle) -> None:
@@ -21,8 +21,9 @@ def test_knee_angle_is_the_kinematics_angle(subject: SubjectModel, cycle) -> Non
     hip = joint_angles_deg(scs_axes(pelvis_q, model.segments["pelvis"]), model.scs_axes(q, "thigh"), "hip")
     np.testing.assert_allclose(np.degrees(theta[:, 3]), knee, atol=1e-9)
     np.testing.assert_allclose(np.degrees(theta[:, :3]), hip, atol=1e-9)
-    np.testing.assert_allclose(np.degrees(theta[:, 3]), np.degrees(gait_angles(np.linspace(0, 1, 101))
-                                                                   ["knee_flexion"]), atol=1e-8)
+    np.testing.assert_allclose(
+        np.degrees(theta[:, 3]), np.degrees(gait_angles(np.linspace(0, 1, 101))["knee_flexion"]), atol=1e-8
+    )
     # analytic gradient (off the manifold too)
     rng = np.random.default_rng(1)
     dq = rng.normal(size=48) * 1e-7

@@ -58,8 +58,7 @@ def test_comparison_with_the_authors_gait_cycle(moissenet_gait) -> None:
     seg = scipy.io.loadmat(moissenet_gait, struct_as_record=False)["Segment"][0]
     mat = {name: seg[k] for k, name in ((1, "foot"), (2, "shank"), (3, "thigh"), (4, "pelvis"))}
     lengths = {
-        name: float(np.mean(np.linalg.norm(mat[name].Q[3:6, 0, :] - mat[name].Q[6:9, 0, :], axis=0)))
-        for name in mat
+        name: float(np.mean(np.linalg.norm(mat[name].Q[3:6, 0, :] - mat[name].Q[6:9, 0, :], axis=0))) for name in mat
     }
     ours = {name: segment_inertia(name, "male", 65.0, lengths[name]) for name in mat}
     for name in mat:  # masses: Dumas male percentages of 65 kg

@@ -50,10 +50,23 @@ def test_auto_ankle_points_follow_the_geometry() -> None:
 
 
 #: Every name musclecontrib.model.joints had before the constants moved here.
-MOVED = ("ANKLE_POINTS", "DELP_MALLEOLI_TO_TALUS_M", "DELP_SHANK_LENGTH_M", "GEOMETRY_ANKLE_POINTS",
-         "PATELLA_LENGTH_M", "PATELLOFEMORAL", "AnkleModel", "AnklePoints", "JointParameters", "Patellofemoral",
-         "ankle_points_offset", "hinge_axis", "joint_alignment_from_q", "resolve_ankle_points",
-         "universal_ankle_angle_from_q")
+MOVED = (
+    "ANKLE_POINTS",
+    "DELP_MALLEOLI_TO_TALUS_M",
+    "DELP_SHANK_LENGTH_M",
+    "GEOMETRY_ANKLE_POINTS",
+    "PATELLA_LENGTH_M",
+    "PATELLOFEMORAL",
+    "AnkleModel",
+    "AnklePoints",
+    "JointParameters",
+    "Patellofemoral",
+    "ankle_points_offset",
+    "hinge_axis",
+    "joint_alignment_from_q",
+    "resolve_ankle_points",
+    "universal_ankle_angle_from_q",
+)
 
 
 @pytest.mark.parametrize("name", MOVED)

@@ -4,16 +4,18 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from model_fixtures import HIP_N, SEGMENTS  # noqa: E402
+from model_fixtures import MARKERS as _ALL_MARKERS  # noqa: E402
 
 from musclecontrib.errors import ModelError
 from musclecontrib.kinematics import project_to_constraints
-from musclecontrib.model.poses import reference_q
 from musclecontrib.model.joints import (
     FORCES_OF_INTEREST,
     JointParameters,
     LowerLimbModel,
     joint_alignment_from_q,
 )
+from musclecontrib.model.poses import reference_q
 from musclecontrib.model.segments import (
     interpolation_matrix,
     n_from_scs,
@@ -21,11 +23,7 @@ from musclecontrib.model.segments import (
     segment_slice,
 )
 
-from model_fixtures import HIP_N, SEGMENTS  # noqa: E402
-from model_fixtures import MARKERS as _ALL_MARKERS  # noqa: E402
-
 MARKERS = {seg: items for seg, items in _ALL_MARKERS.items() if seg != "pelvis"}
-
 
 
 def rot_z(angle: float) -> np.ndarray:
@@ -45,8 +43,9 @@ def reference(model: LowerLimbModel, pelvis_q: np.ndarray, rot=np.eye(3)) -> np.
     return reference_q(model, model.hip_centre(pelvis_q), rot)
 
 
-def flexed(model: LowerLimbModel, pelvis_q: np.ndarray, knee_deg: float, ankle_deg: float = 0.0,
-           hip_deg: float = 0.0) -> np.ndarray:
+def flexed(
+    model: LowerLimbModel, pelvis_q: np.ndarray, knee_deg: float, ankle_deg: float = 0.0, hip_deg: float = 0.0
+) -> np.ndarray:
     """An assembled configuration near the given joint angles (projected onto φ = 0)."""
     thigh_rot = rot_z(np.radians(hip_deg))
     q = reference(model, pelvis_q, thigh_rot)
@@ -71,7 +70,9 @@ def test_row_counts_names_and_dof() -> None:
     assert len(set(model.row_names)) == 43
     assert model.forces_of_interest == FORCES_OF_INTEREST and len(FORCES_OF_INTEREST) == 19
     assert model.select(["knee.acl", "hip.contact.y"]).tolist() == [
-        model.row_names.index("knee.acl"), model.row_names.index("hip.contact.y")]
+        model.row_names.index("knee.acl"),
+        model.row_names.index("hip.contact.y"),
+    ]
     assert model.constraints.row("thigh.rigid.vv").kind == "bone"
     assert model.constraints.row("ankle.contact.y").frame == "foot"
     with pytest.raises(ModelError, match="knee.xcl"):
@@ -107,8 +108,12 @@ def test_bad_build_inputs_are_refused() -> None:
 # --------------------------------------------------------------- derivatives
 @pytest.mark.parametrize("ankle", ["parallel", "universal"])
 def test_jacobian_hessian_and_jdot_match_finite_differences(ankle: str) -> None:
-    model = make_model(ankle, alignment={"knee": rot_z(0.1) @ np.array(
-        [[np.cos(0.3), 0, np.sin(0.3)], [0, 1, 0], [-np.sin(0.3), 0, np.cos(0.3)]])})
+    model = make_model(
+        ankle,
+        alignment={
+            "knee": rot_z(0.1) @ np.array([[np.cos(0.3), 0, np.sin(0.3)], [0, 1, 0], [-np.sin(0.3), 0, np.cos(0.3)]])
+        },
+    )
     rng = np.random.default_rng(10)
     q = rng.normal(scale=0.3, size=(2, 48))
     p = rng.normal(scale=0.3, size=(2, 12))
@@ -144,8 +149,11 @@ def test_jacobian_hessian_and_jdot_match_finite_differences(ankle: str) -> None:
     h2 = 1e-4
     phi_tt = (phi_t(h2) - 2 * phi_t(0.0) + phi_t(-h2)) / h2**2
     cons = model.constraints
-    expected = (np.einsum("nki,ni->nk", k, qdd) + np.einsum("nki,ni->nk", cons.jacobian_prescribed(q, p), pdd)
-                + cons.velocity_product(qd, pd))
+    expected = (
+        np.einsum("nki,ni->nk", k, qdd)
+        + np.einsum("nki,ni->nk", cons.jacobian_prescribed(q, p), pdd)
+        + cons.velocity_product(qd, pd)
+    )
     assert np.allclose(phi_tt, expected, atol=1e-5 * np.abs(expected).max())
 
 
@@ -154,8 +162,7 @@ def test_quadratic_decomposition_g_and_c() -> None:
     rng = np.random.default_rng(11)
     q, p = rng.normal(size=(3, 48)), rng.normal(size=(3, 12))
     cons = model.constraints
-    phi = (0.5 * np.einsum("ni,kij,nj->nk", q, cons.H, q) + np.einsum("nki,ni->nk", cons.g(p), q)
-           + cons.c(p))
+    phi = 0.5 * np.einsum("ni,kij,nj->nk", q, cons.H, q) + np.einsum("nki,ni->nk", cons.g(p), q) + cons.c(p)
     assert np.allclose(phi, model.phi(q, p))
     # only the hip rows depend on the pelvis
     moving = np.flatnonzero(np.abs(cons.jacobian_prescribed(q, p)).max(axis=(0, 2)) > 0)
@@ -171,8 +178,9 @@ def point_force(model: LowerLimbModel, segment: str, s, origin: str, force) -> n
     return f
 
 
-def static_multipliers(model: LowerLimbModel, q: np.ndarray, pelvis: np.ndarray,
-                       external: np.ndarray) -> dict[str, float]:
+def static_multipliers(
+    model: LowerLimbModel, q: np.ndarray, pelvis: np.ndarray, external: np.ndarray
+) -> dict[str, float]:
     """Solve the static equilibrium ``Kᵀλ + f_ext = 0`` (exactly solvable or the test fails)."""
     k = model.jacobian(q, pelvis)[0]
     lam, *_ = np.linalg.lstsq(k.T, -external, rcond=None)
@@ -199,7 +207,7 @@ def test_bone_and_hip_multipliers_of_a_vertical_thigh_loaded_at_the_knee(assembl
     up = np.array([0.0, 1.0, 0.0])
     # 100 N pushing the knee end towards the hip: femur compressed, pushes the pelvis up
     lam = static_multipliers(model, q, pelvis, point_force(model, "thigh", np.zeros(3), "distal", 100 * up))
-    assert np.isclose(np.linalg.norm(q[0, 36 + 3:36 + 6] - q[0, 36 + 6:36 + 9]), thigh.length_m)
+    assert np.isclose(np.linalg.norm(q[0, 36 + 3 : 36 + 6] - q[0, 36 + 6 : 36 + 9]), thigh.length_m)
     only(lam, {"thigh.rigid.vv": 100.0, "hip.contact.y": 100.0})
     # 100 N pulling the knee end down (a hanging weight): traction, pelvis pulled down
     lam = static_multipliers(model, q, pelvis, point_force(model, "thigh", np.zeros(3), "distal", -100 * up))
@@ -210,12 +218,14 @@ def test_shank_and_patella_bone_rows_are_compression_positive(assembled) -> None
     model, pelvis, q = assembled
     rot = model.scs_axes(q, "shank")[0]
     y = rot[:, 1]
-    f = (point_force(model, "shank", np.zeros(3), "proximal", -50 * y)
-         + point_force(model, "shank", np.zeros(3), "distal", 50 * y))
+    f = point_force(model, "shank", np.zeros(3), "proximal", -50 * y) + point_force(
+        model, "shank", np.zeros(3), "distal", 50 * y
+    )
     only(static_multipliers(model, q, pelvis, f), {"shank.rigid.vv": 50.0})
     yp = model.scs_axes(q, "patella")[0][:, 1]
-    f = (point_force(model, "patella", np.zeros(3), "proximal", 20 * yp)
-         + point_force(model, "patella", np.zeros(3), "distal", -20 * yp))
+    f = point_force(model, "patella", np.zeros(3), "proximal", 20 * yp) + point_force(
+        model, "patella", np.zeros(3), "distal", -20 * yp
+    )
     only(static_multipliers(model, q, pelvis, f), {"patella.rigid.vv": -20.0})
 
 
@@ -226,15 +236,17 @@ def test_ligament_and_tendon_multipliers_are_tensions(assembled) -> None:
     r_t = interpolation_matrix(n_from_scs(model.segments["shank"], p.tibia_acl)) @ q[0, 12:24]
     e = (r_t - r_f) / np.linalg.norm(r_t - r_f)  # femur → tibia
     # pull the two insertions apart with 30 N (a weight hanging on the ligament)
-    f = (point_force(model, "thigh", p.femur_acl, "distal", -30 * e)
-         + point_force(model, "shank", p.tibia_acl, "proximal", 30 * e))
+    f = point_force(model, "thigh", p.femur_acl, "distal", -30 * e) + point_force(
+        model, "shank", p.tibia_acl, "proximal", 30 * e
+    )
     only(static_multipliers(model, q, pelvis, f), {"knee.acl": 30.0})
     # the patellar tendon
-    r_p = q[0, 24 + 6:24 + 9]
+    r_p = q[0, 24 + 6 : 24 + 9]
     r_tt = interpolation_matrix(n_from_scs(model.segments["shank"], p.tibia_tendon)) @ q[0, 12:24]
     e = (r_tt - r_p) / np.linalg.norm(r_tt - r_p)
-    f = (point_force(model, "patella", np.zeros(3), "distal", -40 * e)
-         + point_force(model, "shank", p.tibia_tendon, "proximal", 40 * e))
+    f = point_force(model, "patella", np.zeros(3), "distal", -40 * e) + point_force(
+        model, "shank", p.tibia_tendon, "proximal", 40 * e
+    )
     only(static_multipliers(model, q, pelvis, f), {"patellar_tendon": 40.0})
 
 
@@ -243,8 +255,9 @@ def test_tibiofemoral_contact_multiplier_is_compression(assembled) -> None:
     p = JointParameters()
     y = model.scs_axes(q, "shank")[0][:, 1]
     # press the medial condyle onto the plateau with 200 N
-    f = (point_force(model, "thigh", p.femur_medial_condyle, "distal", -200 * y)
-         + point_force(model, "shank", p.tibia_medial_contact, "proximal", 200 * y))
+    f = point_force(model, "thigh", p.femur_medial_condyle, "distal", -200 * y) + point_force(
+        model, "shank", p.tibia_medial_contact, "proximal", 200 * y
+    )
     only(static_multipliers(model, q, pelvis, f), {"knee.medial_contact": 200.0})
 
 
@@ -254,16 +267,18 @@ def test_ankle_and_patellofemoral_3d_forces_act_on_the_proximal_segment(assemble
     rot_f = model.scs_axes(q, "foot")[0]
     load = np.array([10.0, 300.0, -20.0])  # foot SCS: mostly along Y (compression)
     force_on_foot = rot_f @ load  # the ground pushes the foot up, the tibia pushes it down
-    f = (point_force(model, "foot", p.foot_sphere_centre, "proximal", force_on_foot)
-         + point_force(model, "shank", p.foot_sphere_centre, "distal", -force_on_foot))
+    f = point_force(model, "foot", p.foot_sphere_centre, "proximal", force_on_foot) + point_force(
+        model, "shank", p.foot_sphere_centre, "distal", -force_on_foot
+    )
     lam = static_multipliers(model, q, pelvis, f)
     # the foot pushes the tibia with +force_on_foot: components in the foot SCS
     only(lam, {"ankle.contact.x": 10.0, "ankle.contact.y": 300.0, "ankle.contact.z": -20.0})
     # patellofemoral: the patella is pressed back onto the femur (compression: X < 0)
     rot_p = model.scs_axes(q, "patella")[0]
     press = rot_p @ np.array([-150.0, 0.0, 0.0])
-    f = (point_force(model, "patella", p.patella_hinge, "proximal", press)
-         + point_force(model, "thigh", p.femur_hinge, "distal", -press))
+    f = point_force(model, "patella", p.patella_hinge, "proximal", press) + point_force(
+        model, "thigh", p.femur_hinge, "distal", -press
+    )
     lam = static_multipliers(model, q, pelvis, f)
     only(lam, {"patellofemoral.hinge.x": -150.0})
 
@@ -277,8 +292,9 @@ def test_hip_force_components_are_in_the_thigh_scs() -> None:
     # a force on the thigh at the hip centre pushing it into the pelvis, balanced by the
     # pelvis only: the femur transmits it to the pelvis
     f = point_force(model, "thigh", np.zeros(3), "proximal", rot_t @ load)
-    only(static_multipliers(model, q, pelvis, f),
-         {"hip.contact.x": -30.0, "hip.contact.y": 500.0, "hip.contact.z": 40.0})
+    only(
+        static_multipliers(model, q, pelvis, f), {"hip.contact.x": -30.0, "hip.contact.y": 500.0, "hip.contact.z": 40.0}
+    )
 
 
 def test_joint_alignment_recovers_a_known_offset() -> None:

@@ -39,7 +39,9 @@ def test_method_points_give_the_default_parameters(tmp_path: Path) -> None:
 
 
 def test_other_points_move_the_contacts_and_radii(tmp_path: Path) -> None:
-    points = dict(METHOD_POINTS, tibia_medial_contact_mm=[-2.0, -25.2, -25.0], femur_medial_condyle_mm=[-2.0, 0.0, -25.0])
+    points = dict(
+        METHOD_POINTS, tibia_medial_contact_mm=[-2.0, -25.2, -25.0], femur_medial_condyle_mm=[-2.0, 0.0, -25.0]
+    )
     params = knee_contact_parameters(_write(tmp_path, points))
     assert params.tibia_medial_contact == pytest.approx((-0.002, -0.0252, -0.025))
     assert params.medial_radius_m == pytest.approx(0.0252)
@@ -66,7 +68,9 @@ def test_bad_files_are_named(tmp_path: Path, change: dict, message: str) -> None
 
 
 def test_the_model_uses_the_points(tmp_path: Path, moissenet_gait: Path) -> None:
-    points = dict(METHOD_POINTS, tibia_lateral_contact_mm=[5.0, -20.2, 26.0], femur_lateral_condyle_mm=[5.0, -0.6, 26.0])
+    points = dict(
+        METHOD_POINTS, tibia_lateral_contact_mm=[5.0, -20.2, 26.0], femur_lateral_condyle_mm=[5.0, -0.6, 26.0]
+    )
     settings = KinematicsSettings(knee_contact_points=str(_write(tmp_path, points)))
     kin = run_kinematics(read_trial(moissenet_gait), settings=settings)
     params = kin.subject.model.parameters
@@ -79,36 +83,50 @@ def test_cli_refuses_a_bad_file_in_one_line(tmp_path: Path, moissenet_gait: Path
     bad = _write(tmp_path, {k: v for k, v in METHOD_POINTS.items() if k != "femur_medial_condyle_mm"}, "bad.json")
     result = CliRunner().invoke(app, ["kinematics", str(moissenet_gait), "--knee-contact-points", str(bad)])
     assert result.exit_code == 2
-    assert "bad.json" in result.output and "femur_medial_condyle_mm" in result.output and "Traceback" not in result.output
+    assert (
+        "bad.json" in result.output and "femur_medial_condyle_mm" in result.output and "Traceback" not in result.output
+    )
 
 
 # --------------------------------------------------------------------------------------
 # Flexion-dependent contact points (the authors' subject-specific definition)
 
 import scipy.io  # noqa: E402
+from conftest import shared_data_dir  # noqa: E402
 
 from musclecontrib.model.contact_trajectories import CONTACT_POINTS  # noqa: E402
 from musclecontrib.model.knee_contact import POLYNOMIAL_NAMES, read_contact_polynomials  # noqa: E402
 from musclecontrib.model.segments import segment_slice  # noqa: E402
-
-from conftest import shared_data_dir  # noqa: E402
 
 DOCS = Path(__file__).resolve().parents[1] / "docs" / "knee_contact_points"
 IDENTITY = [[1, 0, 0, 0], [0, 1, 0, 0], [0, 0, 1, 0], [0, 0, 0, 1]]
 #: Made-up cubic trajectories (m, polyval order) near METHOD.md's contact points: the
 #: femoral points roll back with flexion (FE < 0), the tibial ones move a little.
 SYNTHETIC = {
-    "pCM3x": [0.0, 0.0, -5e-5, -0.005], "pCM3y": [0.0, 0.0, 0.0, -0.0202], "pCM3z": [0.0, 0.0, 0.0, -0.0223],
-    "pCL3x": [0.0, 1e-7, -8e-5, 0.005], "pCL3y": [0.0, 0.0, 0.0, -0.0202], "pCL3z": [0.0, 0.0, 0.0, 0.0223],
-    "pCM5x": [1e-9, 0.0, 4e-4, -0.004], "pCM5y": [0.0, 2e-6, 0.0, -0.0199], "pCM5z": [0.0, 0.0, 0.0, -0.0223],
-    "pCL5x": [0.0, 2e-7, 5e-4, 0.006], "pCL5y": [0.0, 3e-6, 0.0, -0.0201], "pCL5z": [0.0, 0.0, 1e-5, 0.0223],
+    "pCM3x": [0.0, 0.0, -5e-5, -0.005],
+    "pCM3y": [0.0, 0.0, 0.0, -0.0202],
+    "pCM3z": [0.0, 0.0, 0.0, -0.0223],
+    "pCL3x": [0.0, 1e-7, -8e-5, 0.005],
+    "pCL3y": [0.0, 0.0, 0.0, -0.0202],
+    "pCL3z": [0.0, 0.0, 0.0, 0.0223],
+    "pCM5x": [1e-9, 0.0, 4e-4, -0.004],
+    "pCM5y": [0.0, 2e-6, 0.0, -0.0199],
+    "pCM5z": [0.0, 0.0, 0.0, -0.0223],
+    "pCL5x": [0.0, 2e-7, 5e-4, 0.006],
+    "pCL5y": [0.0, 3e-6, 0.0, -0.0201],
+    "pCL5z": [0.0, 0.0, 1e-5, 0.0223],
 }
 
 
 def _poly_file(tmp_path: Path, mat: dict | None = None, **fields) -> Path:
     scipy.io.savemat(tmp_path / "p_test.mat", {k: np.array([v]) for k, v in (mat or SYNTHETIC).items()})
-    data = {"description": "test", "source": "synthetic", "polynomials": "p_test.mat",
-            "tibia_implant_to_bone": IDENTITY, "femur_implant_to_bone": IDENTITY}
+    data = {
+        "description": "test",
+        "source": "synthetic",
+        "polynomials": "p_test.mat",
+        "tibia_implant_to_bone": IDENTITY,
+        "femur_implant_to_bone": IDENTITY,
+    }
     data.update(fields)
     path = tmp_path / "knee_poly.json"
     path.write_text(json.dumps({k: v for k, v in data.items() if v is not None}))
@@ -127,7 +145,9 @@ def test_polynomial_points_are_the_mapped_polynomials(tmp_path: Path) -> None:
         transform = t if CONTACT_POINTS[name][0] == "shank" else np.eye(4)
         expected = (np.linalg.inv(transform) @ np.c_[implant, np.ones(len(fe))].T).T[:, :3]
         np.testing.assert_allclose(points[name], expected, atol=1e-12)
-    np.testing.assert_allclose(poly.tibia_normal, np.linalg.inv(rot) @ [0, 1, 0] / np.linalg.norm(np.linalg.inv(rot) @ [0, 1, 0]))
+    np.testing.assert_allclose(
+        poly.tibia_normal, np.linalg.inv(rot) @ [0, 1, 0] / np.linalg.norm(np.linalg.inv(rot) @ [0, 1, 0])
+    )
 
 
 @pytest.mark.parametrize(
@@ -135,7 +155,10 @@ def test_polynomial_points_are_the_mapped_polynomials(tmp_path: Path) -> None:
     [
         ({"polynomials": "absent.mat"}, r"'polynomials' file .*absent\.mat not found"),
         ({"femur_implant_to_bone": None}, "'femur_implant_to_bone' is missing"),
-        ({"tibia_implant_to_bone": [[2, 0, 0, 0], [0, 1, 0, 0], [0, 0, 1, 0], [0, 0, 0, 1]]}, "'tibia_implant_to_bone' is not a rigid"),
+        (
+            {"tibia_implant_to_bone": [[2, 0, 0, 0], [0, 1, 0, 0], [0, 0, 1, 0], [0, 0, 0, 1]]},
+            "'tibia_implant_to_bone' is not a rigid",
+        ),
         ({"tibia_implant_to_bone": [[1, 0, 0], [0, 1, 0], [0, 0, 1]]}, "'tibia_implant_to_bone' must be a 4x4"),
         ({"scale": 7}, "'scale' must be"),
     ],
@@ -183,8 +206,10 @@ def test_jacobian_hessian_and_second_derivative_match_finite_differences(poly_ki
     fd = (cons.phi(q + h * dq, p) - cons.phi(q - h * dq, p)) / (2 * h)
     np.testing.assert_allclose(np.einsum("nmq,nq->nm", cons.jacobian(q, p), dq), fd, atol=1e-7)
     lam = rng.normal(size=(len(q), cons.n_rows))
-    fd_h = (np.einsum("nm,nmq->nq", lam, cons.jacobian(q + h * dq, p))
-            - np.einsum("nm,nmq->nq", lam, cons.jacobian(q - h * dq, p))) / (2 * h)
+    fd_h = (
+        np.einsum("nm,nmq->nq", lam, cons.jacobian(q + h * dq, p))
+        - np.einsum("nm,nmq->nq", lam, cons.jacobian(q - h * dq, p))
+    ) / (2 * h)
     np.testing.assert_allclose(np.einsum("nij,nj->ni", cons.hessian_sum(lam, q, p), dq), fd_h, atol=1e-6)
     h2 = 1e-4
     fd_2 = (cons.phi(q + h2 * dq, p) - 2 * cons.phi(q, p) + cons.phi(q - h2 * dq, p)) / h2**2
@@ -260,6 +285,13 @@ def test_a_grand_challenge_trial_with_its_implant_points() -> None:
     }
     for contact, expected in measured.items():
         entry = metrics["contacts"][contact]
-        got = (entry["cycle"]["rmse_bw"], entry["stance"]["rmse_bw"], entry["cycle"]["r"],
-               entry["first_peak"]["error_bw"], entry["second_peak"]["error_bw"])
-        np.testing.assert_allclose(got, expected, rtol=0.05, atol=0.03, err_msg=f"{contact}: update docs/knee_contact_points.md")
+        got = (
+            entry["cycle"]["rmse_bw"],
+            entry["stance"]["rmse_bw"],
+            entry["cycle"]["r"],
+            entry["first_peak"]["error_bw"],
+            entry["second_peak"]["error_bw"],
+        )
+        np.testing.assert_allclose(
+            got, expected, rtol=0.05, atol=0.03, err_msg=f"{contact}: update docs/knee_contact_points.md"
+        )

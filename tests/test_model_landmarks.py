@@ -60,7 +60,9 @@ def test_segment_bases_follow_the_method() -> None:
     assert abs(np.dot(u[0], rp[0] - rd[0])) < 1e-12
     qs = shank_q(rd, np.array([[0.0, -0.13, 0.1]]), np.array([[0.0, -0.05, 0.1]]))
     np.testing.assert_allclose(qs[0, :3], [1.0, 0.0, 0.0], atol=1e-12)
-    qf = foot_q(qs[:, 6:9], np.array([[-0.05, -0.09, 0.05]]), np.array([[0.15, -0.06, 0.03]]), np.array([[0.13, -0.13, 0.03]]))
+    qf = foot_q(
+        qs[:, 6:9], np.array([[-0.05, -0.09, 0.05]]), np.array([[0.15, -0.06, 0.03]]), np.array([[0.13, -0.13, 0.03]])
+    )
     np.testing.assert_allclose(np.linalg.norm(qf[0, :3]), 1.0)
     assert qf[0, 0] > 0.9  # u along the sole, anterior
     assert qf[0, 10] < 0  # w from 1st to 5th metatarsal: lateral (-Y here)

@@ -6,6 +6,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+# the shared fixtures (subject, paths, cycle) and helpers of the muscle-geometry tests
+from muscle_fixtures import DELP, TLEM, gait_angles, paths, subject  # noqa: F401
+
 from musclecontrib.io import read_trial
 from musclecontrib.model.muscles import (
     model_angles,
@@ -19,14 +22,16 @@ from musclecontrib.model.muscles import (
 from musclecontrib.model.registration import source_origin_in
 from musclecontrib.model.subject import SubjectModel, build_subject_model_from_toolbox
 
-# the shared fixtures (subject, paths, cycle) and helpers of the muscle-geometry tests
-from muscle_fixtures import DELP, TLEM, gait_angles, paths, subject  # noqa: F401
-
 
 def test_moment_arms_are_minus_dl_dtheta(subject: SubjectModel, paths) -> None:
     model = subject.model
-    base = {"hip_flexion": 0.3, "hip_adduction": 0.05, "hip_internal_rotation": 0.1,
-            "knee_flexion": 0.5, "ankle_dorsiflexion": 0.1}
+    base = {
+        "hip_flexion": 0.3,
+        "hip_adduction": 0.05,
+        "hip_internal_rotation": 0.1,
+        "knee_flexion": 0.5,
+        "ankle_dorsiflexion": 0.1,
+    }
     q0, p0 = pose_at_angles(model, base)
     for name in ("tlem2", "delp1990"):
         arms = moment_arms(q0, p0, paths[name])
@@ -79,7 +84,8 @@ def test_moment_arms_at_the_neutral_pose(subject: SubjectModel, paths) -> None:
     assert 0.040 <= -muscle("delp1990", "soleus", "ankle_dorsiflexion") <= 0.060
     foot_scale = paths["tlem2"].registration.scale("foot")
     assert -muscle("tlem2", "soleus", "ankle_dorsiflexion") == pytest.approx(
-        foot_scale * _tlem_soleus_about_own_ankle_axis(), abs=0.005)
+        foot_scale * _tlem_soleus_about_own_ankle_axis(), abs=0.005
+    )
     for quad in ("rectus_femoris", "vastus_medialis", "vastus_intermedius", "vastus_lateralis"):
         assert 0.030 <= -muscle("delp1990-tibia", quad, "knee_flexion") <= 0.060
     knee = np.radians(np.arange(10.0, 61.0, 10.0))
@@ -133,10 +139,11 @@ def test_delp_moment_arms_match_opensim(subject: SubjectModel, paths, delp_osim)
     assert difference[3:].mean() < 0.006 and difference[3:].max() < 0.015
 
 
-@pytest.mark.parametrize("fixture", ["synthetic", "moissenet_gait", "grand_challenge/JW_GC1_ngait2.mat",
-                                     "grand_challenge/DM_GC2_dm_ngait4.mat"])
-def test_tlem_iliopsoas_is_a_hip_flexor_over_the_gait_range(subject: SubjectModel, fixture: str,
-                                                            request) -> None:
+@pytest.mark.parametrize(
+    "fixture",
+    ["synthetic", "moissenet_gait", "grand_challenge/JW_GC1_ngait2.mat", "grand_challenge/DM_GC2_dm_ngait4.mat"],
+)
+def test_tlem_iliopsoas_is_a_hip_flexor_over_the_gait_range(subject: SubjectModel, fixture: str, request) -> None:
     """Psoas and iliacus stay flexors from 20° of hip extension to 40° of flexion.
 
     Published (Arnold et al. 2000, Delp et al. 1990, Dostal et al. 1986): the iliopsoas

@@ -8,6 +8,9 @@ import time
 import numpy as np
 import pytest
 
+# the shared fixtures (subject, paths, cycle) and helpers of the muscle-geometry tests
+from muscle_fixtures import DELP, TLEM, cycle, gait_angles, paths, subject  # noqa: F401
+
 from musclecontrib import synthetic
 from musclecontrib.errors import ModelError
 from musclecontrib.io import read_trial
@@ -22,9 +25,6 @@ from musclecontrib.model.muscles import (
 from musclecontrib.model.segments import segment_slice
 from musclecontrib.model.subject import SubjectModel, build_subject_model
 
-# the shared fixtures (subject, paths, cycle) and helpers of the muscle-geometry tests
-from muscle_fixtures import DELP, TLEM, cycle, gait_angles, paths, subject  # noqa: F401
-
 
 @pytest.mark.parametrize("name, n_lines, n_muscles", [("tlem2", 166, 38), ("delp1990", 43, 35)])
 def test_shapes_and_counts(paths, cycle, name: str, n_lines: int, n_muscles: int) -> None:
@@ -37,13 +37,15 @@ def test_shapes_and_counts(paths, cycle, name: str, n_lines: int, n_muscles: int
     assert np.all((lengths > 0.02) & (lengths < 0.8))
     # a line that only crosses the knee acts on the thigh and shank blocks only
     j = p.line_names.index("biceps_femoris_caput_breve_1" if name == "tlem2" else "bifemsh")
-    acting = {seg for seg in ("foot", "shank", "patella", "thigh")
-              if np.any(np.abs(L[:, segment_slice(seg), j]) > 1e-12)}
+    acting = {
+        seg for seg in ("foot", "shank", "patella", "thigh") if np.any(np.abs(L[:, segment_slice(seg), j]) > 1e-12)
+    }
     assert acting == {"thigh", "shank"}
     # a pelvis-to-femur line acts on the thigh only (the pelvis block is dropped)
     j = p.line_names.index("gluteus_medius_anterior_1" if name == "tlem2" else "glut_med1")
-    acting = {seg for seg in ("foot", "shank", "patella", "thigh")
-              if np.any(np.abs(L[:, segment_slice(seg), j]) > 1e-12)}
+    acting = {
+        seg for seg in ("foot", "shank", "patella", "thigh") if np.any(np.abs(L[:, segment_slice(seg), j]) > 1e-12)
+    }
     assert acting == {"thigh"}
 
 
@@ -89,15 +91,17 @@ def _consistency(p: MusclePaths, q: np.ndarray, pelvis_q: np.ndarray, seed: int)
     for k in range(len(q)):
         q0 = project(model, q[k].copy(), pelvis_q[k])
         jac = model.jacobian(q0, pelvis_q[k])
-        null = np.linalg.svd(jac)[2][jac.shape[0]:].T  # Z, K·Z = 0
+        null = np.linalg.svd(jac)[2][jac.shape[0] :].T  # Z, K·Z = 0
         dq = null @ rng.normal(size=null.shape[1])
         dq /= np.linalg.norm(dq)
         force = rng.uniform(0.0, 1000.0, p.n_lines)
         eps = 1e-6
         q_plus = project(model, q0 + eps * dq, pelvis_q[k])
         q_minus = project(model, q0 - eps * dq, pelvis_q[k])
-        dl = (p.state(q_plus, pelvis_q[k], lever_arms=False).lengths[0]
-              - p.state(q_minus, pelvis_q[k], lever_arms=False).lengths[0])
+        dl = (
+            p.state(q_plus, pelvis_q[k], lever_arms=False).lengths[0]
+            - p.state(q_minus, pelvis_q[k], lever_arms=False).lengths[0]
+        )
         work_length = -force @ dl
         L = p.state(q0, pelvis_q[k]).L[0]
         work_lever = (L @ force) @ (q_plus - q_minus)
@@ -118,8 +122,7 @@ def test_virtual_work_inside_the_switching_bands(subject: SubjectModel, paths) -
     """Knee angles where Delp's conditional points fade in or out (19°, 25°, 32°, 45°),
     where the blending and the moving points add ∂ℓ/∂θ·∂θ/∂Q to the pair formula."""
     knee = np.radians([17.5, 19.0, 20.0, 25.0, 31.0, 32.0, 45.0, 47.0])
-    q, pelvis_q = pose_at_angles(subject.model, {"knee_flexion": knee, "hip_flexion": 0.3,
-                                                 "ankle_dorsiflexion": -0.1})
+    q, pelvis_q = pose_at_angles(subject.model, {"knee_flexion": knee, "hip_flexion": 0.3, "ankle_dorsiflexion": -0.1})
     for name in ("delp1990", "delp1990-tibia"):
         assert _consistency(paths[name], q, pelvis_q, seed=5) < 1e-7
 
@@ -152,8 +155,10 @@ def _refinement_ratio(p: MusclePaths, coarse: tuple, fine: tuple) -> np.ndarray:
 
 def test_lever_arms_continuous_through_delp_switching_angles(subject: SubjectModel, paths) -> None:
     model = subject.model
-    sweeps = [pose_at_angles(model, {"knee_flexion": np.radians(np.linspace(0.0, 70.0, n)),
-                                     "hip_flexion": 0.35}) for n in (141, 281)]  # 0.5° and 0.25°
+    sweeps = [
+        pose_at_angles(model, {"knee_flexion": np.radians(np.linspace(0.0, 70.0, n)), "hip_flexion": 0.35})
+        for n in (141, 281)
+    ]  # 0.5° and 0.25°
     for name in ("delp1990", "delp1990-tibia"):
         ratio = _refinement_ratio(paths[name], *sweeps)
         assert np.nanmax(ratio) < 0.7, (name, paths[name].line_names[int(np.nanargmax(ratio))])

@@ -34,8 +34,9 @@ def _chain(geometry: MuscleGeometry, parent: str, child: str) -> np.ndarray:
     raise AssertionError(f"no joint {parent} -> {child}")
 
 
-def tlem_subject(scale: float = 1.0, rotation: np.ndarray | None = None, *,
-                 knee_alignment: bool = False) -> SubjectModel:
+def tlem_subject(
+    scale: float = 1.0, rotation: np.ndarray | None = None, *, knee_alignment: bool = False
+) -> SubjectModel:
     """A subject whose segments and landmarks are TLEM's own bones, placed at TLEM's
     reference pose (frames parallel), optionally scaled and rotated as a whole; with
     ``knee_alignment`` its model's knee alignment is TLEM's tibial torsion."""
@@ -57,34 +58,60 @@ def tlem_subject(scale: float = 1.0, rotation: np.ndarray | None = None, *,
     tib = {k: tibia_origin + v for k, v in g.segments["tibia"].landmarks.items()}
     foot = {k: foot_origin + v for k, v in g.segments["foot"].landmarks.items()}
 
-    pelvis_q = landmarks.pelvis_q(lab(pel["right_asis"]), lab(pel["left_asis"]), lab(pel["right_psis"]),
-                                  lab(pel["left_psis"]), lab(hip_r), lab(hip_l))
+    pelvis_q = landmarks.pelvis_q(
+        lab(pel["right_asis"]),
+        lab(pel["left_asis"]),
+        lab(pel["right_psis"]),
+        lab(pel["left_psis"]),
+        lab(hip_r),
+        lab(hip_l),
+    )
     thigh_q = landmarks.thigh_q(lab(hip_r), lab(fem["lateral_epicondyle"]), lab(fem["medial_epicondyle"]))
     shank_q = landmarks.shank_q(lab(femur_origin), lab(tib["lateral_malleolus"]), lab(tib["medial_malleolus"]))
-    foot_q = landmarks.foot_q(lab(tibia_origin), lab(foot["heel_contact"]), lab(foot["first_metatarsal_contact"]),
-                              lab(foot["fifth_metatarsal_contact"]))
+    foot_q = landmarks.foot_q(
+        lab(tibia_origin),
+        lab(foot["heel_contact"]),
+        lab(foot["first_metatarsal_contact"]),
+        lab(foot["fifth_metatarsal_contact"]),
+    )
     qs = {"pelvis": pelvis_q, "thigh": thigh_q, "shank": shank_q, "foot": foot_q}
     segments = {name: SegmentGeometry.from_q(q, name=name) for name, q in qs.items()}
     marker_points = {
-        "pelvis": {"asis_right": pel["right_asis"], "asis_left": pel["left_asis"],
-                   "psis_right": pel["right_psis"], "psis_left": pel["left_psis"]},
+        "pelvis": {
+            "asis_right": pel["right_asis"],
+            "asis_left": pel["left_asis"],
+            "psis_right": pel["right_psis"],
+            "psis_left": pel["left_psis"],
+        },
         "thigh": {k: fem[k] for k in ("greater_trochanter", "lateral_epicondyle", "medial_epicondyle")},
-        "shank": {k: tib[k] for k in ("fibular_head", "tibial_tuberosity", "lateral_malleolus",
-                                      "medial_malleolus")},
-        "foot": {"calcaneus": foot["heel_contact"], "first_metatarsal_head": foot["first_metatarsal_contact"],
-                 "second_metatarsal_head": foot["second_metatarsal_contact"],
-                 "fifth_metatarsal_head": foot["fifth_metatarsal_contact"]},
+        "shank": {k: tib[k] for k in ("fibular_head", "tibial_tuberosity", "lateral_malleolus", "medial_malleolus")},
+        "foot": {
+            "calcaneus": foot["heel_contact"],
+            "first_metatarsal_head": foot["first_metatarsal_contact"],
+            "second_metatarsal_head": foot["second_metatarsal_contact"],
+            "fifth_metatarsal_head": foot["fifth_metatarsal_contact"],
+        },
     }
-    markers = {seg: [(f"{seg}.{role}", n_from_positions(qs[seg], lab(p))[0]) for role, p in items.items()]
-               for seg, items in marker_points.items()}
+    markers = {
+        seg: [(f"{seg}.{role}", n_from_positions(qs[seg], lab(p))[0]) for role, p in items.items()]
+        for seg, items in marker_points.items()
+    }
     hip_n = n_from_positions(pelvis_q, lab(hip_r))[0]
-    alignment = ({"knee": joint_alignment_from_q(thigh_q, segments["thigh"], shank_q, segments["shank"])}
-                 if knee_alignment else None)
+    alignment = (
+        {"knee": joint_alignment_from_q(thigh_q, segments["thigh"], shank_q, segments["shank"])}
+        if knee_alignment
+        else None
+    )
     model = LowerLimbModel.build(segments, hip_n, markers, alignment=alignment)
     return SubjectModel(
-        model=model, side="right", body_mass_kg=70.0, sex="male", inertia={}, leg_length_m=None,
-        source="TLEM bones", landmark_roles={label: (seg, label.split(".", 1)[1])
-                                             for seg, items in markers.items() for label, _ in items},
+        model=model,
+        side="right",
+        body_mass_kg=70.0,
+        sex="male",
+        inertia={},
+        leg_length_m=None,
+        source="TLEM bones",
+        landmark_roles={label: (seg, label.split(".", 1)[1]) for seg, items in markers.items() for label, _ in items},
     )
 
 
@@ -151,13 +178,18 @@ def test_both_geometries_register_on_the_synthetic_subject(
     hip = targets["pelvis"]["hip_right"]
     pelvis_name = "pelvis"
     np.testing.assert_allclose(
-        registration.to_scs(pelvis_name, geometry.segments[pelvis_name].joint_centres["hip"]), hip, atol=1e-12)
+        registration.to_scs(pelvis_name, geometry.segments[pelvis_name].joint_centres["hip"]), hip, atol=1e-12
+    )
     femur = "femur" if geometry is TLEM else "femur_r"
-    np.testing.assert_allclose(registration.to_scs(femur, geometry.segments[femur].joint_centres["hip"]),
-                               np.zeros(3), atol=1e-12)
+    np.testing.assert_allclose(
+        registration.to_scs(femur, geometry.segments[femur].joint_centres["hip"]), np.zeros(3), atol=1e-12
+    )
     tibia = "tibia" if geometry is TLEM else "tibia_r"
-    knee_in_tibia = (geometry.segments[tibia].joint_centres["knee"] - geometry.segments[femur].joint_centres["knee"]
-                     if geometry is TLEM else np.zeros(3))
+    knee_in_tibia = (
+        geometry.segments[tibia].joint_centres["knee"] - geometry.segments[femur].joint_centres["knee"]
+        if geometry is TLEM
+        else np.zeros(3)
+    )
     np.testing.assert_allclose(registration.to_scs(tibia, knee_in_tibia), np.zeros(3), atol=1e-12)
     # n-coordinates reproduce the SCS coordinates through B
     b = synthetic_subject.model.segments["shank"].B
@@ -173,9 +205,11 @@ def test_delp_has_no_landmarks_and_keeps_the_source_axes(synthetic_subject: Subj
     # the femur is only turned to put its knee centre on the thigh's axis (0.65°)
     assert registration.bones["femur_r"].rotation_deg == pytest.approx(0.65, abs=0.05)
     # calcaneus and toes move with the talus, offset by the source joints
-    np.testing.assert_allclose(registration.to_scs("calcn_r", np.zeros(3)),
-                               registration.to_scs("talus_r", DELP.joints["subtalar_r"].location_in_parent),
-                               atol=1e-12)
+    np.testing.assert_allclose(
+        registration.to_scs("calcn_r", np.zeros(3)),
+        registration.to_scs("talus_r", DELP.joints["subtalar_r"].location_in_parent),
+        atol=1e-12,
+    )
     assert registration.bones["pelvis"].summary()["residuals"]["frame origin / mid_asis"]["mm"] > 0
 
 
@@ -272,8 +306,16 @@ def test_tlem_patellofemoral_keeps_the_mechanism(toolbox_subject: SubjectModel, 
     fit = tlem_patellofemoral(toolbox_subject, TLEM, choice)
     model = with_joint_parameters(toolbox_subject, fit.parameters).model
     assert model.dof == 5 and model.n_rows == 43
-    rows = model.select(["patellofemoral.hinge.x", "patellofemoral.hinge.y", "patellofemoral.hinge.z",
-                         "patellofemoral.axis.1", "patellofemoral.axis.2", "patellar_tendon"])
+    rows = model.select(
+        [
+            "patellofemoral.hinge.x",
+            "patellofemoral.hinge.y",
+            "patellofemoral.hinge.z",
+            "patellofemoral.axis.1",
+            "patellofemoral.axis.2",
+            "patellar_tendon",
+        ]
+    )
     # all 6 rows hold at the reference pose (the patella placed by the mechanism)
     q0 = reference_q(model, np.zeros(3), np.eye(3))
     pelvis = np.zeros((1, 12))
@@ -284,14 +326,18 @@ def test_tlem_patellofemoral_keeps_the_mechanism(toolbox_subject: SubjectModel, 
     shank, apex = q[:, segment_slice("shank")], q[:, segment_slice("patella")][:, 6:9]
     n = model.segments["shank"].B_inv @ (model.alignment["knee"].T @ np.asarray(model.parameters.tibia_tendon))
     tibial = shank[:, 3:6] + n[0] * shank[:, 0:3] + n[1] * (shank[:, 3:6] - shank[:, 6:9]) + n[2] * shank[:, 9:12]
-    np.testing.assert_allclose(np.linalg.norm(apex - tibial, axis=1), model.parameters.patellar_tendon_length_m,
-                               atol=1e-12)
+    np.testing.assert_allclose(
+        np.linalg.norm(apex - tibial, axis=1), model.parameters.patellar_tendon_length_m, atol=1e-12
+    )
     # the tendon's tibial point is TLEM's patellar-ligament insertion, registered on the shank
     lig = next(lg for lg in TLEM.ligaments if lg.ligament == "patellar_ligament")
     insertion = next(np.asarray(pt.xyz) for pt in lig.points if pt.segment == "tibia")
     registration = register_geometry(toolbox_subject, TLEM)
-    np.testing.assert_allclose(model.alignment["knee"].T @ np.asarray(model.parameters.tibia_tendon),
-                               registration.bones["tibia"].to_scs(insertion), atol=1e-12)
+    np.testing.assert_allclose(
+        model.alignment["knee"].T @ np.asarray(model.parameters.tibia_tendon),
+        registration.bones["tibia"].to_scs(insertion),
+        atol=1e-12,
+    )
     # TLEM's patella is registered where TLEM puts it on the femur (exactly: same scale,
     # its centre anchored at the source centre, not at a fitted hinge)
     bone = register_geometry(with_joint_parameters(toolbox_subject, fit.parameters), TLEM).bones["patella"]

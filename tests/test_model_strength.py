@@ -41,15 +41,19 @@ def test_shares_sum_to_one_and_halve_on_a_split() -> None:
     shares = line_strength_shares(fmax, geometry.line_muscle_index)
     np.testing.assert_allclose(geometry.pooling_matrix("muscle") @ shares, 1.0)
     # Splitting line 0 into two halves of its strength halves its share, others unchanged.
-    split = line_strength_shares(np.concatenate([[fmax[0] / 2, fmax[0] / 2], fmax[1:]]),
-                                 np.concatenate([[geometry.line_muscle_index[0]], geometry.line_muscle_index]))
+    split = line_strength_shares(
+        np.concatenate([[fmax[0] / 2, fmax[0] / 2], fmax[1:]]),
+        np.concatenate([[geometry.line_muscle_index[0]], geometry.line_muscle_index]),
+    )
     np.testing.assert_allclose(split[:2], shares[0] / 2)
     np.testing.assert_allclose(split[2:], shares[1:])
 
 
 def test_errors_name_the_line() -> None:
     geometry = load_geometry("tlem2")
-    broken = dataclasses.replace(geometry, lines=(dataclasses.replace(geometry.lines[0], pcsa_m2=None), *geometry.lines[1:]))
+    broken = dataclasses.replace(
+        geometry, lines=(dataclasses.replace(geometry.lines[0], pcsa_m2=None), *geometry.lines[1:])
+    )
     with pytest.raises(ModelError, match=geometry.lines[0].name):
         line_max_isometric_force_n(broken)
     with pytest.raises(ModelError, match="positive"):

@@ -56,6 +56,7 @@ def test_roles_follow_the_markers_not_their_order(moissenet_gait: Path) -> None:
         group = trial.segment_markers_m[segment]
         order = np.arange(group.shape[1])[::-1]
         shuffled = trial.replace(segment_markers_m={**trial.segment_markers_m, segment: group[:, order]})
+
         def landmark(roles: tuple[str, ...]) -> list[str]:
             return ["tracking" if r.startswith("marker") else r for r in roles]
 
@@ -69,7 +70,10 @@ def test_bad_input() -> None:
     with pytest.raises(ModelError, match="finite"):
         toolbox_marker_roles("thigh", np.full((2, 3), np.nan), geometry)
     # two markers that are not a pair around rD: tracking markers only
-    assert toolbox_marker_roles("thigh", np.array([[0.1, -0.5, 0.05], [0.1, -0.5, -0.05]]), geometry) == ("marker1", "marker2")
+    assert toolbox_marker_roles("thigh", np.array([[0.1, -0.5, 0.05], [0.1, -0.5, -0.05]]), geometry) == (
+        "marker1",
+        "marker2",
+    )
 
 
 def test_grand_challenge_registration_is_symmetric_and_uses_the_foot_w() -> None:

@@ -37,8 +37,9 @@ def test_wrap_cylinder_is_the_shortest_path() -> None:
         # helix between the tangent points: unrolled, a straight line
         rise = (wrap.t2 - wrap.t1) @ axis
         helix = np.hypot(radius * wrap.arc_rad, rise)
-        assert wrap.length == pytest.approx(np.linalg.norm(wrap.t1 - p) + helix + np.linalg.norm(s - wrap.t2),
-                                            abs=1e-12)
+        assert wrap.length == pytest.approx(
+            np.linalg.norm(wrap.t1 - p) + helix + np.linalg.norm(s - wrap.t2), abs=1e-12
+        )
         sense = np.sign(np.cross(radial(wrap.t1), radial(wrap.t2)) @ axis)
         for t, e in ((wrap.t1, wrap.e_in), (wrap.t2, wrap.e_out)):
             tangent = radius * wrap.arc_rad * sense * np.cross(axis, radial(t)) + rise * axis
@@ -47,10 +48,14 @@ def test_wrap_cylinder_is_the_shortest_path() -> None:
         h = 1e-7
         for k in range(3):
             dp = np.eye(3)[k] * h
-            g_p = (wrap_cylinder(p + dp, s, centre, axis, radius).length
-                   - wrap_cylinder(p - dp, s, centre, axis, radius).length) / (2 * h)
-            g_s = (wrap_cylinder(p, s + dp, centre, axis, radius).length
-                   - wrap_cylinder(p, s - dp, centre, axis, radius).length) / (2 * h)
+            g_p = (
+                wrap_cylinder(p + dp, s, centre, axis, radius).length
+                - wrap_cylinder(p - dp, s, centre, axis, radius).length
+            ) / (2 * h)
+            g_s = (
+                wrap_cylinder(p, s + dp, centre, axis, radius).length
+                - wrap_cylinder(p, s - dp, centre, axis, radius).length
+            ) / (2 * h)
             assert g_p == pytest.approx(-wrap.e_in[k], abs=1e-6)
             assert g_s == pytest.approx(wrap.e_out[k], abs=1e-6)
 
@@ -97,10 +102,14 @@ def test_wrap_cylinder_near_the_surface_keeps_an_exact_gradient(inside: str) -> 
             h = 1e-7
             for k in range(3):
                 d = np.eye(3)[k] * h
-                fd_p = (wrap_cylinder(p + d, s, centre, axis, radius, inside=inside).length
-                        - wrap_cylinder(p - d, s, centre, axis, radius, inside=inside).length) / (2 * h)
-                fd_s = (wrap_cylinder(p, s + d, centre, axis, radius, inside=inside).length
-                        - wrap_cylinder(p, s - d, centre, axis, radius, inside=inside).length) / (2 * h)
+                fd_p = (
+                    wrap_cylinder(p + d, s, centre, axis, radius, inside=inside).length
+                    - wrap_cylinder(p - d, s, centre, axis, radius, inside=inside).length
+                ) / (2 * h)
+                fd_s = (
+                    wrap_cylinder(p, s + d, centre, axis, radius, inside=inside).length
+                    - wrap_cylinder(p, s - d, centre, axis, radius, inside=inside).length
+                ) / (2 * h)
                 assert fd_p == pytest.approx(-wrap.e_in[k] + wrap.grad_p[k], abs=1e-6)
                 assert fd_s == pytest.approx(wrap.e_out[k] + wrap.grad_s[k], abs=1e-6)
             # a rigid motion of the cylinder (tangent points fixed on it): translation δC, turn δΩ
@@ -111,14 +120,18 @@ def test_wrap_cylinder_near_the_surface_keeps_an_exact_gradient(inside: str) -> 
             def moved(t: float) -> float:
                 angle = np.linalg.norm(d_o) * t
                 k_ = d_o / np.linalg.norm(d_o)
-                turned = (unit * np.cos(angle) + np.cross(k_, unit) * np.sin(angle)
-                          + k_ * (k_ @ unit) * (1 - np.cos(angle)))
+                turned = (
+                    unit * np.cos(angle) + np.cross(k_, unit) * np.sin(angle) + k_ * (k_ @ unit) * (1 - np.cos(angle))
+                )
                 return float(wrap_cylinder(p, s, centre + t * d_c, turned, radius, inside=inside).length)
 
             fd = (moved(1e-6) - moved(-1e-6)) / 2e-6
-            analytic = (wrap.e_in @ (d_c + np.cross(d_o, wrap.t1 - centre))
-                        - wrap.e_out @ (d_c + np.cross(d_o, wrap.t2 - centre))
-                        - (wrap.grad_p + wrap.grad_s) @ d_c + wrap.grad_axis @ np.cross(d_o, unit))
+            analytic = (
+                wrap.e_in @ (d_c + np.cross(d_o, wrap.t1 - centre))
+                - wrap.e_out @ (d_c + np.cross(d_o, wrap.t2 - centre))
+                - (wrap.grad_p + wrap.grad_s) @ d_c
+                + wrap.grad_axis @ np.cross(d_o, unit)
+            )
             assert fd == pytest.approx(analytic, abs=1e-6)
 
 
@@ -133,14 +146,21 @@ def test_wrap_cylinder_lift_is_continuous_and_keeps_the_pulley_radius() -> None:
     lift = wrap_cylinder(p, s, centre, axis, radius, inside="lift")
     dl = np.diff(lift.length)
     assert np.max(np.abs(np.diff(dl))) < 1e-4  # no kink (C¹)
+
     # turning the cylinder with S fixed on it about its axis by δφ moves S: the length's
     # rate is the pulley arm; compare the two treatments with P deep inside (d = 0.67 R)
     def arm(inside: str) -> float:
         p0 = np.array([0.6, 0.3, 0.0])
         h = 1e-6
         rot = np.array([[np.cos(h), -np.sin(h), 0.0], [np.sin(h), np.cos(h), 0.0], [0.0, 0.0, 1.0]])
-        return float((wrap_cylinder(p0, rot @ s, centre, axis, radius, inside=inside).length
-                      - wrap_cylinder(p0, rot.T @ s, centre, axis, radius, inside=inside).length) / (2 * h))
+        return float(
+            (
+                wrap_cylinder(p0, rot @ s, centre, axis, radius, inside=inside).length
+                - wrap_cylinder(p0, rot.T @ s, centre, axis, radius, inside=inside).length
+            )
+            / (2 * h)
+        )
+
     assert abs(arm("lift")) == pytest.approx(radius / 0.99, rel=0.02)
     assert abs(arm("shrink")) < 0.75 * radius
     with pytest.raises(ValueError, match="inside"):

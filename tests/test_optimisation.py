@@ -20,7 +20,9 @@ def _problem(n_frames: int = 6, seed: int = 0) -> StaticProblem:
     rng = np.random.default_rng(seed)
     n_lines, names = 16, ("knee.medial_contact", "patellofemoral.hinge.x", "hip.contact.x")
     a = rng.normal(size=(n_frames, 8, n_lines + 3))
-    x_true = np.concatenate([np.abs(rng.normal(size=(n_frames, n_lines))) * 100, rng.normal(size=(n_frames, 3)) * 100], axis=1)
+    x_true = np.concatenate(
+        [np.abs(rng.normal(size=(n_frames, n_lines))) * 100, rng.normal(size=(n_frames, 3)) * 100], axis=1
+    )
     b = np.einsum("fij,fj->fi", a, x_true)
     weights = np.concatenate([np.ones(n_lines), [PAPER_FORCE_WEIGHTS[n] for n in names]])
     lower = np.concatenate([np.zeros(n_lines), [0.0, -np.inf, -np.inf]])
@@ -113,8 +115,12 @@ def test_batched_hand_over_keeps_a_solution_that_meets_the_failure_criterion() -
     assert result.failed_frames.size == 0, result.status
     assert all(s.startswith("solved by") and "above 1e-30 N" in s for s in result.status), result.status
     assert result.equality_residual_n.max() < settings.equality_tolerance_n
-    strict = solve_problem(problem, OptimisationSettings(solver="batched", batched_iterations=0,
-                                                         handover_tolerance_n=1e-30, equality_tolerance_n=1e-30))
+    strict = solve_problem(
+        problem,
+        OptimisationSettings(
+            solver="batched", batched_iterations=0, handover_tolerance_n=1e-30, equality_tolerance_n=1e-30
+        ),
+    )
     assert strict.failed_frames.size == problem.n_frames
 
 
@@ -129,7 +135,9 @@ def _cost_problem(cost: str, split: bool, n_frames: int = 5, seed: int = 3) -> t
     lines = rng.normal(size=(n_frames, 6, 6))
     forces = rng.normal(size=(n_frames, 6, 2))
     x_true = np.abs(rng.normal(size=(n_frames, 6))) * 100
-    b = np.einsum("fij,fj->fi", lines, x_true) + np.einsum("fij,fj->fi", forces, np.abs(rng.normal(size=(n_frames, 2))) * 50)
+    b = np.einsum("fij,fj->fi", lines, x_true) + np.einsum(
+        "fij,fj->fi", forces, np.abs(rng.normal(size=(n_frames, 2))) * 50
+    )
     fmax = np.array([800.0, 300.0, 500.0, 500.0, 1200.0, 200.0])
     muscle = np.array([0, 0, 1, 1, 2, 2])
     if split:
@@ -140,8 +148,17 @@ def _cost_problem(cost: str, split: bool, n_frames: int = 5, seed: int = 3) -> t
     w, cubic = muscle_cost_terms(cost, fmax, muscle)
     weights = np.concatenate([w, [PAPER_FORCE_WEIGHTS[n] for n in names]])
     lower = np.concatenate([np.zeros(n_lines), [0.0, -np.inf]])
-    problem = StaticProblem(np.concatenate([lines, forces], axis=2), b, weights, lower, np.full(lower.shape, np.inf),
-                            n_lines, names, cubic, fmax)
+    problem = StaticProblem(
+        np.concatenate([lines, forces], axis=2),
+        b,
+        weights,
+        lower,
+        np.full(lower.shape, np.inf),
+        n_lines,
+        names,
+        cubic,
+        fmax,
+    )
     return problem, muscle
 
 
@@ -153,7 +170,9 @@ def test_line_count_neutral_costs_are_invariant_to_splitting_a_line(cost: str) -
     a, b = solve_problem(whole, settings), solve_problem(halves, settings)
     assert np.all(np.char.startswith(a.status, "solved")) and np.all(np.char.startswith(b.status, "solved"))
     np.testing.assert_allclose(b.forces_n, a.forces_n, rtol=1e-6, atol=1e-6)
-    np.testing.assert_allclose(b.muscle_forces_n[:, 0] + b.muscle_forces_n[:, 1], a.muscle_forces_n[:, 0], rtol=1e-6, atol=1e-6)
+    np.testing.assert_allclose(
+        b.muscle_forces_n[:, 0] + b.muscle_forces_n[:, 1], a.muscle_forces_n[:, 0], rtol=1e-6, atol=1e-6
+    )
     np.testing.assert_allclose(b.muscle_forces_n[:, 2:], a.muscle_forces_n[:, 1:], rtol=1e-6, atol=1e-6)
 
 
@@ -193,8 +212,16 @@ def test_build_problem_paper_cost_weights_are_the_papers() -> None:
     §6's weights; 'muscle', the default, needs the lines' strengths and muscles."""
     rng = np.random.default_rng(1)
     nf, n_lines, names = 2, 4, ("knee.medial_contact", "knee.lateral_contact")
-    args = (rng.normal(size=(nf, 48, n_lines)), rng.normal(size=(nf, 2, 48)), np.linalg.qr(rng.normal(size=(nf, 48, 10)))[0],
-            np.eye(48), rng.normal(size=(nf, 48)), np.zeros(48), np.zeros((nf, 48)), names)
+    args = (
+        rng.normal(size=(nf, 48, n_lines)),
+        rng.normal(size=(nf, 2, 48)),
+        np.linalg.qr(rng.normal(size=(nf, 48, 10)))[0],
+        np.eye(48),
+        rng.normal(size=(nf, 48)),
+        np.zeros(48),
+        np.zeros((nf, 48)),
+        names,
+    )
     paper = build_problem(*args, OptimisationSettings(muscle_cost="lines"))
     np.testing.assert_array_equal(paper.weights, [1, 1, 1, 1, 2, 4])
     assert paper.cubic is None
@@ -202,15 +229,21 @@ def test_build_problem_paper_cost_weights_are_the_papers() -> None:
         build_problem(*args)  # the default cost
     with pytest.raises(Exception, match="needs max_force_n"):
         build_problem(*args, OptimisationSettings(muscle_cost="muscle"))
-    cost = build_problem(*args, OptimisationSettings(muscle_cost="muscle"), max_force_n=np.array([1.0, 3.0, 2.0, 2.0]),
-                         line_muscle_index=np.array([0, 0, 1, 1]))
+    cost = build_problem(
+        *args,
+        OptimisationSettings(muscle_cost="muscle"),
+        max_force_n=np.array([1.0, 3.0, 2.0, 2.0]),
+        line_muscle_index=np.array([0, 0, 1, 1]),
+    )
     np.testing.assert_allclose(cost.weights, [4, 4 / 3, 2, 2, 2, 4])
 
 
 def test_muscle_cost_round_trips_through_the_analysis_settings() -> None:
     from musclecontrib.settings import AnalysisSettings
 
-    settings = AnalysisSettings(optimisation=OptimisationSettings(muscle_cost="activation3", specific_tension_n_per_cm2=45.0))
+    settings = AnalysisSettings(
+        optimisation=OptimisationSettings(muscle_cost="activation3", specific_tension_n_per_cm2=45.0)
+    )
     back = AnalysisSettings.from_dict(settings.to_dict())
     assert back.optimisation.muscle_cost == "activation3" and back.optimisation.specific_tension_n_per_cm2 == 45.0
     assert back == settings

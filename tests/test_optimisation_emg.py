@@ -30,7 +30,10 @@ def tracking(envelopes: np.ndarray, muscles: tuple[int, ...] = (0, 1)) -> EmgTra
     pooling = np.zeros((3, N_LINES))
     pooling[0, :2] = pooling[1, 2:4] = pooling[2, 4] = 1.0
     return EmgTracking(
-        tuple(f"m{k}" for k in muscles), tuple(f"ch{k}" for k in muscles), envelopes, pooling[list(muscles)],
+        tuple(f"m{k}" for k in muscles),
+        tuple(f"ch{k}" for k in muscles),
+        envelopes,
+        pooling[list(muscles)],
         ("trial maximum",) * len(muscles),
     )
 
@@ -45,7 +48,7 @@ def dense_reference(problem: StaticProblem, track: EmgTracking, weight: float) -
     h = np.zeros((n, n))
     h[: t * n_x, : t * n_x] = np.diag(np.tile(problem.weights, t))
     # the muscle's own weight in the static optimisation: 1/Σ(1/w_l) over its lines
-    c = weight * np.array([1.0 / np.sum(1.0 / problem.weights[: N_LINES][row > 0]) for row in track.pooling])
+    c = weight * np.array([1.0 / np.sum(1.0 / problem.weights[:N_LINES][row > 0]) for row in track.pooling])
     for k in range(t):
         for j in range(m):
             row = np.zeros(n)
@@ -201,7 +204,9 @@ def test_grand_challenge_emg_read_mapped_and_normalised_by_mvc() -> None:
     assert why is None and track.n_muscles == 14
     assert set(track.normalisation) == {"MVC"}
     k = track.muscles.index("soleus")
-    np.testing.assert_allclose(track.envelopes[:, k], np.maximum(trial.emg_envelopes["soleus"] / trial.emg_mvc["soleus"], 0))
+    np.testing.assert_allclose(
+        track.envelopes[:, k], np.maximum(trial.emg_envelopes["soleus"] / trial.emg_mvc["soleus"], 0)
+    )
     # The delay reads the envelope 10 frames (0.05 s at 200 Hz) earlier, wrapping the cycle.
     delayed = emg_frame_envelopes(trial, frames[10:20], ["soleus"], delay_s=10 / trial.point_rate_hz)[:, 0]
     np.testing.assert_allclose(delayed, trial.emg_envelopes["soleus"][:10], rtol=1e-9, atol=1e-12)

@@ -69,8 +69,9 @@ def test_shares_at_the_peaks_of_a_synthetic_dataset() -> None:
     assert second["percent"] == 45.0 and second["at_edge"] is None
     k = 45
     contributions = ds["contribution_mean_bw"].isel(target=0).values[k]
-    assert second["shares"] == pytest.approx(dict(zip(["soleus", "sartorius", "gastrocnemius_medialis"],
-                                                       contributions[:3])), abs=5e-5)
+    assert second["shares"] == pytest.approx(
+        dict(zip(["soleus", "sartorius", "gastrocnemius_medialis"], contributions[:3])), abs=5e-5
+    )
     assert list(second["shares"]) == ["sartorius", "gastrocnemius_medialis", "soleus"]  # largest |share| first
     assert second["gravity"] == pytest.approx(0.1) and second["motion"] == pytest.approx(contributions[4], abs=5e-5)
     assert second["motion_support"] == pytest.approx(0.5 * contributions[4], abs=5e-5)
@@ -141,10 +142,15 @@ def test_shares_at_every_peak_equal_results_nc(analysed: tuple[str, dict, xr.Dat
     assert set(summary["stance_peaks"]) == set(targets)
     for force, entry in summary["stance_peaks"].items():
         moment = force in ds["moment_target"].values
-        contributions = (ds["contribution_moment_mean"].sel(moment_target=force) if moment
-                         else ds["contribution_mean_bw"].sel(target=force))
+        contributions = (
+            ds["contribution_moment_mean"].sel(moment_target=force)
+            if moment
+            else ds["contribution_mean_bw"].sel(target=force)
+        )
         target = ds["target_moment_mean"].sel(moment_target=force) if moment else ds["target_mean_bw"].sel(target=force)
-        support = ds["support_moment_mean"].sel(moment_target=force) if moment else ds["support_mean_bw"].sel(target=force)
+        support = (
+            ds["support_moment_mean"].sel(moment_target=force) if moment else ds["support_mean_bw"].sel(target=force)
+        )
         for key, peak in _peaks_of(entry):
             at = contributions.sel(cycle_percent=peak["percent"])
             assert set(peak["shares"]) == muscles, (force, key)
@@ -190,9 +196,12 @@ def test_mean_cycle_share_is_results_nc_per_frame_at_the_instant(analysed: tuple
     bw = float(ds.attrs["body_weight_n"])
     rows = ["knee.medial_contact", "knee.lateral_contact"] if name == "schreiber" else ["knee.medial_contact"]
     forces = [str(f) for f, r in zip(ds["force"].values, ds["force_row"].values) if r in rows]
-    per_frame = ds["contribution_force"].sel(contributor="gastrocnemius_medialis", force=forces).sum("force").values / bw
+    per_frame = (
+        ds["contribution_force"].sel(contributor="gastrocnemius_medialis", force=forces).sum("force").values / bw
+    )
     assert np.interp(instant, ds["time_s"].values, per_frame) == pytest.approx(
-        peak["shares"]["gastrocnemius_medialis"], abs=5e-5)
+        peak["shares"]["gastrocnemius_medialis"], abs=5e-5
+    )
 
 
 def test_peaks_bw_are_stance_peaks_with_their_edges(analysed: tuple[str, dict, xr.Dataset]) -> None:

@@ -77,7 +77,9 @@ def test_gait2_segment_lengths_from_markers_match_q(gait2_kinematics, moissenet_
 
 @pytest.mark.parametrize("fixture", ["gait2_kinematics", "schreiber_kinematics"])
 @pytest.mark.parametrize("geometry", ["tlem2", "delp1990"])
-def test_static_optimisation_on_real_data(fixture: str, geometry: str, request: pytest.FixtureRequest, tmp_path: Path) -> None:
+def test_static_optimisation_on_real_data(
+    fixture: str, geometry: str, request: pytest.FixtureRequest, tmp_path: Path
+) -> None:
     kin = request.getfixturevalue(fixture)
     settings = AnalysisSettings(kinematics=kin.settings, geometry=geometry)
     out = run_static_optimisation(kin, settings)
@@ -142,7 +144,9 @@ def test_swapped_labels_show_as_large_residuals(schreiber_walk: Path) -> None:
     out = run_kinematics(swapped)
     good = run_kinematics(walk)
     # Never silent: either frames fail to converge, or the fit is visibly worse.
-    assert (~out.result.converged).any() or np.nanmean(out.result.marker_rms_m) > 3 * np.nanmean(good.result.marker_rms_m)
+    assert (~out.result.converged).any() or np.nanmean(out.result.marker_rms_m) > 3 * np.nanmean(
+        good.result.marker_rms_m
+    )
 
 
 def test_plates_are_filtered_per_contact_at_the_kinetics_cut_off() -> None:
@@ -153,7 +157,9 @@ def test_plates_are_filtered_per_contact_at_the_kinetics_cut_off() -> None:
     trial = make_walking_trial()
     plate = trial.plates[0]
     rng = np.random.default_rng(0)
-    noisy_force = plate.force_n + np.where(plate.loaded(trial.vertical)[:, None], rng.normal(0, 20.0, plate.force_n.shape), 0.0)
+    noisy_force = plate.force_n + np.where(
+        plate.loaded(trial.vertical)[:, None], rng.normal(0, 20.0, plate.force_n.shape), 0.0
+    )
     noisy = trial.replace(plates=(replace(plate, force_n=noisy_force),))
     filtered = prepare_plates(noisy, KinematicsSettings(grf_filter="kinetics")).plates[0]
     loaded = plate.loaded(trial.vertical)
@@ -236,7 +242,9 @@ def test_marker_spikes_are_removed_before_filtering_and_reported(schreiber_walk:
     assert summary_["marker_spikes"] == []  # the real trial has none
     assert "spikes     none found" in _format_kinematics(summary_)
     with_spike = kinematics_summary(replace(schreiber_kinematics, spikes=report))
-    assert with_spike["marker_spikes"] == [{"marker": "R_FLE", "first_frame": 200, "last_frame": 200, "deviation_mm": 30.0}]
+    assert with_spike["marker_spikes"] == [
+        {"marker": "R_FLE", "first_frame": 200, "last_frame": 200, "deviation_mm": 30.0}
+    ]
     assert "R_FLE frame 200 (30 mm)" in _format_kinematics(with_spike)
 
 
@@ -261,7 +269,10 @@ def test_authors_ankle_offset_is_built_and_recorded(moissenet_gait: Path) -> Non
     assert kinematics_summary(default)["model"]["ankle_points"] == "tlem_talocrural"
     talocrural = run_kinematics(walk, settings=KinematicsSettings(ankle_points="tlem_talocrural"))
     assert np.linalg.norm(default.subject.model.parameters.ankle_points_offset_m) > 0.005
-    assert default.subject.model.parameters.ankle_points_offset_m == talocrural.subject.model.parameters.ankle_points_offset_m
+    assert (
+        default.subject.model.parameters.ankle_points_offset_m
+        == talocrural.subject.model.parameters.ankle_points_offset_m
+    )
 
 
 def test_tlem_talocrural_ankle_points_put_the_sphere_on_tlems_centre(moissenet_gait: Path) -> None:
@@ -309,8 +320,14 @@ def test_chunked_analysis_equals_the_one_piece_run(moissenet_gait, tmp_path) -> 
     settings = AnalysisSettings()
     seen: list[tuple[str, int | None, int | None]] = []
     _, whole = analyse_with_dataset(trial, None, settings, tmp_path / "whole", chunk_frames=10**6)
-    _, chunked = analyse_with_dataset(trial, None, settings, tmp_path / "chunked", chunk_frames=10,
-                                      progress=lambda stage, done, total: seen.append((stage, done, total)))
+    _, chunked = analyse_with_dataset(
+        trial,
+        None,
+        settings,
+        tmp_path / "chunked",
+        chunk_frames=10,
+        progress=lambda stage, done, total: seen.append((stage, done, total)),
+    )
     assert set(whole.data_vars) == set(chunked.data_vars)
     for name in whole.data_vars:
         a, b = whole[name].values, chunked[name].values
@@ -342,7 +359,11 @@ def test_analyse_reports_each_stage_and_writes_the_results(tmp_path) -> None:
 
     seen: list[tuple[str, int | None, int | None]] = []
     data = analyse(
-        make_walking_trial(), None, AnalysisSettings(), tmp_path / "out", synthetic=True,
+        make_walking_trial(),
+        None,
+        AnalysisSettings(),
+        tmp_path / "out",
+        synthetic=True,
         progress=lambda stage, done, total: seen.append((stage, done, total)),
     )
     stages = [s for s, _, _ in seen]
@@ -356,8 +377,9 @@ def test_analyse_reports_each_stage_and_writes_the_results(tmp_path) -> None:
     assert data["synthetic"] is True
 
 
-def test_a_trial_without_events_gives_the_same_cycle_and_peaks(tmp_path: Path, schreiber_walk: Path,
-                                                               schreiber_static: Path) -> None:
+def test_a_trial_without_events_gives_the_same_cycle_and_peaks(
+    tmp_path: Path, schreiber_walk: Path, schreiber_static: Path
+) -> None:
     """Schreiber with every event removed: the right cycle detected from the plate (strike,
     foot off) and the markers (the next strike, off the plates, shifted by this foot's
     plate-to-marker offset) lies within 1 frame of the file's strikes (docs/gait_events.md),
@@ -398,18 +420,36 @@ def test_opensims_example_trial_is_analysed_from_its_own_files(tmp_path: Path, o
     from musclecontrib.cli import app
 
     d = opensim_folder
-    result = CliRunner().invoke(app, [
-        "analyse", str(d / "subject01_walk1.trc"), "--static", str(d / "subject01_static.trc"),
-        "--grf", str(d / "subject01_walk1_grf.mot"), "--external-loads", str(d / "subject01_walk1_grf.xml"),
-        "--osim", str(d / "subject01.osim"), "--protocol", "opensim-gait2392", "--sex", "male",
-        "--out", str(tmp_path), "--json",
-    ])
+    result = CliRunner().invoke(
+        app,
+        [
+            "analyse",
+            str(d / "subject01_walk1.trc"),
+            "--static",
+            str(d / "subject01_static.trc"),
+            "--grf",
+            str(d / "subject01_walk1_grf.mot"),
+            "--external-loads",
+            str(d / "subject01_walk1_grf.xml"),
+            "--osim",
+            str(d / "subject01.osim"),
+            "--protocol",
+            "opensim-gait2392",
+            "--sex",
+            "male",
+            "--out",
+            str(tmp_path),
+            "--json",
+        ],
+    )
     assert result.exit_code == 0, result.output
     data = json.loads((tmp_path / "summary.json").read_text())
     assert data["subject"]["mass_kg"] == pytest.approx(72.6, abs=0.05)
     assert len(data["cycles"]) >= 1
     assert data["cycles"][0]["events"] == {"foot_strike": "plate", "foot_off": "plate", "next_foot_strike": "plate"}
     assert data["qp"]["failed"] == []
-    rebuilt = {label for r in data["kinematics"]["landmarks"]["reconstructed_from_static"] for label in r["reconstructed"]}
+    rebuilt = {
+        label for r in data["kinematics"]["landmarks"]["reconstructed_from_static"] for label in r["reconstructed"]
+    }
     assert {"R.Knee.Lat", "R.Knee.Med", "R.Ankle.Lat", "R.Ankle.Med"} <= rebuilt
     assert 1.5 <= data["peaks_bw"]["tibiofemoral_total"]["value"] <= 5.0

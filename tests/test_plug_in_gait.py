@@ -74,7 +74,18 @@ def test_missing_widths_are_named(schreiber_static: Path) -> None:
 def test_packaged_protocol() -> None:
     protocol = load_protocol("plug-in-gait")
     assert protocol.kind == "plug-in-gait"
-    assert protocol.required_labels("left") == ("RASI", "LASI", "RPSI", "LPSI", "LTHI", "LKNE", "LTIB", "LANK", "LHEE", "LTOE")
+    assert protocol.required_labels("left") == (
+        "RASI",
+        "LASI",
+        "RPSI",
+        "LPSI",
+        "LTHI",
+        "LKNE",
+        "LTIB",
+        "LANK",
+        "LHEE",
+        "LTOE",
+    )
     assert protocol.alternative_label("pelvis", "psis_left", "right") == "SACR"
 
 
@@ -88,8 +99,13 @@ def test_joint_centres_match_the_files_own_plug_in_gait_outputs() -> None:
     assert measurements.inter_asis_m == pytest.approx(0.1999, abs=1e-4)
     m = trial.marker
     marks = pig_landmarks(
-        (m("RASI"), m("LASI"), m("RPSI"), m("LPSI")), m("RTHI"), m("RKNE"), m("RTIB"), m("RANK"),
-        measurements, measurements.inter_asis_m,
+        (m("RASI"), m("LASI"), m("RPSI"), m("LPSI")),
+        m("RTHI"),
+        m("RKNE"),
+        m("RTIB"),
+        m("RANK"),
+        measurements,
+        measurements.inter_asis_m,
     )
     for ours, theirs in ((marks.hip_right, "RFEP"), (marks.knee, "RFEO"), (marks.ankle, "RTIO")):
         assert np.nanmean(np.linalg.norm(ours - m(theirs), axis=1)) < 0.002, theirs
@@ -99,7 +115,9 @@ def test_joint_centres_match_the_files_own_plug_in_gait_outputs() -> None:
 def test_static_measurements_and_sacrum_alternative() -> None:
     static = read_trial(STATIC)  # PROCESSING is defined twice in this file
     assert subject_measurements(static).ankle_width_m["left"] == pytest.approx(0.055)
-    assert SubjectMeasurements(leg_length_m={"right": 1.0}, knee_width_m={}, ankle_width_m={}).mirrored().leg_length_m == {"left": 1.0}
+    assert SubjectMeasurements(
+        leg_length_m={"right": 1.0}, knee_width_m={}, ankle_width_m={}
+    ).mirrored().leg_length_m == {"left": 1.0}
 
 
 @pytest.fixture(scope="module")
@@ -124,11 +142,17 @@ def test_plug_in_gait_pair_kinematics_with_and_without_static(pig_kinematics) ->
     from musclecontrib.analysis import kinematics_summary
 
     report = kinematics_summary(pig_kinematics)  # ... but reported under the file's labels
-    assert {"LKNE", "LTHI", "LTIB"} <= set(report["marker_rms_mm"]["per_marker"]) and "RKNE" not in report["marker_rms_mm"]["per_marker"]
+    assert {"LKNE", "LTHI", "LTIB"} <= set(report["marker_rms_mm"]["per_marker"]) and "RKNE" not in report[
+        "marker_rms_mm"
+    ]["per_marker"]
     assert all(c["marker_rms_mm"]["worst_marker"].startswith(("L", "R")) for c in report["cycles"])
-    assert not any(c["marker_rms_mm"]["worst_marker"] in ("RTHI", "RKNE", "RTIB", "RANK", "RHEE", "RTOE") for c in report["cycles"])
+    assert not any(
+        c["marker_rms_mm"]["worst_marker"] in ("RTHI", "RKNE", "RTIB", "RANK", "RHEE", "RTOE") for c in report["cycles"]
+    )
     assert pig_kinematics.landmarks.measurements["knee_width_mm"]["right"] == 105.0
-    alone = run_kinematics(read_trial(WALK, sex="female"), settings=KinematicsSettings(side="left", protocol="plug-in-gait"))
+    alone = run_kinematics(
+        read_trial(WALK, sex="female"), settings=KinematicsSettings(side="left", protocol="plug-in-gait")
+    )
     assert alone.result.converged.all()
 
 
@@ -157,12 +181,33 @@ def test_cli_names_the_missing_measurements(schreiber_walk: Path) -> None:
     assert result.exit_code == 2
     assert "RKNEEWIDTH (--knee-width)" in result.output and "Traceback" not in result.output
     result = CliRunner().invoke(
-        app, ["kinematics", str(schreiber_walk), "--protocol", "plug-in-gait", "--knee-width", "0.1",
-              "--ankle-width", "0.07", "--hip-centre", "davis"],
+        app,
+        [
+            "kinematics",
+            str(schreiber_walk),
+            "--protocol",
+            "plug-in-gait",
+            "--knee-width",
+            "0.1",
+            "--ankle-width",
+            "0.07",
+            "--hip-centre",
+            "davis",
+        ],
     )
     assert result.exit_code == 2 and "--hip-centre" in result.output
     result = CliRunner().invoke(
-        app, ["kinematics", str(schreiber_walk), "--protocol", "plug-in-gait", "--knee-width", "0.1", "--ankle-width", "0.07"],
+        app,
+        [
+            "kinematics",
+            str(schreiber_walk),
+            "--protocol",
+            "plug-in-gait",
+            "--knee-width",
+            "0.1",
+            "--ankle-width",
+            "0.07",
+        ],
     )
     assert result.exit_code == 2 and "RASI" in result.output  # now the markers are what is missing
 
@@ -206,6 +251,9 @@ def test_right_limb_without_a_plate_cycle_points_to_the_left() -> None:
 
     settings = KinematicsSettings(side="right", protocol="plug-in-gait")
     kin = run_kinematics(read_trial(WALK, sex="female"), static=read_trial(STATIC), settings=settings)
-    with pytest.raises(NoContactError, match=r"no full right cycle.*the left foot has 1 full cycle\(s\) on a plate: "
-                                             r"analyse it with --side left"):
+    with pytest.raises(
+        NoContactError,
+        match=r"no full right cycle.*the left foot has 1 full cycle\(s\) on a plate: "
+        r"analyse it with --side left",
+    ):
         run_static_optimisation(kin)

@@ -66,7 +66,8 @@ def test_mirror_swaps_every_way_an_emg_label_names_its_leg() -> None:
     mirrored = mirror_trial(trial)
     assert mirrored.emg_labels == ("Left TA", "Right TA", "soleus_r", "LeftSoleus", "R.RF", "Pin 1")
     assert mirror_trial(mirrored).emg_labels == labels
-    pairs, _ = limb_emg_channels(list(mirrored.emg_labels), load_emg_mapping(),
-                                 ["tibialis_anterior", "soleus", "rectus_femoris"], limb="left")
+    pairs, _ = limb_emg_channels(
+        list(mirrored.emg_labels), load_emg_mapping(), ["tibialis_anterior", "soleus", "rectus_femoris"], limb="left"
+    )
     # The lab's left-leg channels, under their mirrored names.
     assert pairs == [("Right TA", "tibialis_anterior"), ("soleus_r", "soleus"), ("R.RF", "rectus_femoris")]

@@ -78,8 +78,10 @@ def test_labels_differing_only_in_case_are_matched() -> None:
     matched = protocol.match_case(trial)
     # l_ias is not renamed: L_IAS is already there; c7 is no protocol label.
     assert matched.marker_labels == ("R_IAS", "L_IAS", "l_ias", "R_FLE", "c7")
-    assert any("2 marker label(s) matched to the ior protocol without case: r_ias → R_IAS, R_fle → R_FLE" in n
-               for n in matched.notes)
+    assert any(
+        "2 marker label(s) matched to the ior protocol without case: r_ias → R_IAS, R_fle → R_FLE" in n
+        for n in matched.notes
+    )
     assert protocol.select(trial).marker_labels == ("R_IAS", "L_IAS", "R_FLE")
     exact = _trial(("R_IAS", "L_IAS"))
     assert protocol.match_case(exact) is exact
@@ -103,8 +105,11 @@ def test_a_file_of_another_protocol_is_pointed_to_it(pig_walk: Path) -> None:
     from musclecontrib.io import read_trial
     from musclecontrib.pipeline import run_kinematics
 
-    with pytest.raises(MissingMarkerError, match=r"the ior protocol needs markers.*the file has every landmark of the "
-                                                 r"plug-in-gait protocol for the right limb: add --protocol plug-in-gait"):
+    with pytest.raises(
+        MissingMarkerError,
+        match=r"the ior protocol needs markers.*the file has every landmark of the "
+        r"plug-in-gait protocol for the right limb: add --protocol plug-in-gait",
+    ):
         run_kinematics(read_trial(pig_walk, sex="female"))
 
 
@@ -121,16 +126,23 @@ def test_opensim_gait2392_protocol_fits_the_static_trc(opensim_folder) -> None:
         assert protocol.missing_required(static, side) == []
         # the walking trial lacks exactly the static-only landmarks (V.Sacral stands for the PSIS)
         assert protocol.missing_required(walk, side) == list(protocol.static_only_labels(side))
-    with pytest.raises(MissingMarkerError, match=r"takes R\.Knee\.Lat, .*R\.Ankle\.Med from the static trial only: give the static trial with --static"):
+    with pytest.raises(
+        MissingMarkerError,
+        match=r"takes R\.Knee\.Lat, .*R\.Ankle\.Med from the static trial only: give the static trial with --static",
+    ):
         protocol.check(walk, "right")
 
 
 def test_static_only_must_name_a_landmark(tmp_path) -> None:
     import json
 
-    data = json.loads((Path(load_protocol.__code__.co_filename).parent / "data" / "protocols" / "opensim-gait2392.json").read_text())
+    data = json.loads(
+        (Path(load_protocol.__code__.co_filename).parent / "data" / "protocols" / "opensim-gait2392.json").read_text()
+    )
     data["static_only"] = {"thigh": ["knee_centre"]}
     path = tmp_path / "p.json"
     path.write_text(json.dumps(data))
-    with pytest.raises(MuscleContribError, match=r"p\.json: static-only landmark 'knee_centre' is not a thigh landmark"):
+    with pytest.raises(
+        MuscleContribError, match=r"p\.json: static-only landmark 'knee_centre' is not a thigh landmark"
+    ):
         load_protocol(path)

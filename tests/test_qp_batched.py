@@ -7,8 +7,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-
 from conftest import shared_data_dir
+
 from musclecontrib.errors import MuscleContribError
 from musclecontrib.optimisation import (
     OptimisationSettings,
@@ -116,6 +116,7 @@ def assert_same_as_daqp(problem: StaticProblem, *, require_no_fallback: bool = T
 # --------------------------------------------------------------- real trials
 def _real_problem(trial: Path, static: Path | None, geometry: str) -> StaticProblem:
     from musclecontrib.io import read_trial
+
     """The QPs the pipeline solves on ``trial`` with the default settings (its muscle cost
     included, which needs the lines' strengths and muscles: :func:`static_problem`)."""
     from musclecontrib.pipeline import run_kinematics, run_static_optimisation, static_problem
@@ -168,7 +169,11 @@ def _random_problem(rng: np.random.Generator, n_frames: int, n_lines: int, n_for
         [rng.normal(scale=0.05, size=(n_frames, n_eq, n_lines)), rng.normal(size=(n_frames, n_eq, n_forces))], axis=2
     )
     a *= rng.uniform(0.1, 10.0, size=(n_frames, n_eq, 1))
-    x_true = np.where(np.isfinite(lower), np.abs(rng.normal(scale=300, size=(n_frames, lower.size))), rng.normal(scale=300, size=(n_frames, lower.size)))
+    x_true = np.where(
+        np.isfinite(lower),
+        np.abs(rng.normal(scale=300, size=(n_frames, lower.size))),
+        rng.normal(scale=300, size=(n_frames, lower.size)),
+    )
     x_true[:, :n_lines] *= rng.random((n_frames, n_lines)) < 0.6  # some muscles silent
     b = np.einsum("fij,fj->fi", a, x_true)
     names = tuple(f"force{k}" for k in range(n_forces))

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from musclecontrib.optimisation import OptimisationSettings, PAPER_NONNEGATIVE_FORCES, StaticProblem
+from musclecontrib.optimisation import PAPER_NONNEGATIVE_FORCES, OptimisationSettings, StaticProblem
 from musclecontrib.qp_infeasibility import _angular_velocity, _phase_one, describe, diagnose, summary
 
 
@@ -84,10 +84,11 @@ def test_rebuilt_schreiber_frames_fail_at_the_ankle_ligaments(schreiber_walk: Pa
     frames, 330–349, with either muscle cost); with the default ``auto`` (the mechanism on
     TLEM 2.0's talocrural centre, docs/default_choice.md) none fails, so the diagnosis is
     tested on the former."""
+    from test_reconstruction import _drop
+
     from musclecontrib.io import read_trial
     from musclecontrib.pipeline import AnalysisSettings, run_kinematics, run_static_optimisation
     from musclecontrib.stage_data import KinematicsSettings
-    from test_reconstruction import _drop
 
     walk, static = _drop(read_trial(schreiber_walk), ("R_IAS", "R_FTC", "L_FTC")), read_trial(schreiber_static)
     assert run_static_optimisation(run_kinematics(walk, static=static)).result.failed_frames.size == 0  # default

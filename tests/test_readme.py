@@ -6,13 +6,12 @@ import re
 from pathlib import Path
 
 import pytest
-
 from conftest import PROJECT_ROOT
 
 
 def _python_api_block() -> str:
     text = (PROJECT_ROOT / "README.md").read_text(encoding="utf-8")
-    section = text[text.index("## Python API"):]
+    section = text[text.index("## Python API") :]
     match = re.search(r"```python\n(.*?)```", section, flags=re.S)
     assert match, "README: no python block in the Python API section"
     return match.group(1)

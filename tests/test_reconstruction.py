@@ -73,7 +73,9 @@ def _peaks(dyn) -> dict[str, float]:
     return {k: v["value"] for k, v in peaks_bw(static_dataset(dyn, settings)).items()}
 
 
-def test_iliac_spine_and_trochanter_from_the_static_trial(schreiber_walk: Path, schreiber_static: Path, schreiber_full) -> None:
+def test_iliac_spine_and_trochanter_from_the_static_trial(
+    schreiber_walk: Path, schreiber_static: Path, schreiber_full
+) -> None:
     """Issue 12: the right ASIS and both trochanters removed from the walking trial and
     reconstructed from the static trial (the pelvis from the other three spines, the
     thigh from the epicondyles and the hip centre). Both ASIS cannot go at once: the
@@ -113,10 +115,14 @@ def test_left_iliac_spine_from_the_static_trial(schreiber_walk: Path, schreiber_
     assert np.nanmean(error) < 0.015  # measured 9.6 mm
 
 
-def test_missing_second_metatarsal_runs_and_states_the_substitute(schreiber_walk: Path, schreiber_static: Path, schreiber_full) -> None:
+def test_missing_second_metatarsal_runs_and_states_the_substitute(
+    schreiber_walk: Path, schreiber_static: Path, schreiber_full
+) -> None:
     """Issue 12 acceptance: without FM2 in either trial, the forefoot comes from FM1/FM5."""
     removed = ("R_FM2", "L_FM2")
-    kin = run_kinematics(_drop(read_trial(schreiber_walk), removed), static=_drop(read_trial(schreiber_static), removed))
+    kin = run_kinematics(
+        _drop(read_trial(schreiber_walk), removed), static=_drop(read_trial(schreiber_static), removed)
+    )
     absent = kin.landmarks.summary()["optional_absent"]
     assert [a["label"] for a in absent] == ["R_FM2"]
     assert "first and fifth metatarsal heads" in absent[0]["substitute"]
@@ -132,7 +138,6 @@ def test_a_required_landmark_missing_everywhere_is_named(schreiber_walk: Path, s
     removed = ("R_FM1",)
     with pytest.raises(MissingMarkerError, match="R_FM1"):
         run_kinematics(_drop(read_trial(schreiber_walk), removed), static=_drop(read_trial(schreiber_static), removed))
-
 
 
 def test_cli_states_the_substitute(schreiber_walk: Path, schreiber_static: Path, tmp_path: Path) -> None:
@@ -171,7 +176,12 @@ def test_rigid_markers_are_rebuilt_within_the_issue_bounds() -> None:
 
 # ---------------------------------------------- markers the protocol does not name (issue 20.2)
 _SPINES = ("R_IAS", "L_IAS", "R_IPS", "L_IPS")
-_CLUSTER = {"PC1": (-0.03, 0.04, 0.04), "PC2": (-0.03, 0.04, -0.04), "PC3": (-0.05, -0.02, 0.03), "PC4": (-0.04, -0.03, -0.035)}
+_CLUSTER = {
+    "PC1": (-0.03, 0.04, 0.04),
+    "PC2": (-0.03, 0.04, -0.04),
+    "PC3": (-0.05, -0.02, 0.03),
+    "PC4": (-0.04, -0.03, -0.035),
+}
 
 
 def _with_pelvis_cluster(trial: Trial, drop_spines: bool, extra: dict[str, np.ndarray] | None = None) -> Trial:
@@ -216,7 +226,12 @@ def test_unnamed_pelvis_cluster_rebuilds_the_spines(schreiber_walk: Path, schrei
     prepared = prepare_markers(protocol.select(derived, keep), settings)
     prepared_static = prepare_static(protocol.select(derived_static, keep), settings)
     with pytest.raises(MissingMarkerError, match=r"R_IAS, L_IAS, R_IPS, L_IPS"):
-        complete_trial(prepare_markers(protocol.select(derived), settings), prepare_static(protocol.select(derived_static), settings), protocol, "right")
+        complete_trial(
+            prepare_markers(protocol.select(derived), settings),
+            prepare_static(protocol.select(derived_static), settings),
+            protocol,
+            "right",
+        )
     completed, report = complete_trial(prepared, prepared_static, protocol, "right")
     by_marker = {c.label: c for c in report.clusters}
     for label in _CLUSTER:
@@ -248,9 +263,13 @@ def test_assign_markers_rejects_a_non_rigid_marker() -> None:
     labels = tuple(local)
 
     def trial(points: dict[str, np.ndarray], frames: int) -> Trial:
-        return Trial(source=Path("t"), point_rate_hz=100.0, marker_labels=labels,
-                     markers_m=np.stack([np.broadcast_to(points[k], (frames, 3)) for k in labels], axis=1),
-                     vertical=np.array([0.0, 0.0, 1.0]))
+        return Trial(
+            source=Path("t"),
+            point_rate_hz=100.0,
+            marker_labels=labels,
+            markers_m=np.stack([np.broadcast_to(points[k], (frames, 3)) for k in labels], axis=1),
+            vertical=np.array([0.0, 0.0, 1.0]),
+        )
 
     walk = trial(walk_m, n)
     static = trial({k: np.asarray(v, float) for k, v in local.items()}, 5)

@@ -124,8 +124,10 @@ def _independent_support_mean(dyn, pooled, force: str) -> np.ndarray:
 
 
 # ------------------------------------------------------------------- single force
-@pytest.mark.parametrize("force", ["grf_vertical", "grf_x", "tibiofemoral_medial", "hip_contact_superior_inferior",
-                                   "patellar_tendon", "tibia_bone"])
+@pytest.mark.parametrize(
+    "force",
+    ["grf_vertical", "grf_x", "tibiofemoral_medial", "hip_contact_superior_inferior", "patellar_tendon", "tibia_bone"],
+)
 def test_force_figure_content(case, force: str) -> None:
     dyn, _, pooled = case
     fig = plot_force_contributions(pooled, dyn, force)
@@ -147,8 +149,11 @@ def test_force_figure_content(case, force: str) -> None:
     fc = force_curves(pooled, dyn, force)
     keep = [i for i, k in enumerate(pooled.contributor_kinds) if k != "motion"]
     curves = fc.curves
-    ranked = top_contributors(curves[:, keep], [pooled.contributor_names[i] for i in keep],
-                              float(np.nanmax(np.abs(np.nansum(curves, axis=1)))))
+    ranked = top_contributors(
+        curves[:, keep],
+        [pooled.contributor_names[i] for i in keep],
+        float(np.nanmax(np.abs(np.nansum(curves, axis=1)))),
+    )
     names = [e["name"] for e in ranked["positive"]]
     names += [e["name"] for e in ranked["negative"] if e["name"] not in names]
     assert names, f"{force}: no main contributor"
@@ -176,8 +181,10 @@ def test_force_figure_content(case, force: str) -> None:
     assert foot_off.get_xdata()[0] == pytest.approx(percent)
     assert ax.get_ylabel() == "BW"
     # Distinct colours or line styles within the panel.
-    styles = [(str(_line(ax, f"contributor:{n}").get_color()), str(_line(ax, f"contributor:{n}").get_linestyle()))
-              for n in names]
+    styles = [
+        (str(_line(ax, f"contributor:{n}").get_color()), str(_line(ax, f"contributor:{n}").get_linestyle()))
+        for n in names
+    ]
     assert len(set(styles)) == len(styles)
 
 
@@ -241,8 +248,11 @@ def test_synthetic_units_and_mark(synthetic, gait2) -> None:
     dyn, _, pooled = synthetic
     assert dyn.kinematics.subject.leg_length_m
     assert force_curves(pooled, dyn, "grm_y").unit == "BW·LL"
-    for fig in (plot_force_contributions(pooled, dyn, "grf_vertical"), plot_contribution_panels(pooled, dyn, "hip"),
-                plot_comparison_panels(pooled, dyn)):
+    for fig in (
+        plot_force_contributions(pooled, dyn, "grf_vertical"),
+        plot_contribution_panels(pooled, dyn, "hip"),
+        plot_comparison_panels(pooled, dyn),
+    ):
         assert "synthetic data" in [t.get_text() for t in fig.texts]
     dyn2, _, pooled2 = gait2
     fig = plot_contribution_panels(pooled2, dyn2, "hip")
@@ -299,8 +309,9 @@ def test_panels(case) -> None:
             seen.add(style)
         assert len(seen) == len(fc.main)  # distinct within a panel
     assert len(plot_contribution_panels(pooled, dyn, "knee").axes) == 4
-    three = plot_contribution_panels(pooled, dyn, ["grf_vertical", "free_moment", "tibiofemoral_total"], ncols=3,
-                                     title="three")
+    three = plot_contribution_panels(
+        pooled, dyn, ["grf_vertical", "free_moment", "tibiofemoral_total"], ncols=3, title="three"
+    )
     assert len(three.axes) == 3 and three.get_suptitle().startswith("three")
 
 
@@ -318,8 +329,12 @@ def test_style_assignment_is_a_proper_colouring() -> None:
 def test_comparison_panels(gait2) -> None:
     dyn, _, pooled = gait2
     reference = 1.2 * np.sin(np.linspace(0.0, np.pi, 61))
-    fig = plot_comparison_panels(pooled, dyn, paper={"grf_vertical": (np.linspace(0.0, 60.0, 61), reference)},
-                                 paper_label="Moissenet et al. 2017")
+    fig = plot_comparison_panels(
+        pooled,
+        dyn,
+        paper={"grf_vertical": (np.linspace(0.0, 60.0, 61), reference)},
+        paper_label="Moissenet et al. 2017",
+    )
     assert len(fig.axes) == len(COMPARISON_FORCES) == 3
     for ax, force in zip(fig.axes, COMPARISON_FORCES):
         total = _line(ax, "total").get_ydata()
@@ -329,8 +344,9 @@ def test_comparison_panels(gait2) -> None:
         assert np.nanmax(np.abs(assigned + motion - total)) < 1e-6  # closure
         # The method does not assign all of these forces (the remainder is real).
         assert np.nanmax(np.abs(motion)) > 0.05 * np.nanmax(np.abs(total))
-        assert np.allclose(_line(ax, "support").get_ydata(), _independent_support_mean(dyn, pooled, force),
-                           equal_nan=True)
+        assert np.allclose(
+            _line(ax, "support").get_ydata(), _independent_support_mean(dyn, pooled, force), equal_nan=True
+        )
     assert np.allclose(_line(fig.axes[0], "paper").get_ydata(), reference)
     assert not [line for line in fig.axes[1].get_lines() if line.get_gid() == "paper"]
     legend = [t.get_text() for t in fig.legends[0].get_texts()]
@@ -377,11 +393,22 @@ def test_curves_sd_over_cycles(gait2) -> None:
     k = pooled.force_names.index("shank.rigid.vv")
     values = pooled.forces_n[:, :, k] / dyn.body_weight_n
     x = np.linspace(0.0, 1.0, 101)
-    per = np.stack([
-        np.stack([np.interp(x, np.linspace(0.0, 1.0, c.end_frame - c.start_frame + 1),
-                            values[c.start_frame:c.end_frame + 1, j]) for j in range(values.shape[1])], axis=1)
-        for c in two
-    ])
+    per = np.stack(
+        [
+            np.stack(
+                [
+                    np.interp(
+                        x,
+                        np.linspace(0.0, 1.0, c.end_frame - c.start_frame + 1),
+                        values[c.start_frame : c.end_frame + 1, j],
+                    )
+                    for j in range(values.shape[1])
+                ],
+                axis=1,
+            )
+            for c in two
+        ]
+    )
     assert np.allclose(fc.curves, per.mean(axis=0), atol=1e-12)
     assert np.allclose(fc.curves_sd, per.std(axis=0, ddof=1), atol=1e-12)
     assert fc.curves_sd.max() > 0.0
@@ -413,8 +440,12 @@ def test_fixed_layout_keeps_every_text_inside_and_apart(case) -> None:
     """Without a layout engine: every text is inside the figure, and no legend label or
     axis label runs into another panel."""
     dyn, _, pooled = case
-    for fig in (plot_contribution_panels(pooled, dyn), plot_contribution_panels(pooled, dyn, "knee"),
-                plot_comparison_panels(pooled, dyn), plot_force_contributions(pooled, dyn, "acl")):
+    for fig in (
+        plot_contribution_panels(pooled, dyn),
+        plot_contribution_panels(pooled, dyn, "knee"),
+        plot_comparison_panels(pooled, dyn),
+        plot_force_contributions(pooled, dyn, "acl"),
+    ):
         assert fig.get_layout_engine() is None
         renderer = fig.canvas.get_renderer()
         fig.canvas.draw()
@@ -431,7 +462,10 @@ def test_fixed_layout_keeps_every_text_inside_and_apart(case) -> None:
                 assert page.y0 - 1 <= box.y0 and box.y1 <= page.y1 + 1, text.get_text()
                 for other in fig.axes:
                     if other is not ax:
-                        assert not box.overlaps(other.get_window_extent(renderer)), (text.get_text(), other.get_title(loc="left"))
+                        assert not box.overlaps(other.get_window_extent(renderer)), (
+                            text.get_text(),
+                            other.get_title(loc="left"),
+                        )
 
 
 def test_whole_string_text_renderer_draws_like_matplotlib(gait2) -> None:

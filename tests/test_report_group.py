@@ -10,8 +10,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-
 from conftest import shared_data_dir
+
 from musclecontrib.report.folders import write_folder_report
 
 CHROMIUM = Path("/usr/bin/chromium")
@@ -55,14 +55,22 @@ def test_group_summary_pools_the_measured_peaks(gc_batch: Path) -> None:
 
 def test_group_report_shows_measured_against_estimated(gc_batch: Path) -> None:
     text = (gc_batch / "report.html").read_text(encoding="utf-8")
-    assert "Measured in vivo against estimated" in text and "2 trial(s) carry tibiofemoral contact forces measured" in text
+    assert (
+        "Measured in vivo against estimated" in text and "2 trial(s) carry tibiofemoral contact forces measured" in text
+    )
     medial = _group(gc_batch)["measured_vs_estimated"]["tibiofemoral_medial"]["value"]
-    row = re.search(r'<table id="group-measured-peaks">.*?<tr><td>tibiofemoral medial</td><td>over the cycle</td>(.*?)</tr>',
-                    text, re.S).group(1)
+    row = re.search(
+        r'<table id="group-measured-peaks">.*?<tr><td>tibiofemoral medial</td><td>over the cycle</td>(.*?)</tr>',
+        text,
+        re.S,
+    ).group(1)
     cells = re.findall(r'<td class="num">([^<]*)</td>', row)
     assert cells[0] == f"{medial['measured']['mean']:.3f} ± {medial['measured']['sd']:.3f}"
     assert cells[2] == f"{medial['estimated']['mean']:.3f} ± {medial['estimated']['sd']:.3f}"
-    assert cells[4] == f"{medial['estimated_minus_measured']['mean']:+.3f} ± {medial['estimated_minus_measured']['sd']:.3f}"
+    assert (
+        cells[4]
+        == f"{medial['estimated_minus_measured']['mean']:+.3f} ± {medial['estimated_minus_measured']['sd']:.3f}"
+    )
     assert 'id="group-measured-metrics"' in text and 'id="group-peaks"' in text
     # Mean ± SD curves of the joint forces, contributors at the peaks, links to the trial reports.
     assert "mean ± SD over 2 cycles of 2 trials" in text
@@ -79,14 +87,21 @@ def test_trial_reports_show_the_measured_forces(gc_batch: Path) -> None:
     assert 'id="measured"' in text and 'id="measured-metrics"' in text
     measured = summary["measured_peaks_bw"]["tibiofemoral_medial"]["value"]
     estimated = summary["peaks_bw"]["tibiofemoral_medial"]["value"]
-    row = re.search(r'<table class="measured-peaks">.*?<tr><td>tibiofemoral medial</td><td>over the cycle</td>(.*?)</tr>',
-                    text, re.S).group(1)
+    row = re.search(
+        r'<table class="measured-peaks">.*?<tr><td>tibiofemoral medial</td><td>over the cycle</td>(.*?)</tr>',
+        text,
+        re.S,
+    ).group(1)
     cells = re.findall(r'<td class="num">([^<]*)</td>', row)
-    assert float(cells[0]) == pytest.approx(measured, abs=1e-3) and float(cells[2]) == pytest.approx(estimated, abs=1e-3)
+    assert float(cells[0]) == pytest.approx(measured, abs=1e-3) and float(cells[2]) == pytest.approx(
+        estimated, abs=1e-3
+    )
     assert float(cells[4]) == pytest.approx(estimated - measured, abs=2e-3)
 
 
-@pytest.mark.skipif(not CHROMIUM.exists(), reason="/usr/bin/chromium absent (apt-get install chromium) — headless render not checked")
+@pytest.mark.skipif(
+    not CHROMIUM.exists(), reason="/usr/bin/chromium absent (apt-get install chromium) — headless render not checked"
+)
 def test_group_report_renders_in_headless_chromium(gc_batch: Path, tmp_path: Path) -> None:
     """The page renders, and its first figure (measured in black, estimated in blue,
     each with its SD band) is drawn where the measured section is."""
@@ -94,9 +109,18 @@ def test_group_report_renders_in_headless_chromium(gc_batch: Path, tmp_path: Pat
 
     shot = tmp_path / "shot.png"
     cmd = [
-        str(CHROMIUM), "--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
-        "--disable-background-networking", "--disable-component-update", "--disable-sync",
-        f"--user-data-dir={tmp_path / 'profile'}", f"--screenshot={shot}", "--window-size=1200,1600",
+        str(CHROMIUM),
+        "--headless",
+        "--no-sandbox",
+        "--disable-gpu",
+        "--disable-quic",
+        "--no-first-run",
+        "--disable-background-networking",
+        "--disable-component-update",
+        "--disable-sync",
+        f"--user-data-dir={tmp_path / 'profile'}",
+        f"--screenshot={shot}",
+        "--window-size=1200,1600",
         (gc_batch / "report.html").resolve().as_uri(),
     ]
     done = subprocess.run(cmd, capture_output=True, timeout=90, check=False)

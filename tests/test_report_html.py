@@ -24,8 +24,7 @@ CHROMIUM = Path("/usr/bin/chromium")
 @pytest.fixture(scope="module")
 def analysed(tmp_path_factory: pytest.TempPathFactory) -> Path:
     """A real ``analyse --figures`` output directory of the synthetic trial."""
-    from musclecontrib.pipeline import analyse
-    from musclecontrib.pipeline import AnalysisSettings
+    from musclecontrib.pipeline import AnalysisSettings, analyse
     from musclecontrib.synthetic import make_walking_trial
 
     out = tmp_path_factory.mktemp("analysed")
@@ -95,18 +94,21 @@ def test_peaks_table(analysed: Path, report: tuple[Path, str]) -> None:
     _, text = report
     peaks = _summary(analysed)["peaks_bw"]
     assert len(peaks) >= 10
-    table = text[text.index('id="peaks-table"'):]
+    table = text[text.index('id="peaks-table"') :]
     table = table[: table.index("</table>")]
+
     def cells(entry: dict) -> str:
-        value = "–" if entry.get("value") is None else f'{entry["value"]:+.3f}'
-        percent = "–" if entry.get("percent") is None else f'{entry["percent"]:.0f}'
+        value = "–" if entry.get("value") is None else f"{entry['value']:+.3f}"
+        percent = "–" if entry.get("percent") is None else f"{entry['percent']:.0f}"
         return f'<td class="num">{value}</td><td class="num">{percent}</td>'
 
     data = _summary(analysed)
     for key, peak in peaks.items():
         edge = f'<span class="warn">at the {peak["at_edge"].replace("_", " ")}</span>' if peak.get("at_edge") else ""
-        row = (f'<tr><td>{key.replace("_", " ")}</td>{cells(peak)}<td>{edge}</td>'
-               f'{cells(data["swing_peaks_bw"][key])}{cells(data["cycle_extremes_bw"][key])}</tr>')
+        row = (
+            f"<tr><td>{key.replace('_', ' ')}</td>{cells(peak)}<td>{edge}</td>"
+            f"{cells(data['swing_peaks_bw'][key])}{cells(data['cycle_extremes_bw'][key])}</tr>"
+        )
         assert row in table, key
 
 
@@ -122,7 +124,7 @@ def test_shares_at_the_peaks(analysed: Path, report: tuple[Path, str]) -> None:
             if not peak:
                 continue
             start = text.index(f'<tr id="shares-{force}-{key}">')
-            row = text[start: text.index("</tr>", start)]
+            row = text[start : text.index("</tr>", start)]
             assert f'<td class="num">{peak["value"]:+.3f}</td>' in row
             listed = re.findall(r'<li class="(?:pos|neg)">([^<]+) [-+][0-9.]+</li>', row)
             shares = list(peak["shares"])
@@ -130,7 +132,7 @@ def test_shares_at_the_peaks(analysed: Path, report: tuple[Path, str]) -> None:
             if len(shares) > 6:
                 assert f"all {len(shares)} muscles" in row and len(listed) == 6 + len(shares)
         if entry["second_peak"] is None and entry["note"]:
-            assert entry["note"] in text[text.index(f'<tr id="shares-{force}-second_peak">'):]
+            assert entry["note"] in text[text.index(f'<tr id="shares-{force}-second_peak">') :]
 
 
 def test_every_force_lists_its_contributors(analysed: Path, report: tuple[Path, str]) -> None:
@@ -140,7 +142,7 @@ def test_every_force_lists_its_contributors(analysed: Path, report: tuple[Path, 
     n_negative = 0
     for force, entry in top.items():
         start = text.index(f'<tr id="contrib-{force}">')
-        row = text[start: text.index("</tr>", start)]
+        row = text[start : text.index("</tr>", start)]
         for side, css in (("positive", "pos"), ("negative", "neg")):
             listed = re.findall(rf'<li class="{css}">([^<(]+) \(', row)
             # Every contributor, in the summary's (ranked) order, with its peak.
@@ -173,20 +175,22 @@ def test_emg_closure_and_settings(analysed: Path, report: tuple[Path, str]) -> N
     emg = data["emg_concordance_percent"]
     assert emg is not None
     assert f"{emg['mean']:.1f} ± {emg['sd']:.1f} %" in text
-    table = text[text.index('id="emg-table"'):]
+    table = text[text.index('id="emg-table"') :]
     for muscle, value in emg["per_muscle"].items():
         assert f"<td>{muscle.replace('_', ' ')}</td>" in table
         assert f'<td class="num">{value:.1f}</td>' in table
     assert f"{data['closure']['lambda1_max_abs_error_bw']:.2e}" in text
     assert f"with the metric <code>{data['contribution_metric']}</code>" in text
     # One row per force: motion, support, rest and cancellation ratio, in that order.
-    remainder = text[text.index('id="remainder-table"'):]
-    remainder = remainder[:remainder.index("</table>")]
+    remainder = text[text.index('id="remainder-table"') :]
+    remainder = remainder[: remainder.index("</table>")]
     closure = data["closure"]
-    row = remainder[remainder.index("<td>tibia bone</td>"):]
-    row = row[:row.index("</tr>")]
-    expected = [closure[k]["tibia_bone"] for k in ("remainder_peak_bw", "remainder_support_peak_bw",
-                                                   "remainder_inertial_peak_bw", "cancellation_ratio")]
+    row = remainder[remainder.index("<td>tibia bone</td>") :]
+    row = row[: row.index("</tr>")]
+    expected = [
+        closure[k]["tibia_bone"]
+        for k in ("remainder_peak_bw", "remainder_support_peak_bw", "remainder_inertial_peak_bw", "cancellation_ratio")
+    ]
     assert row.count('<td class="num">') == 4
     assert [float(v.split("<")[0]) for v in row.split('<td class="num">')[1:]] == pytest.approx(expected, rel=1e-2)
     settings = html.escape(json.dumps(data["settings"], indent=2, sort_keys=True, ensure_ascii=False))
@@ -203,8 +207,9 @@ def test_figures_drawn_from_results_when_absent(no_figures: Path) -> None:
     assert len(images) == 6
     assert all(png.startswith(PNG_SIGNATURE) for png in images)
     assert "drawn from results.nc" in text
-    from matplotlib.image import imread
     import io
+
+    from matplotlib.image import imread
 
     pixels = imread(io.BytesIO(images[-1]))
     assert pixels.shape[0] > 300 and pixels.shape[1] > 600
@@ -243,16 +248,27 @@ def test_bad_figure_is_refused(no_figures: Path) -> None:
         write_report(no_figures)
 
 
-@pytest.mark.skipif(not CHROMIUM.exists(), reason="/usr/bin/chromium absent (apt-get install chromium) — headless render not checked")
+@pytest.mark.skipif(
+    not CHROMIUM.exists(), reason="/usr/bin/chromium absent (apt-get install chromium) — headless render not checked"
+)
 def test_headless_chromium_renders(report: tuple[Path, str], tmp_path: Path) -> None:
     from matplotlib.image import imread
 
     path, _ = report
     shot = tmp_path / "shot.png"
     cmd = [
-        str(CHROMIUM), "--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
-        "--disable-background-networking", "--disable-component-update", "--disable-sync",
-        f"--user-data-dir={tmp_path / 'profile'}", f"--screenshot={shot}", "--window-size=1200,3000",
+        str(CHROMIUM),
+        "--headless",
+        "--no-sandbox",
+        "--disable-gpu",
+        "--disable-quic",
+        "--no-first-run",
+        "--disable-background-networking",
+        "--disable-component-update",
+        "--disable-sync",
+        f"--user-data-dir={tmp_path / 'profile'}",
+        f"--screenshot={shot}",
+        "--window-size=1200,3000",
         path.resolve().as_uri(),
     ]
     done = subprocess.run(cmd, capture_output=True, timeout=60, check=False)
@@ -274,11 +290,18 @@ def test_headless_chromium_renders(report: tuple[Path, str], tmp_path: Path) -> 
 def test_failed_frames_come_with_their_cause(no_figures: Path) -> None:
     data = _summary(no_figures)
     data["qp"]["failed"] = [330, 331]
-    data["qp"]["infeasibility"] = [{
-        "frames": [330, 331], "count": 2, "consistent": False, "joint": "ankle",
-        "axis_proximal_scs": [0.15, -0.94, 0.3], "blocking_forces": ["ankle.tical", "ankle.cafil"],
-        "violation_n": [0.26, 0.5], "why": "infeasible by 0.26–0.5 N: no admissible force drives the ankle <x>",
-    }]
+    data["qp"]["infeasibility"] = [
+        {
+            "frames": [330, 331],
+            "count": 2,
+            "consistent": False,
+            "joint": "ankle",
+            "axis_proximal_scs": [0.15, -0.94, 0.3],
+            "blocking_forces": ["ankle.tical", "ankle.cafil"],
+            "violation_n": [0.26, 0.5],
+            "why": "infeasible by 0.26–0.5 N: no admissible force drives the ankle <x>",
+        }
+    ]
     (no_figures / "summary.json").write_text(json.dumps(data), encoding="utf-8")
     text = render_report(no_figures)
     assert "why frames 330–331 failed" in text

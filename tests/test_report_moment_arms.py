@@ -7,13 +7,13 @@ import json
 
 import pytest
 
+# the shared fixtures (subject, paths, cycle) and helpers of the muscle-geometry tests
+from muscle_fixtures import DELP, TLEM, cycle, paths, subject  # noqa: F401
+
 from musclecontrib.errors import ModelError
 from musclecontrib.model.muscles import moment_arms
 from musclecontrib.model.subject import SubjectModel
 from musclecontrib.report import geometry_summary, plot_moment_arms
-
-# the shared fixtures (subject, paths, cycle) and helpers of the muscle-geometry tests
-from muscle_fixtures import DELP, TLEM, cycle, paths, subject  # noqa: F401
 
 
 def test_geometry_summary_and_figure(subject: SubjectModel, paths, cycle) -> None:

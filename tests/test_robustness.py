@@ -208,7 +208,9 @@ def test_parameter_flip_fails_cleanly(tmp_path: Path, walk_bytes: bytes, offset:
     _assert_clean_cli_error(runner.invoke(app, ["inspect", str(broken)]), "flipped_parameters.c3d")
 
 
-def test_parameter_block_count_flip_is_read_as_the_original(tmp_path: Path, walk_bytes: bytes, walk_trial: Trial) -> None:
+def test_parameter_block_count_flip_is_read_as_the_original(
+    tmp_path: Path, walk_bytes: bytes, walk_trial: Trial
+) -> None:
     """A wrong block count (the section then overlaps the data, as some writers leave
     it) is a doubt, not a refusal: the records are linked, so both readers read it."""
     param_start, _, _ = _layout(walk_bytes)
@@ -220,8 +222,9 @@ def test_parameter_block_count_flip_is_read_as_the_original(tmp_path: Path, walk
 
 
 @pytest.mark.parametrize("index", [2, 3], ids=["marker_count_low", "marker_count_high"])
-def test_header_marker_count_flip_is_read_as_the_original(tmp_path: Path, walk_bytes: bytes, walk_trial: Trial,
-                                                          index: int) -> None:
+def test_header_marker_count_flip_is_read_as_the_original(
+    tmp_path: Path, walk_bytes: bytes, walk_trial: Trial, index: int
+) -> None:
     """The header's marker count disagreeing with POINT:USED: POINT:USED wins, as ezc3d
     resolves it (the frames are laid out with it), and the trial's notes say so."""
     broken = tmp_path / "flipped_count.c3d"
@@ -495,8 +498,7 @@ def test_all_plates_zeroed(tmp_path: Path, walk_trial: Trial) -> None:
 def test_right_foot_plate_zeroed_then_right_side_requested(tmp_path: Path, walk_trial: Trial) -> None:
     protocol = load_protocol()
     foot = {
-        side: [protocol.label("foot", role, side) for role in protocol.landmarks["foot"]]
-        for side in ("right", "left")
+        side: [protocol.label("foot", role, side) for role in protocol.landmarks["foot"]] for side in ("right", "left")
     }
     right = {c.plate_index for c in plate_contacts(walk_trial, foot_marker_labels=foot) if c.side == "right"}
     assert len(right) == 1
@@ -595,7 +597,9 @@ def _strict_json(path: Path) -> dict:
     return json.loads(path.read_text(encoding="utf-8"), parse_constant=refuse)
 
 
-def test_failed_qp_frames_still_write_a_valid_summary(tmp_path: Path, walk_trial: Trial, schreiber_static: Path) -> None:
+def test_failed_qp_frames_still_write_a_valid_summary(
+    tmp_path: Path, walk_trial: Trial, schreiber_static: Path
+) -> None:
     """R_FCC renamed in the walking trial only, with METHOD.md's ankle points (pinned:
     with the default ``auto`` no frame of this run fails, docs/default_choice.md): 14
     late-swing QP frames fail (329–342, infeasible at the ankle; their residual is inf).
@@ -632,8 +636,9 @@ def test_a_failing_summary_leaves_a_fallback_summary_beside_results(tmp_path: Pa
     assert written["qp"]["frames"] > 0 and written["settings"] == AnalysisSettings().to_dict()
 
 
-def test_a_long_gap_outside_the_cycle_cuts_the_trial_instead_of_stopping_it(tmp_path: Path, walk_trial: Trial,
-                                                                            walk_baseline: dict) -> None:
+def test_a_long_gap_outside_the_cycle_cuts_the_trial_instead_of_stopping_it(
+    tmp_path: Path, walk_trial: Trial, walk_baseline: dict
+) -> None:
     """R_FAL missing for 30 frames before the right cycle (1.33–3.81 s): the cycle is
     analysed on the stretch after the gap; the summary names the gap and the window, and
     keeps the file's times."""

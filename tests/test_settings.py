@@ -31,8 +31,9 @@ def test_auto_ankle_points_analyse_as_the_placement_they_name(moissenet_gait: Pa
     from musclecontrib.cli import app
 
     def run(*options: str) -> dict:
-        result = CliRunner().invoke(app, ["analyse", str(moissenet_gait), "--out", str(tmp_path / "_".join(options)),
-                                          "--json", *options])
+        result = CliRunner().invoke(
+            app, ["analyse", str(moissenet_gait), "--out", str(tmp_path / "_".join(options)), "--json", *options]
+        )
         assert result.exit_code == 0, result.output
         return json.loads(result.output)
 
@@ -52,7 +53,9 @@ def test_patellofemoral_setting_round_trips() -> None:
 def test_gait_event_rules_round_trip_and_default_to_the_measured_ones() -> None:
     defaults = KinematicsSettings()
     assert (defaults.plate_strike, defaults.marker_strikes) == ("last_unloaded", "plate_offset")
-    settings = AnalysisSettings(kinematics=KinematicsSettings(plate_strike="first_loaded", marker_strikes="as_detected"))
+    settings = AnalysisSettings(
+        kinematics=KinematicsSettings(plate_strike="first_loaded", marker_strikes="as_detected")
+    )
     data = json.loads(json.dumps(settings.to_dict()))
     assert (data["kinematics"]["plate_strike"], data["kinematics"]["marker_strikes"]) == ("first_loaded", "as_detected")
     assert AnalysisSettings.from_dict(data) == settings
@@ -91,11 +94,22 @@ def test_the_moissenet2017_preset_is_the_paper_as_method_md_specifies_it() -> No
 
     s = preset_settings("moissenet2017")
     assert s.preset == "moissenet2017" and "moissenet2017" in PRESETS
-    assert (s.kinematics.ankle_points, s.kinematics.patellofemoral, s.kinematics.grf_filter) == ("method", "method", "paper")
-    assert (s.kinematics.marker_cutoff_hz, s.kinematics.kinetics_cutoff_hz, s.kinematics.derivative_cutoff_hz) == (6.0, 10.0, 5.0)
+    assert (s.kinematics.ankle_points, s.kinematics.patellofemoral, s.kinematics.grf_filter) == (
+        "method",
+        "method",
+        "paper",
+    )
+    assert (s.kinematics.marker_cutoff_hz, s.kinematics.kinetics_cutoff_hz, s.kinematics.derivative_cutoff_hz) == (
+        6.0,
+        10.0,
+        5.0,
+    )
     assert s.optimisation.muscle_cost == "lines" and s.optimisation.force_weights == PAPER_FORCE_WEIGHTS
     assert (s.contributions.metric, s.contributions.reaction_weight, s.contributions.reaction_columns) == (
-        "newton_metre", 1e-2, "all")
+        "newton_metre",
+        1e-2,
+        "all",
+    )
     assert s.geometry == "tlem2"
     data = json.loads(json.dumps(s.to_dict()))
     assert data["preset"] == "moissenet2017" and AnalysisSettings.from_dict(data) == s
@@ -106,8 +120,9 @@ def test_the_moissenet2017_preset_is_the_paper_as_method_md_specifies_it() -> No
         AnalysisSettings(preset="nope")
 
 
-def test_the_preset_keeps_the_results_it_had_before_the_defaults_changed(tmp_path: Path, moissenet_gait: Path,
-                                                                         moissenet_emg: Path) -> None:
+def test_the_preset_keeps_the_results_it_had_before_the_defaults_changed(
+    tmp_path: Path, moissenet_gait: Path, moissenet_emg: Path
+) -> None:
     """``--preset moissenet2017`` on gait2.mat gives, to 1e-6 BW, the mean-cycle joint and
     muscle forces and the contributions that ``--contribution-metric newton_metre`` gave
     before the defaults changed (tests/reference/gait2_moissenet2017.json)."""
@@ -116,19 +131,39 @@ def test_the_preset_keeps_the_results_it_had_before_the_defaults_changed(tmp_pat
 
     from musclecontrib.cli import app
 
-    result = CliRunner().invoke(app, ["analyse", str(moissenet_gait), "--emg", str(moissenet_emg), "--out",
-                                      str(tmp_path), "--preset", "moissenet2017", "--json"])
+    result = CliRunner().invoke(
+        app,
+        [
+            "analyse",
+            str(moissenet_gait),
+            "--emg",
+            str(moissenet_emg),
+            "--out",
+            str(tmp_path),
+            "--preset",
+            "moissenet2017",
+            "--json",
+        ],
+    )
     assert result.exit_code == 0, result.output
     reference = json.loads((Path(__file__).parent / "reference" / "gait2_moissenet2017.json").read_text())
     with xr.open_dataset(tmp_path / "results.nc") as ds:
         for force, values in reference["joint_force_mean_bw"].items():
-            np.testing.assert_allclose(ds["joint_force_mean_bw"].sel(force=force).values, values, atol=1e-6, err_msg=force)
+            np.testing.assert_allclose(
+                ds["joint_force_mean_bw"].sel(force=force).values, values, atol=1e-6, err_msg=force
+            )
         for muscle, values in reference["muscle_force_mean_bw"].items():
-            np.testing.assert_allclose(ds["muscle_force_mean_bw"].sel(muscle=muscle).values, values, atol=1e-6, err_msg=muscle)
+            np.testing.assert_allclose(
+                ds["muscle_force_mean_bw"].sel(muscle=muscle).values, values, atol=1e-6, err_msg=muscle
+            )
         for target, by in reference["contribution_mean_bw"].items():
             for contributor, values in by.items():
-                np.testing.assert_allclose(ds["contribution_mean_bw"].sel(target=target, contributor=contributor).values,
-                                           values, atol=1e-6, err_msg=f"{target} {contributor}")
+                np.testing.assert_allclose(
+                    ds["contribution_mean_bw"].sel(target=target, contributor=contributor).values,
+                    values,
+                    atol=1e-6,
+                    err_msg=f"{target} {contributor}",
+                )
     summary = json.loads((tmp_path / "summary.json").read_text())
     assert summary["settings"]["preset"] == "moissenet2017"
 
@@ -146,8 +181,18 @@ def test_options_given_on_the_command_line_override_the_preset() -> None:
 
             return enum.Enum("S", "COMMANDLINE DEFAULT")["COMMANDLINE" if name in self.names else "DEFAULT"]
 
-    built = _analysis_settings("right", "parallel", "ior", "none", "batched", "tlem2", 1e-2, "all",
-                               contribution_metric="subject_length", muscle_cost="muscle")
+    built = _analysis_settings(
+        "right",
+        "parallel",
+        "ior",
+        "none",
+        "batched",
+        "tlem2",
+        1e-2,
+        "all",
+        contribution_metric="subject_length",
+        muscle_cost="muscle",
+    )
     plain = _with_base(Given(), "moissenet2017", None, built)
     assert plain.contributions.metric == "newton_metre" and plain.optimisation.muscle_cost == "lines"
     given = _with_base(Given("muscle_cost"), "moissenet2017", None, built)

@@ -118,9 +118,7 @@ def test_a_long_gap_names_the_file_marker_frames_and_times() -> None:
     markers[20:36, 1] = np.nan  # 16 frames
     markers[60:72, 2] = np.nan  # 12 frames
     with pytest.raises(GapTooLongError) as caught:
-        fill_gaps(
-            markers, ["A", "R_FCC", "L_FCC"], max_gap_frames=10, source="walk.c3d", rate_hz=100.0
-        )
+        fill_gaps(markers, ["A", "R_FCC", "L_FCC"], max_gap_frames=10, source="walk.c3d", rate_hz=100.0)
     message = str(caught.value)
     assert message.startswith("walk.c3d: ")
     assert "'R_FCC' has a gap of 16 frames at frames 20–35 (t = 0.200–0.350 s)" in message
@@ -141,9 +139,7 @@ def test_fill_gaps_checks_shapes() -> None:
 # --------------------------------------------------------------------------------------
 
 
-def _gain_db(
-    filtered: np.ndarray, t_s: np.ndarray, frequency_hz: float, keep: slice
-) -> tuple[float, float]:
+def _gain_db(filtered: np.ndarray, t_s: np.ndarray, frequency_hz: float, keep: slice) -> tuple[float, float]:
     """Gain (dB) and phase (rad) of a filtered unit sine, by least squares on ``keep``."""
     angle = 2 * np.pi * frequency_hz * t_s
     basis = np.column_stack([np.sin(angle), np.cos(angle)])
@@ -164,9 +160,7 @@ def _gain_db(
         ("highpass", 100.0, 2.0, 6),
     ],
 )
-def test_zero_lag_filter_is_minus_3_db_at_the_cutoff(
-    kind: str, rate_hz: float, cutoff_hz: float, order: int
-) -> None:
+def test_zero_lag_filter_is_minus_3_db_at_the_cutoff(kind: str, rate_hz: float, cutoff_hz: float, order: int) -> None:
     duration_s = max(20.0, 200.0 / cutoff_hz)
     t = np.arange(int(duration_s * rate_hz)) / rate_hz
     keep = slice(len(t) // 4, 3 * len(t) // 4)  # away from the ends
@@ -186,7 +180,10 @@ def test_zero_lag_filter_is_minus_3_db_at_the_cutoff(
             assert gain < (-10.0 if order == 2 else -20.0)  # stopband, two octaves away
         # And the Butterworth magnitude of two passes of order/2 (bilinear transform).
         design = zero_lag_design_cutoff_hz(
-            rate_hz, cutoff_hz, order=order, kind=kind  # type: ignore[arg-type]
+            rate_hz,
+            cutoff_hz,
+            order=order,
+            kind=kind,  # type: ignore[arg-type]
         )
         ratio = np.tan(np.pi * frequency / rate_hz) / np.tan(np.pi * design / rate_hz)
         ratio = ratio if kind == "lowpass" else 1 / ratio
@@ -381,16 +378,13 @@ def _read_schreiber(path: Path) -> Trial:
     for index, platform in enumerate(c3d["data"]["platform"]):
         # (3, n_analog) -> (n_frames, 3), the analog sample at each frame's time.
         force, cop_mm, tz_nmm = (
-            platform[key][:, ::ratio][:, :n_frames].T
-            for key in ("force", "center_of_pressure", "Tz")
+            platform[key][:, ::ratio][:, :n_frames].T for key in ("force", "center_of_pressure", "Tz")
         )
         loaded = (force[:, 2] > FORCE_THRESHOLD_N)[:, None]
         cop = np.where(loaded, cop_mm / 1000.0, np.nan)
         moment = np.where(loaded, tz_nmm / 1000.0, np.nan)
         corners = platform["corners"].T / 1000.0
-        plates.append(
-            ForcePlate(f"plate{index + 1}", force, cop, moment, corners, FORCE_THRESHOLD_N)
-        )
+        plates.append(ForcePlate(f"plate{index + 1}", force, cop, moment, corners, FORCE_THRESHOLD_N))
     event = parameters["EVENT"]
     columns = zip(
         event["CONTEXTS"]["value"],
@@ -445,9 +439,7 @@ def test_plate_contacts_are_given_to_the_right_foot(walk: Trial) -> None:
 
 
 @pytest.mark.parametrize("side", ["right", "left"])
-def test_foot_strikes_from_the_plates_agree_with_the_file_within_2_frames(
-    walk: Trial, side: str
-) -> None:
+def test_foot_strikes_from_the_plates_agree_with_the_file_within_2_frames(walk: Trial, side: str) -> None:
     found = detect_foot_strikes_from_plates(walk, side)  # type: ignore[arg-type]
     assert found.foot_strike_frames.size == 1  # one plate per foot in this trial
     file_strikes = _file_frames(walk, side, "foot_strike")
@@ -480,9 +472,7 @@ def test_marker_based_strikes_agree_with_the_file_within_4_frames(walk: Trial, s
 
 
 @pytest.mark.parametrize("side", ["right", "left"])
-def test_marker_based_foot_offs_agree_with_the_plates_within_2_frames(
-    walk: Trial, side: str
-) -> None:
+def test_marker_based_foot_offs_agree_with_the_plates_within_2_frames(walk: Trial, side: str) -> None:
     markers = detect_events_from_markers(walk, side)  # type: ignore[arg-type]
     plates = detect_foot_strikes_from_plates(walk, side)  # type: ignore[arg-type]
     for frame in plates.foot_off_frames:  # measured 2 (right) and 0 (left) frames
@@ -522,7 +512,9 @@ def test_plate_offset_frames_pairs_each_plate_strike_with_the_nearest_marker_str
     from musclecontrib.signals.cycles import plate_offset_frames
 
     assert plate_offset_frames(np.array([134]), np.array([130, 377]), 20) == 4
-    assert plate_offset_frames(np.array([108, 208]), np.array([105, 206, 308]), 20) == 2  # median of 3 and 2, rounded (to even)
+    assert (
+        plate_offset_frames(np.array([108, 208]), np.array([105, 206, 308]), 20) == 2
+    )  # median of 3 and 2, rounded (to even)
     assert plate_offset_frames(np.array([6]), np.array([259]), 20) is None  # no marker strike near it
     assert plate_offset_frames(np.array([], dtype=int), np.array([130]), 20) is None
 
@@ -652,7 +644,11 @@ def test_injected_spikes_of_one_two_and_three_frames_are_flagged_exactly_and_rep
     assert np.array_equal(np.argwhere(flagged), np.argwhere(truth))
     cleaned, report = remove_spikes(markers, ["A", "B", "C", "D"], 100.0, source="trial.c3d")
     assert [(s.marker, s.start_frame, s.stop_frame) for s in report.spikes] == [
-        ("A", 40, 41), ("A", 250, 253), ("B", 100, 102), ("C", 150, 153), ("D", 200, 201)
+        ("A", 40, 41),
+        ("A", 250, 253),
+        ("B", 100, 102),
+        ("C", 150, 153),
+        ("D", 200, 201),
     ]
     assert report.n_samples == 10
     assert abs(report.spikes[3].deviation_m - 0.05) < 3e-3

@@ -81,24 +81,38 @@ def test_in_vivo_metrics_stay_as_reported(analysed) -> None:  # type: ignore[no-
     assert metrics["failed_frames"] == 0
     for contact, (rmse_cycle, rmse_stance, r, first, second) in REPORTED[name].items():
         entry = metrics["contacts"][contact]
-        got = (entry["cycle"]["rmse_bw"], entry["stance"]["rmse_bw"], entry["cycle"]["r"],
-               entry["first_peak"]["error_bw"], entry["second_peak"]["error_bw"])
-        np.testing.assert_allclose(got, (rmse_cycle, rmse_stance, r, first, second), rtol=0.05, atol=0.03,
-                                   err_msg=f"{name} {contact}: update docs/in_vivo.md if this change is intended")
+        got = (
+            entry["cycle"]["rmse_bw"],
+            entry["stance"]["rmse_bw"],
+            entry["cycle"]["r"],
+            entry["first_peak"]["error_bw"],
+            entry["second_peak"]["error_bw"],
+        )
+        np.testing.assert_allclose(
+            got,
+            (rmse_cycle, rmse_stance, r, first, second),
+            rtol=0.05,
+            atol=0.03,
+            err_msg=f"{name} {contact}: update docs/in_vivo.md if this change is intended",
+        )
 
 
 def test_measured_forces_in_results_and_summary(analysed) -> None:  # type: ignore[no-untyped-def]
     name, dyn, ds, settings = analysed
     measured = dyn.kinematics.trial.measured_forces_n
-    np.testing.assert_array_equal(ds["measured_force"].sel(measured="tibiofemoral_medial").values,
-                                  measured["knee.medial_contact"][dyn.frames])
+    np.testing.assert_array_equal(
+        ds["measured_force"].sel(measured="tibiofemoral_medial").values, measured["knee.medial_contact"][dyn.frames]
+    )
     assert ds["measured_force"].attrs["units"] == "N"
     peaks = summary(dyn, ds, settings)["measured_peaks_bw"]
     bw = dyn.body_weight_n
     assert peaks["tibiofemoral_medial"]["value"] == pytest.approx(
-        float(ds["measured_force_mean_bw"].sel(measured="tibiofemoral_medial").max()), abs=1e-3)
+        float(ds["measured_force_mean_bw"].sel(measured="tibiofemoral_medial").max()), abs=1e-3
+    )
     assert 2.2 <= peaks["tibiofemoral_total"]["value"] <= 2.7  # data README: total peaks 2.2–2.7 BW
-    assert peaks["tibiofemoral_lateral"]["value"] * bw == pytest.approx(measured["knee.lateral_contact"].max(), rel=0.02)
+    assert peaks["tibiofemoral_lateral"]["value"] * bw == pytest.approx(
+        measured["knee.lateral_contact"].max(), rel=0.02
+    )
 
 
 def test_paper_statements_by_hand() -> None:
@@ -119,21 +133,35 @@ def test_paper_statements_by_hand() -> None:
 
     top = {
         # vastus peaks at 30 % (window end included); soleus is listed but peaks outside.
-        "grf_vertical": {"peaks": {"positive": [entry("soleus", 2.0, 47.0), entry("vastus_medialis", 0.5, 30.0)],
-                                   "negative": [entry("soleus_x", -1.0, 10.0)]}},
+        "grf_vertical": {
+            "peaks": {
+                "positive": [entry("soleus", 2.0, 47.0), entry("vastus_medialis", 0.5, 30.0)],
+                "negative": [entry("soleus_x", -1.0, 10.0)],
+            }
+        },
         # peroneus only among the negative contributors: 'any' is met, 'positive' is not.
-        "ankle_x": {"peaks": {"positive": [entry("tibialis_anterior", 1.0, 5.0)],
-                              "negative": [entry("peroneus_longus", -1.0, 50.0)]}},
+        "ankle_x": {
+            "peaks": {
+                "positive": [entry("tibialis_anterior", 1.0, 5.0)],
+                "negative": [entry("peroneus_longus", -1.0, 50.0)],
+            }
+        },
     }
     got = paper_statements(top, table)
     assert [(e["force"], e["group"], e["met"]) for e in got] == [
-        ("grf_vertical", "vastii", True), ("grf_vertical", "soleus", False),
-        ("ankle_x", "peroneii", True), ("ankle_x", "peroneii", False), ("absent", "soleus", False)]
+        ("grf_vertical", "vastii", True),
+        ("grf_vertical", "soleus", False),
+        ("ankle_x", "peroneii", True),
+        ("ankle_x", "peroneii", False),
+        ("absent", "soleus", False),
+    ]
     assert got[0]["by"] == [{"name": "vastus_medialis", "side": "positive", "peak": 0.5, "cycle_percent": 30.0}]
     assert got[2]["by"][0]["side"] == "negative" and got[4]["missing"]
     # A muscle matches a group by the start of its name only.
-    assert not paper_statements({"grf_vertical": {"peaks": {"positive": [entry("not_vastus", 1.0, 5.0)], "negative": []}}},
-                                {"groups": table["groups"], "statements": table["statements"][:1]})[0]["met"]
+    assert not paper_statements(
+        {"grf_vertical": {"peaks": {"positive": [entry("not_vastus", 1.0, 5.0)], "negative": []}}},
+        {"groups": table["groups"], "statements": table["statements"][:1]},
+    )[0]["met"]
     with pytest.raises(ValueError, match="unknown group"):
         paper_statements(top, {"groups": {}, "statements": table["statements"][:1]})
     with pytest.raises(ValueError, match="sign"):
@@ -145,16 +173,21 @@ def _measured_summary(measured: float, estimated: float, first: float | None = N
     entry = {"value": measured, "percent": 20.0}
     if first is not None:
         entry["first_peak"] = {"value_bw": first, "percent": 15.0}
-    return {"peaks_bw": {"tibiofemoral_medial": {"value": estimated, "percent": 14.0}},
-            "stance_peaks": {"tibiofemoral_medial": {"first_peak": {"value_bw": estimated - 0.1, "percent": 13.0}}},
-            "measured_peaks_bw": {"tibiofemoral_medial": entry}}
+    return {
+        "peaks_bw": {"tibiofemoral_medial": {"value": estimated, "percent": 14.0}},
+        "stance_peaks": {"tibiofemoral_medial": {"first_peak": {"value_bw": estimated - 0.1, "percent": 13.0}}},
+        "measured_peaks_bw": {"tibiofemoral_medial": entry},
+    }
 
 
 def test_pool_measured_peaks_pairs_each_trial_by_key_path() -> None:
     from musclecontrib.validation import estimated_peak_values, pool_measured_peaks
 
-    summaries = {"a": _measured_summary(1.0, 2.0, first=0.9), "b": _measured_summary(2.0, 2.5),
-                 "c": {"peaks_bw": {"tibiofemoral_medial": {"value": 9.0, "percent": 1.0}}}}  # no measurement
+    summaries = {
+        "a": _measured_summary(1.0, 2.0, first=0.9),
+        "b": _measured_summary(2.0, 2.5),
+        "c": {"peaks_bw": {"tibiofemoral_medial": {"value": 9.0, "percent": 1.0}}},
+    }  # no measurement
     pooled = pool_measured_peaks(summaries)
     assert pooled["measured_trials"] == ["a", "b"]
     medial = pooled["measured_peaks_bw"]["tibiofemoral_medial"]

@@ -54,14 +54,22 @@ def millimetre_dynamics(dyn: Any, k: float = MILLIMETRES_PER_METRE) -> Any:
     leg = None if subject.leg_length_m is None else k * subject.leg_length_m
     subject_mm = replace(subject, model=model, inertia=inertia, leg_length_m=leg)
     q = np.asarray(kin.result.q, dtype=float) * d
-    kin_mm = replace(kin, subject=subject_mm, result=replace(kin.result, q=q),
-                     qddot=np.asarray(kin.qddot, dtype=float) * d, qdot=np.asarray(kin.qdot, dtype=float) * d)
+    kin_mm = replace(
+        kin,
+        subject=subject_mm,
+        result=replace(kin.result, q=q),
+        qddot=np.asarray(kin.qddot, dtype=float) * d,
+        qdot=np.asarray(kin.qdot, dtype=float) * d,
+    )
     z = d[None, :, None] * np.asarray(dyn.z, dtype=float)
     z = np.linalg.qr(z)[0]  # another orthonormal basis of the same null space
     wrench = np.asarray(dyn.wrench, dtype=float) * np.concatenate([np.full(3, k), np.full(3, k**2)])
     gravity = gravity_forces(segments, inertia, k * np.asarray(kin.trial.gravity_m_s2, dtype=float))
-    result = replace(dyn.result, muscle_forces_n=k * np.asarray(dyn.result.muscle_forces_n, dtype=float),
-                     forces_n=k * np.asarray(dyn.result.forces_n, dtype=float))
+    result = replace(
+        dyn.result,
+        muscle_forces_n=k * np.asarray(dyn.result.muscle_forces_n, dtype=float),
+        forces_n=k * np.asarray(dyn.result.forces_n, dtype=float),
+    )
     return replace(
         dyn,
         kinematics=kin_mm,

@@ -96,7 +96,7 @@ def _command_section(command: Any, ctx: Any, path: str, level: int) -> list[str]
         lines += ["| Option | Description | Default |", "| --- | --- | --- |"]
         for name, help_text in options:
             text, extras = _split_extras(help_text or "")
-            default = next((e[len("default: "):] for e in extras if e.startswith("default: ")), "")
+            default = next((e[len("default: ") :] for e in extras if e.startswith("default: ")), "")
             notes = "".join(f" *({_escape(e)})*" for e in extras if not e.startswith("default: "))
             default_cell = _code(default) if default else ""
             lines.append(f"| {_code(name)} | {_escape(text)}{notes} | {default_cell} |")

@@ -68,14 +68,18 @@ def compare(a: str, b: str, rtol: float, atol: float, scale: float) -> int:
         if not strict.all():
             strict_failed += 1
             i = int(np.argmax(np.where(strict, 0.0, d)))
-            print(f"{name}: {int((~strict).sum())}/{x.size} values over the strict test; max |d| "
-                  f"{d.max():.2e} = {d.max() / top:.1e} of max|a| {top:.3g}; worst {x.flat[i]!r} vs {y.flat[i]!r}"
-                  + ("" if by_scale.all() else "  ** FAILS the scale test **"))
+            print(
+                f"{name}: {int((~strict).sum())}/{x.size} values over the strict test; max |d| "
+                f"{d.max():.2e} = {d.max() / top:.1e} of max|a| {top:.3g}; worst {x.flat[i]!r} vs {y.flat[i]!r}"
+                + ("" if by_scale.all() else "  ** FAILS the scale test **")
+            )
         if not by_scale.all():
             failed += 1
-    print(f"{a} vs {b}: {len(names)} arrays; {strict_failed} over the strict test (rtol {rtol:g}, "
-          f"atol {atol:g}), {failed} failing (scale {scale:g} of each array's max|a|); "
-          f"largest |d|/max|a| {worst:.1e}")
+    print(
+        f"{a} vs {b}: {len(names)} arrays; {strict_failed} over the strict test (rtol {rtol:g}, "
+        f"atol {atol:g}), {failed} failing (scale {scale:g} of each array's max|a|); "
+        f"largest |d|/max|a| {worst:.1e}"
+    )
     return failed
 
 

@@ -41,9 +41,7 @@ from musclecontrib.model.geometry import (
 CONVERTER_VERSION = "1.0.0"
 
 PROJECT_ROOT = Path(__file__).resolve().parents[1]
-DEFAULT_SOURCE = (
-    PROJECT_ROOT.parent / "shared" / "data" / "delp1990" / "gait2392_thelen2003muscle.osim"
-)
+DEFAULT_SOURCE = PROJECT_ROOT.parent / "shared" / "data" / "delp1990" / "gait2392_thelen2003muscle.osim"
 DEFAULT_OUTPUT = PROJECT_ROOT / "src" / "musclecontrib" / "data" / "geometry" / "delp1990.json"
 
 CITATION = (
@@ -109,8 +107,7 @@ JOINTS = {"hip_r": "hip", "knee_r": "knee", "ankle_r": "ankle", "subtalar_r": "s
 PELVIS_CENTRES = {"hip_l": "hip_left", "back": "lumbar"}
 
 COORDINATE_NOTES = {
-    "hip_flexion_r": "rotation of the femur about the pelvis Z axis (first of Z, X, Y); "
-    "flexion positive.",
+    "hip_flexion_r": "rotation of the femur about the pelvis Z axis (first of Z, X, Y); flexion positive.",
     "hip_adduction_r": "second rotation of the hip (about X); adduction positive.",
     "hip_rotation_r": "third rotation of the hip (about Y); internal rotation positive.",
     "knee_angle_r": "rotation of the tibia about the femur Z axis; 0 at full extension, "
@@ -448,14 +445,10 @@ def read_muscles(model: ET.Element) -> list[dict[str, Any]]:
                 "muscle": muscle,
                 "label": label,
                 "source_name": name,
-                "max_isometric_force_n": round(
-                    float(_text(element, "max_isometric_force", what)), 3
-                ),
+                "max_isometric_force_n": round(float(_text(element, "max_isometric_force", what)), 3),
                 "optimal_fibre_length_m": _m(float(_text(element, "optimal_fiber_length", what))),
                 "tendon_slack_length_m": _m(float(_text(element, "tendon_slack_length", what))),
-                "pennation_angle_rad": _rad(
-                    float(_text(element, "pennation_angle_at_optimal", what))
-                ),
+                "pennation_angle_rad": _rad(float(_text(element, "pennation_angle_at_optimal", what))),
                 "points": points,
             }
         )
@@ -591,9 +584,7 @@ def build_document(source: Path) -> dict[str, Any]:
         "converter": {"script": "tools/convert_delp1990.py", "version": CONVERTER_VERSION},
         "source": {
             "description": "OpenSim gait2392 model with Thelen (2003) muscles; right leg",
-            "files": [
-                {"name": source.name, "sha256": hashlib.sha256(source.read_bytes()).hexdigest()}
-            ],
+            "files": [{"name": source.name, "sha256": hashlib.sha256(source.read_bytes()).hexdigest()}],
             "credits": credits,
         },
         "counts": {"lines": len(lines), "units": len(lines), "muscles": len(grouped)},
@@ -612,8 +603,7 @@ def build_document(source: Path) -> dict[str, Any]:
             "line-of-action matrix, switch at the range limits.",
             "No patella: the quadriceps insert on the tibia through moving path points whose "
             "tibia-frame coordinates are splines of knee_angle_r.",
-            f"The model defines {_wrap_objects(model)} wrapping objects and no muscle wraps: "
-            "no wrapping surface.",
+            f"The model defines {_wrap_objects(model)} wrapping objects and no muscle wraps: no wrapping surface.",
             "Only the right leg is converted; the trunk muscles (erector spinae, obliques) and "
             "the left leg are left out.",
         ],
@@ -625,8 +615,9 @@ def build_document(source: Path) -> dict[str, Any]:
         "muscles": list(grouped.values()),
         "segments": segments,
         "joints": joint_records,
-        "coordinates": {name: coordinates[name] for name in coordinates if
-                        coordinates[name]["joint"] in JOINTS},  # fmt: skip
+        "coordinates": {
+            name: coordinates[name] for name in coordinates if coordinates[name]["joint"] in JOINTS
+        },  # fmt: skip
         "wrapping_surfaces": {},
         "lines": lines,
         "ligaments": [],

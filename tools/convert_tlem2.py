@@ -419,9 +419,7 @@ def read_table_a4(source: Path) -> list[dict[str, Any]]:
         if row[0] is not None:
             ligament = str(row[0]).strip()
         if row[1] is not None:
-            elements.append(
-                {"joint": joint, "ligament": ligament, "source_name": str(row[1]), "points": []}
-            )
+            elements.append({"joint": joint, "ligament": ligament, "source_name": str(row[1]), "points": []})
         role, segment = str(row[2]).strip().lower(), str(row[3]).strip()
         _require(segment in SEGMENTS, f"{TABLE_A4} row {number}: unknown segment {segment!r}")
         xyz = _numbers(row[4:7], f"{TABLE_A4} row {number}")
@@ -496,9 +494,7 @@ def read_table_a6(source: Path) -> dict[str, dict[str, Any]]:
         (parent, centre_p, axis_p), (child, centre_c, axis_c) = rows
         if axis_p is not None or axis_c is not None:
             _require(
-                axis_p is not None
-                and axis_c is not None
-                and np.allclose(axis_p, axis_c, atol=1e-9),
+                axis_p is not None and axis_c is not None and np.allclose(axis_p, axis_c, atol=1e-9),
                 f"{TABLE_A6}: joint {name!r} has different axes in its two frames",
             )
         joints[name] = {
@@ -565,8 +561,7 @@ def check_frames(
     _require(lm("pelvis", "right_asis")[2] > lm("pelvis", "left_asis")[2], "pelvis Z not right")
     _require(lm("pelvis", "right_asis")[0] > lm("pelvis", "right_psis")[0], "pelvis X not ant.")
     _require(
-        lm("pelvis", "right_superior_iliac_crest")[1]
-        > lm("pelvis", "right_inferior_ischial_tuberosity")[1],
+        lm("pelvis", "right_superior_iliac_crest")[1] > lm("pelvis", "right_inferior_ischial_tuberosity")[1],
         "pelvis Y not superior",
     )
     # Femur: origin mid-epicondyles, Y to the hip centre, epicondyles in the Y-Z plane.
@@ -591,9 +586,7 @@ def check_frames(
     _require(lm("foot", "big_toe")[0] > lm("foot", "heel_contact")[0], "foot X not anterior")
     # Patella and talus: origin at the centre of mass.
     for segment in ("patella", "talus"):
-        _require(
-            np.allclose(centres_of_mass[segment], 0, atol=TOL), f"{segment} origin != its CoM"
-        )
+        _require(np.allclose(centres_of_mass[segment], 0, atol=TOL), f"{segment} origin != its CoM")
 
 
 # --------------------------------------------------------------------------------------
@@ -644,8 +637,7 @@ def build_document(source: Path) -> dict[str, Any]:
     for name, joint in joints.items():
         if joint["axis"] is not None and abs(np.linalg.norm(joint["axis"]) - 1.0) > 1e-6:
             notes.append(
-                f"A6 gives the {name} axis with norm {np.linalg.norm(joint['axis']):.4f}; it is "
-                "normalised here."
+                f"A6 gives the {name} axis with norm {np.linalg.norm(joint['axis']):.4f}; it is normalised here."
             )
     largest = max(duplicates)
     differing = sorted(name for gap, name in duplicates if gap > MESH_DUPLICATE_M)
@@ -805,8 +797,7 @@ def build_document(source: Path) -> dict[str, Any]:
             "model_segment": model_segment,
             "origin": origin,
             "landmarks": {
-                key: {"xyz": _xyz(xyz), "source": label}
-                for key, (xyz, label) in all_landmarks.get(segment, {}).items()
+                key: {"xyz": _xyz(xyz), "source": label} for key, (xyz, label) in all_landmarks.get(segment, {}).items()
             },
             "joint_centres": {},
             "joint_axes": {},
@@ -826,8 +817,11 @@ def build_document(source: Path) -> dict[str, Any]:
             "axis": None if joint["axis"] is None else _unit_vector(joint["axis"], name),
             "description": (
                 "A6 centre of rotation in each frame"
-                + ("; spherical (no axis)." if joint["axis"] is None else
-                   "; A6 axis of rotation, the same in both frames.")  # fmt: skip
+                + (
+                    "; spherical (no axis)."
+                    if joint["axis"] is None
+                    else "; A6 axis of rotation, the same in both frames."
+                )  # fmt: skip
             ),
         }
 

@@ -44,8 +44,10 @@ def _stored_force(path: Path) -> tuple[int, list[np.ndarray]]:
 
 
 def main() -> None:
-    print("| file | side | event | file frame | plate (last unloaded / first loaded) | markers (as detected / plate offset) "
-          "| stored plate force: first / last nonzero sample, frames | smallest stored |Fz|, N |")
+    print(
+        "| file | side | event | file frame | plate (last unloaded / first loaded) | markers (as detected / plate offset) "
+        "| stored plate force: first / last nonzero sample, frames | smallest stored |Fz|, N |"
+    )
     print("| --- | --- | --- | --- | --- | --- | --- | --- |")
     for name, protocol_name in TRIALS:
         path = DATA / name
@@ -58,7 +60,10 @@ def main() -> None:
         for side in ("right", "left"):
             mine = [c for c in contacts if c.side == side and not c.mixed]
             markers = detect_events_from_markers(
-                trial, side, foot_marker_labels=feet, pelvis_marker_labels=protocol.pelvis_labels(trial)  # type: ignore[arg-type]
+                trial,
+                side,
+                foot_marker_labels=feet,
+                pelvis_marker_labels=protocol.pelvis_labels(trial),  # type: ignore[arg-type]
             )
             plate_last = np.array([c.start_frame - 1 for c in mine if c.start_frame > 0], dtype=int)
             offset = plate_offset_frames(plate_last, markers.foot_strike_frames, TOLERANCE) or 0
@@ -66,8 +71,10 @@ def main() -> None:
                 for frame in np.unique(np.rint(trial.events_of(side, kind) * rate).astype(int)):  # type: ignore[arg-type]
                     if kind == "foot_strike":
                         plate = (_nearest(plate_last, frame), _nearest(plate_last + 1, frame))
-                        marker = (_nearest(markers.foot_strike_frames, frame),
-                                  _nearest(markers.foot_strike_frames + offset, frame))
+                        marker = (
+                            _nearest(markers.foot_strike_frames, frame),
+                            _nearest(markers.foot_strike_frames + offset, frame),
+                        )
                         contact = next((c for c in mine if abs(c.start_frame - frame) <= TOLERANCE), None)
                     else:
                         ends = np.array([c.end_frame for c in mine if c.end_frame < trial.n_frames], dtype=int)
@@ -82,12 +89,16 @@ def main() -> None:
                     smallest = ""
                     if contact is not None:
                         fz = stored[contact.plate_index]
-                        window = np.arange(max(0, (contact.start_frame - 5) * ratio), min(fz.size, (contact.end_frame + 5) * ratio))
+                        window = np.arange(
+                            max(0, (contact.start_frame - 5) * ratio), min(fz.size, (contact.end_frame + 5) * ratio)
+                        )
                         nonzero = window[fz[window] > 0]
                         force = f"plate {contact.plate_index + 1}: {nonzero[0] / ratio:.2f} / {(nonzero[-1] + 1) / ratio:.2f}"
                         smallest = f"{fz[nonzero].min():.1f}"
-                    print(f"| {Path(name).name} | {side} | {kind.replace('_', ' ')} | {frame} | {show(plate) if contact else '— (off the plates)'} "
-                          f"| {show(marker)} | {force} | {smallest} |")
+                    print(
+                        f"| {Path(name).name} | {side} | {kind.replace('_', ' ')} | {frame} | {show(plate) if contact else '— (off the plates)'} "
+                        f"| {show(marker)} | {force} | {smallest} |"
+                    )
 
 
 if __name__ == "__main__":

@@ -37,9 +37,23 @@ _ROLE = re.compile(r":(?:py:)?(?P<role>[a-z]+):`(?P<body>[^`]+)`")
 _TITLED = re.compile(r"^(?P<title>.*?)\s*<(?P<target>[^<>]+)>$")
 # numpy sections whose items are "name\n    description": left to griffe's parser.
 _ITEM_SECTIONS = {
-    "parameters", "other parameters", "params", "arguments", "args", "returns", "yields",
-    "receives", "raises", "warns", "warnings", "attributes", "methods", "classes",
-    "functions", "modules", "type aliases",
+    "parameters",
+    "other parameters",
+    "params",
+    "arguments",
+    "args",
+    "returns",
+    "yields",
+    "receives",
+    "raises",
+    "warns",
+    "warnings",
+    "attributes",
+    "methods",
+    "classes",
+    "functions",
+    "modules",
+    "type aliases",
 }
 _UNDERLINE = re.compile(r"^\s*-{3,}\s*$")
 _PYTHON_ROLES = {"func", "meth", "class", "mod", "attr", "data", "obj", "exc", "const", "type"}
@@ -72,9 +86,12 @@ def _definition_lists(text: str) -> str:
             section = line.strip().lower()
         is_term = (
             section not in _ITEM_SECTIONS
-            and line.strip() and not line[0].isspace() and len(line) <= 60
+            and line.strip()
+            and not line[0].isspace()
+            and len(line) <= 60
             and not _UNDERLINE.match(line)
-            and nxt.startswith("    ") and not nxt.startswith("     ")
+            and nxt.startswith("    ")
+            and not nxt.startswith("     ")
             and (i == 0 or not lines[i - 1].strip() or lines[i - 1].startswith("    "))
         )
         if not is_term:

@@ -66,7 +66,11 @@ def _cli_reference(config: Any) -> str:
         env["PYTHONPATH"] = os.pathsep.join(filter(None, [str(root / "src"), env.get("PYTHONPATH")]))
         done = subprocess.run(
             [sys.executable, str(root / "tools" / "cli_reference.py")],
-            cwd=root, env=env, capture_output=True, text=True, check=False,
+            cwd=root,
+            env=env,
+            capture_output=True,
+            text=True,
+            check=False,
         )
         if done.returncode != 0:
             raise PluginError(f"tools/cli_reference.py failed (exit {done.returncode}): {done.stderr.strip()}")

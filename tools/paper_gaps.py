@@ -27,7 +27,7 @@ import numpy as np
 
 from musclecontrib.io import read_trial
 from musclecontrib.model.geometry import load_geometry
-from musclecontrib.model.joints import JointParameters, LowerLimbModel
+from musclecontrib.model.joints import LowerLimbModel
 from musclecontrib.model.muscles import (
     constrained_motion,
     model_angles,
@@ -119,17 +119,22 @@ def patellar_tendon() -> None:
         k = arms.muscle_names.index(m)
         print(f"   {m + ' arm (mm)':<26} " + "  ".join(f"{-1e3 * a:5.1f}" for a in per_muscle[:, knee, k]))
     flex = _patella_flexion_deg(model, q)
-    print("   patella flexion (deg)     " + "  ".join(f"{a - flex[0]:5.1f}" for a in flex)
-          + "   (change from extension, about the thigh's Z; negative = flexing)")
+    print(
+        "   patella flexion (deg)     "
+        + "  ".join(f"{a - flex[0]:5.1f}" for a in flex)
+        + "   (change from extension, about the thigh's Z; negative = flexing)"
+    )
     # the patella: hinge point to apex, METHOD.md against TLEM 2.0 (source, unscaled)
     pf = np.asarray(tlem.segments["patella"].joint_centres["patellofemoral"])
     lig0 = next(lg for lg in tlem.ligaments if lg.ligament == "patellar_ligament")
     apex_src = next(np.asarray(pt.xyz) for pt in lig0.points if pt.segment == "patella")
     hinge = np.asarray(model.parameters.patella_hinge)
     ours = np.array([0.0, -model.segments["patella"].length_m, 0.0]) - hinge
-    print(f"   patella hinge → apex (mm): METHOD.md {_mm(ours)} |{1e3 * np.linalg.norm(ours):.1f}|; "
-          f"TLEM 2.0 {_mm(apex_src - pf)} |{1e3 * np.linalg.norm(apex_src - pf):.1f}| "
-          f"(registered scale {reg.bones['patella'].scale:.3f})")
+    print(
+        f"   patella hinge → apex (mm): METHOD.md {_mm(ours)} |{1e3 * np.linalg.norm(ours):.1f}|; "
+        f"TLEM 2.0 {_mm(apex_src - pf)} |{1e3 * np.linalg.norm(apex_src - pf):.1f}| "
+        f"(registered scale {reg.bones['patella'].scale:.3f})"
+    )
     # geometry at extension, shank SCS from the knee centre (rP)
     q0, p0 = q[0], p[0]
     prm = model.parameters
@@ -146,23 +151,34 @@ def patellar_tendon() -> None:
     for k, angle in enumerate(FLEXION_DEG):
         if angle in (0.0, 10.0, 30.0):
             axis_pt, axis_dir = _knee_axis_in_shank(model, q[k], p[k])
-            print(f"     knee instantaneous screw axis at {angle:.0f}°: point {_mm(axis_pt)} mm, "
-                  f"direction {np.round(axis_dir, 3)} (shank SCS)")
+            print(
+                f"     knee instantaneous screw axis at {angle:.0f}°: point {_mm(axis_pt)} mm, "
+                f"direction {np.round(axis_dir, 3)} (shank SCS)"
+            )
     r_tib = np.asarray(prm.tibia_tendon)
     apex_s = _in_shank(apex, q0, model)
     e = (r_tib - apex_s) / np.linalg.norm(r_tib - apex_s)
-    print(f"     tendon line direction (apex → tibia) {np.round(e, 3)}; angle to the shank's −Y "
-          f"{np.degrees(np.arccos(-e[1])):.1f}°")
+    print(
+        f"     tendon line direction (apex → tibia) {np.round(e, 3)}; angle to the shank's −Y "
+        f"{np.degrees(np.arccos(-e[1])):.1f}°"
+    )
     # the arm with TLEM's tibial insertion (tendon length kept at its value at extension)
-    trial_params = replace(prm, tibia_tendon=tuple(float(v) for v in tlem_tib),
-                           patellar_tendon_length_m=float(np.linalg.norm(tlem_tib - apex_s)))
-    alt = LowerLimbModel.build(model.segments, model.hip_centre_n,
-                               {m.segment: [] for m in model.markers}, ankle=model.ankle,
-                               parameters=trial_params, alignment=model.alignment)
+    trial_params = replace(
+        prm,
+        tibia_tendon=tuple(float(v) for v in tlem_tib),
+        patellar_tendon_length_m=float(np.linalg.norm(tlem_tib - apex_s)),
+    )
+    alt = LowerLimbModel.build(
+        model.segments,
+        model.hip_centre_n,
+        {m.segment: [] for m in model.markers},
+        ankle=model.ankle,
+        parameters=trial_params,
+        alignment=model.alignment,
+    )
     qa, pa = pose_at_angles(alt, {"knee_flexion": angles})
     alt_arm = -patellar_tendon_moment_arm(alt, qa, pa)
-    print("   with TLEM 2.0's tibial insertion (length "
-          f"{1e3 * trial_params.patellar_tendon_length_m:.1f} mm):")
+    print(f"   with TLEM 2.0's tibial insertion (length {1e3 * trial_params.patellar_tendon_length_m:.1f} mm):")
     print("   tendon extensor arm (mm)  " + "  ".join(f"{1e3 * a:5.1f}" for a in alt_arm))
     flex_alt = _patella_flexion_deg(alt, qa)
     print("   patella flexion (deg)     " + "  ".join(f"{a - flex_alt[0]:5.1f}" for a in flex_alt))
@@ -195,8 +211,10 @@ def _ligament_moments(model: LowerLimbModel, kin) -> None:
         moment = np.cross(rf - centre, 1000.0 * e)
         local = np.einsum("nji,nj->ni", axes, moment).mean(axis=0)
         out.append(f"{name} ({local[0]:+.1f}, {local[1]:+.1f}, {local[2]:+.1f})")
-    print("     1 kN of ligament tension on the foot about the sphere centre, shank SCS (N·m, "
-          "mean 35–50 % of the cycle): " + "; ".join(out))
+    print(
+        "     1 kN of ligament tension on the foot about the sphere centre, shank SCS (N·m, "
+        "mean 35–50 % of the cycle): " + "; ".join(out)
+    )
 
 
 def ankle() -> None:
@@ -213,20 +231,29 @@ def ankle() -> None:
         rd = -np.asarray(g.B)[:, 1]  # SCS of rD_shank from rP (n = (0, −1, 0))
         centre = np.asarray(model.parameters.shank_sphere_centre) + np.asarray(model.parameters.ankle_points_offset_m)
         tc = talocrural - rd
-        print(f"   {choice:<15} sphere centre {_mm(centre)} mm from the mid-malleoli; TLEM talocrural "
-              f"{_mm(tc)}; centre − talocrural {_mm(centre - tc)} (|d| {1e3 * np.linalg.norm(centre - tc):.1f} mm)")
+        print(
+            f"   {choice:<15} sphere centre {_mm(centre)} mm from the mid-malleoli; TLEM talocrural "
+            f"{_mm(tc)}; centre − talocrural {_mm(centre - tc)} (|d| {1e3 * np.linalg.norm(centre - tc):.1f} mm)"
+        )
         _ligament_moments(model, kin)
         paths = muscle_paths(subject, tlem, registration=reg)
         q0, p0 = pose_at_angles(model, {"ankle_dorsiflexion": np.radians([-15.0, 0.0, 15.0])})
         arms = moment_arms(q0, p0, paths)
         per_muscle = arms.per_muscle()
         ank = arms.angle_index("ankle_dorsiflexion")
-        for m in ("soleus", "gastrocnemius_medialis", "tibialis_anterior", "extensor_digitorum_longus",
-                  "peroneus_longus"):
+        for m in (
+            "soleus",
+            "gastrocnemius_medialis",
+            "tibialis_anterior",
+            "extensor_digitorum_longus",
+            "peroneus_longus",
+        ):
             if m in arms.muscle_names:
                 k = arms.muscle_names.index(m)
-                print(f"     {m:<27} dorsiflexion arm at −15/0/+15° (mm): "
-                      + " / ".join(f"{1e3 * a:+.1f}" for a in per_muscle[:, ank, k]))
+                print(
+                    f"     {m:<27} dorsiflexion arm at −15/0/+15° (mm): "
+                    + " / ".join(f"{1e3 * a:+.1f}" for a in per_muscle[:, ank, k])
+                )
 
 
 def in_vivo(folders: list[str]) -> None:
@@ -250,14 +277,18 @@ def in_vivo(folders: list[str]) -> None:
             rmse = np.sqrt(np.nanmean(err**2, axis=0))
             peaks = ds["joint_force_mean_bw"].sel(force=["ankle_contact_medial_lateral", "tical", "cafil"]).values
             rows.append(np.concatenate([rmse, np.nanmax(np.abs(peaks), axis=0)]))
-            print(f"   {Path(folder).name:<24} RMSE medial {rmse[0]:.2f}, lateral {rmse[1]:.2f}, total {rmse[2]:.2f} BW; "
-                  f"|ankle M-L| {rows[-1][3]:.2f}, TiCaL {rows[-1][4]:.2f}, CaFiL {rows[-1][5]:.2f} BW")
+            print(
+                f"   {Path(folder).name:<24} RMSE medial {rmse[0]:.2f}, lateral {rmse[1]:.2f}, total {rmse[2]:.2f} BW; "
+                f"|ankle M-L| {rows[-1][3]:.2f}, TiCaL {rows[-1][4]:.2f}, CaFiL {rows[-1][5]:.2f} BW"
+            )
     if rows:
         a = np.asarray(rows)
         mean, sd = a.mean(axis=0), a.std(axis=0, ddof=1) if len(a) > 1 else np.zeros(a.shape[1])
-        print(f"   mean ± SD over {len(a)}: RMSE medial {mean[0]:.2f} ± {sd[0]:.2f}, lateral {mean[1]:.2f} ± "
-              f"{sd[1]:.2f}, total {mean[2]:.2f} ± {sd[2]:.2f} BW; |ankle M-L| {mean[3]:.2f} ± {sd[3]:.2f}, "
-              f"TiCaL {mean[4]:.2f} ± {sd[4]:.2f}, CaFiL {mean[5]:.2f} ± {sd[5]:.2f} BW")
+        print(
+            f"   mean ± SD over {len(a)}: RMSE medial {mean[0]:.2f} ± {sd[0]:.2f}, lateral {mean[1]:.2f} ± "
+            f"{sd[1]:.2f}, total {mean[2]:.2f} ± {sd[2]:.2f} BW; |ankle M-L| {mean[3]:.2f} ± {sd[3]:.2f}, "
+            f"TiCaL {mean[4]:.2f} ± {sd[4]:.2f}, CaFiL {mean[5]:.2f} ± {sd[5]:.2f} BW"
+        )
 
 
 def tendon_experiment() -> None:
@@ -282,7 +313,8 @@ def tendon_experiment() -> None:
     length = float(np.linalg.norm(tib - apex))
     original = subject_module._joint_parameters
     subject_module._joint_parameters = lambda choice, segments, base=None: replace(  # type: ignore[assignment]
-        original(choice, segments, base), tibia_tendon=tuple(float(v) for v in tib), patellar_tendon_length_m=length)
+        original(choice, segments, base), tibia_tendon=tuple(float(v) for v in tib), patellar_tendon_length_m=length
+    )
     try:
         settings = AnalysisSettings()
         dyn = run_static_optimisation(run_kinematics(walk, settings=settings.kinematics), settings)
@@ -306,4 +338,3 @@ if __name__ == "__main__":
         ankle()
         if "--tendon-experiment" in args:
             tendon_experiment()
-

@@ -102,7 +102,9 @@ def pooled_mean_sd(
     s_i = np.asarray(sds, dtype=float)
     n_i = np.asarray(counts, dtype=float).reshape((-1,) + (1,) * (m_i.ndim - 1))
     if m_i.shape != s_i.shape or n_i.shape[0] != m_i.shape[0] or np.any(n_i < 1):
-        raise ValueError(f"pooled_mean_sd: means {m_i.shape}, sds {s_i.shape} and counts {n_i.ravel().tolist()} do not fit")
+        raise ValueError(
+            f"pooled_mean_sd: means {m_i.shape}, sds {s_i.shape} and counts {n_i.ravel().tolist()} do not fit"
+        )
     total = float(np.sum(n_i))
     mean = np.sum(n_i * m_i, axis=0) / total
     if total <= 1:
@@ -275,7 +277,9 @@ def window_humps(
     out = []
     for position, prominence in zip(found, props["prominences"]):
         k = start + int(position) - 1
-        out.append(Peak(k, 100.0 * k / (n - 1), float(series[k]), float(prominence), _edge(k, start, stop, n, stance_end)))
+        out.append(
+            Peak(k, 100.0 * k / (n - 1), float(series[k]), float(prominence), _edge(k, start, stop, n, stance_end))
+        )
     return tuple(out)
 
 
@@ -302,8 +306,9 @@ def curve_peaks(
     stance_extreme = _window_extreme(values, 0, end + 1, end)
     humps: tuple[Peak, ...] = ()
     if stance_extreme is not None:
-        humps = window_humps(values, 0, end + 1, stance_end=end,
-                             min_prominence=prominence_fraction * abs(stance_extreme.value))
+        humps = window_humps(
+            values, 0, end + 1, stance_end=end, min_prominence=prominence_fraction * abs(stance_extreme.value)
+        )
     chosen = sorted(sorted(humps, key=lambda p: -abs(p.value))[:2], key=lambda p: p.index)
     return CurvePeaks(
         humps=humps,
@@ -318,7 +323,13 @@ def curve_peaks(
 
 #: The seven gait phases of the EMG concordance (METHOD.md §8), % of the cycle.
 CONCORDANCE_PHASES: tuple[tuple[float, float], ...] = (
-    (0.0, 10.0), (10.0, 30.0), (30.0, 50.0), (50.0, 60.0), (60.0, 73.0), (73.0, 87.0), (87.0, 100.0),
+    (0.0, 10.0),
+    (10.0, 30.0),
+    (30.0, 50.0),
+    (50.0, 60.0),
+    (60.0, 73.0),
+    (73.0, 87.0),
+    (87.0, 100.0),
 )
 
 
@@ -441,7 +452,9 @@ def emg_concordance(
     return float(100.0 * agree.mean()), 100.0 * agree.mean(axis=0)
 
 
-def emg_cycle_envelopes(trial: "Trial", cycles: Sequence[Cycle], *, n_points: int = CYCLE_POINTS) -> dict[str, NDArray[np.float64]]:
+def emg_cycle_envelopes(
+    trial: "Trial", cycles: Sequence[Cycle], *, n_points: int = CYCLE_POINTS
+) -> dict[str, NDArray[np.float64]]:
     """EMG envelopes of a trial on each cycle: ``{label: (n_cycles, n_points)}``.
 
     Raw EMG (C3D) is enveloped with :func:`musclecontrib.signals.emg_envelope`
@@ -551,10 +564,13 @@ def emg_tracking(
     if any(m == "MVC" for m in methods):
         over = [pairs[k][0] for k in range(len(pairs)) if methods[k] == "MVC" and np.nanmax(envelopes[:, k]) > 1.0]
         if over:
-            notes.append(f"envelope above its MVC value for {', '.join(over)} (MVC normalisation kept; "
-                         "the free gain absorbs the scale)")
-    return EmgTracking(tuple(muscles), tuple(channels), np.column_stack(columns), rows, tuple(normalisation),
-                       tuple(notes)), None
+            notes.append(
+                f"envelope above its MVC value for {', '.join(over)} (MVC normalisation kept; "
+                "the free gain absorbs the scale)"
+            )
+    return EmgTracking(
+        tuple(muscles), tuple(channels), np.column_stack(columns), rows, tuple(normalisation), tuple(notes)
+    ), None
 
 
 # ------------------------------------------------------------------ kinematics report
@@ -626,12 +642,16 @@ def kinematics_summary(output: KinematicsOutput) -> dict[str, Any]:
             {
                 "start_s": round((cycle.start_frame + offset) / output.trial.point_rate_hz, 4),  # the file's time
                 "end_s": round((cycle.end_frame + offset) / output.trial.point_rate_hz, 4),
-                "foot_off_s": None if cycle.foot_off_frame is None else round((cycle.foot_off_frame + offset) / output.trial.point_rate_hz, 4),
+                "foot_off_s": None
+                if cycle.foot_off_frame is None
+                else round((cycle.foot_off_frame + offset) / output.trial.point_rate_hz, 4),
                 "plate": None if cycle.plate_index is None else cycle.plate_index + 1,  # 1-based, as inspect and C3D
                 "events_from": cycle.events_from,
                 "events": cycle_events(cycle),
                 "angle_ranges_deg": ranges,
-                "knee_anterior_translation_range_mm": _finite_round(1000.0 * _nan_range(output.knee_translation_m[sl, 1]), 2),
+                "knee_anterior_translation_range_mm": _finite_round(
+                    1000.0 * _nan_range(output.knee_translation_m[sl, 1]), 2
+                ),
                 "max_constraint_residual": _nan_max(result.constraint_residual[sl]),
                 "marker_rms_mm": {
                     "mean": round(float(1000.0 * np.nanmean(result.marker_rms_m[sl])), 3),

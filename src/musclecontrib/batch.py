@@ -313,18 +313,26 @@ def analyse_one(
                 raise MuscleContribError(f"static trial {text}") from None
         data, dataset = analyse_with_dataset(trial, static_trial, settings, out_dir)
         carried = {"summary": data, "group_means": group_means(dataset)}
-        write_json(out_dir / "inputs.json", {
-            "file": str(path),
-            "static": result["static"],
-            "marker_map": None if marker_map is None else str(marker_map),
-            "subject_overrides": options,
-        })
+        write_json(
+            out_dir / "inputs.json",
+            {
+                "file": str(path),
+                "static": result["static"],
+                "marker_map": None if marker_map is None else str(marker_map),
+                "subject_overrides": options,
+            },
+        )
     except Exception as error:  # noqa: BLE001 - every failure is reported, the batch carries on
         message = error_message(error)
         _fail(out_dir, message, None if isinstance(error, MuscleContribError) else traceback.format_exc())
         return result | {"status": "failed", "error": message, "seconds": time.perf_counter() - start}
     (out_dir / "error.txt").unlink(missing_ok=True)
-    return result | {"status": "done", "error": None, "seconds": time.perf_counter() - start} | carried | _qp_failures(data)
+    return (
+        result
+        | {"status": "done", "error": None, "seconds": time.perf_counter() - start}
+        | carried
+        | _qp_failures(data)
+    )
 
 
 def _qp_failures(data: dict[str, Any]) -> dict[str, Any]:
@@ -332,7 +340,8 @@ def _qp_failures(data: dict[str, Any]) -> dict[str, Any]:
     qp = data.get("qp") or {}
     failed = list(qp.get("failed") or [])
     why = "; ".join(
-        f"frames {run['frames'][0]}–{run['frames'][1]}: {run['why']}" for run in qp.get("infeasibility") or []
+        f"frames {run['frames'][0]}–{run['frames'][1]}: {run['why']}"
+        for run in qp.get("infeasibility") or []
         if run.get("why")
     )
     return {"qp_failed_frames": len(failed), "qp_failure": (why or f"{len(failed)} frames failed") if failed else None}
@@ -375,8 +384,13 @@ def group_summary(summaries: dict[str, dict[str, Any]]) -> dict[str, Any]:
     sides = {str((data.get("subject") or {}).get("side", "right")) for data in summaries.values()}
     if len(sides) > 1:
         out["by_side"] = {
-            side: _group({name: data for name, data in summaries.items()
-                          if str((data.get("subject") or {}).get("side", "right")) == side})
+            side: _group(
+                {
+                    name: data
+                    for name, data in summaries.items()
+                    if str((data.get("subject") or {}).get("side", "right")) == side
+                }
+            )
             for side in sorted(sides, key=lambda s: (s != "right", s))
         }
     return out
@@ -429,8 +443,11 @@ def _group_results(out: Path, results: list[Path], carried: dict[Path, Any] | No
         return {"group_results": None, "group_results_skipped": skipped}
     write_dataset(dataset, target)
     return {
-        "group_results": {"file": GROUP_RESULTS, "n_trials": int(dataset.attrs["n_trials"]),
-                          "n_cycles": int(dataset.attrs["n_cycles"])},
+        "group_results": {
+            "file": GROUP_RESULTS,
+            "n_trials": int(dataset.attrs["n_trials"]),
+            "n_cycles": int(dataset.attrs["n_cycles"]),
+        },
         "group_results_skipped": skipped,
         "top_contributors_of_group_mean": group_top_contributors(dataset),
     }
@@ -447,8 +464,12 @@ def _progress(enabled: bool) -> Any:
     )
 
     return Progress(
-        TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(),
-        disable=not enabled, transient=False,
+        TextColumn("{task.description}"),
+        BarColumn(),
+        MofNCompleteColumn(),
+        TimeElapsedColumn(),
+        disable=not enabled,
+        transient=False,
     )
 
 
@@ -463,7 +484,10 @@ def _client(workers: int, scheduler: str | None) -> tuple[Any, Any]:
     # default (8787, also used when the dashboard is off) a second batch on the same
     # machine fails to start while another holds the port.
     cluster = LocalCluster(
-        n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=":0",
+        n_workers=workers,
+        threads_per_worker=1,
+        processes=True,
+        dashboard_address=":0",
         silence_logs=logging.ERROR,
     )
     return Client(cluster), cluster
@@ -481,7 +505,9 @@ def analysis_jobs(names: list[str], sides: list[str]) -> list[tuple[int, str, st
     jobs = []
     taken: set[str] = set()
     for i, (name, side) in enumerate(zip(names, sides)):
-        for limb, folder in ([("right", f"{name}_right"), ("left", f"{name}_left")] if side == "both" else [(side, name)]):
+        for limb, folder in (
+            [("right", f"{name}_right"), ("left", f"{name}_left")] if side == "both" else [(side, name)]
+        ):
             candidate, k = folder, 2
             while candidate in taken:
                 candidate, k = f"{folder}-{k}", k + 1
@@ -629,8 +655,15 @@ def run_batch(
         if result["status"] == "done" and "summary" in result:
             carried[i] = {"summary": result["summary"], "group_means": result["group_means"]}
         outcomes[i] = TrialOutcome(
-            paths[i], folders[i], result["status"], result["error"], result["seconds"], static=statics[i],
-            side=sides[i], qp_failed_frames=result.get("qp_failed_frames"), qp_failure=result.get("qp_failure"),
+            paths[i],
+            folders[i],
+            result["status"],
+            result["error"],
+            result["seconds"],
+            static=statics[i],
+            side=sides[i],
+            qp_failed_frames=result.get("qp_failed_frames"),
+            qp_failure=result.get("qp_failure"),
         )
 
     def task_options(i: int) -> dict[str, Any]:
@@ -644,8 +677,12 @@ def run_batch(
         task = bar.add_task(f"batch ({len(todo)} to analyse, {len(paths) - len(todo)} done before)", total=len(todo))
         if todo and scheduler == "synchronous":
             for i in todo:
-                record(i, analyse_one(paths[i], folders[i], with_side(settings_dict, sides[i]), overrides[i],
-                                      **task_options(i)))
+                record(
+                    i,
+                    analyse_one(
+                        paths[i], folders[i], with_side(settings_dict, sides[i]), overrides[i], **task_options(i)
+                    ),
+                )
                 bar.advance(task)
         elif todo:
             from distributed import as_completed
@@ -655,9 +692,13 @@ def run_batch(
                 n_workers = len(client.scheduler_info().get("workers", {})) or workers
                 futures = {
                     client.submit(
-                        analyse_one, str(paths[i].absolute()), str(folders[i].absolute()),
+                        analyse_one,
+                        str(paths[i].absolute()),
+                        str(folders[i].absolute()),
                         with_side(settings_dict, sides[i]),
-                        overrides[i], key=f"analyse-{folders[i].name}-{time.time_ns()}", pure=False,
+                        overrides[i],
+                        key=f"analyse-{folders[i].name}-{time.time_ns()}",
+                        pure=False,
                         **task_options(i),
                     ): i
                     for i in todo
@@ -669,8 +710,9 @@ def run_batch(
                     except Exception as error:  # noqa: BLE001 - a lost worker fails its trial only
                         message = error_message(error)
                         _fail(folders[i], message)
-                        outcomes[i] = TrialOutcome(paths[i], folders[i], "failed", message, static=statics[i],
-                                                   side=sides[i])
+                        outcomes[i] = TrialOutcome(
+                            paths[i], folders[i], "failed", message, static=statics[i], side=sides[i]
+                        )
                     bar.advance(task)
             finally:
                 client.close()
@@ -691,11 +733,21 @@ def run_batch(
             outcome.status, outcome.error = "failed", f"{outcome.output / 'summary.json'}: unreadable ({error})"
     group = group_summary(summaries)
     in_memory = {o.output / "results.nc": carried[i]["group_means"] for i, o in enumerate(outcomes) if i in carried}
-    group.update(_group_results(out, [o.output / "results.nc" for o in trials
-                                      if o.status in ("done", "skipped") and o.output.name in summaries], in_memory))
+    group.update(
+        _group_results(
+            out,
+            [o.output / "results.nc" for o in trials if o.status in ("done", "skipped") and o.output.name in summaries],
+            in_memory,
+        )
+    )
     report = BatchReport(
-        out=out, trials=trials, elapsed_s=time.perf_counter() - start, workers=n_workers, group_summary=group,
-        marker_map=marker_map, static_trials=static_only,
+        out=out,
+        trials=trials,
+        elapsed_s=time.perf_counter() - start,
+        workers=n_workers,
+        group_summary=group,
+        marker_map=marker_map,
+        static_trials=static_only,
     )
     write_json(out / "group_summary.json", group)
     write_json(out / "batch.json", report.to_dict())

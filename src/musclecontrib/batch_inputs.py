@@ -86,7 +86,9 @@ def read_subjects(path: str | Path) -> dict[str, dict[str, Any]]:
     reader = csv.DictReader(text.splitlines())
     fields = [f.strip() for f in (reader.fieldnames or [])]
     if "file" not in fields:
-        raise MuscleContribError(f"{path}: the subjects CSV needs a 'file' column (found {', '.join(fields) or 'none'})")
+        raise MuscleContribError(
+            f"{path}: the subjects CSV needs a 'file' column (found {', '.join(fields) or 'none'})"
+        )
     subjects: dict[str, dict[str, Any]] = {}
     for row_number, row in enumerate(reader, start=2):
         row = {str(k).strip(): (v or "").strip() for k, v in row.items() if k is not None}
@@ -100,7 +102,9 @@ def read_subjects(path: str | Path) -> dict[str, dict[str, Any]]:
                 try:
                     number = float(cell)
                 except ValueError:
-                    raise MuscleContribError(f"{path}: row {row_number}, column {column}: {cell!r} is not a number") from None
+                    raise MuscleContribError(
+                        f"{path}: row {row_number}, column {column}: {cell!r} is not a number"
+                    ) from None
                 if not math.isfinite(number) or number <= 0:
                     raise MuscleContribError(f"{path}: row {row_number}, column {column}: {cell!r} must be positive")
                 values[column] = number

@@ -59,9 +59,9 @@ from musclecontrib.model.segments import (
     DYNAMIC_SEGMENTS,
     RD,
     RP,
+    SegmentGeometry,
     U,
     W,
-    SegmentGeometry,
     interpolation_matrices,
     segment_slice,
 )
@@ -95,7 +95,12 @@ _N_Q = 12 * len(DYNAMIC_SEGMENTS)
 
 #: Columns of :func:`cop_wrench_matrix`: force then moment at the CoP, lab frame.
 COP_WRENCH_COLUMNS: tuple[str, ...] = (
-    "force.x", "force.y", "force.z", "moment.x", "moment.y", "moment.z",
+    "force.x",
+    "force.y",
+    "force.z",
+    "moment.x",
+    "moment.y",
+    "moment.z",
 )
 
 #: Columns of :func:`com_wrench_matrix`: per dynamic segment, force at its CoM then
@@ -238,12 +243,14 @@ def segment_mass_matrix(geometry: SegmentGeometry, inertia: SegmentInertia) -> N
     m = float(inertia.mass_kg)
     j = pseudo_inertia(geometry, inertia)
     nc = com_n(geometry, inertia)
-    c = np.array([
-        [j[0, 0], m * nc[0] + j[0, 1], -j[0, 1], j[0, 2]],
-        [0.0, m + 2 * m * nc[1] + j[1, 1], -(m * nc[1] + j[1, 1]), m * nc[2] + j[1, 2]],
-        [0.0, 0.0, j[1, 1], -j[1, 2]],
-        [0.0, 0.0, 0.0, j[2, 2]],
-    ])
+    c = np.array(
+        [
+            [j[0, 0], m * nc[0] + j[0, 1], -j[0, 1], j[0, 2]],
+            [0.0, m + 2 * m * nc[1] + j[1, 1], -(m * nc[1] + j[1, 1]), m * nc[2] + j[1, 2]],
+            [0.0, 0.0, j[1, 1], -j[1, 2]],
+            [0.0, 0.0, 0.0, j[2, 2]],
+        ]
+    )
     c = np.triu(c) + np.triu(c, 1).T
     return np.kron(c, np.eye(3))
 
@@ -498,9 +505,9 @@ def com_wrench_matrix(
     for k, name in enumerate(DYNAMIC_SEGMENTS):
         sl = segment_slice(name)
         n = interpolation_matrices(com_n(geoms[name], inert[name]))[0]
-        out[:, sl, 6 * k: 6 * k + 3] = n.T
+        out[:, sl, 6 * k : 6 * k + 3] = n.T
         if not _is_point_mass(inert[name]):
-            out[:, sl, 6 * k + 3: 6 * k + 6] = np.swapaxes(angular_velocity_matrix(qq[:, sl]), 1, 2)
+            out[:, sl, 6 * k + 3 : 6 * k + 6] = np.swapaxes(angular_velocity_matrix(qq[:, sl]), 1, 2)
     return out[0] if single else out
 
 
@@ -617,7 +624,7 @@ def null_space(
         d = int(dim)
         if not 0 <= d <= c:
             raise ModelError(f"null space: dim must lie in [0, {c}], got {dim!r}")
-    z = np.swapaxes(vt[:, c - d:, :], 1, 2)
+    z = np.swapaxes(vt[:, c - d :, :], 1, 2)
     return (z[0], rank[0]) if single else (z, rank)
 
 

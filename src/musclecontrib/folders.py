@@ -143,8 +143,9 @@ def describe_folder(path: str | Path) -> OutputFolder:
     )
 
 
-def export_trial(folder: str | Path, *, quantities: str | None = None, per_line: bool = False, sto: bool = True,
-                 digits: int = 7) -> list[Path]:
+def export_trial(
+    folder: str | Path, *, quantities: str | None = None, per_line: bool = False, sto: bool = True, digits: int = 7
+) -> list[Path]:
     """Export one trial folder's ``results.nc`` into the folder
     (:func:`musclecontrib.io.exports.export_results`: CSV tables, one column per muscle
     or force, and with ``sto`` OpenSim ``.sto`` files). Returns the files written."""
@@ -154,11 +155,14 @@ def export_trial(folder: str | Path, *, quantities: str | None = None, per_line:
     source = folder / "results.nc"
     if not source.is_file():
         raise MuscleContribError(f"{source}: no such file (run musclecontrib analyse TRIAL --out {folder} first)")
-    return list(export_results(folder, folder, quantities=quantities, per_line=per_line, sto=sto, digits=digits).values())
+    return list(
+        export_results(folder, folder, quantities=quantities, per_line=per_line, sto=sto, digits=digits).values()
+    )
 
 
-def export_folder(path: str | Path, *, quantities: str | None = None, per_line: bool = False, sto: bool = True,
-                  digits: int = 7) -> list[Path]:
+def export_folder(
+    path: str | Path, *, quantities: str | None = None, per_line: bool = False, sto: bool = True, digits: int = 7
+) -> list[Path]:
     """Export any output folder (:func:`describe_folder`): a trial folder's
     ``results.nc`` into it (:func:`export_trial`); each limb of a ``--side both``
     folder into its own sub-folder; each analysed trial of a batch into its own

@@ -65,6 +65,7 @@ CURVE_CHUNK_FRAMES = 4096
 _TIBIOFEMORAL_TOTAL = "tibiofemoral_total"
 _TIBIOFEMORAL_ROWS = ("knee.medial_contact", "knee.lateral_contact")
 
+
 @dataclass(frozen=True, eq=False)
 class ForceCurves:
     """One force and its contributions over the mean gait cycle.
@@ -208,38 +209,56 @@ def _series(
         scale = moment_scale if k >= 3 else bw
         what = "Ground reaction moment at the CoP" if k >= 3 else "Ground reaction force"
         title = f"{what}, lab {axis.upper()}" + (" (vertical)" if axis == up else "")
-        return (wrench(k) / scale, measured[:, k] / scale,
-                moment_unit if k >= 3 else "BW", "measured", title)
+        return (wrench(k) / scale, measured[:, k] / scale, moment_unit if k >= 3 else "BW", "measured", title)
     if force == "grf_vertical":
-        return (vertical(wrench(slice(0, 3))) / bw, vertical(measured[:, :3]) / bw, "BW", "measured",
-                "Vertical ground reaction force")
+        return (
+            vertical(wrench(slice(0, 3))) / bw,
+            vertical(measured[:, :3]) / bw,
+            "BW",
+            "measured",
+            "Vertical ground reaction force",
+        )
     if force == "free_moment":
         free = np.concatenate([pooled.free_moment_nm[rows], vertical(support[:, 3:])[:, None]], axis=1)
-        return (free / moment_scale, vertical(measured[:, 3:]) / moment_scale, moment_unit,
-                "measured", "Free moment (about the vertical through the CoP)")
+        return (
+            free / moment_scale,
+            vertical(measured[:, 3:]) / moment_scale,
+            moment_unit,
+            "measured",
+            "Free moment (about the vertical through the CoP)",
+        )
     names = list(pooled.force_names)
     lam = np.asarray(dyn.result.forces_n, dtype=float)[rows]
 
     def shares(ks: list[int]) -> NDArray[np.float64]:
-        return np.concatenate([pooled.forces_n[rows][:, :, ks].sum(axis=2),
-                               pooled.support_forces_n[rows][:, ks].sum(axis=1)[:, None]], axis=1)
+        return np.concatenate(
+            [pooled.forces_n[rows][:, :, ks].sum(axis=2), pooled.support_forces_n[rows][:, ks].sum(axis=1)[:, None]],
+            axis=1,
+        )
 
     if force == _TIBIOFEMORAL_TOTAL and all(r in names for r in _TIBIOFEMORAL_ROWS):
         ks = [names.index(r) for r in _TIBIOFEMORAL_ROWS]
-        return (shares(ks) / bw, lam[:, ks].sum(axis=1) / bw, "BW",
-                "estimated", "Tibiofemoral contact, total: medial + lateral (compression > 0)")
+        return (
+            shares(ks) / bw,
+            lam[:, ks].sum(axis=1) / bw,
+            "BW",
+            "estimated",
+            "Tibiofemoral contact, total: medial + lateral (compression > 0)",
+        )
     for k, row in enumerate(names):
         if FORCE_LABELS.get(row, row) == force or row == force:
-            return (shares([k]) / bw, lam[:, k] / bw, "BW", "estimated",
-                    _ROW_TITLES.get(row, force.replace("_", " ")))
+            return (shares([k]) / bw, lam[:, k] / bw, "BW", "estimated", _ROW_TITLES.get(row, force.replace("_", " ")))
     raise MuscleContribError(
         f"contributions: unknown force {force!r}; expected one of {', '.join(available_forces(pooled))}"
     )
 
 
 def _foot_off_percent(dyn: DynamicsOutput) -> float | None:
-    values = [100.0 * (c.foot_off_frame - c.start_frame) / (c.end_frame - c.start_frame)
-              for c in dyn.cycles if c.foot_off_frame is not None]
+    values = [
+        100.0 * (c.foot_off_frame - c.start_frame) / (c.end_frame - c.start_frame)
+        for c in dyn.cycles
+        if c.foot_off_frame is not None
+    ]
     return float(np.mean(values)) if values else None
 
 
@@ -266,8 +285,9 @@ def force_curves(pooled: Contributions, dyn: DynamicsOutput, force: str, *, n_to
     return all_force_curves(pooled, dyn, (force,), n_top=n_top)[force]
 
 
-def all_force_curves(pooled: Contributions, dyn: DynamicsOutput, forces: tuple[str, ...] | None = None,
-                     *, n_top: int = 6) -> dict[str, ForceCurves]:
+def all_force_curves(
+    pooled: Contributions, dyn: DynamicsOutput, forces: tuple[str, ...] | None = None, *, n_top: int = 6
+) -> dict[str, ForceCurves]:
     """:func:`force_curves` of several forces (default: :func:`available_forces`), with
     one time normalisation per cycle for all of them (the same numbers as one
     :func:`force_curves` call per force).
@@ -308,12 +328,19 @@ def all_force_curves(pooled: Contributions, dyn: DynamicsOutput, forces: tuple[s
         force_max = ranking_scale(float(np.max(np.abs(summed))) if summed.size else 0.0)
         top = top_contributors(curves[:, keep], [names[i] for i in keep], force_max, n_top=int(n_top))
         out[force] = ForceCurves(
-            name=force, title=title, unit=unit, percent=np.linspace(0.0, 100.0, curves.shape[0]),
-            total=total, total_label=total_label, contributor_names=names, curves=curves, curves_sd=curves_sd,
-            support=support, top=top,
-            force_max=force_max, foot_off_percent=_foot_off_percent(dyn), n_cycles=len(dyn.cycles),
+            name=force,
+            title=title,
+            unit=unit,
+            percent=np.linspace(0.0, 100.0, curves.shape[0]),
+            total=total,
+            total_label=total_label,
+            contributor_names=names,
+            curves=curves,
+            curves_sd=curves_sd,
+            support=support,
+            top=top,
+            force_max=force_max,
+            foot_off_percent=_foot_off_percent(dyn),
+            n_cycles=len(dyn.cycles),
         )
     return out
-
-
-

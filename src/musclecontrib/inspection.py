@@ -90,8 +90,11 @@ def protocol_fit(trial: Trial, protocol: Protocol) -> dict[str, Any]:
         missing = [label for label in needed if label not in labels and label not in stand_in]
         from_static.update(dict.fromkeys(label for label in missing if label in static_only))
         missing = [label for label in missing if label not in static_only]
-        limbs[side] = {"complete": not missing, "missing": missing,
-                       "from_static": [label for label in needed if label in static_only and label not in labels]}
+        limbs[side] = {
+            "complete": not missing,
+            "missing": missing,
+            "from_static": [label for label in needed if label in static_only and label not in labels],
+        }
         segments_missing[side] = [
             segment
             for segment in MARKER_SEGMENTS
@@ -106,7 +109,9 @@ def protocol_fit(trial: Trial, protocol: Protocol) -> dict[str, Any]:
         "found": len(found),
         "required": len(required),
         "fraction": round(len(found) / len(required), 3) if required else 0.0,
-        "missing": [label for label in required if label not in labels and label not in stand_in and label not in from_static],
+        "missing": [
+            label for label in required if label not in labels and label not in stand_in and label not in from_static
+        ],
         "alternatives": dict(stand_in),
         "static_only_absent": list(from_static),
         "limbs": limbs,
@@ -261,7 +266,9 @@ def inspect_trial(trial: Trial, protocol: Protocol | None = None) -> dict[str, A
         if chosen_fit is None:
             lacks.append("no packaged protocol's landmark is in the file")
         else:
-            lacks.extend(f"{segment} markers ({chosen_fit['name']})" for segment in chosen_fit["segments_missing"][side])
+            lacks.extend(
+                f"{segment} markers ({chosen_fit['name']})" for segment in chosen_fit["segments_missing"][side]
+            )
             missing = chosen_fit["limbs"][side]["missing"]
             if missing and not chosen_fit["segments_missing"][side]:
                 lacks.append(f"{len(missing)} landmark(s) of {chosen_fit['name']}: {', '.join(missing)}")
@@ -344,22 +351,35 @@ def format_inspection(report: dict[str, Any]) -> str:
         stances = "; ".join(
             f"{a:.2f}-{b:.2f} s ({side or '?'})" for (a, b), side in zip(plate["stance"], plate["stance_side"])
         )
-        peak = f"{plate['peak_vertical_n']} N" + (f" = {plate['peak_vertical_bw']} BW" if plate["peak_vertical_bw"] else "")
-        kind = f"TYPE {plate['type']}" if plate.get("foot") is None else f"load on the {plate['foot']} foot (the file says)"
+        peak = f"{plate['peak_vertical_n']} N" + (
+            f" = {plate['peak_vertical_bw']} BW" if plate["peak_vertical_bw"] else ""
+        )
+        kind = (
+            f"TYPE {plate['type']}"
+            if plate.get("foot") is None
+            else f"load on the {plate['foot']} foot (the file says)"
+        )
         lines.append(f"{plate['name']:<10} {kind}, peak {peak}; stances: {stances or 'none'}")
-    lines.append(f"analog     {len(report['analog_channels'])} channels; emg: {', '.join(report['emg_channels']) or 'none'}")
+    lines.append(
+        f"analog     {len(report['analog_channels'])} channels; emg: {', '.join(report['emg_channels']) or 'none'}"
+    )
     lines.append(f"events     {len(report['events'])}")
     for side in ("right", "left"):
         spans = ", ".join(
             f"{a:.2f}-{b:.2f} s" + _detected(events)
-            for (a, b), events in zip(report["cycles"][side], report.get("cycle_events", {}).get(side) or
-                                      [None] * len(report["cycles"][side]), strict=True)
+            for (a, b), events in zip(
+                report["cycles"][side],
+                report.get("cycle_events", {}).get(side) or [None] * len(report["cycles"][side]),
+                strict=True,
+            )
         )
         note = report["cycle_notes"].get(side)
         lines.append(f"{side + ' cycles':<10} {spans or 'none'}" + (f" ({note})" if note and not spans else ""))
     for fit in report["protocols"]:
         best = " (best)" if fit["name"] == report["best_protocol"] else ""
-        extra = f"; {len(fit['static_only_absent'])} from the static trial only" if fit.get("static_only_absent") else ""
+        extra = (
+            f"; {len(fit['static_only_absent'])} from the static trial only" if fit.get("static_only_absent") else ""
+        )
         lines.append(f"protocol   {fit['name']}{best}: {fit['found']}/{fit['required']} landmarks{extra}")
     for side, lacks in report["analysis_needs"].items():
         if lacks:

@@ -17,9 +17,7 @@ from musclecontrib.model.joints import N_P, LowerLimbModel
 from musclecontrib.signals import lowpass
 
 
-def solve_batch(
-    a: NDArray[np.float64], b: NDArray[np.float64]
-) -> tuple[NDArray[np.float64], NDArray[np.bool_]]:
+def solve_batch(a: NDArray[np.float64], b: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.bool_]]:
     """Batched ``a x = b``; singular systems get NaN and ``ok = False``."""
     try:
         x = np.linalg.solve(a, b[..., None])[..., 0]
@@ -37,10 +35,9 @@ def solve_batch(
         return x, ok
 
 
-
-
-def _differentiate(x: NDArray[np.float64], rate_hz: float, cutoff_hz: float | None,
-                   order: int) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+def _differentiate(
+    x: NDArray[np.float64], rate_hz: float, cutoff_hz: float | None, order: int
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     dt = 1.0 / rate_hz
     xd = np.gradient(x, dt, axis=0)
     if cutoff_hz is not None:
@@ -132,14 +129,17 @@ def derivatives(
         return x - np.einsum("nki,nk->ni", k, y)
 
     qd_rows = correct(qd[rows], -np.einsum("nkj,nj->nk", kp, pd[rows]))
-    qdd_rows = correct(qdd[rows], -np.einsum("nkj,nj->nk", kp, pdd[rows]) - cons.velocity_product(qd_rows, pd[rows], q[rows], p[rows]))
+    qdd_rows = correct(
+        qdd[rows], -np.einsum("nkj,nj->nk", kp, pdd[rows]) - cons.velocity_product(qd_rows, pd[rows], q[rows], p[rows])
+    )
     qd_out, qdd_out = np.full(q.shape, np.nan), np.full(q.shape, np.nan)
     qd_out[rows], qdd_out[rows] = qd_rows, qdd_rows
     return qd_out, qdd_out
 
 
-def _differentiate_runs(x: NDArray[np.float64], finite: NDArray[np.bool_], rate_hz: float,
-                        cutoff_hz: float | None, order: int) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+def _differentiate_runs(
+    x: NDArray[np.float64], finite: NDArray[np.bool_], rate_hz: float, cutoff_hz: float | None, order: int
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     """:func:`_differentiate` on each run of ``finite`` frames of at least 3 samples;
     NaN elsewhere (a frame whose markers are missing, at a trial's start or end)."""
     xd, xdd = np.full(x.shape, np.nan), np.full(x.shape, np.nan)

@@ -41,11 +41,11 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from musclecontrib.errors import ConvergenceError, MissingMarkerError, ModelError
-from musclecontrib.kinematic_derivatives import derivatives, solve_batch as _solve_batch
+from musclecontrib.kinematic_derivatives import derivatives
+from musclecontrib.kinematic_derivatives import solve_batch as _solve_batch
 from musclecontrib.model.joints import N_P, N_Q, LowerLimbModel
 from musclecontrib.model.poses import initial_patella_q, reference_q
 from musclecontrib.model.segments import segment_slice
-
 
 #: Relative threshold on the reduced Hessian's smallest eigenvalue (see KinematicsResult).
 _CURVATURE_RTOL: float = 1e-9
@@ -125,26 +125,27 @@ class KinematicsResult:
 
 
 # ------------------------------------------------------------------ marker handling
-def _marker_array(model: LowerLimbModel, markers_m: Mapping[str, ArrayLike] | ArrayLike,
-                  n_frames: int) -> NDArray[np.float64]:
+def _marker_array(
+    model: LowerLimbModel, markers_m: Mapping[str, ArrayLike] | ArrayLike, n_frames: int
+) -> NDArray[np.float64]:
     """Measured markers as ``(n_frames, n_markers, 3)`` in model order."""
     labels = model.marker_labels
     if isinstance(markers_m, Mapping):
         missing = [lab for lab in labels if lab not in markers_m]
         if missing:
-            raise MissingMarkerError(f"kinematics: markers {', '.join(missing)} of the model "
-                                     "are absent from the trial")
+            raise MissingMarkerError(f"kinematics: markers {', '.join(missing)} of the model are absent from the trial")
         arr = np.stack([np.asarray(markers_m[lab], dtype=float) for lab in labels], axis=1)
     else:
         arr = np.asarray(markers_m, dtype=float)
     if arr.shape != (n_frames, len(labels), 3):
-        raise ModelError(f"kinematics: markers must have shape ({n_frames}, {len(labels)}, 3) "
-                         f"in the model's order {labels}, got {arr.shape}")
+        raise ModelError(
+            f"kinematics: markers must have shape ({n_frames}, {len(labels)}, 3) "
+            f"in the model's order {labels}, got {arr.shape}"
+        )
     return arr
 
 
-def initial_q(model: LowerLimbModel, foot_q: ArrayLike, shank_q: ArrayLike,
-              thigh_q: ArrayLike) -> NDArray[np.float64]:
+def initial_q(model: LowerLimbModel, foot_q: ArrayLike, shank_q: ArrayLike, thigh_q: ArrayLike) -> NDArray[np.float64]:
     """The 48-vector start of MKO from marker-built segments, patella placed by
     :func:`initial_patella_q`: ``(n_frames, 48)``."""
     foot, shank, thigh = (np.atleast_2d(np.asarray(x, dtype=float)) for x in (foot_q, shank_q, thigh_q))
@@ -153,8 +154,13 @@ def initial_q(model: LowerLimbModel, foot_q: ArrayLike, shank_q: ArrayLike,
 
 
 def project_to_constraints(
-    model: LowerLimbModel, q: ArrayLike, pelvis_q: ArrayLike, *, tol: float = 1e-12,
-    max_iter: int = 50, rows: ArrayLike | None = None,
+    model: LowerLimbModel,
+    q: ArrayLike,
+    pelvis_q: ArrayLike,
+    *,
+    tol: float = 1e-12,
+    max_iter: int = 50,
+    rows: ArrayLike | None = None,
 ) -> tuple[NDArray[np.float64], NDArray[np.bool_]]:
     """Nearby assembled configuration: Gauss–Newton ``ΔQ = −Kᵀ(KKᵀ)⁻¹φ`` (minimal-norm
     steps, backtracking on ``‖φ‖²``) until ``max|φ| < tol``.
@@ -251,8 +257,12 @@ _RANK_RTOL: float = 1e-12
 
 
 def _newton_step(
-    y: NDArray[np.float64], z: NDArray[np.float64], r: NDArray[np.float64], hess: NDArray[np.float64],
-    reduced: NDArray[np.float64], f: NDArray[np.float64],
+    y: NDArray[np.float64],
+    z: NDArray[np.float64],
+    r: NDArray[np.float64],
+    hess: NDArray[np.float64],
+    reduced: NDArray[np.float64],
+    f: NDArray[np.float64],
 ) -> tuple[NDArray[np.float64], NDArray[np.bool_]]:
     """The Newton step ``[ΔQ; Δλ]`` of the KKT system ``[[H, Kᵀ], [K, 0]]·x = −F`` by the
     null-space method, with ``Kᵀ = Y·R`` and ``Z`` from :func:`_null_space`:
@@ -318,8 +328,9 @@ def assemble(model: LowerLimbModel, q0: ArrayLike, pelvis_q: ArrayLike) -> NDArr
     q, _ = project_to_constraints(model, q, p, tol=1e-10, max_iter=30, rows=rows)
     fallback = ~np.all(np.isfinite(q), axis=1)
     q[fallback] = np.array(np.atleast_2d(q0), dtype=float)[fallback]
-    q[:, segment_slice("patella")] = initial_patella_q(model, q[:, segment_slice("thigh")],
-                                                       q[:, segment_slice("shank")])
+    q[:, segment_slice("patella")] = initial_patella_q(
+        model, q[:, segment_slice("thigh")], q[:, segment_slice("shank")]
+    )
     q1, _ = project_to_constraints(model, q, p, tol=1e-10, max_iter=30)
     good = np.all(np.isfinite(q1), axis=1)
     q[good] = q1[good]
@@ -380,21 +391,35 @@ def solve_kinematics(
     q[:, points] -= np.tile(origin, points.size // 3)
     pelvis[:, 3:9] -= np.tile(origin, 2)
     measured = measured - origin[:, None, :]
-    lam_all = None if lam0 is None else np.broadcast_to(np.atleast_2d(np.asarray(lam0, dtype=float)),
-                                                        (n, model.constraints.n_rows))
+    lam_all = (
+        None
+        if lam0 is None
+        else np.broadcast_to(np.atleast_2d(np.asarray(lam0, dtype=float)), (n, model.constraints.n_rows))
+    )
     # Frame blocks: each frame's Newton iterations depend on that frame alone, so the
     # blocks give the one-piece result (to rounding: BLAS rounds the stacked constraint
     # products by block) while the Jacobians and Hessians (≈ 80 kB a frame) live one
     # block at a time.
     parts = [
-        _solve_kinematics_block(model, measured[b:b + KINEMATICS_BLOCK_FRAMES], pelvis[b:b + KINEMATICS_BLOCK_FRAMES],
-                                q[b:b + KINEMATICS_BLOCK_FRAMES], tol=tol, max_iter=max_iter,
-                                lam0=None if lam_all is None else lam_all[b:b + KINEMATICS_BLOCK_FRAMES])
+        _solve_kinematics_block(
+            model,
+            measured[b : b + KINEMATICS_BLOCK_FRAMES],
+            pelvis[b : b + KINEMATICS_BLOCK_FRAMES],
+            q[b : b + KINEMATICS_BLOCK_FRAMES],
+            tol=tol,
+            max_iter=max_iter,
+            lam0=None if lam_all is None else lam_all[b : b + KINEMATICS_BLOCK_FRAMES],
+        )
         for b in range(0, n, KINEMATICS_BLOCK_FRAMES)
     ]
     first = parts[0]
-    result = replace(first, **{name: np.concatenate([getattr(part, name) for part in parts], axis=0)
-                               for name in _RESULT_FIELDS}) if len(parts) > 1 else first
+    result = (
+        replace(
+            first, **{name: np.concatenate([getattr(part, name) for part in parts], axis=0) for name in _RESULT_FIELDS}
+        )
+        if len(parts) > 1
+        else first
+    )
     result.q[:, points] += np.tile(origin, points.size // 3)
     return result
 
@@ -521,7 +546,7 @@ def _solve_kinematics_block(
             qt = q[idx[sel]] + alpha[sel, None] * step[sel, :N_Q]
             lt = lam[idx[sel]] + alpha[sel, None] * step[sel, N_Q:]
             ft, _k = residual(idx[sel], qt, lt)
-            accept = (np.linalg.norm(ft, axis=1) ** 2 <= (1.0 - 2e-4 * alpha[sel]) * fnorm[sel] ** 2)
+            accept = np.linalg.norm(ft, axis=1) ** 2 <= (1.0 - 2e-4 * alpha[sel]) * fnorm[sel] ** 2
             accept |= _ls == 30  # last resort: take the tiny step
             acc = sel[accept]
             q_new[acc], lam_new[acc] = qt[accept], lt[accept]
@@ -547,22 +572,44 @@ def _solve_kinematics_block(
     idx = np.flatnonzero(converged)
     if idx.size:
         eig_min, eig_scale = _reduced_extreme_eigenvalues(
-            cons.jacobian(q[idx], p[idx]), ntn[idx] + cons.hessian_sum(lam[idx], q[idx], p[idx]), m)
+            cons.jacobian(q[idx], p[idx]), ntn[idx] + cons.hessian_sum(lam[idx], q[idx], p[idx]), m
+        )
         min_curvature[idx] = eig_min
         converged[idx[eig_min <= _CURVATURE_RTOL * eig_scale]] = False
     model_markers = model.marker_positions(np.nan_to_num(q), p)
     marker_residual = np.linalg.norm(measured - model_markers, axis=2)
     marker_residual[~z_ok] = np.nan
-    return KinematicsResult(q, converged, iterations, constraint_residual, marker_residual,
-                            kkt_norm, model.marker_labels, lam, min_curvature)
+    return KinematicsResult(
+        q,
+        converged,
+        iterations,
+        constraint_residual,
+        marker_residual,
+        kkt_norm,
+        model.marker_labels,
+        lam,
+        min_curvature,
+    )
 
 
-_RESULT_FIELDS = ("q", "converged", "iterations", "constraint_residual", "marker_residual_m", "kkt_norm",
-                  "multipliers", "min_curvature")
+_RESULT_FIELDS = (
+    "q",
+    "converged",
+    "iterations",
+    "constraint_residual",
+    "marker_residual_m",
+    "kkt_norm",
+    "multipliers",
+    "min_curvature",
+)
 
 
-def _merged(base: KinematicsResult, rows: NDArray[np.intp], other: KinematicsResult,
-            other_rows: NDArray[np.intp] | slice = slice(None)) -> KinematicsResult:
+def _merged(
+    base: KinematicsResult,
+    rows: NDArray[np.intp],
+    other: KinematicsResult,
+    other_rows: NDArray[np.intp] | slice = slice(None),
+) -> KinematicsResult:
     """``base`` with its ``rows`` replaced by ``other``'s ``other_rows``."""
     from dataclasses import replace
 
@@ -625,8 +672,14 @@ def solve_kinematics_continuation(
     # a full-size result, filled wave by wave
     m = model.constraints.n_rows
     empty = KinematicsResult(
-        np.full((n, N_Q), np.nan), np.zeros(n, dtype=bool), np.zeros(n, dtype=int), np.full(n, np.nan),
-        np.full((n, measured.shape[1]), np.nan), np.full(n, np.nan), model.marker_labels, np.full((n, m), np.nan),
+        np.full((n, N_Q), np.nan),
+        np.zeros(n, dtype=bool),
+        np.zeros(n, dtype=int),
+        np.full(n, np.nan),
+        np.full((n, measured.shape[1]), np.nan),
+        np.full(n, np.nan),
+        model.marker_labels,
+        np.full((n, m), np.nan),
         np.full(n, np.nan),
     )
     result = _merged(empty, first, solved)
@@ -639,13 +692,18 @@ def solve_kinematics_continuation(
             # the nearest converged frame on each side
             right = np.searchsorted(conv, wave)
             has = (right > 0) & (right < conv.size)
-            warm, left_f, right_f = wave[has], conv[np.maximum(right - 1, 0)][has], conv[np.minimum(right, conv.size - 1)][has]
+            warm, left_f, right_f = (
+                wave[has],
+                conv[np.maximum(right - 1, 0)][has],
+                conv[np.minimum(right, conv.size - 1)][has],
+            )
             if warm.size:
                 w = ((warm - left_f) / (right_f - left_f))[:, None]
                 q_start = (1.0 - w) * result.q[left_f] + w * result.q[right_f]
                 lam_start = (1.0 - w) * result.multipliers[left_f] + w * result.multipliers[right_f]
-                hot = solve_kinematics(model, measured[warm], pelvis[warm], q_start, tol=tol, max_iter=max_iter,
-                                       lam0=lam_start)
+                hot = solve_kinematics(
+                    model, measured[warm], pelvis[warm], q_start, tol=tol, max_iter=max_iter, lam0=lam_start
+                )
                 result = _merged(result, warm, hot)
             retry = np.setdiff1d(wave, warm[result.converged[warm]] if warm.size else warm)
             if retry.size:  # no two converged neighbours, or the warm start failed: from q0
@@ -694,7 +752,16 @@ def solve_kinematics_with_restarts(
     if rows.size == 0:
         return first
     merged = {}
-    for name in ("q", "converged", "iterations", "constraint_residual", "marker_residual_m", "kkt_norm", "multipliers", "min_curvature"):
+    for name in (
+        "q",
+        "converged",
+        "iterations",
+        "constraint_residual",
+        "marker_residual_m",
+        "kkt_norm",
+        "multipliers",
+        "min_curvature",
+    ):
         values = np.array(getattr(first, name), copy=True)
         values[rows] = np.asarray(getattr(second, name))[better]
         merged[name] = values

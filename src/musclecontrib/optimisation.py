@@ -591,7 +591,9 @@ class _Slsqp(_Solver):
         scale = 1.0 / max(1.0, float(b @ b))
         w = self.weights * scale
         x0 = start if start is not None else np.clip(np.zeros(self.n_x), self.lower, self.upper)
-        bounds = [(lo if np.isfinite(lo) else None, up if np.isfinite(up) else None) for lo, up in zip(self.lower, self.upper)]
+        bounds = [
+            (lo if np.isfinite(lo) else None, up if np.isfinite(up) else None) for lo, up in zip(self.lower, self.upper)
+        ]
         result = minimize(
             lambda x: 0.5 * np.dot(w * x, x),
             x0,
@@ -634,8 +636,15 @@ def solve_problem(
     def weighted_qp(
         a_scaled: NDArray[np.float64], b_frames: NDArray[np.float64]
     ) -> tuple[NDArray[np.float64], NDArray[np.bool_], NDArray[np.str_]]:
-        sub = StaticProblem(a_scaled, b_frames, np.ones_like(problem.weights), problem.lower, problem.upper,
-                            problem.n_lines, problem.force_names)
+        sub = StaticProblem(
+            a_scaled,
+            b_frames,
+            np.ones_like(problem.weights),
+            problem.lower,
+            problem.upper,
+            problem.n_lines,
+            problem.force_names,
+        )
         out = solve_qp(sub, settings)
         ok = np.char.startswith(out.status.astype(str), "solved")
         return np.concatenate([out.muscle_forces_n, out.forces_n], axis=1), ok, out.status
@@ -643,15 +652,27 @@ def solve_problem(
     tic = time.perf_counter()
     if problem.max_force_n is None:
         raise MuscleContribError("static optimisation: the cubic muscle cost needs each line's maximal force")
-    cubic = solve_cubic(problem.a_eq, problem.b_eq, problem.weights[problem.n_lines :], problem.cubic,
-                        problem.max_force_n, problem.lower, problem.upper, x0, weighted_qp,
-                        tolerance=settings.cubic_tolerance, max_iterations=settings.cubic_iterations)
+    cubic = solve_cubic(
+        problem.a_eq,
+        problem.b_eq,
+        problem.weights[problem.n_lines :],
+        problem.cubic,
+        problem.max_force_n,
+        problem.lower,
+        problem.upper,
+        x0,
+        weighted_qp,
+        tolerance=settings.cubic_tolerance,
+        max_iterations=settings.cubic_iterations,
+    )
     elapsed = time.perf_counter() - tic
     status = np.where(np.char.startswith(start.status.astype(str), "solved"), cubic.status, start.status)
     x = np.where(np.char.startswith(status.astype(str), "solved")[:, None], cubic.x, np.nan)
     finite = np.all(np.isfinite(x), axis=1)
     residual = np.full(problem.n_frames, np.nan)
-    residual[finite] = np.max(np.abs(np.einsum("fij,fj->fi", problem.a_eq[finite], x[finite]) - problem.b_eq[finite]), axis=1)
+    residual[finite] = np.max(
+        np.abs(np.einsum("fij,fj->fi", problem.a_eq[finite], x[finite]) - problem.b_eq[finite]), axis=1
+    )
     if progress is not None:
         progress(problem.n_frames, problem.n_frames)
     return StaticResult(
@@ -711,8 +732,13 @@ def solve_qp(
         tic = time.perf_counter()
         frames = np.flatnonzero(finite)
         batch = solve_sequence(
-            problem.a_eq[frames], problem.b_eq[frames], problem.weights, problem.lower, problem.upper,
-            levels=settings.batched_levels if settings.warm_start else 0, max_iterations=settings.batched_iterations,
+            problem.a_eq[frames],
+            problem.b_eq[frames],
+            problem.weights,
+            problem.lower,
+            problem.upper,
+            levels=settings.batched_levels if settings.warm_start else 0,
+            max_iterations=settings.batched_iterations,
         )
         times[frames] = (time.perf_counter() - tic) / max(frames.size, 1)
         ok = frames[batch.solved]
@@ -735,7 +761,9 @@ def solve_qp(
     chain = [name for name in dict.fromkeys([first, *chain]) if name is not None]
     solvers = {name: _SOLVERS[name](problem) for name in chain} if todo.any() else {}
 
-    def attempt(chosen: _Solver, a: NDArray[np.float64], b: NDArray[np.float64], start: Any) -> tuple[Any, str, int, float]:
+    def attempt(
+        chosen: _Solver, a: NDArray[np.float64], b: NDArray[np.float64], start: Any
+    ) -> tuple[Any, str, int, float]:
         xk, word, its = chosen.solve(a, b, start)
         if settings.solver == "batched":
             # Hand-over: bounds made exact as in the batched solutions (DAQP and quadprog

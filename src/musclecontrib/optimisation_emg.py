@@ -182,7 +182,9 @@ def _assemble(problem: StaticProblem, tracking: EmgTracking, frames: NDArray[np.
     muscle_weight = np.array([1.0 / np.sum(1.0 / line_weights[row > 0]) for row in tracking.pooling])
     c = weight * muscle_weight
     n = t_count * n_x + n_m + t_count * n_m
-    hessian = sparse.diags(np.concatenate([np.tile(problem.weights, t_count), np.zeros(n_m), np.tile(c, t_count)])).tocsc()
+    hessian = sparse.diags(
+        np.concatenate([np.tile(problem.weights, t_count), np.zeros(n_m), np.tile(c, t_count)])
+    ).tocsc()
     a_eq = sparse.vstack(
         [
             sparse.hstack([a_blocks, sparse.csr_matrix((t_count * n_eq, n_m + t_count * n_m))]),
@@ -230,7 +232,12 @@ def _polish(qp: dict[str, Any], z: NDArray[np.float64], bound_dual: NDArray[np.f
 
 
 def solve_coupled(
-    problem: StaticProblem, tracking: EmgTracking, weight: float, *, polish: bool = True, tolerance: float = 1e-9,
+    problem: StaticProblem,
+    tracking: EmgTracking,
+    weight: float,
+    *,
+    polish: bool = True,
+    tolerance: float = 1e-9,
     polish_above_n: float = 1e-9,
 ) -> CoupledSolution:
     """Solve the coupled QP of the module docstring once (PIQP, then the exact polish).
@@ -271,8 +278,12 @@ def solve_coupled(
     solver.settings.kkt_solver = piqp.KKTSolver.sparse_ldlt  # measured: 8.7 s against 60–70 s condensed
     finite_upper = np.isfinite(qp["upper"])
     solver.setup(
-        P=qp["H"], c=np.zeros(qp["n"]), A=qp["A"], b=qp["b"],
-        x_l=qp["lower"], x_u=np.where(finite_upper, qp["upper"], np.inf),
+        P=qp["H"],
+        c=np.zeros(qp["n"]),
+        A=qp["A"],
+        b=qp["b"],
+        x_l=qp["lower"],
+        x_u=np.where(finite_upper, qp["upper"], np.inf),
     )
     flag = solver.solve()
     solved = flag == piqp.PIQP_SOLVED
@@ -296,7 +307,12 @@ def solve_coupled(
         x[frames] = z[: frames.size * n_x].reshape(frames.size, n_x)
     gains = z[frames.size * n_x : frames.size * n_x + n_m] if solved else np.full(n_m, np.nan)
     return CoupledSolution(
-        x, np.asarray(gains, dtype=float), bool(solved), status, int(solver.result.info.iter), polished,
+        x,
+        np.asarray(gains, dtype=float),
+        bool(solved),
+        status,
+        int(solver.result.info.iter),
+        polished,
         time.perf_counter() - tic,
     )
 
@@ -390,8 +406,19 @@ def solve_emg_informed(
 
     def fallback(why: str) -> EmgInformedResult:
         notes.append(f"{why}: the frames were solved one by one without EMG")
-        return EmgInformedResult(per_frame, False, tracking, np.zeros(0), settings.emg_weight, delay_s, 0.0,
-                                 per_frame_time_s, False, {}, tuple(notes))
+        return EmgInformedResult(
+            per_frame,
+            False,
+            tracking,
+            np.zeros(0),
+            settings.emg_weight,
+            delay_s,
+            0.0,
+            per_frame_time_s,
+            False,
+            {},
+            tuple(notes),
+        )
 
     if tracking is None:
         return fallback(why_none or "no EMG to track")
@@ -439,5 +466,16 @@ def solve_emg_informed(
                 notes.append(f"leave-one-out without {muscle}: not solved (piqp: {left.status})")
     elif settings.emg_leave_one_out:
         notes.append("leave-one-out: not possible with one tracked muscle")
-    return EmgInformedResult(result, True, tracking, solution.gains_n, settings.emg_weight, delay_s,
-                             solution.solve_time_s, per_frame_time_s, solution.polished, loo, tuple(notes))
+    return EmgInformedResult(
+        result,
+        True,
+        tracking,
+        solution.gains_n,
+        settings.emg_weight,
+        delay_s,
+        solution.solve_time_s,
+        per_frame_time_s,
+        solution.polished,
+        loo,
+        tuple(notes),
+    )

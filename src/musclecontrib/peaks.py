@@ -91,8 +91,11 @@ def stance_end_percent(cycles: Sequence[Cycle]) -> tuple[float, str]:
         ``source`` says how many cycles' foot-off events were averaged, or that
         :data:`ASSUMED_STANCE_END_PERCENT` is assumed (no cycle has a foot-off).
     """
-    values = [100.0 * (c.foot_off_frame - c.start_frame) / (c.end_frame - c.start_frame)
-              for c in cycles if c.foot_off_frame is not None]
+    values = [
+        100.0 * (c.foot_off_frame - c.start_frame) / (c.end_frame - c.start_frame)
+        for c in cycles
+        if c.foot_off_frame is not None
+    ]
     if not values:
         return ASSUMED_STANCE_END_PERCENT, f"assumed {ASSUMED_STANCE_END_PERCENT:g} % (no cycle has a foot-off event)"
     return float(np.mean(values)), f"mean foot-off event of {len(values)} of {len(cycles)} cycle(s)"
@@ -140,9 +143,11 @@ def peak_tables(ds: xr.Dataset, stance_percent: float) -> dict[str, dict[str, An
         series = sum(mean[:, rows.index(n)] for n in names)
         found = curve_peaks(series, stance_percent)
         end = found.stance_end_index
-        for table, peak, window in (("peaks_bw", found.stance_extreme, series[: end + 1]),
-                                    ("swing_peaks_bw", found.swing_extreme, series[end + 1:]),
-                                    ("cycle_extremes_bw", found.cycle_extreme, series)):
+        for table, peak, window in (
+            ("peaks_bw", found.stance_extreme, series[: end + 1]),
+            ("swing_peaks_bw", found.swing_extreme, series[end + 1 :]),
+            ("cycle_extremes_bw", found.cycle_extreme, series),
+        ):
             out[table][key] = _plain(peak) or _no_peak(window)
     return out
 
@@ -150,8 +155,15 @@ def peak_tables(ds: xr.Dataset, stance_percent: float) -> dict[str, dict[str, An
 class _Curves:
     """One force's mean-cycle curve and, when the dataset has them, its contributions."""
 
-    def __init__(self, total: NDArray[np.float64], unit: str, contributions: NDArray[np.float64] | None = None,
-                 support: NDArray[np.float64] | None = None, names: Sequence[str] = (), kinds: Sequence[str] = ()):
+    def __init__(
+        self,
+        total: NDArray[np.float64],
+        unit: str,
+        contributions: NDArray[np.float64] | None = None,
+        support: NDArray[np.float64] | None = None,
+        names: Sequence[str] = (),
+        kinds: Sequence[str] = (),
+    ):
         self.total, self.unit = total, unit
         self.contributions, self.support = contributions, support
         self.names, self.kinds = list(names), list(kinds)
@@ -164,8 +176,11 @@ def _force_curves(ds: xr.Dataset) -> dict[str, _Curves]:
     out: dict[str, _Curves] = {}
     if "contribution_mean_bw" in ds:
         names = [str(n) for n in ds["contributor"].values]
-        kinds = [str(k) for k in ds["contributor_kind"].values] if "contributor_kind" in ds.coords else [
-            "gravity" if n == "gravity" else "motion" if n == "motion" else "muscle" for n in names]
+        kinds = (
+            [str(k) for k in ds["contributor_kind"].values]
+            if "contributor_kind" in ds.coords
+            else ["gravity" if n == "gravity" else "motion" if n == "motion" else "muscle" for n in names]
+        )
         for variable, dim, support, target in (
             ("contribution_mean_bw", "target", "support_mean_bw", "target_mean_bw"),
             ("contribution_moment_mean", "moment_target", "support_moment_mean", "target_moment_mean"),
@@ -186,7 +201,8 @@ def _force_curves(ds: xr.Dataset) -> dict[str, _Curves]:
     rows = [str(r) for r in ds["force_row"].values]
     if "knee.medial_contact" in rows and "knee.lateral_contact" in rows:
         out["tibiofemoral_total"] = _Curves(
-            mean[:, rows.index("knee.medial_contact")] + mean[:, rows.index("knee.lateral_contact")], "BW")
+            mean[:, rows.index("knee.medial_contact")] + mean[:, rows.index("knee.lateral_contact")], "BW"
+        )
     return out
 
 
@@ -232,9 +248,13 @@ def _with_shares(peak: Peak | None, curves: _Curves, ds: xr.Dataset) -> dict[str
 def _force_entry(found: CurvePeaks, curves: _Curves, ds: xr.Dataset) -> dict[str, Any]:
     chosen = {p.index for p in (found.first, found.second) if p is not None}
     n = len(found.humps)
-    note = ("zero or not computed in stance" if n == 0
-            else f"one hump in stance (no second hump of prominence ≥ {PEAK_PROMINENCE_FRACTION:g} × the stance maximum)"
-            if n == 1 else None)
+    note = (
+        "zero or not computed in stance"
+        if n == 0
+        else f"one hump in stance (no second hump of prominence ≥ {PEAK_PROMINENCE_FRACTION:g} × the stance maximum)"
+        if n == 1
+        else None
+    )
     return {
         "unit": curves.unit,
         "humps": n,
@@ -242,8 +262,14 @@ def _force_entry(found: CurvePeaks, curves: _Curves, ds: xr.Dataset) -> dict[str
         "first_peak": _with_shares(found.first, curves, ds),
         "second_peak": _with_shares(found.second, curves, ds),
         "other_humps": [
-            {"value": _round(p.value), "percent": float(p.percent), "prominence": _round(p.prominence), "at_edge": p.edge}
-            for p in found.humps if p.index not in chosen
+            {
+                "value": _round(p.value),
+                "percent": float(p.percent),
+                "prominence": _round(p.prominence),
+                "at_edge": p.edge,
+            }
+            for p in found.humps
+            if p.index not in chosen
         ],
         "swing_peak": _with_shares(found.swing_extreme, curves, ds),
     }

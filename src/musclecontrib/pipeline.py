@@ -25,6 +25,7 @@ from musclecontrib.joint_angles import grood_suntay_translation_m, joint_angles_
 from musclecontrib.kinematics import derivatives, initial_q, solve_kinematics_with_restarts
 from musclecontrib.model.geometry import load_geometry
 from musclecontrib.model.joints import resolve_ankle_points
+from musclecontrib.model.marker_set import cluster_candidates, complete_trial
 from musclecontrib.model.muscles.strength import line_max_isometric_force_n
 from musclecontrib.model.registration import talocrural_offset, tlem_patellofemoral
 from musclecontrib.model.segments import scs_axes
@@ -37,11 +38,16 @@ from musclecontrib.model.subject import (
     with_ankle_offset,
     with_joint_parameters,
 )
-from musclecontrib.model.marker_set import cluster_candidates, complete_trial
 from musclecontrib.optimisation import OptimisationSettings, StaticProblem, build_problem, solve_problem
+from musclecontrib.protocol import (
+    Protocol,
+    SubjectMeasurements,
+    load_protocol,
+    other_protocol_hint,
+    subject_measurements,
+)
 from musclecontrib.qp_infeasibility import Infeasibility
 from musclecontrib.qp_infeasibility import diagnose as diagnose_infeasibility
-from musclecontrib.protocol import Protocol, SubjectMeasurements, load_protocol, other_protocol_hint, subject_measurements
 from musclecontrib.reconstruction import LandmarkReport
 from musclecontrib.settings import AnalysisSettings
 from musclecontrib.settings_file import SETTINGS_FILE, write_settings_file
@@ -162,9 +168,7 @@ def _prepare_markers(
         rate_hz=trial.point_rate_hz,
         long_gaps=long_gaps,  # type: ignore[arg-type]
     )
-    filtered = lowpass(
-        filled, trial.point_rate_hz, settings.marker_cutoff_hz, axis=0, nan_policy="segments"
-    )
+    filtered = lowpass(filled, trial.point_rate_hz, settings.marker_cutoff_hz, axis=0, nan_policy="segments")
     return trial.with_markers(filtered), spikes, gaps
 
 
@@ -183,8 +187,11 @@ def _cut_at_long_gaps(
     best: tuple[int, int, int] | None = None  # (cycles on a plate, start, stop)
     for start, stop in gaps.gap_free_stretches():
         try:
-            found = len(require_plate_cycles(trial, settings.side, _cycles(trial.cropped(start, stop), protocol,
-                                                                              settings, settings.side)))
+            found = len(
+                require_plate_cycles(
+                    trial, settings.side, _cycles(trial.cropped(start, stop), protocol, settings, settings.side)
+                )
+            )
         except (MuscleContribError, ValueError):
             continue
         if best is None or found > best[0]:
@@ -221,8 +228,12 @@ def _cycles(trial: Trial, protocol: Protocol, settings: KinematicsSettings, side
     """Gait cycles of ``side`` of the trial as analysed (the analysed limb is "right"),
     the detected events by the rules of ``settings`` (``plate_strike``, ``marker_strikes``)."""
     return gait_cycles(
-        trial, side, foot_marker_labels=_foot_labels(trial, protocol), pelvis_marker_labels=protocol.pelvis_labels(trial),
-        plate_strike=settings.plate_strike, marker_strikes=settings.marker_strikes,
+        trial,
+        side,
+        foot_marker_labels=_foot_labels(trial, protocol),
+        pelvis_marker_labels=protocol.pelvis_labels(trial),
+        plate_strike=settings.plate_strike,
+        marker_strikes=settings.marker_strikes,
     )
 
 
@@ -248,13 +259,19 @@ def _measurements(
     if protocol.kind != "plug-in-gait":
         return None
     return subject_measurements(
-        walk, static=static, leg_length_m=settings.leg_length_m, knee_width_m=settings.knee_width_m,
+        walk,
+        static=static,
+        leg_length_m=settings.leg_length_m,
+        knee_width_m=settings.knee_width_m,
         ankle_width_m=settings.ankle_width_m,
     )
 
 
 def run_kinematics(
-    walk: Trial, *, static: Trial | None = None, settings: KinematicsSettings | None = None,
+    walk: Trial,
+    *,
+    static: Trial | None = None,
+    settings: KinematicsSettings | None = None,
     timer: StageTimer | None = None,
 ) -> KinematicsOutput:
     """Preprocess, build the subject model, and solve the kinematics of a walking trial.
@@ -282,14 +299,16 @@ def run_kinematics(
     with timer.stage("preprocess"):
         trial, subject, frames, cycles, spikes, landmarks, window = _prepare(walk, static, settings)
     with timer.stage("kinematics"):
-        return replace(_solve(trial, subject, frames, cycles, settings), spikes=spikes, landmarks=landmarks,
-                       window=window)
+        return replace(
+            _solve(trial, subject, frames, cycles, settings), spikes=spikes, landmarks=landmarks, window=window
+        )
 
 
 def _prepare(
     walk: Trial, static: Trial | None, settings: KinematicsSettings
-) -> tuple[Trial, SubjectModel, MarkerFrames, list[Cycle], SpikeReport | None, LandmarkReport | None,
-           TrialWindow | None]:
+) -> tuple[
+    Trial, SubjectModel, MarkerFrames, list[Cycle], SpikeReport | None, LandmarkReport | None, TrialWindow | None
+]:
     """Preprocessing, subject model and gait cycles of :func:`run_kinematics`."""
     spikes = None
     landmarks = None
@@ -298,7 +317,9 @@ def _prepare(
         if settings.side != "right":
             raise NoContactError(f"{walk.source}: the toolbox format holds a right limb only")
         subject, frames = build_subject_model_from_toolbox(
-            walk, ankle=settings.ankle, joint_alignment=settings.joint_alignment,
+            walk,
+            ankle=settings.ankle,
+            joint_alignment=settings.joint_alignment,
             joint_parameters=settings.joint_parameters(),
             ankle_points=_built_ankle_points(settings),
         )
@@ -365,8 +386,11 @@ def prepare_static(static: Trial, settings: KinematicsSettings) -> Trial:
     if static.n_frames < 2 * settings.max_gap_frames:
         return static
     filled, _ = fill_gaps(
-        static.markers_m, static.marker_labels, max_gap_frames=settings.max_gap_frames,
-        source=str(static.source), rate_hz=static.point_rate_hz,
+        static.markers_m,
+        static.marker_labels,
+        max_gap_frames=settings.max_gap_frames,
+        source=str(static.source),
+        rate_hz=static.point_rate_hz,
     )
     return static.with_markers(filled)
 
@@ -377,8 +401,9 @@ def _solve(
     model = subject.model
     pelvis_q = frames.segment_q["pelvis"]
     q0 = initial_q(model, frames.segment_q["foot"], frames.segment_q["shank"], frames.segment_q["thigh"])
-    result = solve_kinematics_with_restarts(model, frames.markers_m, pelvis_q, q0, tol=settings.mko_tolerance,
-                                            continuation=True)
+    result = solve_kinematics_with_restarts(
+        model, frames.markers_m, pelvis_q, q0, tol=settings.mko_tolerance, continuation=True
+    )
     qdot, qddot = derivatives(
         result.q,
         trial.point_rate_hz,
@@ -416,7 +441,9 @@ def _frames_text(frames: NDArray[np.intp]) -> str:
     return shown + (" ..." if frames.size > 12 else "")
 
 
-def foot_wrench(trial: Trial, protocol: Protocol | None) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.bool_]]:
+def foot_wrench(
+    trial: Trial, protocol: Protocol | None
+) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.bool_]]:
     """Ground-on-foot wrench of the (right-limb) trial's foot, all frames.
 
     The plate contacts made by the right foot (:func:`musclecontrib.signals.plate_contacts`;
@@ -481,7 +508,10 @@ ANALYSIS_CHUNK_FRAMES = 1024
 
 
 def run_static_optimisation(
-    kin: KinematicsOutput, settings: AnalysisSettings | None = None, *, progress: Any = None,
+    kin: KinematicsOutput,
+    settings: AnalysisSettings | None = None,
+    *,
+    progress: Any = None,
     timer: StageTimer | None = None,
 ) -> DynamicsOutput:
     """Static optimisation on the full cycles whose stance lands on a plate (METHOD.md §§5–6).
@@ -517,8 +547,12 @@ def run_static_optimisation(
 
 
 def run_static_optimisation_and_contributions(
-    kin: KinematicsOutput, settings: AnalysisSettings | None = None, *, progress: ProgressCallback | None = None,
-    timer: StageTimer | None = None, chunk_frames: int = ANALYSIS_CHUNK_FRAMES,
+    kin: KinematicsOutput,
+    settings: AnalysisSettings | None = None,
+    *,
+    progress: ProgressCallback | None = None,
+    timer: StageTimer | None = None,
+    chunk_frames: int = ANALYSIS_CHUNK_FRAMES,
 ) -> tuple[DynamicsOutput, Contributions]:
     """:func:`run_static_optimisation` and the per-muscle contributions (METHOD.md §§5–8),
     ``chunk_frames`` analysed frames at a time, so that memory does not grow with the
@@ -562,8 +596,15 @@ def run_static_optimisation_and_contributions(
             progress(stage, done, total)
 
     if n <= size:
-        dyn = _solve_frames(kin, settings, paths, analysed, slice(None), timer=timer,
-                            progress=lambda done, total: report("static optimisation", done, total))
+        dyn = _solve_frames(
+            kin,
+            settings,
+            paths,
+            analysed,
+            slice(None),
+            timer=timer,
+            progress=lambda done, total: report("static optimisation", done, total),
+        )
         report("contributions", 0, n)
         with timer.stage("contributions"):
             contrib = compute_contributions(dyn, settings.contributions)
@@ -600,16 +641,33 @@ def run_static_optimisation_and_contributions(
         del dyn, part
     assert template is not None
     first, part = template
-    dyn = replace(first, frames=analysed.frames, ground=ground.arrays["ground"], wrench=analysed.wrench,
-                  cop_m=analysed.cop_m, stance=analysed.stance, infeasibility=tuple(infeasibility),
-                  result=replace(first.result, **result.arrays))
+    dyn = replace(
+        first,
+        frames=analysed.frames,
+        ground=ground.arrays["ground"],
+        wrench=analysed.wrench,
+        cop_m=analysed.cop_m,
+        stance=analysed.stance,
+        infeasibility=tuple(infeasibility),
+        result=replace(first.result, **result.arrays),
+    )
     return dyn, replace(part, **pooled.arrays)
 
 
 #: The per-frame arrays of a StaticResult and of a Contributions, filled chunk by chunk.
 _RESULT_ARRAYS = ("muscle_forces_n", "forces_n", "status", "iterations", "equality_residual_n", "solve_time_s")
-_CONTRIBUTION_ARRAYS = ("frames", "stance", "computed", "wrench", "free_moment_nm", "motion_inertial_forces_n",
-                        "forces_n", "equation_residual_n", "support_wrench", "support_forces_n")
+_CONTRIBUTION_ARRAYS = (
+    "frames",
+    "stance",
+    "computed",
+    "wrench",
+    "free_moment_nm",
+    "motion_inertial_forces_n",
+    "forces_n",
+    "equation_residual_n",
+    "support_wrench",
+    "support_forces_n",
+)
 
 
 class _FrameFill:
@@ -670,8 +728,14 @@ def _analysed_frames(kin: KinematicsOutput) -> _AnalysedFrames:
 
 
 def _solve_frames(
-    kin: KinematicsOutput, settings: AnalysisSettings, paths: MusclePaths, analysed: _AnalysedFrames,
-    rows: slice, *, progress: Any, timer: StageTimer,
+    kin: KinematicsOutput,
+    settings: AnalysisSettings,
+    paths: MusclePaths,
+    analysed: _AnalysedFrames,
+    rows: slice,
+    *,
+    progress: Any,
+    timer: StageTimer,
 ) -> DynamicsOutput:
     """Lever arms, dynamics and static optimisation of ``analysed``'s frames ``rows``."""
     from musclecontrib import dynamics
@@ -725,8 +789,13 @@ def _solve_frames(
 
 
 def _emg_informed(
-    kin: KinematicsOutput, frames: NDArray[np.intp], paths: Any, problem: Any, per_frame: Any,
-    settings: AnalysisSettings, per_frame_time_s: float,
+    kin: KinematicsOutput,
+    frames: NDArray[np.intp],
+    paths: Any,
+    problem: Any,
+    per_frame: Any,
+    settings: AnalysisSettings,
+    per_frame_time_s: float,
 ) -> Any:
     """The EMG-informed solution (:func:`musclecontrib.optimisation_emg.solve_emg_informed`)
     of the analysed frames, from the analysed limb's mapped EMG channels."""
@@ -736,11 +805,23 @@ def _emg_informed(
     geometry = paths.geometry
     options = settings.optimisation
     tracking, why = emg_tracking(
-        kin.trial, frames, geometry.muscle_names, geometry.pooling_matrix("muscle"),
-        mapping_path=settings.emg_mapping, delay_s=options.emg_delay_s, limb=kin.subject.side,
+        kin.trial,
+        frames,
+        geometry.muscle_names,
+        geometry.pooling_matrix("muscle"),
+        mapping_path=settings.emg_mapping,
+        delay_s=options.emg_delay_s,
+        limb=kin.subject.side,
     )
-    return solve_emg_informed(problem, tracking, per_frame, options, per_frame_time_s=per_frame_time_s,
-                              delay_s=options.emg_delay_s, why_none=why)
+    return solve_emg_informed(
+        problem,
+        tracking,
+        per_frame,
+        options,
+        per_frame_time_s=per_frame_time_s,
+        delay_s=options.emg_delay_s,
+        why_none=why,
+    )
 
 
 def static_problem(dyn: DynamicsOutput, settings: OptimisationSettings | None = None) -> StaticProblem:
@@ -755,19 +836,50 @@ def static_problem(dyn: DynamicsOutput, settings: OptimisationSettings | None = 
             "problems from; run run_static_optimisation for them"
         )
     kin = dyn.kinematics
-    return _static_problem(kin, dyn.paths, dyn.frames, dyn.lever_arms, dyn.k1, dyn.z, dyn.mass_matrix,
-                           dyn.gravity, dyn.ground, settings or dyn.result.settings)
+    return _static_problem(
+        kin,
+        dyn.paths,
+        dyn.frames,
+        dyn.lever_arms,
+        dyn.k1,
+        dyn.z,
+        dyn.mass_matrix,
+        dyn.gravity,
+        dyn.ground,
+        settings or dyn.result.settings,
+    )
 
 
 def _static_problem(
-    kin: KinematicsOutput, paths: MusclePaths, frames: NDArray[np.intp], lever: NDArray[np.float64],
-    k1: NDArray[np.float64], z: NDArray[np.float64], g: NDArray[np.float64], p: NDArray[np.float64],
-    r: NDArray[np.float64], settings: OptimisationSettings,
+    kin: KinematicsOutput,
+    paths: MusclePaths,
+    frames: NDArray[np.intp],
+    lever: NDArray[np.float64],
+    k1: NDArray[np.float64],
+    z: NDArray[np.float64],
+    g: NDArray[np.float64],
+    p: NDArray[np.float64],
+    r: NDArray[np.float64],
+    settings: OptimisationSettings,
 ) -> StaticProblem:
-    strength = None if settings.muscle_cost == "lines" else line_max_isometric_force_n(
-        paths, settings.specific_tension_n_per_cm2)
-    problem = build_problem(lever, k1, z, g, kin.qddot[frames], p, r, kin.subject.model.forces_of_interest,
-                            settings, max_force_n=strength, line_muscle_index=paths.geometry.line_muscle_index)
+    strength = (
+        None
+        if settings.muscle_cost == "lines"
+        else line_max_isometric_force_n(paths, settings.specific_tension_n_per_cm2)
+    )
+    problem = build_problem(
+        lever,
+        k1,
+        z,
+        g,
+        kin.qddot[frames],
+        p,
+        r,
+        kin.subject.model.forces_of_interest,
+        settings,
+        max_force_n=strength,
+        line_muscle_index=paths.geometry.line_muscle_index,
+    )
     failed = ~kin.result.converged[frames]
     problem.a_eq[failed] = np.nan  # kinematics failed: report, never solve
     return problem
@@ -819,8 +931,17 @@ def analyse(
         (:data:`ANALYSIS_CHUNK_FRAMES`): peak memory is bounded by the chunk, not by the
         trial; results do not depend on it.
     """
-    return analyse_with_dataset(trial, static_trial, settings, out, synthetic=synthetic, figures=figures,
-                                progress=progress, timer=timer, chunk_frames=chunk_frames)[0]
+    return analyse_with_dataset(
+        trial,
+        static_trial,
+        settings,
+        out,
+        synthetic=synthetic,
+        figures=figures,
+        progress=progress,
+        timer=timer,
+        chunk_frames=chunk_frames,
+    )[0]
 
 
 def analyse_with_dataset(
@@ -857,8 +978,9 @@ def analyse_with_dataset(
     kin = run_kinematics(trial, static=static_trial, settings=settings.kinematics, timer=clock)
     report("static optimisation")
     # chunk by chunk; muscles pooled once: the summary, results.nc and the figures use them
-    dyn, pooled = run_static_optimisation_and_contributions(kin, settings, progress=report, timer=clock,
-                                                            chunk_frames=chunk_frames)
+    dyn, pooled = run_static_optimisation_and_contributions(
+        kin, settings, progress=report, timer=clock, chunk_frames=chunk_frames
+    )
     report("writing results")
     with clock.stage("results"):
         curves = contribution_curves(dyn, pooled)  # ranked in the summary, stored in results.nc

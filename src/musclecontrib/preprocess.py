@@ -15,7 +15,6 @@ import numpy as np
 from musclecontrib.signals.emg import swap_emg_channel_side
 from musclecontrib.trial import ForcePlate, Side, Trial
 
-
 #: Side prefixes of the marker labels (right, left) of the default protocol.
 DEFAULT_SIDE_PREFIXES: tuple[str, str] = ("R_", "L_")
 
@@ -29,7 +28,11 @@ def mediolateral_axis(trial: Trial, asis_labels: tuple[str, str] = ("R_IAS", "L_
     vertical = np.asarray(trial.vertical, dtype=float)
     candidates = [np.eye(3)[i] for i in range(3) if abs(vertical[i]) < 0.5]
     right, left = asis_labels
-    if trial.has_marker(right) and trial.has_marker(left) and np.isfinite(trial.marker(right) - trial.marker(left)).any():
+    if (
+        trial.has_marker(right)
+        and trial.has_marker(left)
+        and np.isfinite(trial.marker(right) - trial.marker(left)).any()
+    ):
         across = np.nanmean(trial.marker(right) - trial.marker(left), axis=0)
     else:
         travel = np.nanmean(np.diff(np.nanmean(trial.markers_m, axis=1), axis=0), axis=0)
@@ -42,9 +45,9 @@ def swap_side_label(label: str, prefixes: tuple[str, str] = DEFAULT_SIDE_PREFIXE
     """The label of the other side's marker: ``prefixes`` = (right, left), e.g. ``R_FLE`` ↔ ``L_FLE``."""
     right, left = prefixes
     if label.startswith(right):
-        return left + label[len(right):]
+        return left + label[len(right) :]
     if label.startswith(left):
-        return right + label[len(left):]
+        return right + label[len(left) :]
     return label
 
 
@@ -55,13 +58,13 @@ def mirror_trial(
 ) -> Trial:
     """Mirror a trial through the lab's sagittal plane and swap left/right labels.
 
-    Positions and forces are reflected (``S·x``), moments as pseudo-vectors
-    (``−S·M``), with ``S`` the reflection of the mediolateral lab axis
-    (:func:`mediolateral_axis`). Events and EMG labels swap sides (every way a label
-names its leg: :func:`musclecontrib.signals.emg.swap_emg_channel_side`). Body-fixed data of
-    the toolbox format (``segment_q``) are not mirrored: that format is right-limb only.
-    ``side_prefixes`` are the protocol's label prefixes (``("R", "L")`` for
-    Plug-in-Gait: ``RKNE`` ↔ ``LKNE``); ``asis_labels`` its anterior iliac spines.
+        Positions and forces are reflected (``S·x``), moments as pseudo-vectors
+        (``−S·M``), with ``S`` the reflection of the mediolateral lab axis
+        (:func:`mediolateral_axis`). Events and EMG labels swap sides (every way a label
+    names its leg: :func:`musclecontrib.signals.emg.swap_emg_channel_side`). Body-fixed data of
+        the toolbox format (``segment_q``) are not mirrored: that format is right-limb only.
+        ``side_prefixes`` are the protocol's label prefixes (``("R", "L")`` for
+        Plug-in-Gait: ``RKNE`` ↔ ``LKNE``); ``asis_labels`` its anterior iliac spines.
     """
     axis = mediolateral_axis(trial, asis_labels)
     reflection = np.eye(3) - 2.0 * np.outer(axis, axis)
@@ -78,9 +81,8 @@ names its leg: :func:`musclecontrib.signals.emg.swap_emg_channel_side`). Body-fi
         )
         for plate in trial.plates
     )
-    events = tuple(
-        replace(event, side="left" if event.side == "right" else "right") for event in trial.events
-    )
+    events = tuple(replace(event, side="left" if event.side == "right" else "right") for event in trial.events)
+
     def swapped(per_side: dict[str, float]) -> dict[str, float]:
         return {("left" if k == "right" else "right"): v for k, v in per_side.items()}
 

@@ -140,7 +140,8 @@ class Protocol:
         labels: list[str] = []
         for segment in MARKER_SEGMENTS:
             labels.extend(
-                label for role, label in self.segment_labels(segment, side).items()
+                label
+                for role, label in self.segment_labels(segment, side).items()
                 if not self.is_optional(segment, role)
             )
         return tuple(labels)
@@ -203,7 +204,10 @@ class Protocol:
         return replace(
             trial,
             marker_labels=tuple(renamed.get(label, label) for label in trial.marker_labels),
-            notes=(*trial.notes, f"{len(renamed)} marker label(s) matched to the {self.name} protocol without case: {shown}"),
+            notes=(
+                *trial.notes,
+                f"{len(renamed)} marker label(s) matched to the {self.name} protocol without case: {shown}",
+            ),
         )
 
     def missing_required(self, trial: Trial, side: Side) -> list[str]:
@@ -274,8 +278,12 @@ def load_protocol(name_or_path: str | Path = "ior") -> Protocol:
             landmarks={seg: dict(roles) for seg, roles in data["landmarks"].items()},
             side_prefix=dict(data["side_prefix"]),
             kind=str(data.get("kind", "landmarks")),
-            optional={seg: {str(k): str(v) for k, v in roles.items()} for seg, roles in data.get("optional", {}).items()},
-            alternatives={seg: {str(k): str(v) for k, v in roles.items()} for seg, roles in data.get("alternatives", {}).items()},
+            optional={
+                seg: {str(k): str(v) for k, v in roles.items()} for seg, roles in data.get("optional", {}).items()
+            },
+            alternatives={
+                seg: {str(k): str(v) for k, v in roles.items()} for seg, roles in data.get("alternatives", {}).items()
+            },
             tracking={seg: tuple(str(v) for v in labels) for seg, labels in data.get("tracking", {}).items()},
             static_only={seg: tuple(str(v) for v in roles) for seg, roles in data.get("static_only", {}).items()},
         )
@@ -296,7 +304,9 @@ def load_protocol(name_or_path: str | Path = "ior") -> Protocol:
             if role not in protocol.landmarks.get(segment, {}):
                 raise MuscleContribError(f"{source}: optional landmark {role!r} is not a {segment} landmark")
             if role in needed.get(segment, ()):
-                raise MuscleContribError(f"{source}: the {segment} landmark {role!r} builds the segment; it cannot be optional")
+                raise MuscleContribError(
+                    f"{source}: the {segment} landmark {role!r} builds the segment; it cannot be optional"
+                )
     for segment, roles in protocol.static_only.items():
         for role in roles:
             if role not in protocol.landmarks.get(segment, {}):
@@ -370,9 +380,7 @@ def rename_markers(trial: Trial, mapping: dict[str, str]) -> Trial:
     seen: set[str] = set()
     for label in labels:
         if label in seen:
-            raise MuscleContribError(
-                f"{trial.source}: the marker mapping gives two markers the label {label!r}"
-            )
+            raise MuscleContribError(f"{trial.source}: the marker mapping gives two markers the label {label!r}")
         seen.add(label)
     return replace(trial, marker_labels=labels)
 
@@ -523,7 +531,11 @@ def subject_measurements(
                         break
     missing = [
         f"{_PROCESSING_KEYS[key][side]} ({flag})"
-        for key, flag in (("leg_length_m", "--leg-length"), ("knee_width_m", "--knee-width"), ("ankle_width_m", "--ankle-width"))
+        for key, flag in (
+            ("leg_length_m", "--leg-length"),
+            ("knee_width_m", "--knee-width"),
+            ("ankle_width_m", "--ankle-width"),
+        )
         for side in ("right", "left")
         if side not in values[key]
     ]

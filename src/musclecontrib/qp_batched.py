@@ -162,7 +162,9 @@ def exact_line_search(
     # The segment where φ' reaches zero: the first one at whose end φ' ≤ 0, or the
     # last (unbounded) one after the last finite event.
     last = np.sum(finite, axis=1)
-    k = np.minimum(np.argmax(np.concatenate([finite & (derivative[:, 1:] <= 0), ~zero.astype(bool)], axis=1), axis=1), last)
+    k = np.minimum(
+        np.argmax(np.concatenate([finite & (derivative[:, 1:] <= 0), ~zero.astype(bool)], axis=1), axis=1), last
+    )
     rows = np.arange(nf)
     slope = slopes[rows, k]
     with np.errstate(divide="ignore", invalid="ignore"):
@@ -316,7 +318,9 @@ def solve_batched(
     return BatchedSolution(x, solved, reason.astype(str), iterations, mu_out)
 
 
-def _gather_rows(rows: NDArray[np.float64], mask: NDArray[np.bool_]) -> tuple[NDArray[np.float64], NDArray[np.intp], NDArray[np.intp]]:
+def _gather_rows(
+    rows: NDArray[np.float64], mask: NDArray[np.bool_]
+) -> tuple[NDArray[np.float64], NDArray[np.intp], NDArray[np.intp]]:
     """Rows of ``rows`` (``(n_frames, n_x, n_eq)``) where ``mask``, packed to the left
     per frame and zero-padded: ``(n_frames, max count, n_eq)``, with the frame and
     column index of each picked row."""
@@ -372,9 +376,7 @@ def solve_sequence(
         stride //= 2
         frames = np.arange(stride, nf, 2 * stride)
         neighbour = frames - stride
-        start = np.where(
-            solved[neighbour][:, None], (x[neighbour] > lower) & (x[neighbour] < upper), True
-        )
+        start = np.where(solved[neighbour][:, None], (x[neighbour] > lower) & (x[neighbour] < upper), True)
     return BatchedSolution(x, solved, reason.astype(str), iterations, mu)
 
 

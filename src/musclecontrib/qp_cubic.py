@@ -49,7 +49,9 @@ CUBIC_KKT_TOLERANCE: float = 1e-6
 #: Activation (f / F_max) below which a line is treated as at zero (module docstring).
 ACTIVATION_FLOOR: float = 1e-4
 
-WeightedQP = Callable[[NDArray[np.float64], NDArray[np.float64]], tuple[NDArray[np.float64], NDArray[np.bool_], NDArray[np.str_]]]
+WeightedQP = Callable[
+    [NDArray[np.float64], NDArray[np.float64]], tuple[NDArray[np.float64], NDArray[np.bool_], NDArray[np.str_]]
+]
 
 
 @dataclass(frozen=True, eq=False)
@@ -128,8 +130,12 @@ def cubic_kkt_residual(
 
 
 def _step(
-    f: NDArray[np.float64], lam: NDArray[np.float64], df: NDArray[np.float64], dlam: NDArray[np.float64],
-    joint_weights: NDArray[np.float64], cubic: NDArray[np.float64],
+    f: NDArray[np.float64],
+    lam: NDArray[np.float64],
+    df: NDArray[np.float64],
+    dlam: NDArray[np.float64],
+    joint_weights: NDArray[np.float64],
+    cubic: NDArray[np.float64],
 ) -> NDArray[np.float64]:
     """Exact minimiser over [0, 1] of J along the direction (J'(t) = α + βt + γt²)."""
     alpha = np.sum(joint_weights * dlam * lam, axis=1) + np.sum(3.0 * cubic * df * f * f, axis=1)
@@ -213,7 +219,10 @@ def solve_cubic(
                 status[k] = f"activation3: KKT residual {kkt[k]:.1e} above {tolerance:.0e} after {max_iterations} QPs"
             break
         f, lam = _split(x[active], n_lines)
-        v = np.concatenate([3.0 * cubic * np.maximum(f, ACTIVATION_FLOOR * max_force_n), np.broadcast_to(joint_weights, lam.shape)], axis=1)
+        v = np.concatenate(
+            [3.0 * cubic * np.maximum(f, ACTIVATION_FLOOR * max_force_n), np.broadcast_to(joint_weights, lam.shape)],
+            axis=1,
+        )
         root = np.sqrt(v)
         u, ok, why = weighted_qp(a[active] / root[:, None, :], b[active])
         iterations[active] += 1

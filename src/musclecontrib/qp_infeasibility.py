@@ -158,9 +158,7 @@ def diagnose(
         aty = problem.a_eq[f].T @ y
         lean = aty[n_lines:]
         tol = BOUND_RTOL * max(float(np.abs(aty).max()), 1e-300)
-        blocking = tuple(
-            name for name, value, b in zip(names, lean, bounded) if b and abs(value) > tol
-        )
+        blocking = tuple(name for name, value, b in zip(names, lean, bounded) if b and abs(value) > tol)
         v = z[f] @ y
         omega = {
             seg: _angular_velocity(q[f, 12 * i : 12 * i + 12], v[12 * i : 12 * i + 12])
@@ -182,8 +180,12 @@ def diagnose(
             axis = (float(local[0]), float(local[1]), float(local[2]))
         out.append(
             Infeasibility(
-                frame=int(f), consistent=False, violation_n=violation, joint=joint,
-                axis_proximal=axis, blocking_forces=blocking,
+                frame=int(f),
+                consistent=False,
+                violation_n=violation,
+                joint=joint,
+                axis_proximal=axis,
+                blocking_forces=blocking,
             )
         )
     return tuple(out)

@@ -339,8 +339,10 @@ def skeleton_distance(point: NDArray[np.float64], nodes: list[NDArray[np.float64
 
 
 def _distance_deviation(
-    target: NDArray[np.float64], target_ref: NDArray[np.float64],
-    others: list[NDArray[np.float64]], others_ref: list[NDArray[np.float64]],
+    target: NDArray[np.float64],
+    target_ref: NDArray[np.float64],
+    others: list[NDArray[np.float64]],
+    others_ref: list[NDArray[np.float64]],
 ) -> float:
     """RMS over frames and points of |target − other| minus its static value, m."""
     changes = []
@@ -419,8 +421,10 @@ def assign_markers(
                     deviations[label] = float("nan")
                     continue
                 dev = _distance_deviation(
-                    walk.marker(label), reference[label],
-                    [walk.marker(o) for o in others], [_static_mean(static, o) for o in others],
+                    walk.marker(label),
+                    reference[label],
+                    [walk.marker(o) for o in others],
+                    [_static_mean(static, o) for o in others],
                 )
                 deviations[label] = dev
                 if not (dev <= tolerance_m) and np.isfinite(dev) and (worst is None or dev > worst[0]):

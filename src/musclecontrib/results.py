@@ -23,8 +23,8 @@ from musclecontrib.optimisation import FORCE_LABELS
 from musclecontrib.peaks import PEAK_KEYS, force_peaks, peak_method, peak_tables, stance_end_percent  # noqa: F401 (PEAK_KEYS re-exported)
 from musclecontrib.qp_infeasibility import summary as infeasibility_summary
 from musclecontrib.settings import AnalysisSettings
-from musclecontrib.stage_data import DynamicsOutput
 from musclecontrib.signals import cycle_events, event_source_descriptions, swap_emg_channel_side, time_normalise
+from musclecontrib.stage_data import DynamicsOutput
 
 #: What each force of interest is, for the attributes and the docs.
 FORCE_DESCRIPTIONS: dict[str, str] = {
@@ -48,6 +48,7 @@ FORCE_DESCRIPTIONS: dict[str, str] = {
     "patella.rigid.vv": "patella bone force along rP − rD (compression > 0, traction < 0)",
     "shank.rigid.vv": "tibia bone force along rP − rD (compression > 0, traction < 0)",
 }
+
 
 def _json_attr(value: Any) -> str:
     return json.dumps(value, sort_keys=True)
@@ -79,9 +80,7 @@ def static_dataset(out: DynamicsOutput, settings: AnalysisSettings, *, synthetic
     positions = {int(f): i for i, f in enumerate(out.frames)}
 
     def cycles_of(values: np.ndarray) -> np.ndarray:
-        return np.stack(
-            [time_normalise(values, positions[c.start_frame], positions[c.end_frame]) for c in out.cycles]
-        )
+        return np.stack([time_normalise(values, positions[c.start_frame], positions[c.end_frame]) for c in out.cycles])
 
     force_cycles = cycles_of(result.forces_n / bw)
     muscle_cycles = cycles_of(muscles / bw)
@@ -92,11 +91,22 @@ def static_dataset(out: DynamicsOutput, settings: AnalysisSettings, *, synthetic
     # indices count from the analysed window, times from the file's first frame.
     t_offset = out.kinematics.frame_offset
     coords = {
-        "frame": ("frame", out.frames.astype(int), {"description": "frame index of the analysed trial (0-based; "
-                                                    "plus the attribute frame_offset: the file's)"}),
-        "time_s": ("frame", (out.frames + t_offset) / rate, {"units": "s", "description": "time from the file's first frame"}),
+        "frame": (
+            "frame",
+            out.frames.astype(int),
+            {"description": "frame index of the analysed trial (0-based; plus the attribute frame_offset: the file's)"},
+        ),
+        "time_s": (
+            "frame",
+            (out.frames + t_offset) / rate,
+            {"units": "s", "description": "time from the file's first frame"},
+        ),
         "line": ("line", list(geometry.line_names), {"description": "line of action"}),
-        "line_muscle": ("line", [geometry.muscle_names[i] for i in geometry.line_muscle_index], {"description": "muscle of each line"}),
+        "line_muscle": (
+            "line",
+            [geometry.muscle_names[i] for i in geometry.line_muscle_index],
+            {"description": "muscle of each line"},
+        ),
         "muscle": ("muscle", list(geometry.muscle_names)),
         "force": ("force", force_names, {"description": "force of interest (METHOD.md §6)"}),
         "force_row": ("force", force_keys, {"description": "constraint row of the force"}),
@@ -107,19 +117,51 @@ def static_dataset(out: DynamicsOutput, settings: AnalysisSettings, *, synthetic
         "cycle_percent": ("cycle_percent", np.linspace(0.0, 100.0, f_mean.shape[0]), {"units": "%"}),
     }
     data = {
-        "line_force": (("frame", "line"), result.muscle_forces_n, {"units": "N", "description": "musculo-tendon force per line of action"}),
-        "muscle_force": (("frame", "muscle"), muscles, {"units": "N", "description": "musculo-tendon force per muscle (sum of its lines)"}),
-        "joint_force": (("frame", "force"), result.forces_n, {"units": "N", "description": "joint contact, ligament and bone forces (λ1)"}),
-        "joint_force_bw": (("frame", "force"), result.forces_n / bw, {"units": "BW", "description": "joint forces in body weights"}),
+        "line_force": (
+            ("frame", "line"),
+            result.muscle_forces_n,
+            {"units": "N", "description": "musculo-tendon force per line of action"},
+        ),
+        "muscle_force": (
+            ("frame", "muscle"),
+            muscles,
+            {"units": "N", "description": "musculo-tendon force per muscle (sum of its lines)"},
+        ),
+        "joint_force": (
+            ("frame", "force"),
+            result.forces_n,
+            {"units": "N", "description": "joint contact, ligament and bone forces (λ1)"},
+        ),
+        "joint_force_bw": (
+            ("frame", "force"),
+            result.forces_n / bw,
+            {"units": "BW", "description": "joint forces in body weights"},
+        ),
         "joint_force_cycles_bw": (("cycle", "cycle_percent", "force"), force_cycles, {"units": "BW"}),
         "joint_force_mean_bw": (("cycle_percent", "force"), f_mean, {"units": "BW", "description": "mean over cycles"}),
-        "joint_force_sd_bw": (("cycle_percent", "force"), f_sd, {"units": "BW", "description": "SD over cycles (0 for one cycle)"}),
+        "joint_force_sd_bw": (
+            ("cycle_percent", "force"),
+            f_sd,
+            {"units": "BW", "description": "SD over cycles (0 for one cycle)"},
+        ),
         "muscle_force_cycles_bw": (("cycle", "cycle_percent", "muscle"), muscle_cycles, {"units": "BW"}),
         "muscle_force_mean_bw": (("cycle_percent", "muscle"), m_mean, {"units": "BW"}),
         "muscle_force_sd_bw": (("cycle_percent", "muscle"), m_sd, {"units": "BW"}),
-        "ground_reaction_force": (("frame", "component"), out.wrench[:, :3], {"units": "N", "description": "ground-on-foot force, lab frame"}),
-        "ground_reaction_moment": (("frame", "component"), out.wrench[:, 3:], {"units": "N m", "description": "ground-on-foot moment at the CoP (free moment), lab frame"}),
-        "centre_of_pressure": (("frame", "component"), out.cop_m, {"units": "m", "description": "CoP, lab frame (NaN in swing)"}),
+        "ground_reaction_force": (
+            ("frame", "component"),
+            out.wrench[:, :3],
+            {"units": "N", "description": "ground-on-foot force, lab frame"},
+        ),
+        "ground_reaction_moment": (
+            ("frame", "component"),
+            out.wrench[:, 3:],
+            {"units": "N m", "description": "ground-on-foot moment at the CoP (free moment), lab frame"},
+        ),
+        "centre_of_pressure": (
+            ("frame", "component"),
+            out.cop_m,
+            {"units": "m", "description": "CoP, lab frame (NaN in swing)"},
+        ),
         "stance": (("frame",), out.stance.astype(np.int8), {"description": "1 where the foot loads a plate"}),
         "qp_status": (("frame",), result.status.astype(str)),
         "qp_iterations": (("frame",), result.iterations),
@@ -150,7 +192,10 @@ def static_dataset(out: DynamicsOutput, settings: AnalysisSettings, *, synthetic
 
 
 #: Readable names of measured forces in ``results.nc`` (dimension ``measured``).
-MEASURED_NAMES: dict[str, str] = {"knee.medial_contact": "tibiofemoral_medial", "knee.lateral_contact": "tibiofemoral_lateral"}
+MEASURED_NAMES: dict[str, str] = {
+    "knee.medial_contact": "tibiofemoral_medial",
+    "knee.lateral_contact": "tibiofemoral_lateral",
+}
 
 
 def _measured_variables(out: DynamicsOutput, cycles_of: Any, bw: float) -> dict[str, Any]:
@@ -163,12 +208,18 @@ def _measured_variables(out: DynamicsOutput, cycles_of: Any, bw: float) -> dict[
     values = np.stack([np.asarray(measured[k], dtype=float)[out.frames] for k in keys], axis=1)
     cycles = cycles_of(values / bw)
     mean, sd = cycle_mean_sd(cycles)
-    dims_note = {"description": "force measured in vivo (instrumented prosthesis), compression > 0; never used by the model"}
+    dims_note = {
+        "description": "force measured in vivo (instrumented prosthesis), compression > 0; never used by the model"
+    }
     return {
         "measured_force": (("frame", "measured"), values, {"units": "N", **dims_note}),
         "measured_force_mean_bw": (("cycle_percent", "measured"), mean, {"units": "BW", **dims_note}),
         "measured_force_sd_bw": (("cycle_percent", "measured"), sd, {"units": "BW"}),
-        "measured_row": (("measured",), keys, {"description": "the model force (constraint row) each measurement is compared with"}),
+        "measured_row": (
+            ("measured",),
+            keys,
+            {"description": "the model force (constraint row) each measurement is compared with"},
+        ),
         "measured": (("measured",), [MEASURED_NAMES[k] for k in keys]),
     }
 
@@ -244,7 +295,9 @@ def peaks_bw(ds: xr.Dataset) -> dict[str, dict[str, Any]]:
     return peak_tables(ds, stance)["peaks_bw"]
 
 
-def summary(out: DynamicsOutput, ds: xr.Dataset, settings: AnalysisSettings, *, synthetic: bool = False) -> dict[str, Any]:
+def summary(
+    out: DynamicsOutput, ds: xr.Dataset, settings: AnalysisSettings, *, synthetic: bool = False
+) -> dict[str, Any]:
     """The ``summary.json`` of ``musclecontrib analyse``."""
     kin, result = out.kinematics, out.result
     subject = kin.subject
@@ -278,7 +331,9 @@ def summary(out: DynamicsOutput, ds: xr.Dataset, settings: AnalysisSettings, *, 
             {
                 "start_s": round((c.start_frame + offset) / rate, 4),  # the file's time
                 "end_s": round((c.end_frame + offset) / rate, 4),
-                "foot_off_percent": None if c.foot_off_frame is None else round(100.0 * (c.foot_off_frame - c.start_frame) / (c.end_frame - c.start_frame), 2),
+                "foot_off_percent": None
+                if c.foot_off_frame is None
+                else round(100.0 * (c.foot_off_frame - c.start_frame) / (c.end_frame - c.start_frame), 2),
                 "plate": None if c.plate_index is None else c.plate_index + 1,  # 1-based, as inspect and C3D
                 "events": cycle_events(c),
             }
@@ -309,17 +364,21 @@ def summary(out: DynamicsOutput, ds: xr.Dataset, settings: AnalysisSettings, *, 
         **tables,
         "emg_concordance_percent": concordance(out, ds, settings.emg_mapping, limb=subject.side),
         "emg_concordance_note": concordance_note(out, ds, settings.emg_mapping, limb=subject.side),
-        **({"emg_informed": emg_informed_summary(out, ds, settings.emg_mapping, limb=subject.side)}
-           if out.emg_informed is not None else {}),
-                "peak_method": peak_method(stance_pct, stance_from),
+        **(
+            {"emg_informed": emg_informed_summary(out, ds, settings.emg_mapping, limb=subject.side)}
+            if out.emg_informed is not None
+            else {}
+        ),
+        "peak_method": peak_method(stance_pct, stance_from),
         "stance_peaks": force_peaks(ds, stance_pct),
         **({"measured_peaks_bw": measured} if (measured := measured_peaks_bw(ds, stance_pct)) is not None else {}),
         "settings": settings.to_dict(),
     }
 
 
-def fallback_summary(out: DynamicsOutput, settings: AnalysisSettings, error: BaseException, *,
-                     synthetic: bool = False) -> dict[str, Any]:
+def fallback_summary(
+    out: DynamicsOutput, settings: AnalysisSettings, error: BaseException, *, synthetic: bool = False
+) -> dict[str, Any]:
     """The ``summary.json`` written when :func:`summary` itself failed after the
     analysis ran and ``results.nc`` was written: what is known without it (the trial,
     the frames, the failed QP frames, the settings) and the error, so that no analysis
@@ -331,8 +390,11 @@ def fallback_summary(out: DynamicsOutput, settings: AnalysisSettings, error: Bas
         "source": str(out.kinematics.trial.source),
         "summary_error": f"{type(error).__name__}: {error}",
         "note": "the summary could not be computed; results.nc holds every force per frame",
-        "qp": {"frames": int(result.status.size), "failed": failed,
-               "max_equality_residual": _max_finite(result.equality_residual_n)},
+        "qp": {
+            "frames": int(result.status.size),
+            "failed": failed,
+            "max_equality_residual": _max_finite(result.equality_residual_n),
+        },
         "settings": settings.to_dict(),
     }
 
@@ -426,10 +488,15 @@ def emg_informed_summary(
         "time_ratio": round(info.coupled_time_s / info.per_frame_time_s, 2) if info.per_frame_time_s > 0 else None,
     }
     solution = concordance(out, ds, mapping_path, limb=limb)
-    data["concordance_percent"] = None if solution is None else {
-        "mean": solution["mean"], "per_muscle": solution["per_muscle"],
-        "flag": "not independent: the EMG entered the optimisation (see leave_one_out_concordance_percent)",
-    }
+    data["concordance_percent"] = (
+        None
+        if solution is None
+        else {
+            "mean": solution["mean"],
+            "per_muscle": solution["per_muscle"],
+            "flag": "not independent: the EMG entered the optimisation (see leave_one_out_concordance_percent)",
+        }
+    )
     if info.leave_one_out_n:
         positions = {int(f): i for i, f in enumerate(out.frames)}
         envelopes = emg_cycle_envelopes(out.kinematics.trial, out.cycles)
@@ -504,7 +571,9 @@ def contribution_summary(out: DynamicsOutput, contrib: Any, curves: dict[str, An
             "remainder_support_peak_bw": closure["remainder_support_peak_bw"],
             "remainder_inertial_peak_bw": closure["remainder_inertial_peak_bw"],
             # JSON has no NaN: a force that is zero throughout has no ratio (null).
-            "cancellation_ratio": {k: (v if np.isfinite(v) else None) for k, v in cancellation_ratios(pooled, out).items()},
+            "cancellation_ratio": {
+                k: (v if np.isfinite(v) else None) for k, v in cancellation_ratios(pooled, out).items()
+            },
         },
         "top_contributors": top,
         "contribution_settings": contrib.settings.to_dict(),
@@ -538,15 +607,18 @@ def contribution_dataset(out: DynamicsOutput, contrib: Any, curves: dict[str, An
     from musclecontrib.force_curves import muscle_level
 
     pooled = muscle_level(contrib, out)
-    per_frame = pooled.to_dataset().drop_vars(["stance", "force_row", "inertial_wrench", "equation_residual"],
-                                              errors="ignore")
-    per_frame = per_frame.drop_dims("inertial_component").rename({
-        "ground_wrench": "contribution_ground_wrench",
-        "free_moment": "contribution_free_moment",
-        "forces": "contribution_force",
-        "computed": "contribution_computed",
-        "support_forces": "support_force",
-    })
+    per_frame = pooled.to_dataset().drop_vars(
+        ["stance", "force_row", "inertial_wrench", "equation_residual"], errors="ignore"
+    )
+    per_frame = per_frame.drop_dims("inertial_component").rename(
+        {
+            "ground_wrench": "contribution_ground_wrench",
+            "free_moment": "contribution_free_moment",
+            "forces": "contribution_force",
+            "computed": "contribution_computed",
+            "support_forces": "support_force",
+        }
+    )
     per_frame.attrs = {}
     all_curves = list((curves if curves is not None else contribution_curves(out, pooled)).values())
     forces = [fc for fc in all_curves if fc.unit == "BW"]
@@ -558,19 +630,29 @@ def contribution_dataset(out: DynamicsOutput, contrib: Any, curves: dict[str, An
         what = "moment" if dim == "moment_target" else "force"
         return {
             f"contribution_{suffix}": (
-                ("cycle_percent", "contributor", dim), np.stack([fc.curves for fc in group], axis=2),
-                {"units": unit, "description": f"mean-cycle contribution of each muscle, gravity and the motion to the {what}"},
+                ("cycle_percent", "contributor", dim),
+                np.stack([fc.curves for fc in group], axis=2),
+                {
+                    "units": unit,
+                    "description": f"mean-cycle contribution of each muscle, gravity and the motion to the {what}",
+                },
             ),
             f"contribution_{suffix.replace('mean', 'sd')}": (
-                ("cycle_percent", "contributor", dim), np.stack([fc.curves_sd for fc in group], axis=2),
-                {"units": unit, "description": f"SD over the cycles of each contribution to the {what} (0 for one cycle)"},
+                ("cycle_percent", "contributor", dim),
+                np.stack([fc.curves_sd for fc in group], axis=2),
+                {
+                    "units": unit,
+                    "description": f"SD over the cycles of each contribution to the {what} (0 for one cycle)",
+                },
             ),
             f"support_{suffix}": (
-                ("cycle_percent", dim), np.stack([fc.support for fc in group], axis=1),
+                ("cycle_percent", dim),
+                np.stack([fc.support for fc in group], axis=1),
                 {"units": unit, "description": "mean-cycle support part of the motion"},
             ),
             f"target_{suffix}": (
-                ("cycle_percent", dim), np.stack([fc.total for fc in group], axis=1),
+                ("cycle_percent", dim),
+                np.stack([fc.total for fc in group], axis=1),
                 {"units": unit, "description": f"mean-cycle {what} (ground reaction measured, joint forces estimated)"},
             ),
         }
@@ -679,8 +761,11 @@ def group_dataset(
         if reference is None:
             reference = ds
         else:
-            differ = [d for d in ("muscle", "force", "contributor", "target", "moment_target", "cycle_percent")
-                      if not np.array_equal(ds[d].values, reference[d].values)]
+            differ = [
+                d
+                for d in ("muscle", "force", "contributor", "target", "moment_target", "cycle_percent")
+                if not np.array_equal(ds[d].values, reference[d].values)
+            ]
             if differ:
                 skipped[str(path)] = f"its {', '.join(differ)} differ from {loaded[0][0]}'s"
                 continue
@@ -692,13 +777,18 @@ def group_dataset(
     for variable, sd_variable in GROUP_VARIABLES.items():
         template = reference[variable]
         means = np.stack([ds[variable].transpose(*template.dims).values for _, ds in loaded])
-        sds = (np.stack([ds[sd_variable].transpose(*template.dims).values for _, ds in loaded])
-               if sd_variable is not None else np.zeros_like(means))
+        sds = (
+            np.stack([ds[sd_variable].transpose(*template.dims).values for _, ds in loaded])
+            if sd_variable is not None
+            else np.zeros_like(means)
+        )
         mean, sd = pooled_mean_sd(means, sds, counts)
         data[variable] = (template.dims, mean, dict(template.attrs))
         if sd_variable is not None:
             data[sd_variable] = (template.dims, sd, dict(reference[sd_variable].attrs))
-    coords = {name: reference[name] for name in ("cycle_percent", "muscle", "force", "contributor", "target", "moment_target")}
+    coords = {
+        name: reference[name] for name in ("cycle_percent", "muscle", "force", "contributor", "target", "moment_target")
+    }
     for name in ("contributor_kind", "target_title", "moment_target_title", "force_description", "force_row"):
         if name in reference.coords:
             coords[name] = reference[name]
@@ -732,5 +822,7 @@ def group_top_contributors(group: xr.Dataset, *, n_top: int = 6) -> dict[str, di
         for k, target in enumerate(group[dim].values):
             curves = values[:, :, k]
             force_max = ranking_scale(float(np.nanmax(np.abs(np.nansum(curves, axis=1)))))
-            out[str(target)] = _ranked(top_contributors(curves[:, keep], [names[i] for i in keep], force_max, n_top=n_top))
+            out[str(target)] = _ranked(
+                top_contributors(curves[:, keep], [names[i] for i in keep], force_max, n_top=n_top)
+            )
     return out

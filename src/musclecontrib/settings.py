@@ -28,12 +28,20 @@ __all__ = ["PRESETS", "AnalysisSettings", "preset_settings"]
 PRESETS: dict[str, dict[str, dict[str, Any]]] = {
     "moissenet2017": {
         "kinematics": {
-            "ankle": "parallel", "ankle_points": "method", "patellofemoral": "method", "joint_alignment": "none",
-            "knee_contact_points": None, "marker_cutoff_hz": 6.0, "kinetics_cutoff_hz": 10.0,
-            "derivative_cutoff_hz": 5.0, "grf_filter": "paper",
+            "ankle": "parallel",
+            "ankle_points": "method",
+            "patellofemoral": "method",
+            "joint_alignment": "none",
+            "knee_contact_points": None,
+            "marker_cutoff_hz": 6.0,
+            "kinetics_cutoff_hz": 10.0,
+            "derivative_cutoff_hz": 5.0,
+            "grf_filter": "paper",
         },
         "optimisation": {
-            "muscle_cost": "lines", "muscle_weight": 1.0, "force_weights": dict(PAPER_FORCE_WEIGHTS),
+            "muscle_cost": "lines",
+            "muscle_weight": 1.0,
+            "force_weights": dict(PAPER_FORCE_WEIGHTS),
             "nonnegative_forces": PAPER_NONNEGATIVE_FORCES,
         },
         "contributions": {"metric": "newton_metre", "reaction_weight": 1e-2, "reaction_columns": "all"},

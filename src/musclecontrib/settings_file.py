@@ -97,7 +97,9 @@ def read_settings_file(path: str | Path) -> dict[str, Any]:
     known = set(_STAGES) | set(_TOP) | {"unset"}
     unknown = sorted(set(raw) - known)
     if unknown:
-        raise MuscleContribError(f"--config {path}: unknown entries {', '.join(unknown)}; known: {', '.join(sorted(known))}")
+        raise MuscleContribError(
+            f"--config {path}: unknown entries {', '.join(unknown)}; known: {', '.join(sorted(known))}"
+        )
     given: dict[str, Any] = {stage: dict(raw.get(stage) or {}) for stage in _STAGES}
     for key in _TOP:
         if key in raw:
@@ -119,7 +121,9 @@ def read_settings_file(path: str | Path) -> dict[str, Any]:
         if wrong:
             raise MuscleContribError(f"--config {path}: [{stage}] has no setting {', '.join(wrong)}")
     try:
-        AnalysisSettings.from_dict({stage: given[stage] for stage in _STAGES} | {k: given[k] for k in _TOP if k in given})
+        AnalysisSettings.from_dict(
+            {stage: given[stage] for stage in _STAGES} | {k: given[k] for k in _TOP if k in given}
+        )
     except (TypeError, ValueError) as error:
         raise MuscleContribError(f"--config {path}: {error}") from None
     return given

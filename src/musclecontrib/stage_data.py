@@ -69,14 +69,21 @@ class TrialWindow:
     def note(self) -> str:
         """One sentence for the summaries and the CLI."""
         left = ", ".join(f"{a:.2f}–{b:.2f} s" for a, b in self.cycles_left_out) or "none"
-        return (f"marker gaps too long to fill ({'; '.join(self.gaps)}): frames {self.start_frame}–"
-                f"{self.stop_frame - 1} analysed; cycles left out: {left}")
+        return (
+            f"marker gaps too long to fill ({'; '.join(self.gaps)}): frames {self.start_frame}–"
+            f"{self.stop_frame - 1} analysed; cycles left out: {left}"
+        )
 
     def summary(self) -> dict[str, Any]:
         """JSON-ready."""
-        return {"frames": [self.start_frame, self.stop_frame - 1], "frame_offset": self.start_frame,
-                "gaps": list(self.gaps), "cycles_left_out_s": [list(c) for c in self.cycles_left_out],
-                "note": self.note}
+        return {
+            "frames": [self.start_frame, self.stop_frame - 1],
+            "frame_offset": self.start_frame,
+            "gaps": list(self.gaps),
+            "cycles_left_out_s": [list(c) for c in self.cycles_left_out],
+            "note": self.note,
+        }
+
 
 #: How the force plates' ground reaction is low-passed (:attr:`KinematicsSettings.grf_filter`).
 GrfFilter = Literal["kinetics", "consistent", "paper", "none"]

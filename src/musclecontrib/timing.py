@@ -15,16 +15,16 @@ from typing import Any
 
 #: The stages of ``analyse``, in pipeline order (a run records those it went through).
 STAGES: tuple[str, ...] = (
-    "read",            # reading the trial files
-    "preprocess",      # gap filling, filtering, the subject model, gait cycles
-    "kinematics",      # multibody kinematics optimisation, Q̇ and Q̈, joint angles
-    "lever_arms",      # muscle paths (registration, wrapping) and lever arms L
-    "dynamics",        # mass matrix, gravity, ground reaction, constraint split, null spaces, QP build
-    "qp",              # the static optimisation solves
-    "contributions",   # individual muscle contributions (METHOD.md §7)
-    "results",         # datasets, mean cycles, peaks, rankings, summary
-    "write",           # results.nc (and the other files)
-    "figures",         # paper-style figures (--figures)
+    "read",  # reading the trial files
+    "preprocess",  # gap filling, filtering, the subject model, gait cycles
+    "kinematics",  # multibody kinematics optimisation, Q̇ and Q̈, joint angles
+    "lever_arms",  # muscle paths (registration, wrapping) and lever arms L
+    "dynamics",  # mass matrix, gravity, ground reaction, constraint split, null spaces, QP build
+    "qp",  # the static optimisation solves
+    "contributions",  # individual muscle contributions (METHOD.md §7)
+    "results",  # datasets, mean cycles, peaks, rankings, summary
+    "write",  # results.nc (and the other files)
+    "figures",  # paper-style figures (--figures)
 )
 
 

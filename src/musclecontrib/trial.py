@@ -69,9 +69,7 @@ class Subject:
             where = f"{source}: " if source else ""
             why = self.implausible.get("mass_kg")
             state = f"not used: {why}" if why else f"missing or not positive ({self.mass_kg!r})"
-            raise MissingSubjectDataError(
-                f"{where}body mass is {state}; give it with --mass KG or a subjects CSV"
-            )
+            raise MissingSubjectDataError(f"{where}body mass is {state}; give it with --mass KG or a subjects CSV")
         return float(self.mass_kg)
 
     def body_weight_n(self, source: str | Path = "") -> float:

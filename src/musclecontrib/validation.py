@@ -136,8 +136,13 @@ def compare_dataset(ds: xr.Dataset, *, stance_end_percent: float | None = None) 
     status = ds["qp_status"].values.astype(str)
     estimate_frames = ds["joint_force"].values
     failed = int(np.sum(~np.all(np.isfinite(estimate_frames), axis=1)))
-    out: dict[str, Any] = {"body_weight_n": bw, "failed_frames": failed, "stance_end_percent": float(stance_end_percent),
-                           "qp_statuses": sorted(set(status.tolist())), "contacts": {}}
+    out: dict[str, Any] = {
+        "body_weight_n": bw,
+        "failed_frames": failed,
+        "stance_end_percent": float(stance_end_percent),
+        "qp_statuses": sorted(set(status.tolist())),
+        "contacts": {},
+    }
     for name, rows in CONTACTS.items():
         est = _rows(ds, "joint_force", "force_row", rows)
         meas = _rows(ds, "measured_force", "measured_row", rows)
@@ -157,8 +162,12 @@ def compare_dataset(ds: xr.Dataset, *, stance_end_percent: float | None = None) 
         estimated_peaks = stance_peaks(est_mean, stance_end_percent)
         for key, (mp, mv), (ep, ev) in zip(("first_peak", "second_peak"), measured_peaks, estimated_peaks):
             entry[key] = {
-                "measured_bw": mv, "estimated_bw": ev, "error_bw": ev - mv,
-                "measured_percent": mp, "estimated_percent": ep, "error_percent": ep - mp,
+                "measured_bw": mv,
+                "estimated_bw": ev,
+                "error_bw": ev - mv,
+                "measured_percent": mp,
+                "estimated_percent": ep,
+                "error_percent": ep - mp,
             }
         out["contacts"][name] = entry
     out["cycle_percent"] = pct.tolist()
@@ -210,14 +219,32 @@ def paper_statements(top_contributors: dict[str, Any], table: dict[str, Any]) ->
         for group in statement["groups"]:
             if group not in groups:
                 raise ValueError(f"paper statements: {force}: unknown group {group!r}; known: {', '.join(groups)}")
-            by = [] if ranked is None else [
-                {"name": entry["name"], "side": side, "peak": float(entry["peak"]),
-                 "cycle_percent": float(entry["cycle_percent"])}
-                for side in sides for entry in ranked["peaks"][side]
-                if _in_group(str(entry["name"]), groups[group]) and lo <= float(entry["cycle_percent"]) <= hi
-            ]
-            out.append({"force": force, "sign": sign, "window_percent": [lo, hi], "group": group,
-                        "met": bool(by), "by": by, "missing": ranked is None})
+            by = (
+                []
+                if ranked is None
+                else [
+                    {
+                        "name": entry["name"],
+                        "side": side,
+                        "peak": float(entry["peak"]),
+                        "cycle_percent": float(entry["cycle_percent"]),
+                    }
+                    for side in sides
+                    for entry in ranked["peaks"][side]
+                    if _in_group(str(entry["name"]), groups[group]) and lo <= float(entry["cycle_percent"]) <= hi
+                ]
+            )
+            out.append(
+                {
+                    "force": force,
+                    "sign": sign,
+                    "window_percent": [lo, hi],
+                    "group": group,
+                    "met": bool(by),
+                    "by": by,
+                    "missing": ranked is None,
+                }
+            )
     return out
 
 
@@ -313,14 +340,16 @@ def pool_measured_peaks(summaries: Mapping[str, Mapping[str, Any]]) -> dict[str,
             for force, entry in measured.items()
         },
         "measured_vs_estimated": {
-            force: _nest({
-                path: {
-                    "measured": summary_stats(m),
-                    "estimated": summary_stats(e),
-                    "estimated_minus_measured": summary_stats([b - a for a, b in zip(m, e)]),
+            force: _nest(
+                {
+                    path: {
+                        "measured": summary_stats(m),
+                        "estimated": summary_stats(e),
+                        "estimated_minus_measured": summary_stats([b - a for a, b in zip(m, e)]),
+                    }
+                    for path, (m, e) in entry.items()
                 }
-                for path, (m, e) in entry.items()
-            })
+            )
             for force, entry in paired.items()
         },
     }

@@ -56,4 +56,3 @@ def main() -> None:
         app()
     finally:
         skip_exit_collection()  # the process exits now: no cycle collection over everything at teardown
-

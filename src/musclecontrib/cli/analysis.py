@@ -102,9 +102,19 @@ def kinematics(
     from musclecontrib.pipeline import kinematics_summary, run_kinematics
     from musclecontrib.protocol import load_protocol
 
-    settings = _kinematics_settings(side, ankle, protocol, joint_alignment, knee_contact_points,
-                                    (leg_length, knee_width, ankle_width), hip_centre, ankle_points, max_gap,
-                                    patellofemoral, grf_filter)
+    settings = _kinematics_settings(
+        side,
+        ankle,
+        protocol,
+        joint_alignment,
+        knee_contact_points,
+        (leg_length, knee_width, ankle_width),
+        hip_centre,
+        ankle_points,
+        max_gap,
+        patellofemoral,
+        grf_filter,
+    )
     if config is not None:
         from musclecontrib.settings_file import read_settings_file
         from musclecontrib.stage_data import KinematicsSettings
@@ -119,6 +129,7 @@ def kinematics(
         _print_json(summary)
     else:
         typer.echo(_format_kinematics(summary))
+
 
 def _run_analysis(
     trial: Any,
@@ -149,8 +160,9 @@ def _run_analysis(
         def on_progress(stage: str, done: int | None, total: int | None) -> None:
             progress.update(task, description=stage, completed=done or 0, total=total)
 
-        return analyse(trial, static_trial, settings, out, synthetic=synthetic, figures=figures, progress=on_progress,
-                       timer=timer)
+        return analyse(
+            trial, static_trial, settings, out, synthetic=synthetic, figures=figures, progress=on_progress, timer=timer
+        )
 
 
 @_clean_errors
@@ -183,8 +195,12 @@ def analyse(
     emg_delay: float = EmgDelayOpt,
     emg_loo: bool = EmgLooOpt,
     figures: bool = typer.Option(False, "--figures", help="Also write the paper-style figures to DIR/figures/*.png."),
-    report: bool = typer.Option(False, "--report", help="Also write the self-contained HTML report DIR/report.html (implies --figures)."),
-    timings: bool = typer.Option(False, "--timings", help="Print the time of each stage (also stored in summary.json → timings)."),
+    report: bool = typer.Option(
+        False, "--report", help="Also write the self-contained HTML report DIR/report.html (implies --figures)."
+    ),
+    timings: bool = typer.Option(
+        False, "--timings", help="Print the time of each stage (also stored in summary.json → timings)."
+    ),
     json_output: bool = JsonOpt,
     sex: Optional[str] = SexOpt,
     leg_length: Optional[float] = LegLengthOpt,
@@ -212,25 +228,48 @@ def analyse(
     load_protocol(protocol)
     limbs = ("right", "left") if side == "both" else (side,)
     settings = {
-        limb: _analysis_settings(limb, ankle, protocol, joint_alignment, solver, model, reaction_weight,
-                                 reaction_columns, emg_map, contribution_metric, knee_contact_points,
-                                 measurements=(leg_length, knee_width, ankle_width), hip_centre=hip_centre,
-                                 ankle_points=ankle_points, max_gap_frames=max_gap,
-                                 patellofemoral=patellofemoral, muscle_cost=muscle_cost,
-                                 specific_tension=specific_tension, grf_filter=grf_filter,
-                                 emg_options=(emg_informed, emg_weight, emg_delay, emg_loo))
+        limb: _analysis_settings(
+            limb,
+            ankle,
+            protocol,
+            joint_alignment,
+            solver,
+            model,
+            reaction_weight,
+            reaction_columns,
+            emg_map,
+            contribution_metric,
+            knee_contact_points,
+            measurements=(leg_length, knee_width, ankle_width),
+            hip_centre=hip_centre,
+            ankle_points=ankle_points,
+            max_gap_frames=max_gap,
+            patellofemoral=patellofemoral,
+            muscle_cost=muscle_cost,
+            specific_tension=specific_tension,
+            grf_filter=grf_filter,
+            emg_options=(emg_informed, emg_weight, emg_delay, emg_loo),
+        )
         for limb in limbs
     }
     settings = {limb: _with_base(ctx, preset, config, built) for limb, built in settings.items()}
     timer = StageTimer() if timings else None
     clock = timer or StageTimer()
     with clock.stage("read"):
-        walk = _load(trial, mass, height, marker_map, emg, sex=sex,
-                     opensim=_opensim_options(trial, grf, external_loads, osim))
+        walk = _load(
+            trial, mass, height, marker_map, emg, sex=sex, opensim=_opensim_options(trial, grf, external_loads, osim)
+        )
         static_trial = _load(static, None, None, marker_map) if static is not None else None
     if side != "both":
-        data = _run_analysis(walk, static_trial, settings[side], out, show_progress=not json_output,
-                             figures=figures or report, timer=timer)
+        data = _run_analysis(
+            walk,
+            static_trial,
+            settings[side],
+            out,
+            show_progress=not json_output,
+            figures=figures or report,
+            timer=timer,
+        )
         written = _written(out, report)
         if json_output:
             _print_json(data)
@@ -243,8 +282,15 @@ def analyse(
     results: dict[str, Any] = {}
     for limb in limbs:
         try:
-            results[limb] = _run_analysis(walk, static_trial, settings[limb], out / limb, show_progress=not json_output,
-                                          figures=figures or report, timer=StageTimer() if timings else None)
+            results[limb] = _run_analysis(
+                walk,
+                static_trial,
+                settings[limb],
+                out / limb,
+                show_progress=not json_output,
+                figures=figures or report,
+                timer=StageTimer() if timings else None,
+            )
             written = _written(out / limb, report)
             if not json_output:
                 typer.echo(f"== {limb} limb → {out / limb}")
@@ -281,8 +327,8 @@ def demo(
     out: Path = typer.Option(Path("musclecontrib-demo"), "--out", help="Folder for the demo's outputs."),
 ) -> None:
     """Run the pipeline on the embedded synthetic walking trial (no file, no network)."""
-    from musclecontrib.io.writers import write_json
     from musclecontrib.inspection import format_inspection, inspect_trial
+    from musclecontrib.io.writers import write_json
     from musclecontrib.pipeline import AnalysisSettings, kinematics_summary, run_kinematics
     from musclecontrib.protocol import load_protocol
     from musclecontrib.synthetic import make_walking_trial
@@ -302,5 +348,6 @@ def demo(
 
     report = write_report(out)
     typer.echo(_format_analysis(data))
-    typer.echo(f"wrote {out / 'inspect.json'}, {out / 'kinematics.json'}, {out / 'results.nc'}, {out / 'summary.json'}, {out / 'figures'} and {report}")
-
+    typer.echo(
+        f"wrote {out / 'inspect.json'}, {out / 'kinematics.json'}, {out / 'results.nc'}, {out / 'summary.json'}, {out / 'figures'} and {report}"
+    )

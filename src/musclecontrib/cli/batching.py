@@ -75,8 +75,14 @@ def batch(
     pattern: str = typer.Argument(..., help="Glob of trial files, e.g. 'DATA/**/*.c3d' (quote it)."),
     out: Path = OutOpt,
     workers: int = typer.Option(1, "--workers", help="Worker processes of the local Dask cluster."),
-    scheduler: Optional[str] = typer.Option(None, "--scheduler", help="Address of a running Dask scheduler (tcp://host:8786) instead of a local cluster; 'synchronous' runs in this process."),
-    force: bool = typer.Option(False, "--force", help="Re-analyse trials already done (e.g. after changing static trials or the marker map)."),
+    scheduler: Optional[str] = typer.Option(
+        None,
+        "--scheduler",
+        help="Address of a running Dask scheduler (tcp://host:8786) instead of a local cluster; 'synchronous' runs in this process.",
+    ),
+    force: bool = typer.Option(
+        False, "--force", help="Re-analyse trials already done (e.g. after changing static trials or the marker map)."
+    ),
     subjects: Optional[Path] = SubjectsOpt,
     static_pattern: Optional[str] = StaticPatternOpt,
     marker_map: Optional[Path] = BatchMapOpt,
@@ -126,29 +132,56 @@ def batch(
     load_protocol(protocol)  # a bad protocol fails here, not in every trial
     if Path(protocol).suffix == ".json" and Path(protocol).exists():
         protocol = str(Path(protocol).absolute())  # the workers may run elsewhere
-    settings = _analysis_settings("right" if side == "both" else side, ankle, protocol, joint_alignment, solver, model, reaction_weight,
-                                  reaction_columns, emg_map, contribution_metric, knee_contact_points,
-                                  measurements=(leg_length, knee_width, ankle_width), hip_centre=hip_centre,
-                                  ankle_points=ankle_points, max_gap_frames=max_gap,
-                                 patellofemoral=patellofemoral, muscle_cost=muscle_cost,
-                                  specific_tension=specific_tension, grf_filter=grf_filter,
-                                  emg_options=(emg_informed, emg_weight, emg_delay, emg_loo))
+    settings = _analysis_settings(
+        "right" if side == "both" else side,
+        ankle,
+        protocol,
+        joint_alignment,
+        solver,
+        model,
+        reaction_weight,
+        reaction_columns,
+        emg_map,
+        contribution_metric,
+        knee_contact_points,
+        measurements=(leg_length, knee_width, ankle_width),
+        hip_centre=hip_centre,
+        ankle_points=ankle_points,
+        max_gap_frames=max_gap,
+        patellofemoral=patellofemoral,
+        muscle_cost=muscle_cost,
+        specific_tension=specific_tension,
+        grf_filter=grf_filter,
+        emg_options=(emg_informed, emg_weight, emg_delay, emg_loo),
+    )
     settings = _with_base(ctx, preset, config, settings)
     if marker_map is not None and not marker_map.exists():
         raise MuscleContribError(f"--marker-map {marker_map}: no such file")
-    paths = sorted(Path(p) for p in glob.glob(pattern, recursive=True) if Path(p).suffix.lower() in (".c3d", ".mat", ".trc"))
+    paths = sorted(
+        Path(p) for p in glob.glob(pattern, recursive=True) if Path(p).suffix.lower() in (".c3d", ".mat", ".trc")
+    )
     if not paths:
         raise MuscleContribError(f"no .c3d, .mat or .trc file matches {pattern!r}")
     report = run_batch(
-        paths, out, settings=settings, workers=workers, scheduler=scheduler, force=force,
-        subjects_csv=subjects, static_pattern=static_pattern, marker_map=marker_map, progress=not json_output,
+        paths,
+        out,
+        settings=settings,
+        workers=workers,
+        scheduler=scheduler,
+        force=force,
+        subjects_csv=subjects,
+        static_pattern=static_pattern,
+        marker_map=marker_map,
+        progress=not json_output,
         side=side,
     )
     data = report.to_dict()
     if json_output:
         _print_json(data)
     else:
-        statics = f", {len(report.static_trials)} static trial file(s) not analysed as walks" if report.static_trials else ""
+        statics = (
+            f", {len(report.static_trials)} static trial file(s) not analysed as walks" if report.static_trials else ""
+        )
         typer.echo(
             f"{len(report.done)} analysed, {len(report.skipped)} already done, {len(report.failed)} failed{statics} "
             f"({report.trials_per_minute:.1f} trials/min); see {out / 'batch.json'} and {out / 'group_summary.json'}"
@@ -157,5 +190,3 @@ def batch(
             typer.echo(f"failed     {outcome.file} ({outcome.side} limb): {outcome.error}")
     if report.failed:
         raise typer.Exit(code=1)
-
-

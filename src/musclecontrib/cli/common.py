@@ -35,6 +35,7 @@ def _print_json(data: dict[str, Any]) -> None:
     json.dump(json_document(data), sys.stdout, indent=2, sort_keys=False, allow_nan=False)
     sys.stdout.write("\n")
 
+
 def _check_choice(value: str, choices: tuple[str, ...], option: str) -> None:
     if value not in choices:
         raise MuscleContribError(f"{option} must be one of {', '.join(choices)}, got {value!r}")
@@ -50,8 +51,13 @@ def _opensim_options(trial: Path, grf: Optional[Path], loads: Optional[Path], os
 
 
 def _load(
-    trial: Path, mass: Optional[float], height: Optional[float], marker_map: Optional[Path],
-    emg: Optional[Path] = None, sex: Optional[str] = None, opensim: Optional[dict[str, Any]] = None,
+    trial: Path,
+    mass: Optional[float],
+    height: Optional[float],
+    marker_map: Optional[Path],
+    emg: Optional[Path] = None,
+    sex: Optional[str] = None,
+    opensim: Optional[dict[str, Any]] = None,
 ):
     from musclecontrib.io import read_trial
     from musclecontrib.protocol import read_label_mapping, rename_markers
@@ -64,8 +70,11 @@ def _load(
         options["emg_path"] = emg
     loaded = read_trial(trial, **options)
     if opensim and opensim.get("osim") is not None:
-        typer.echo(f"musclecontrib: body mass {loaded.subject.mass_kg:.1f} kg"
-                   + (" (--mass)" if mass is not None else f" from {opensim['osim']} (sum of its bodies' masses)"), err=True)
+        typer.echo(
+            f"musclecontrib: body mass {loaded.subject.mass_kg:.1f} kg"
+            + (" (--mass)" if mass is not None else f" from {opensim['osim']} (sum of its bodies' masses)"),
+            err=True,
+        )
     if marker_map is not None:
         loaded = rename_markers(loaded, read_label_mapping(marker_map))
     for name, why in loaded.subject.implausible.items():
@@ -73,4 +82,3 @@ def _load(
         if name != "mass_kg":
             typer.echo(f"musclecontrib: warning: {trial}: {why}: not used", err=True)
     return loaded
-

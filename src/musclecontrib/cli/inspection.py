@@ -46,8 +46,14 @@ def inspect(
     from musclecontrib.inspection import format_inspection, inspect_trial, read_for_inspection
     from musclecontrib.protocol import load_protocol
 
-    loaded = read_for_inspection(trial, mass_kg=mass, height_m=height, marker_map=marker_map, emg_path=emg,
-                                 **_opensim_options(trial, grf, external_loads, osim))
+    loaded = read_for_inspection(
+        trial,
+        mass_kg=mass,
+        height_m=height,
+        marker_map=marker_map,
+        emg_path=emg,
+        **_opensim_options(trial, grf, external_loads, osim),
+    )
     report = inspect_trial(loaded, load_protocol(protocol) if protocol else None)
     if json_output:
         _print_json(report)
@@ -58,7 +64,11 @@ def inspect(
 @_clean_errors
 def geometry(
     model: str = GeometryOpt,
-    trial: Optional[Path] = typer.Option(None, "--trial", help="Walking trial: moment arms along its first cycle (default: the synthetic subject at a neutral pose)."),
+    trial: Optional[Path] = typer.Option(
+        None,
+        "--trial",
+        help="Walking trial: moment arms along its first cycle (default: the synthetic subject at a neutral pose).",
+    ),
     static: Optional[Path] = StaticOpt,
     side: str = SideOpt,
     figure: Optional[Path] = typer.Option(None, "--figure", help="Write the moment-arm figure (PNG, SVG or PDF) here."),
@@ -70,11 +80,10 @@ def geometry(
 ) -> None:
     """Muscle geometry on a subject: registration, lines, moment arms about hip, knee and ankle."""
     from musclecontrib.model.geometry import available_geometries, load_geometry
+    from musclecontrib.model.joints import ANKLE_POINTS, PATELLOFEMORAL, resolve_ankle_points
     from musclecontrib.model.muscles import moment_arms, muscle_paths
     from musclecontrib.pipeline import KinematicsSettings, run_kinematics
     from musclecontrib.report.moment_arms import geometry_summary, plot_moment_arms
-
-    from musclecontrib.model.joints import ANKLE_POINTS, PATELLOFEMORAL, resolve_ankle_points
 
     _check_choice(ankle_points, ANKLE_POINTS, "--ankle-points")
     _check_choice(patellofemoral, PATELLOFEMORAL, "--patellofemoral")
@@ -89,8 +98,15 @@ def geometry(
     else:
         walk = _load(trial, mass, None, marker_map)
         still = _load(static, None, None, marker_map) if static is not None else None
-    kin = run_kinematics(walk, static=still, settings=KinematicsSettings(side=side, ankle_points=ankle_points,  # type: ignore[arg-type]
-                                                                         patellofemoral=patellofemoral))  # type: ignore[arg-type]
+    kin = run_kinematics(
+        walk,
+        static=still,
+        settings=KinematicsSettings(
+            side=side,
+            ankle_points=ankle_points,  # type: ignore[arg-type]
+            patellofemoral=patellofemoral,
+        ),
+    )  # type: ignore[arg-type]
     paths = muscle_paths(kin.subject, source)
     cycle = kin.cycles[0] if kin.cycles else None
     if trial is None:
@@ -119,7 +135,8 @@ def geometry(
             typer.echo(f"  {muscle:<34} " + ", ".join(f"{k} {v:+6.1f}" for k, v in arms_mm.items()))
         for check in data["checks"]:
             verdict = "within" if check["within"] else "OUTSIDE"
-            typer.echo(f"check      {check['check']}: {check['measured_mm']} mm, published {check['range_mm']} mm: {verdict}")
+            typer.echo(
+                f"check      {check['check']}: {check['measured_mm']} mm, published {check['range_mm']} mm: {verdict}"
+            )
         if figure is not None:
             typer.echo(f"wrote {figure}")
-

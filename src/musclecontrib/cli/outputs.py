@@ -14,15 +14,23 @@ from musclecontrib.cli.common import _clean_errors
 @_clean_errors
 def export(
     out: Path = typer.Argument(
-        ..., help="An output folder: of analyse (results.nc), of analyse --side both (right/, left/) or of batch.",
+        ...,
+        help="An output folder: of analyse (results.nc), of analyse --side both (right/, left/) or of batch.",
     ),
     quantities: Optional[str] = typer.Option(
-        None, "--quantities",
+        None,
+        "--quantities",
         help="Comma-separated CSV tables to write: muscle_forces, joint_forces, ground_reaction, cycle_means, "
-             "contributions, frame_contributions, or 'all' (default: all but frame_contributions). See docs/usage.md.",
+        "contributions, frame_contributions, or 'all' (default: all but frame_contributions). See docs/usage.md.",
     ),
-    per_line: bool = typer.Option(False, "--per-line", help="Also write the forces per line of action (166 with TLEM 2.0): line_forces.csv and line_forces.sto."),
-    sto: bool = typer.Option(True, "--sto/--no-sto", help="Also write OpenSim .sto files (muscle_forces.sto, joint_forces.sto)."),
+    per_line: bool = typer.Option(
+        False,
+        "--per-line",
+        help="Also write the forces per line of action (166 with TLEM 2.0): line_forces.csv and line_forces.sto.",
+    ),
+    sto: bool = typer.Option(
+        True, "--sto/--no-sto", help="Also write OpenSim .sto files (muscle_forces.sto, joint_forces.sto)."
+    ),
     digits: int = typer.Option(7, "--digits", help="Significant digits of the CSV numbers (17: exact)."),
 ) -> None:
     """Export results.nc as CSV tables (one column per muscle or force, the unit in each header) and OpenSim .sto
@@ -37,9 +45,12 @@ def export(
 @_clean_errors
 def report_command(
     out: Path = typer.Argument(
-        ..., help="An output folder: of analyse (summary.json), of analyse --side both (right/, left/) or of batch.",
+        ...,
+        help="An output folder: of analyse (summary.json), of analyse --side both (right/, left/) or of batch.",
     ),
-    path: Optional[Path] = typer.Option(None, "--path", help="Where to write the folder's report (default DIR/report.html)."),
+    path: Optional[Path] = typer.Option(
+        None, "--path", help="Where to write the folder's report (default DIR/report.html)."
+    ),
 ) -> None:
     """Write one self-contained HTML report (figures embedded) of an output folder: one analysis; both limbs
     side by side (--side both); a batch's group report (mean ± SD curves, peaks, contributors, measured
@@ -48,5 +59,3 @@ def report_command(
 
     written = write_folder_report(out, target=path)
     typer.echo("wrote " + ", ".join(str(p) for p in written))
-
-

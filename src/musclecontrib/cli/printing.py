@@ -8,8 +8,11 @@ from typing import Any
 def _format_kinematics(summary: dict[str, Any]) -> str:
     lines = [
         f"trial      {summary['source']} ({summary['side']} limb, {summary['model']['ankle']} ankle"
-        + ("" if summary["model"].get("ankle_points", "method") == "method"
-           else f" at {summary['model']['ankle_points']}")
+        + (
+            ""
+            if summary["model"].get("ankle_points", "method") == "method"
+            else f" at {summary['model']['ankle_points']}"
+        )
         + f", {summary['model']['dof']} DoF)",
         f"frames     {summary['frames']}, not converged: {len(summary['failed_frames'])}, "
         f"max constraint residual {summary['max_constraint_residual']:.1e}",
@@ -98,5 +101,3 @@ def _format_analysis(data: dict[str, Any]) -> str:
         edge = f" (at the {peak['at_edge'].replace('_', ' ')})" if peak.get("at_edge") else ""
         lines.append(f"  {key:<36} {peak['value']:+7.2f} at {peak['percent']:.0f} %{edge}")
     return "\n".join(lines)
-
-

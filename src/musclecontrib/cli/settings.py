@@ -23,23 +23,35 @@ def _knee_contact(path: Optional[Path]) -> Optional[str]:
     return str(Path(path).absolute())
 
 
-
 #: The command-line option that sets each setting (``{(stage, field): option}``): given
 #: on the command line, it overrides a preset's or a settings file's value.
 _SETTING_OPTIONS: dict[tuple[str, str], str] = {
-    ("kinematics", "side"): "side", ("kinematics", "protocol"): "protocol", ("kinematics", "ankle"): "ankle",
-    ("kinematics", "ankle_points"): "ankle_points", ("kinematics", "patellofemoral"): "patellofemoral",
-    ("kinematics", "joint_alignment"): "joint_alignment", ("kinematics", "knee_contact_points"): "knee_contact_points",
-    ("kinematics", "grf_filter"): "grf_filter", ("kinematics", "max_gap_frames"): "max_gap",
-    ("kinematics", "hip_centre"): "hip_centre", ("kinematics", "leg_length_m"): "leg_length",
-    ("kinematics", "knee_width_m"): "knee_width", ("kinematics", "ankle_width_m"): "ankle_width",
-    ("optimisation", "solver"): "solver", ("optimisation", "muscle_cost"): "muscle_cost",
+    ("kinematics", "side"): "side",
+    ("kinematics", "protocol"): "protocol",
+    ("kinematics", "ankle"): "ankle",
+    ("kinematics", "ankle_points"): "ankle_points",
+    ("kinematics", "patellofemoral"): "patellofemoral",
+    ("kinematics", "joint_alignment"): "joint_alignment",
+    ("kinematics", "knee_contact_points"): "knee_contact_points",
+    ("kinematics", "grf_filter"): "grf_filter",
+    ("kinematics", "max_gap_frames"): "max_gap",
+    ("kinematics", "hip_centre"): "hip_centre",
+    ("kinematics", "leg_length_m"): "leg_length",
+    ("kinematics", "knee_width_m"): "knee_width",
+    ("kinematics", "ankle_width_m"): "ankle_width",
+    ("optimisation", "solver"): "solver",
+    ("optimisation", "muscle_cost"): "muscle_cost",
     ("optimisation", "specific_tension_n_per_cm2"): "specific_tension",
-    ("optimisation", "emg_informed"): "emg_informed", ("optimisation", "emg_weight"): "emg_weight",
-    ("optimisation", "emg_delay_s"): "emg_delay", ("optimisation", "emg_leave_one_out"): "emg_loo",
-    ("contributions", "metric"): "contribution_metric", ("contributions", "reaction_weight"): "reaction_weight",
+    ("optimisation", "emg_informed"): "emg_informed",
+    ("optimisation", "emg_weight"): "emg_weight",
+    ("optimisation", "emg_delay_s"): "emg_delay",
+    ("optimisation", "emg_leave_one_out"): "emg_loo",
+    ("contributions", "metric"): "contribution_metric",
+    ("contributions", "reaction_weight"): "reaction_weight",
     ("contributions", "reaction_columns"): "reaction_columns",
-    ("geometry", "geometry"): "model", ("emg_mapping", "emg_mapping"): "emg_map", ("preset", "preset"): "preset",
+    ("geometry", "geometry"): "model",
+    ("emg_mapping", "emg_mapping"): "emg_map",
+    ("preset", "preset"): "preset",
 }
 
 
@@ -91,9 +103,17 @@ def _max_gap(frames: int) -> int:
 
 
 def _kinematics_settings(
-    side: str, ankle: str, protocol: str, joint_alignment: str, knee_contact_points: Optional[Path],
-    measurements: tuple[Optional[float], Optional[float], Optional[float]], hip_centre: str, ankle_points: str,
-    max_gap_frames: int, patellofemoral: str = "method", grf_filter: str = "consistent",
+    side: str,
+    ankle: str,
+    protocol: str,
+    joint_alignment: str,
+    knee_contact_points: Optional[Path],
+    measurements: tuple[Optional[float], Optional[float], Optional[float]],
+    hip_centre: str,
+    ankle_points: str,
+    max_gap_frames: int,
+    patellofemoral: str = "method",
+    grf_filter: str = "consistent",
 ) -> Any:
     """The KinematicsSettings of ``kinematics``, ``analyse`` and ``batch`` from their options (checked)."""
     from musclecontrib.model.joints import ANKLE_POINTS, PATELLOFEMORAL
@@ -108,17 +128,32 @@ def _kinematics_settings(
     _check_choice(hip_centre, ("protocol", "harrington"), "--hip-centre")
     _check_choice(grf_filter, GRF_FILTERS, "--grf-filter")
     return KinematicsSettings(
-        side=side, ankle=ankle, protocol=protocol, joint_alignment=joint_alignment,  # type: ignore[arg-type]
+        side=side,
+        ankle=ankle,
+        protocol=protocol,
+        joint_alignment=joint_alignment,  # type: ignore[arg-type]
         knee_contact_points=_knee_contact(knee_contact_points),
-        leg_length_m=measurements[0], knee_width_m=measurements[1], ankle_width_m=measurements[2],
-        hip_centre=hip_centre, ankle_points=ankle_points,  # type: ignore[arg-type]
-        max_gap_frames=_max_gap(max_gap_frames), patellofemoral=patellofemoral, grf_filter=grf_filter,  # type: ignore[arg-type]
+        leg_length_m=measurements[0],
+        knee_width_m=measurements[1],
+        ankle_width_m=measurements[2],
+        hip_centre=hip_centre,
+        ankle_points=ankle_points,  # type: ignore[arg-type]
+        max_gap_frames=_max_gap(max_gap_frames),
+        patellofemoral=patellofemoral,
+        grf_filter=grf_filter,  # type: ignore[arg-type]
     )
 
 
 def _analysis_settings(
-    side: str, ankle: str, protocol: str, joint_alignment: str, solver: str, model: str,
-    reaction_weight: float, reaction_columns: str, emg_map: Optional[Path] = None,
+    side: str,
+    ankle: str,
+    protocol: str,
+    joint_alignment: str,
+    solver: str,
+    model: str,
+    reaction_weight: float,
+    reaction_columns: str,
+    emg_map: Optional[Path] = None,
     contribution_metric: str = "subject_length",
     knee_contact_points: Optional[Path] = None,
     measurements: tuple[Optional[float], Optional[float], Optional[float]] = (None, None, None),
@@ -140,8 +175,19 @@ def _analysis_settings(
     from musclecontrib.optimisation import MUSCLE_COSTS, OptimisationSettings, available_solvers
     from musclecontrib.pipeline import AnalysisSettings
 
-    kinematics = _kinematics_settings(side, ankle, protocol, joint_alignment, knee_contact_points, measurements,
-                                      hip_centre, ankle_points, max_gap_frames, patellofemoral, grf_filter)
+    kinematics = _kinematics_settings(
+        side,
+        ankle,
+        protocol,
+        joint_alignment,
+        knee_contact_points,
+        measurements,
+        hip_centre,
+        ankle_points,
+        max_gap_frames,
+        patellofemoral,
+        grf_filter,
+    )
     _check_choice(model, available_geometries(), "--model")
     _check_choice(solver, available_solvers(), "--solver")
     _check_choice(reaction_columns, REACTION_COLUMNS, "--reaction-columns")
@@ -158,13 +204,20 @@ def _analysis_settings(
         raise MuscleContribError(f"--emg-delay must be between 0 and 1 s, got {emg_delay}")
     return AnalysisSettings(
         kinematics=kinematics,
-        optimisation=OptimisationSettings(solver=solver, muscle_cost=muscle_cost,  # type: ignore[arg-type]
-                                          specific_tension_n_per_cm2=specific_tension, emg_informed=informed,
-                                          emg_weight=emg_weight, emg_delay_s=emg_delay, emg_leave_one_out=emg_loo),
+        optimisation=OptimisationSettings(
+            solver=solver,
+            muscle_cost=muscle_cost,  # type: ignore[arg-type]
+            specific_tension_n_per_cm2=specific_tension,
+            emg_informed=informed,
+            emg_weight=emg_weight,
+            emg_delay_s=emg_delay,
+            emg_leave_one_out=emg_loo,
+        ),
         geometry=model,
-        contributions=ContributionSettings(reaction_weight=reaction_weight, reaction_columns=reaction_columns,  # type: ignore[arg-type]
-                                           metric=contribution_metric),  # type: ignore[arg-type]
+        contributions=ContributionSettings(
+            reaction_weight=reaction_weight,
+            reaction_columns=reaction_columns,  # type: ignore[arg-type]
+            metric=contribution_metric,
+        ),  # type: ignore[arg-type]
         emg_mapping=None if emg_map is None else str(Path(emg_map).absolute()),
     )
-
-

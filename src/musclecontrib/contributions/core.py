@@ -275,7 +275,9 @@ class ContributionOperator:
         residual = np.max(np.abs(v - self.zt_k1t @ lam), axis=1)
         return np.swapaxes(lam, 1, 2), residual
 
-    def apply(self, b: ArrayLike) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
+    def apply(
+        self, b: ArrayLike
+    ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
         """Steps 1–2 for generalised forces ``b``.
 
         Parameters
@@ -316,8 +318,7 @@ def _inputs(dyn: DynamicsOutput) -> dict[str, Any]:
     lever = np.asarray(dyn.lever_arms, dtype=float)
     if lever.shape[:2] != (n, 48) or f.shape != (n, lever.shape[2]):
         raise MuscleContribError(
-            f"contributions: lever arms {lever.shape} and muscle forces {f.shape} do not match "
-            f"{n} analysed frames"
+            f"contributions: lever arms {lever.shape} and muscle forces {f.shape} do not match {n} analysed frames"
         )
 
     def finite(a: NDArray[np.float64]) -> NDArray[np.bool_]:
@@ -328,8 +329,17 @@ def _inputs(dyn: DynamicsOutput) -> dict[str, Any]:
     ok &= finite(np.asarray(dyn.z)) & finite(np.asarray(dyn.k1)) & finite(gravity)
     ok &= ~stance | (finite(wrench) & finite(cop))
     return {
-        "frames": frames, "q": q, "qddot": qddot, "f": f, "lam": lam, "wrench": wrench, "cop": cop,
-        "stance": stance, "gravity": gravity, "lever": lever, "ok": ok,
+        "frames": frames,
+        "q": q,
+        "qddot": qddot,
+        "f": f,
+        "lam": lam,
+        "wrench": wrench,
+        "cop": cop,
+        "stance": stance,
+        "gravity": gravity,
+        "lever": lever,
+        "ok": ok,
     }
 
 
@@ -407,8 +417,9 @@ def _operator(
     a = np.concatenate([-(z_kt @ h), z_kt @ lg], axis=2)  # (m, dof, 30)
     metric = metric_factors(settings, q, subject.model, subject.inertia, dyn.kinematics.trial.vertical)
     if m:
-        solve = metric.n @ _batched_pinv(a @ metric.n, settings.rank_rtol, "A·N (METHOD.md §7 step 1)", trial_frames,
-                                         source)
+        solve = metric.n @ _batched_pinv(
+            a @ metric.n, settings.rank_rtol, "A·N (METHOD.md §7 step 1)", trial_frames, source
+        )
         solve[~stance, :_N_WRENCH] = 0.0  # swing: no reaction, exactly
     else:
         solve = np.zeros((0, _N_WRENCH + _N_INERTIAL, dof))
@@ -567,41 +578,63 @@ class Contributions:
             "stance": (("frame",), self.stance, {"description": "foot loaded on a force plate"}),
             "computed": (("frame",), self.computed, {"description": "contributions computed"}),
             "ground_wrench": (
-                ("frame", "contributor", "wrench_component"), self.wrench,
-                {"units": "N (force), N m (moment)",
-                 "description": "contribution to the ground-on-foot force at the CoP and moment about the CoP, lab frame"},
+                ("frame", "contributor", "wrench_component"),
+                self.wrench,
+                {
+                    "units": "N (force), N m (moment)",
+                    "description": "contribution to the ground-on-foot force at the CoP and moment about the CoP, lab frame",
+                },
             ),
             "free_moment": (
-                ("frame", "contributor"), self.free_moment_nm,
+                ("frame", "contributor"),
+                self.free_moment_nm,
                 {"units": "N m", "description": "vertical component of the contribution's moment about the CoP"},
             ),
             "forces": (
-                ("frame", "contributor", "force"), self.forces_n,
-                {"units": "N", "description": "contribution to the forces of interest (signs of the static optimisation)"},
+                ("frame", "contributor", "force"),
+                self.forces_n,
+                {
+                    "units": "N",
+                    "description": "contribution to the forces of interest (signs of the static optimisation)",
+                },
             ),
             "equation_residual": (("frame", "contributor"), self.equation_residual_n, {"units": "N"}),
             "support_ground_wrench": (
-                ("frame", "wrench_component"), self.support_wrench,
-                {"units": "N (force), N m (moment)",
-                 "description": "part of the motion's ground wrench that produces no generalised force on the "
-                                "limb (carried to the prescribed pelvis); lab frame"},
+                ("frame", "wrench_component"),
+                self.support_wrench,
+                {
+                    "units": "N (force), N m (moment)",
+                    "description": "part of the motion's ground wrench that produces no generalised force on the "
+                    "limb (carried to the prescribed pelvis); lab frame",
+                },
             ),
             "support_forces": (
-                ("frame", "force"), self.support_forces_n,
-                {"units": "N", "description": "forces of interest of the support ground wrench alone (part of the motion's)"},
+                ("frame", "force"),
+                self.support_forces_n,
+                {
+                    "units": "N",
+                    "description": "forces of interest of the support ground wrench alone (part of the motion's)",
+                },
             ),
         }
         if self.inertial_wrench is not None:
             data["inertial_wrench"] = (
-                ("frame", "contributor", "inertial_component"), self.inertial_wrench,
-                {"units": "N (force), N m (moment)",
-                 "description": "contribution to each segment's inertial wrench at its CoM, lab frame (NaN for motion)"},
+                ("frame", "contributor", "inertial_component"),
+                self.inertial_wrench,
+                {
+                    "units": "N (force), N m (moment)",
+                    "description": "contribution to each segment's inertial wrench at its CoM, lab frame (NaN for motion)",
+                },
             )
         return xr.Dataset(
-            data, coords=coords,
-            attrs={"body_weight_n": self.body_weight_n, "vertical": self.vertical.tolist(),
-                   "settings": json.dumps(self.settings.to_dict(), sort_keys=True),
-                   "contribution_metric": self.settings.metric},
+            data,
+            coords=coords,
+            attrs={
+                "body_weight_n": self.body_weight_n,
+                "vertical": self.vertical.tolist(),
+                "settings": json.dumps(self.settings.to_dict(), sort_keys=True),
+                "contribution_metric": self.settings.metric,
+            },
         )
 
 
@@ -638,7 +671,9 @@ def compute_contributions(dyn: DynamicsOutput, settings: ContributionSettings | 
     zt = op.zt
     f = data["f"][index]
     # Zᵀ·b for every line (b_j = L_j·f_j) and for gravity, in one product each.
-    zt_b = np.concatenate([(zt @ data["lever"][index]) * f[:, None, :], (zt @ data["gravity"][index][:, :, None])], axis=2)
+    zt_b = np.concatenate(
+        [(zt @ data["lever"][index]) * f[:, None, :], (zt @ data["gravity"][index][:, :, None])], axis=2
+    )
     w, y, lam, resid = op.apply_reduced(zt_b)
 
     # Motion: the measured state minus the sum of the others (b = 0).

@@ -64,10 +64,16 @@ def closure_errors(contrib: Contributions, dyn: DynamicsOutput) -> dict[str, Any
         "frames_not_computed": [int(f) for f in contrib.frames[~contrib.computed]],
     }
     if idx.size == 0:
-        out.update(grf_max_abs_error_bw=float("nan"), grf_moment_max_abs_error_bw_m=float("nan"),
-                   lambda1_max_abs_error_bw=float("nan"), equation_residual_max_n=float("nan"),
-                   remainder_peak_bw={}, remainder_peak_fraction={}, remainder_support_peak_bw={},
-                   remainder_inertial_peak_bw={})
+        out.update(
+            grf_max_abs_error_bw=float("nan"),
+            grf_moment_max_abs_error_bw_m=float("nan"),
+            lambda1_max_abs_error_bw=float("nan"),
+            equation_residual_max_n=float("nan"),
+            remainder_peak_bw={},
+            remainder_peak_fraction={},
+            remainder_support_peak_bw={},
+            remainder_inertial_peak_bw={},
+        )
         return out
     measured = np.where(contrib.stance[:, None], np.asarray(dyn.wrench, dtype=float), 0.0)[idx]
     grf_err = np.abs(contrib.total_wrench()[idx] - measured)
@@ -120,7 +126,7 @@ DIAGNOSTIC_CHUNK_FRAMES = 4096
 
 def _chunks(idx: NDArray[np.intp]) -> list[NDArray[np.intp]]:
     """``idx`` in consecutive pieces of :data:`DIAGNOSTIC_CHUNK_FRAMES`."""
-    return [idx[b:b + DIAGNOSTIC_CHUNK_FRAMES] for b in range(0, idx.size, DIAGNOSTIC_CHUNK_FRAMES)]
+    return [idx[b : b + DIAGNOSTIC_CHUNK_FRAMES] for b in range(0, idx.size, DIAGNOSTIC_CHUNK_FRAMES)]
 
 
 def cancellation_ratios(contrib: Contributions, dyn: DynamicsOutput) -> dict[str, float]:

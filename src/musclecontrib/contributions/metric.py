@@ -144,9 +144,7 @@ class ContributionSettings:
                 f"got {self.reaction_columns!r}"
             )
         if self.metric not in METRICS:
-            raise MuscleContribError(
-                f"contributions: metric must be one of {', '.join(METRICS)}, got {self.metric!r}"
-            )
+            raise MuscleContribError(f"contributions: metric must be one of {', '.join(METRICS)}, got {self.metric!r}")
         if self.metric == "authors_bstar" and self.reaction_columns == "all_but_free_moment":
             raise MuscleContribError(
                 "contributions: reaction_columns='all_but_free_moment' needs a metric whose coordinates include "

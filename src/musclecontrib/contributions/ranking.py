@@ -72,7 +72,10 @@ def pool_contributions(contrib: Contributions, pooling: ArrayLike, names: Sequen
     return replace(
         contrib,
         contributor_names=(*tuple(names), *(n for n, keep in zip(contrib.contributor_names, rest) if keep)),
-        contributor_kinds=(*(("muscle",) * p.shape[0]), *(k for k, keep in zip(contrib.contributor_kinds, rest) if keep)),
+        contributor_kinds=(
+            *(("muscle",) * p.shape[0]),
+            *(k for k, keep in zip(contrib.contributor_kinds, rest) if keep),
+        ),
         wrench=pool(contrib.wrench, True),
         free_moment_nm=pool(contrib.free_moment_nm, False),
         inertial_wrench=None if contrib.inertial_wrench is None else pool(contrib.inertial_wrench, True),

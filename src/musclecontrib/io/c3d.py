@@ -319,9 +319,7 @@ def _labels(layout: Layout, group: str, count: int, fallback: str) -> list[str]:
 # --------------------------------------------------------------------------------------
 
 
-def _markers(
-    path: Path, layout: Layout, points: np.ndarray, notes: list[str]
-) -> tuple[tuple[str, ...], np.ndarray]:
+def _markers(path: Path, layout: Layout, points: np.ndarray, notes: list[str]) -> tuple[tuple[str, ...], np.ndarray]:
     n_frames, n_markers = layout.n_frames, points.shape[1]
     if n_markers == 0:
         return (), np.zeros((n_frames, 0, 3))
@@ -372,11 +370,10 @@ def _without_subject_prefix(labels: tuple[str, ...], layout: Layout, notes: list
         )
         return labels
     prefix = prefixes[0]
-    stripped = [label[len(prefix):] if label.startswith(prefix) else label for label in labels]
+    stripped = [label[len(prefix) :] if label.startswith(prefix) else label for label in labels]
     taken = {label for label in labels if not label.startswith(prefix)}
     out = tuple(
-        new if new and (new not in taken and stripped.count(new) == 1) else old
-        for old, new in zip(labels, stripped)
+        new if new and (new not in taken and stripped.count(new) == 1) else old for old, new in zip(labels, stripped)
     )
     kept = sum(1 for old, new in zip(labels, out) if old == new and old.startswith(prefix))
     changed = sum(1 for old, new in zip(labels, out) if old != new)
@@ -442,7 +439,9 @@ def _lab_vertical(
                 f"{path}: {source} gives the vertical {from_plates.tolist()} but the markers (pelvis "
                 f"above feet) give {from_markers.tolist()}; in Python, read_c3d(path, vertical=...) gives the "
                 "lab's upward axis",
-                from_plates, from_markers, source,
+                from_plates,
+                from_markers,
+                source,
             )
         return from_plates
     if from_markers is not None:
@@ -602,8 +601,6 @@ def _events(layout: Layout, point_rate: float, first_frame: int) -> tuple[Event,
             continue
         events.append(Event(time_s=float(seconds[i]) - offset, side=side, kind=kind))  # type: ignore[arg-type]
     return tuple(sorted(events, key=lambda e: (e.time_s, e.side, e.kind)))
-
-
 
 
 def _override_sex(sex: str | None) -> str | None:

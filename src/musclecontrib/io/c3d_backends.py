@@ -164,10 +164,7 @@ def _incomplete(samples: tuple[np.ndarray, np.ndarray], layout: Layout) -> str |
     if analog.shape[1] != layout.n_analog:
         return f"read {analog.shape[1]} analog channels, the header declares {layout.n_analog}"
     if layout.n_analog and analog.shape[0] != layout.n_frames * layout.analog_ratio:
-        return (
-            f"read {analog.shape[0]} analog samples, the file declares "
-            f"{layout.n_frames * layout.analog_ratio}"
-        )
+        return f"read {analog.shape[0]} analog samples, the file declares {layout.n_frames * layout.analog_ratio}"
     return None
 
 
@@ -206,9 +203,7 @@ def _read_c3d_package(path: Path, layout: Layout, blocks: int) -> tuple[np.ndarr
         frames = list(reader.read_frames(copy=True, check_nan=True))
     if len(frames) < layout.n_frames:  # the header's frame count is the file's (checked)
         texts = [" ".join(str(w.message).split()) for w in caught]
-        raise TrialReadError(
-            f"read {len(frames)} of the {layout.n_frames} frames ({'; '.join(texts) or 'no warning'})"
-        )
+        raise TrialReadError(f"read {len(frames)} of the {layout.n_frames} frames ({'; '.join(texts) or 'no warning'})")
     frames = frames[: layout.n_frames]  # POINT:FRAMES may count one more (sample13)
     n_points = int(reader.point_used)
     if not frames:

@@ -50,7 +50,14 @@ PLAUSIBLE_RANGES: dict[str, tuple[float, float]] = {
 }
 
 _TYPICAL_M = {"height_m": 1.7, "leg_length_m": 0.9, "knee_width_m": 0.1, "ankle_width_m": 0.07}
-_UNIT = {"mass_kg": "kg", "height_m": "m", "leg_length_m": "m", "knee_width_m": "m", "ankle_width_m": "m", "age_years": "years"}
+_UNIT = {
+    "mass_kg": "kg",
+    "height_m": "m",
+    "leg_length_m": "m",
+    "knee_width_m": "m",
+    "ankle_width_m": "m",
+    "age_years": "years",
+}
 
 #: Normalised parameter names of each quantity; per side ``{side}`` is ``r``/``l``, ``right``/``left``.
 _KEYS: dict[str, tuple[str, ...]] = {
@@ -111,8 +118,15 @@ def parse_sex(value: Any) -> str | None:
 class _Entry:
     __slots__ = ("value", "unit", "where", "table", "conflict", "assumed_unit")
 
-    def __init__(self, value: Any, unit: str, where: str, table: str | None, conflict: str | None = None,
-                 assumed_unit: bool = False) -> None:
+    def __init__(
+        self,
+        value: Any,
+        unit: str,
+        where: str,
+        table: str | None,
+        conflict: str | None = None,
+        assumed_unit: bool = False,
+    ) -> None:
         self.value, self.unit, self.where, self.table, self.conflict = value, unit, where, table, conflict
         #: ``unit`` is the group's convention (PROCESSING lengths in mm), not stated by the file.
         self.assumed_unit = assumed_unit
@@ -265,8 +279,13 @@ def _is_length_key(key: str) -> bool:
 def _original_name(name: str) -> str:
     """Vicon's spelling of a PROCESSING parameter where known (names are upper-cased)."""
     known = {
-        "BODYMASS": "Bodymass", "HEIGHT": "Height", "LLEGLENGTH": "LLegLength", "RLEGLENGTH": "RLegLength",
-        "LKNEEWIDTH": "LKneeWidth", "RKNEEWIDTH": "RKneeWidth", "LANKLEWIDTH": "LAnkleWidth",
+        "BODYMASS": "Bodymass",
+        "HEIGHT": "Height",
+        "LLEGLENGTH": "LLegLength",
+        "RLEGLENGTH": "RLegLength",
+        "LKNEEWIDTH": "LKneeWidth",
+        "RKNEEWIDTH": "RKneeWidth",
+        "LANKLEWIDTH": "LAnkleWidth",
         "RANKLEWIDTH": "RAnkleWidth",
     }
     return known.get(name, name)

@@ -314,7 +314,11 @@ def check_structure(path: Path, data: bytes) -> Layout:
             n_points = point_used
     analog_used = parameter_int("ANALOG", "USED")
     if analog_total:
-        if analog_ratio < 1 or analog_total % analog_ratio or (analog_used and analog_total // analog_ratio != analog_used):
+        if (
+            analog_ratio < 1
+            or analog_total % analog_ratio
+            or (analog_used and analog_total // analog_ratio != analog_used)
+        ):
             # Header word 10 disagrees with word 3: the samples per channel from the
             # parameters (word 3 / ANALOG:USED), as ezc3d reads such files.
             if analog_used and analog_total % analog_used == 0:
@@ -338,9 +342,7 @@ def check_structure(path: Path, data: bytes) -> Layout:
     if data_start < 2 or (data_start - 1) * 512 > size:
         raise TrialReadError(f"{path}: corrupt header (data section at block {data_start})")
     if data_start < param_block + n_param_blocks:
-        doubts.append(
-            f"the data section starts at block {data_start}, inside the declared parameter section"
-        )
+        doubts.append(f"the data section starts at block {data_start}, inside the declared parameter section")
     start_param = params.get(("POINT", "DATA_START"))
     if start_param is not None and start_param.first_int(unsigned=True) == 0:
         doubts.append(f"POINT:DATA_START is 0 (the header gives block {data_start})")

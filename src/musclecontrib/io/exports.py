@@ -114,7 +114,11 @@ QUANTITIES: dict[str, str] = {
 #: per-frame contributions, whose size grows with the trial (≈ 6 kB per frame with
 #: TLEM 2.0: 1.6 MB for Schreiber's 249 frames, where the default set is 1.2 MB).
 DEFAULT_QUANTITIES: tuple[str, ...] = (
-    "muscle_forces", "joint_forces", "ground_reaction", "cycle_means", "contributions",
+    "muscle_forces",
+    "joint_forces",
+    "ground_reaction",
+    "cycle_means",
+    "contributions",
 )
 #: The file of the per-line muscle forces (``per_line``).
 LINE_FORCES_FILE = "line_forces.csv"
@@ -126,19 +130,53 @@ _TIME_DIGITS = 10
 _NEEDS: dict[str, tuple[str, ...]] = {
     "muscle_forces": ("frame", "time_s", "muscle_force"),
     "joint_forces": ("frame", "time_s", "joint_force", "joint_force_bw"),
-    "ground_reaction": ("frame", "time_s", "stance", "ground_reaction_force", "ground_reaction_moment",
-                        "centre_of_pressure"),
-    "cycle_means": ("cycle_percent", "joint_force_mean_bw", "joint_force_sd_bw", "muscle_force_mean_bw",
-                    "muscle_force_sd_bw"),
-    "contributions": ("cycle_percent", "contributor_kind", "contribution_mean_bw", "contribution_sd_bw",
-                      "target_mean_bw", "support_mean_bw", "contribution_moment_mean", "contribution_moment_sd",
-                      "target_moment_mean", "support_moment_mean"),
-    "frame_contributions": ("frame", "time_s", "contributor_kind", "contribution_force", "contribution_ground_wrench",
-                            "contribution_free_moment", "support_force", "support_ground_wrench"),
+    "ground_reaction": (
+        "frame",
+        "time_s",
+        "stance",
+        "ground_reaction_force",
+        "ground_reaction_moment",
+        "centre_of_pressure",
+    ),
+    "cycle_means": (
+        "cycle_percent",
+        "joint_force_mean_bw",
+        "joint_force_sd_bw",
+        "muscle_force_mean_bw",
+        "muscle_force_sd_bw",
+    ),
+    "contributions": (
+        "cycle_percent",
+        "contributor_kind",
+        "contribution_mean_bw",
+        "contribution_sd_bw",
+        "target_mean_bw",
+        "support_mean_bw",
+        "contribution_moment_mean",
+        "contribution_moment_sd",
+        "target_moment_mean",
+        "support_moment_mean",
+    ),
+    "frame_contributions": (
+        "frame",
+        "time_s",
+        "contributor_kind",
+        "contribution_force",
+        "contribution_ground_wrench",
+        "contribution_free_moment",
+        "support_force",
+        "support_ground_wrench",
+    ),
 }
 #: Column names of the ground wrench components (results.nc's ``wrench_component``).
-_WRENCH_NAMES = {"force.x": "grf_x", "force.y": "grf_y", "force.z": "grf_z",
-                 "moment.x": "grm_x", "moment.y": "grm_y", "moment.z": "grm_z"}
+_WRENCH_NAMES = {
+    "force.x": "grf_x",
+    "force.y": "grf_y",
+    "force.z": "grf_z",
+    "moment.x": "grm_x",
+    "moment.y": "grm_y",
+    "moment.z": "grm_z",
+}
 
 
 # ----------------------------------------------------------------------------- helpers
@@ -210,7 +248,9 @@ def _wide(
     return [_column(n, unit, stat) for n in _names(ds, dim)], list(text.T)
 
 
-def _per_frame_table(ds: xr.Dataset, parts: Sequence[tuple[str, str]], digits: int) -> tuple[list[str], list[np.ndarray]]:
+def _per_frame_table(
+    ds: xr.Dataset, parts: Sequence[tuple[str, str]], digits: int
+) -> tuple[list[str], list[np.ndarray]]:
     header, columns = _frame_columns(ds)
     for variable, dim in parts:
         h, c = _wide(ds, variable, dim, "frame", digits)
@@ -223,8 +263,11 @@ def _ground_reaction(ds: xr.Dataset, digits: int) -> tuple[list[str], list[np.nd
     header, columns = _frame_columns(ds)
     header.append("stance")
     columns.append(np.array([str(int(s)) for s in ds["stance"].values], dtype=object))
-    for variable, short in (("ground_reaction_force", "grf"), ("ground_reaction_moment", "grm"),
-                            ("centre_of_pressure", "cop")):
+    for variable, short in (
+        ("ground_reaction_force", "grf"),
+        ("ground_reaction_moment", "grm"),
+        ("centre_of_pressure", "cop"),
+    ):
         var = ds[variable].transpose("frame", "component")
         unit = _unit(var)
         header += [_column(f"{short}_{c}", unit) for c in _names(ds, "component")]
@@ -240,8 +283,10 @@ def _cycle_means(ds: xr.Dataset, digits: int) -> tuple[list[str], list[np.ndarra
     n = ds.sizes["cycle_percent"]
     header = [_column("cycle_percent", "%"), "n_cycles"]
     columns = [_text(ds["cycle_percent"].values, digits), _n_cycles(ds, n)]
-    for mean, sd, dim in (("joint_force_mean_bw", "joint_force_sd_bw", "force"),
-                          ("muscle_force_mean_bw", "muscle_force_sd_bw", "muscle")):
+    for mean, sd, dim in (
+        ("joint_force_mean_bw", "joint_force_sd_bw", "force"),
+        ("muscle_force_mean_bw", "muscle_force_sd_bw", "muscle"),
+    ):
         m = ds[mean].transpose("cycle_percent", dim)
         s = ds[sd].transpose("cycle_percent", dim)
         m_text, s_text, unit = _text(m.values, digits), _text(s.values, digits), _unit(m)
@@ -309,11 +354,22 @@ def _blocks(
 def _contributions(ds: xr.Dataset, digits: int) -> tuple[list[str], list[np.ndarray]]:
     n = ds.sizes["cycle_percent"]
     lead = ([_column("cycle_percent", "%"), "n_cycles"], [_text(ds["cycle_percent"].values, digits), _n_cycles(ds, n)])
-    return _blocks(ds, "cycle_percent", lead, [
-        ("contribution_mean_bw", "target", "contribution_sd_bw", "target_mean_bw", "support_mean_bw"),
-        ("contribution_moment_mean", "moment_target", "contribution_moment_sd", "target_moment_mean",
-         "support_moment_mean"),
-    ], digits)
+    return _blocks(
+        ds,
+        "cycle_percent",
+        lead,
+        [
+            ("contribution_mean_bw", "target", "contribution_sd_bw", "target_mean_bw", "support_mean_bw"),
+            (
+                "contribution_moment_mean",
+                "moment_target",
+                "contribution_moment_sd",
+                "target_moment_mean",
+                "support_moment_mean",
+            ),
+        ],
+        digits,
+    )
 
 
 def _frame_contributions(ds: xr.Dataset, digits: int) -> tuple[list[str], list[np.ndarray]]:
@@ -324,8 +380,9 @@ def _frame_contributions(ds: xr.Dataset, digits: int) -> tuple[list[str], list[n
     # One unit per column: the wrench's force and moment parts as two variables.
     names = [_WRENCH_NAMES[c] for c in _names(ds, "wrench_component")]
     is_force = np.array([n.startswith("grf") for n in names])
-    split = xr.Dataset(coords={"frame": ds["frame"], "contributor": ds["contributor"],
-                               "contributor_kind": ds["contributor_kind"]})
+    split = xr.Dataset(
+        coords={"frame": ds["frame"], "contributor": ds["contributor"], "contributor_kind": ds["contributor_kind"]}
+    )
     for part, mask, unit in (("ground_force", is_force, "N"), ("ground_moment", ~is_force, "N m")):
         dim = f"{part}_component"
         split = split.assign_coords({dim: [n for n, m in zip(names, mask) if m]})
@@ -336,12 +393,18 @@ def _frame_contributions(ds: xr.Dataset, digits: int) -> tuple[list[str], list[n
     for name in ("contribution_force", "contribution_free_moment", "support_force"):
         split[name] = ds[name]
     split = split.assign_coords(force=ds["force"])
-    return _blocks(split, "frame", _frame_columns(ds), [
-        ("contribution_force", "force", None, None, "support_force"),
-        ("ground_force", "ground_force_component", None, None, "support_ground_force"),
-        ("ground_moment", "ground_moment_component", None, None, "support_ground_moment"),
-        ("contribution_free_moment", "", None, None, None),
-    ], digits)
+    return _blocks(
+        split,
+        "frame",
+        _frame_columns(ds),
+        [
+            ("contribution_force", "force", None, None, "support_force"),
+            ("ground_force", "ground_force_component", None, None, "support_ground_force"),
+            ("ground_moment", "ground_moment_component", None, None, "support_ground_moment"),
+            ("contribution_free_moment", "", None, None, None),
+        ],
+        digits,
+    )
 
 
 # --------------------------------------------------------------------------------- API
@@ -419,8 +482,9 @@ def export_csv(
     for q in chosen:
         written[q] = _write_table(folder / QUANTITIES[q], *builders[q]())
         if q == "muscle_forces" and per_line:
-            written["line_forces"] = _write_table(folder / LINE_FORCES_FILE,
-                                                  *_per_frame_table(ds, [("line_force", "line")], digits))
+            written["line_forces"] = _write_table(
+                folder / LINE_FORCES_FILE, *_per_frame_table(ds, [("line_force", "line")], digits)
+            )
     return written
 
 
@@ -453,7 +517,9 @@ def _write_sto(
     notes = list(notes)
     missing = ~np.isfinite(table).all(axis=1)
     if failed_frames == "drop" and missing.any():
-        notes.append(f"Frames without a value left out ({int(missing.sum())}): {_ranges([int(f) for f in frames[missing]])}")
+        notes.append(
+            f"Frames without a value left out ({int(missing.sum())}): {_ranges([int(f) for f in frames[missing]])}"
+        )
         table = table[~missing]
 
     def _write(tmp: Path) -> None:
@@ -533,14 +599,26 @@ def export_sto(
         variable, dim, key = variables[level]
         what = "line of action" if dim == "line" else "muscle (sum of its lines of action)"
         written[key] = _write_sto(
-            folder / f"{prefix}{key}.sto", "Static Optimization", times, frames, _names(ds, dim),
+            folder / f"{prefix}{key}.sto",
+            "Static Optimization",
+            times,
+            frames,
+            _names(ds, dim),
             ds[variable].transpose("frame", dim).values,
-            [f"musculo-tendon forces (N), one column per {what}", *common], failed_frames,
+            [f"musculo-tendon forces (N), one column per {what}", *common],
+            failed_frames,
         )
     written["joint_forces"] = _write_sto(
-        folder / f"{prefix}joint_forces.sto", "Joint Forces", times, frames, _names(ds, "force"),
+        folder / f"{prefix}joint_forces.sto",
+        "Joint Forces",
+        times,
+        frames,
+        _names(ds, "force"),
         ds["joint_force"].transpose("frame", "force").values,
-        ["joint contact, ligament and bone forces (N) in the segment frames of results.nc's force_description", *common],
+        [
+            "joint contact, ligament and bone forces (N) in the segment frames of results.nc's force_description",
+            *common,
+        ],
         failed_frames,
     )
     return written
@@ -634,12 +712,14 @@ def read_sto(path: str | Path) -> tuple[dict[str, str], list[str], np.ndarray]:
             key, _, value = line.partition("=")
             header[key.strip()] = value.strip()
     columns = lines[end + 1].split("\t")
-    rows = [line.split("\t") for line in lines[end + 2:] if line.strip()]
+    rows = [line.split("\t") for line in lines[end + 2 :] if line.strip()]
     table = np.array(rows, dtype=float).reshape(len(rows), len(columns))
     if "nRows" in header and int(header["nRows"]) != table.shape[0]:
         raise MuscleContribError(f"{path}: header says nRows={header['nRows']} but the table has {table.shape[0]} rows")
     if "nColumns" in header and int(header["nColumns"]) != len(columns):
-        raise MuscleContribError(f"{path}: header says nColumns={header['nColumns']} but there are {len(columns)} columns")
+        raise MuscleContribError(
+            f"{path}: header says nColumns={header['nColumns']} but there are {len(columns)} columns"
+        )
     return header, columns, table
 
 

@@ -141,13 +141,12 @@ def plate_channel_indices(layout: Layout, types: Sequence[int]) -> list[list[int
         return [[] for _ in types]
     values = param.numbers()
     rows = param.dims[0] if param.dims else values.size
-    return [
-        [int(c) - 1 for c in values[i * rows : i * rows + _N_CHANNELS[t]]] for i, t in enumerate(types)
-    ]
+    return [[int(c) - 1 for c in values[i * rows : i * rows + _N_CHANNELS[t]]] for i, t in enumerate(types)]
 
 
-def raw_plates(path: Path, layout: Layout, analog: np.ndarray, n_frames: int,
-               notes: list[str] | None = None) -> list[RawPlate]:
+def raw_plates(
+    path: Path, layout: Layout, analog: np.ndarray, n_frames: int, notes: list[str] | None = None
+) -> list[RawPlate]:
     """Every used plate's ground-reaction wrench at the marker rate, lab frame, SI.
 
     A plate whose FORCE_PLATFORM:CHANNEL names analog channels the file does not store
@@ -192,7 +191,9 @@ def raw_plates(path: Path, layout: Layout, analog: np.ndarray, n_frames: int,
         number = index + 1
         needed = _N_CHANNELS[plate_type]
         if rows < needed or len(channels) < needed:
-            raise TrialReadError(f"{path}: FORCE_PLATFORM:CHANNEL lists fewer than {needed} channels for plate {number}")
+            raise TrialReadError(
+                f"{path}: FORCE_PLATFORM:CHANNEL lists fewer than {needed} channels for plate {number}"
+            )
         bad = [c + 1 for c in channels if not 0 <= c < n_analog]
         if bad:
             message = f"force platform {number} uses analog channel(s) {bad}, the file has {n_analog}"

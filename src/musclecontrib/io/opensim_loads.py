@@ -62,7 +62,9 @@ class Storage:
     def column(self, label: str, what: str) -> np.ndarray:
         """One column, or a :class:`TrialReadError` naming the file, the column and ``what``."""
         if label not in self.columns:
-            raise TrialReadError(f"{self.source}: no column {label!r} ({what}); it has {', '.join(list(self.columns)[:8])}...")
+            raise TrialReadError(
+                f"{self.source}: no column {label!r} ({what}); it has {', '.join(list(self.columns)[:8])}..."
+            )
         return self.columns[label]
 
     def vector(self, prefix: str, what: str) -> np.ndarray:
@@ -192,10 +194,14 @@ def read_external_loads(path: str | Path) -> tuple[list[ExternalForceSpec], Path
         body = _text(element, "applied_to_body")
         force = _text(element, "force_identifier")
         if not body or not force:
-            raise TrialReadError(f"{path}: ExternalForce {name!r} has no {'applied_to_body' if not body else 'force_identifier'}")
+            raise TrialReadError(
+                f"{path}: ExternalForce {name!r} has no {'applied_to_body' if not body else 'force_identifier'}"
+            )
         specs.append(
             ExternalForceSpec(
-                name=name, body=body, force_identifier=force,
+                name=name,
+                body=body,
+                force_identifier=force,
                 point_identifier=_text(element, "point_identifier"),
                 torque_identifier=_text(element, "torque_identifier"),
                 force_frame=_text(element, "force_expressed_in_body") or "ground",
@@ -237,8 +243,15 @@ def _conventional_specs(storage: Storage) -> list[ExternalForceSpec]:
             raise TrialReadError(f"{storage.source}: force columns {force}x/y/z have no point columns {point}x/y/z")
         if torque and not all(torque + axis in storage.columns for axis in "xyz"):
             torque = ""
-        specs.append(ExternalForceSpec(name=force.rstrip("_v") or force, body="", force_identifier=force,
-                                       point_identifier=point, torque_identifier=torque))
+        specs.append(
+            ExternalForceSpec(
+                name=force.rstrip("_v") or force,
+                body="",
+                force_identifier=force,
+                point_identifier=point,
+                torque_identifier=torque,
+            )
+        )
     if not specs:
         raise TrialReadError(f"{storage.source}: no ground-reaction columns (*_vx, *_vy, *_vz); give --external-loads")
     return specs
@@ -261,8 +274,9 @@ def _box_average(time_s: np.ndarray, values: np.ndarray, at_s: np.ndarray, width
     return out
 
 
-def _plate(storage: Storage, spec: ExternalForceSpec, times_s: np.ndarray, threshold_n: float,
-           vertical: np.ndarray, index: int) -> ForcePlate:
+def _plate(
+    storage: Storage, spec: ExternalForceSpec, times_s: np.ndarray, threshold_n: float, vertical: np.ndarray, index: int
+) -> ForcePlate:
     for frame, what in ((spec.force_frame, "force"), (spec.point_frame, "point")):
         if frame.lower() != "ground":
             raise TrialReadError(
@@ -271,9 +285,15 @@ def _plate(storage: Storage, spec: ExternalForceSpec, times_s: np.ndarray, thres
             )
     force = storage.vector(spec.force_identifier, f"force of {spec.name!r}")
     point = storage.vector(spec.point_identifier, f"point of {spec.name!r}") if spec.point_identifier else None
-    torque = storage.vector(spec.torque_identifier, f"torque of {spec.name!r}") if spec.torque_identifier else np.zeros_like(force)
+    torque = (
+        storage.vector(spec.torque_identifier, f"torque of {spec.name!r}")
+        if spec.torque_identifier
+        else np.zeros_like(force)
+    )
     if point is None:
-        raise TrialReadError(f"{storage.source}: ExternalForce {spec.name!r} has no point_identifier: its point of application is unknown")
+        raise TrialReadError(
+            f"{storage.source}: ExternalForce {spec.name!r} has no point_identifier: its point of application is unknown"
+        )
     moment0 = np.cross(point, force) + torque
     rate = 1.0 / float(np.median(np.diff(times_s))) if times_s.size > 1 else 1.0
     wrench = _box_average(storage.time_s, np.hstack([force, moment0]), times_s, 1.0 / rate)
@@ -283,8 +303,12 @@ def _plate(storage: Storage, spec: ExternalForceSpec, times_s: np.ndarray, thres
     centre = height * vertical
     f, m0 = wrench[:, :3], wrench[:, 3:]
     raw = RawPlate(
-        name=f"{spec.name or f'force{index + 1}'}", force_n=f, moment_centre_nm=m0 - np.cross(centre, f),
-        centre_m=centre, corners_m=np.full((4, 3), np.nan), normal_up=vertical,
+        name=f"{spec.name or f'force{index + 1}'}",
+        force_n=f,
+        moment_centre_nm=m0 - np.cross(centre, f),
+        centre_m=centre,
+        corners_m=np.full((4, 3), np.nan),
+        normal_up=vertical,
     )
     plate = finish_plate(raw, vertical, threshold_n)
     return replace(plate, plate_type=None, foot=foot_of_body(spec.body) if spec.body else None)
@@ -307,7 +331,10 @@ def _vertical(storage: Storage, specs: list[ExternalForceSpec]) -> np.ndarray:
 
 
 def load_plates(
-    grf: str | Path | None, external_loads: str | Path | None, times_s: np.ndarray, threshold_n: float = 20.0,
+    grf: str | Path | None,
+    external_loads: str | Path | None,
+    times_s: np.ndarray,
+    threshold_n: float = 20.0,
     vertical: np.ndarray | None = None,
 ) -> tuple[tuple[ForcePlate, ...], list[str], np.ndarray]:
     """The ground reactions of an OpenSim storage as plates at the marker times.
@@ -359,7 +386,9 @@ def load_plates(
         vertical = _vertical(storage, specs)
         if not np.allclose(vertical, (0.0, 1.0, 0.0)):
             notes.append(f"{grf}: the ground reactions point along {vertical.tolist()}, not OpenSim's Y: taken as up")
-    plates = tuple(_plate(storage, spec, np.asarray(times_s, float), threshold_n, vertical, k) for k, spec in enumerate(specs))
+    plates = tuple(
+        _plate(storage, spec, np.asarray(times_s, float), threshold_n, vertical, k) for k, spec in enumerate(specs)
+    )
     outside = (times_s < storage.time_s[0] - 1e-9) | (times_s > storage.time_s[-1] + 1e-9)
     if outside.any():
         notes.append(

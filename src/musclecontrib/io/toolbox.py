@@ -424,8 +424,17 @@ def _subject(path: Path, content: dict[str, Any]) -> Subject:
     gender = _text(content, "gender")
     sex = None
     if gender is not None:
-        sex = {"homme": "male", "h": "male", "male": "male", "m": "male", "man": "male",
-               "femme": "female", "f": "female", "female": "female", "woman": "female"}.get(gender.lower())
+        sex = {
+            "homme": "male",
+            "h": "male",
+            "male": "male",
+            "m": "male",
+            "man": "male",
+            "femme": "female",
+            "f": "female",
+            "female": "female",
+            "woman": "female",
+        }.get(gender.lower())
     height = _scalar(path, content, "height")
     if height is not None:
         # metres below 3, centimetres below 300, millimetres above

@@ -72,7 +72,9 @@ def read_trc_markers(path: str | Path) -> tuple[tuple[str, ...], np.ndarray, flo
         rate = float(header["DataRate"])
         declared = int(float(header["NumMarkers"]))
     except ValueError:
-        raise TrialReadError(f"{path}: line 3: DataRate {header['DataRate']!r} or NumMarkers {header['NumMarkers']!r} is not a number") from None
+        raise TrialReadError(
+            f"{path}: line 3: DataRate {header['DataRate']!r} or NumMarkers {header['NumMarkers']!r} is not a number"
+        ) from None
     if not (math.isfinite(rate) and rate > 0):
         raise TrialReadError(f"{path}: line 3: DataRate must be a positive rate in Hz, got {header['DataRate']!r}")
     factor = POSITION_TO_M.get(header["Units"].lower())

@@ -176,13 +176,13 @@ def joint_angle_jacobian(
 def model_angles(model: LowerLimbModel) -> tuple[str, ...]:
     """The joint angles that span the model's degrees of freedom (5, or 6 with the
     universal ankle)."""
-    base = ("hip_flexion", "hip_adduction", "hip_internal_rotation", "knee_flexion",
-            "ankle_dorsiflexion")
+    base = ("hip_flexion", "hip_adduction", "hip_internal_rotation", "knee_flexion", "ankle_dorsiflexion")
     return base + ("ankle_inversion",) if model.dof == 6 else base
 
 
-def constrained_motion(model: LowerLimbModel, q: ArrayLike, pelvis_q: ArrayLike,
-                       angles: Sequence[str] | None = None) -> NDArray[np.float64]:
+def constrained_motion(
+    model: LowerLimbModel, q: ArrayLike, pelvis_q: ArrayLike, angles: Sequence[str] | None = None
+) -> NDArray[np.float64]:
     """``∂Q/∂θ``: admissible motions that change one joint angle each, the others fixed.
 
     Parameters

@@ -155,8 +155,9 @@ class FlexionTerms:
     degree: int
     scale: float
 
-    def angle_and_gradient(self, q: NDArray[np.float64], p: NDArray[np.float64]) -> tuple[
-            NDArray[np.float64], NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
+    def angle_and_gradient(
+        self, q: NDArray[np.float64], p: NDArray[np.float64]
+    ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
         """θ ``(n,)``, ∂θ/∂Q ``(n, n_q)``, and ``(a, b)`` ``(n, 2)`` with their gradients
         ``(n, 2, n_q)``."""
         ab, kab = self.angle.phi_and_jacobian(q, p)
@@ -170,7 +171,7 @@ class FlexionTerms:
         """``θ^k``, ``k θ^(k−1)``, ``k(k−1) θ^(k−2)`` for ``k = 1..D``, each ``(n, D)``."""
         k = np.arange(1, self.degree + 1, dtype=float)
         t = theta[:, None]
-        return (t ** k, k * t ** (k - 1), k * (k - 1) * t ** np.maximum(k - 2, 0))
+        return (t**k, k * t ** (k - 1), k * (k - 1) * t ** np.maximum(k - 2, 0))
 
     def evaluate(self, q: NDArray[np.float64], p: NDArray[np.float64]) -> dict[str, NDArray[np.float64]]:
         """Everything the row values and derivatives need, per frame (internal)."""
@@ -180,9 +181,19 @@ class FlexionTerms:
         f = f.reshape(n, j, self.degree)
         kf = kf.reshape(n, j, self.degree, -1)
         pw, dpw, ddpw = self.powers(theta)
-        return {"theta": theta, "grad": grad, "ab": ab, "kab": kab, "f": f, "kf": kf,
-                "pw": pw, "dpw": dpw, "ddpw": ddpw,
-                "g": np.einsum("njk,nk->nj", f, dpw), "gg": np.einsum("njk,nk->nj", f, ddpw)}
+        return {
+            "theta": theta,
+            "grad": grad,
+            "ab": ab,
+            "kab": kab,
+            "f": f,
+            "kf": kf,
+            "pw": pw,
+            "dpw": dpw,
+            "ddpw": ddpw,
+            "g": np.einsum("njk,nk->nj", f, dpw),
+            "gg": np.einsum("njk,nk->nj", f, ddpw),
+        }
 
     def angle_hessian(self, e: dict[str, NDArray[np.float64]]) -> NDArray[np.float64]:
         """``∂²θ/∂Q²``, ``(n, n_q, n_q)``."""
@@ -192,7 +203,7 @@ class FlexionTerms:
         rho = a * a + b * b
         num = b[..., 0] * ga - a[..., 0] * gb  # (n, n_q)
         h = ((b * ha - a * hb) + ga[:, :, None] * gb[:, None, :] - gb[:, :, None] * ga[:, None, :]) / rho
-        h = h - 2.0 * num[:, :, None] * (a[..., 0] * ga + b[..., 0] * gb)[:, None, :] / rho ** 2
+        h = h - 2.0 * num[:, :, None] * (a[..., 0] * ga + b[..., 0] * gb)[:, None, :] / rho**2
         return self.scale * 0.5 * (h + np.swapaxes(h, 1, 2))
 
     def directional_second(self, e: dict[str, NDArray[np.float64]], qd: NDArray[np.float64]) -> NDArray[np.float64]:
@@ -202,14 +213,17 @@ class FlexionTerms:
         qha = np.einsum("ni,ij,nj->n", qd, self.angle.H[0], qd)
         qhb = np.einsum("ni,ij,nj->n", qd, self.angle.H[1], qd)
         rho = a * a + b * b
-        theta_dd = self.scale * ((b * qha - a * qhb) / rho - 2.0 * (b * da - a * db) * (a * da + b * db) / rho ** 2)
+        theta_dd = self.scale * ((b * qha - a * qhb) / rho - 2.0 * (b * da - a * db) * (a * da + b * db) / rho**2)
         theta_d = np.einsum("nq,nq->n", e["grad"], qd)
         n, j = len(qd), len(self.rows)
         fqq = self.terms.velocity_product(qd).reshape(n, j, self.degree)  # Q̇ᵀH_jkQ̇
         fd = np.einsum("njkq,nq->njk", e["kf"], qd)
-        return (np.einsum("njk,nk->nj", fqq, e["pw"])
-                + 2.0 * theta_d[:, None] * np.einsum("njk,nk->nj", fd, e["dpw"])
-                + e["gg"] * theta_d[:, None] ** 2 + e["g"] * theta_dd[:, None])
+        return (
+            np.einsum("njk,nk->nj", fqq, e["pw"])
+            + 2.0 * theta_d[:, None] * np.einsum("njk,nk->nj", fd, e["dpw"])
+            + e["gg"] * theta_d[:, None] ** 2
+            + e["g"] * theta_dd[:, None]
+        )
 
 
 @dataclass(frozen=True, eq=False)
@@ -241,8 +255,7 @@ class QuadraticConstraints:
     def __post_init__(self) -> None:
         n_z = self.n_q + self.n_p + 1
         if self.M.shape != (len(self.rows), n_z, n_z):
-            raise ModelError(f"constraint forms have shape {self.M.shape}, expected "
-                             f"({len(self.rows)}, {n_z}, {n_z})")
+            raise ModelError(f"constraint forms have shape {self.M.shape}, expected ({len(self.rows)}, {n_z}, {n_z})")
         index = {row.name: k for k, row in enumerate(self.rows)}
         if len(index) != len(self.rows):
             names = [r.name for r in self.rows]
@@ -327,9 +340,7 @@ class QuadraticConstraints:
             out[:, self.flexion.rows] += np.einsum("njk,nk->nj", e["f"], e["pw"])
         return out[0] if single else out
 
-    def phi_and_jacobian(
-        self, q: ArrayLike, p: ArrayLike
-    ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    def phi_and_jacobian(self, q: ArrayLike, p: ArrayLike) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         """``(φ, K)`` in one pass: ``(n_frames, m)`` and ``(n_frames, m, n_q)``."""
         z = self.augmented(q, p)
         mz = self._mz(z)
@@ -339,8 +350,7 @@ class QuadraticConstraints:
             self._add_flexion(z, phi, k)
         return phi, k
 
-    def _add_flexion(self, z: NDArray[np.float64], phi: NDArray[np.float64] | None,
-                     k: NDArray[np.float64]) -> None:
+    def _add_flexion(self, z: NDArray[np.float64], phi: NDArray[np.float64] | None, k: NDArray[np.float64]) -> None:
         """Add the polynomial rows' θ-terms to ``phi`` and ``k`` in place."""
         assert self.flexion is not None
         e = self._flexion_frames(z)
@@ -384,8 +394,9 @@ class QuadraticConstraints:
             raise ModelError(f"{what}: the flexion-dependent rows need q and p")
         return self.augmented(q, p)
 
-    def hessian_sum(self, lam: ArrayLike, q: ArrayLike | None = None,
-                    p: ArrayLike | None = None) -> NDArray[np.float64]:
+    def hessian_sum(
+        self, lam: ArrayLike, q: ArrayLike | None = None, p: ArrayLike | None = None
+    ) -> NDArray[np.float64]:
         """``Σ_k λ_k ∇²φ_k``: ``(n_frames, m)`` → ``(n_frames, n_q, n_q)``.
 
         The Hessians are the constant ``H_k`` except for flexion-dependent rows, which
@@ -411,16 +422,18 @@ class QuadraticConstraints:
             out = out + np.einsum("nj,nj->n", lj, e["g"])[:, None, None] * fx.angle_hessian(e)
         return out[0] if single else out
 
-    def _flexion_second(self, what: str, qd: NDArray[np.float64], q: ArrayLike | None,
-                        p: ArrayLike | None) -> NDArray[np.float64]:
+    def _flexion_second(
+        self, what: str, qd: NDArray[np.float64], q: ArrayLike | None, p: ArrayLike | None
+    ) -> NDArray[np.float64]:
         assert self.flexion is not None
         z = self._need_q(what, q, p)
         if len(z) != len(qd):
             raise ModelError(f"{what}: q has {len(z)} frames but the velocities {len(qd)}")
         return self.flexion.directional_second(self._flexion_frames(z), qd)
 
-    def jdot_qdot(self, qdot: ArrayLike, pdot: ArrayLike | None = None, q: ArrayLike | None = None,
-                  p: ArrayLike | None = None) -> NDArray[np.float64]:
+    def jdot_qdot(
+        self, qdot: ArrayLike, pdot: ArrayLike | None = None, q: ArrayLike | None = None, p: ArrayLike | None = None
+    ) -> NDArray[np.float64]:
         """``K̇·Q̇`` per row, ``(n_frames, m)``: ``Q̇ᵀH_kQ̇ + ġ_k(t)ᵀQ̇``.
 
         Parameters
@@ -443,8 +456,9 @@ class QuadraticConstraints:
             out[:, self.flexion.rows] += self._flexion_second("jdot_qdot", qd, q, p)
         return out[0] if single else out
 
-    def velocity_product(self, qdot: ArrayLike, pdot: ArrayLike | None = None, q: ArrayLike | None = None,
-                         p: ArrayLike | None = None) -> NDArray[np.float64]:
+    def velocity_product(
+        self, qdot: ArrayLike, pdot: ArrayLike | None = None, q: ArrayLike | None = None, p: ArrayLike | None = None
+    ) -> NDArray[np.float64]:
         """``żᵀ(∇²_z φ_k)ż`` with ``ż = [Q̇; Ṗ; 0]``, ``(n_frames, m)`` (``żᵀM_kż`` for a
         quadratic row; flexion-dependent rows need ``q``, ``p``).
 
@@ -501,16 +515,14 @@ class ConstraintBuilder:
         a[:, self.n_q + start : self.n_q + start + coefficients.shape[1]] = coefficients
         return LinearExpr(a)
 
-    def add(self, row: ConstraintRow, form: NDArray[np.float64], constant: float = 0.0,
-            scale: float = 1.0) -> None:
+    def add(self, row: ConstraintRow, form: NDArray[np.float64], constant: float = 0.0, scale: float = 1.0) -> None:
         """Add the row ``φ = scale·(½ zᵀ form z + constant)``."""
         m = np.array(form, dtype=float, copy=True)
         m[-1, -1] += 2.0 * float(constant)
         self._rows.append(row)
         self._forms.append(float(scale) * m)
 
-    def add_polynomial(self, row: ConstraintRow, forms: Sequence[NDArray[np.float64]],
-                       constant: float = 0.0) -> None:
+    def add_polynomial(self, row: ConstraintRow, forms: Sequence[NDArray[np.float64]], constant: float = 0.0) -> None:
         """Add ``φ = ½zᵀF_0z + constant + Σ_{k≥1} θ^k ½zᵀF_kz`` with θ the angle of
         :meth:`set_angle`; ``forms = [F_0, F_1, …, F_D]`` (every polynomial row the same D).
         The forms F_k (k ≥ 1) must not involve the prescribed coordinates."""
@@ -528,8 +540,9 @@ class ConstraintBuilder:
         self._angle = (np.array(a, dtype=float), np.array(b, dtype=float), float(scale))
 
     def _sub(self, name: str, forms: Sequence[NDArray[np.float64]]) -> QuadraticConstraints:
-        rows = tuple(ConstraintRow(f"{name}.{i}", "knee", "flexion_term", (), "internal", "-")
-                     for i in range(len(forms)))
+        rows = tuple(
+            ConstraintRow(f"{name}.{i}", "knee", "flexion_term", (), "internal", "-") for i in range(len(forms))
+        )
         m = np.stack(forms) if forms else np.zeros((0, self.n_z, self.n_z))
         return QuadraticConstraints(rows, 0.5 * (m + np.swapaxes(m, 1, 2)), self.n_q, self.n_p)
 
@@ -541,12 +554,16 @@ class ConstraintBuilder:
             if self._angle is None:
                 raise ModelError("polynomial constraint rows without an angle (set_angle)")
             a, b, scale = self._angle
-            flexion = FlexionTerms(np.array([r for r, _ in self._poly], dtype=np.intp),
-                                   self._sub("angle", [a, b]),
-                                   self._sub("term", [f for _, fs in self._poly for f in fs]),
-                                   len(self._poly[0][1]), scale)
-        return QuadraticConstraints(tuple(self._rows), 0.5 * (forms + np.swapaxes(forms, 1, 2)),
-                                    self.n_q, self.n_p, flexion)
+            flexion = FlexionTerms(
+                np.array([r for r, _ in self._poly], dtype=np.intp),
+                self._sub("angle", [a, b]),
+                self._sub("term", [f for _, fs in self._poly for f in fs]),
+                len(self._poly[0][1]),
+                scale,
+            )
+        return QuadraticConstraints(
+            tuple(self._rows), 0.5 * (forms + np.swapaxes(forms, 1, 2)), self.n_q, self.n_p, flexion
+        )
 
 
 def row_names_of_kind(rows: Sequence[ConstraintRow], kind: str) -> tuple[str, ...]:

@@ -113,9 +113,12 @@ class TibiofemoralPolynomials:
         """``d₀`` per side (m): normal distance of the femoral from the tibial point at the
         reference pose (FE = 0, ``R_shank = R_thigh·knee``, ``rD_thigh = rP_shank``)."""
         n = np.asarray(self.tibia_normal)
-        return {side: float((knee.T @ self.coefficient_array(f"femur_{side}")[0]
-                             - self.coefficient_array(f"tibia_{side}")[0]) @ n)
-                for side in ("medial", "lateral")}
+        return {
+            side: float(
+                (knee.T @ self.coefficient_array(f"femur_{side}")[0] - self.coefficient_array(f"tibia_{side}")[0]) @ n
+            )
+            for side in ("medial", "lateral")
+        }
 
 
 class _Expressions(Protocol):
@@ -145,8 +148,7 @@ def add_polynomial_contact_rows(ex: _Expressions, poly: TibiofemoralPolynomials,
     normal = ex.direction("shank", np.asarray(poly.tibia_normal))
     # FE = (180/π)·atan2(−X_thigh·Y_shank, Y_thigh·Y_shank)
     y_shank = ex.axis("shank", 1)
-    builder.set_angle(-dot_form(ex.axis("thigh", 0), y_shank), dot_form(ex.axis("thigh", 1), y_shank),
-                      180.0 / np.pi)
+    builder.set_angle(-dot_form(ex.axis("thigh", 0), y_shank), dot_form(ex.axis("thigh", 1), y_shank), 180.0 / np.pi)
     offsets = poly.reference_offsets(knee)
     for side in ("medial", "lateral"):
         fem, tib = poly.coefficient_array(f"femur_{side}"), poly.coefficient_array(f"tibia_{side}")
@@ -155,8 +157,16 @@ def add_polynomial_contact_rows(ex: _Expressions, poly: TibiofemoralPolynomials,
         forms = [dot_form(diff0, normal) - 0.5 * d0 * dot_form(normal, normal)]
         for k in range(1, poly.degree + 1):
             forms.append(dot_form(ex.direction("thigh", fem[k]) - ex.direction("shank", tib[k]), normal))
-        row = ConstraintRow(f"knee.{side}_contact", "knee", "contact", ("thigh", "shank"),
-                            f"tibiofemoral {side} contact force (N) along the tibial plateau normal, ≥ 0 in "
-                            f"compression (flexion-dependent contact points of {poly.source}; normal offset "
-                            f"{d0 * 1e3:.2f} mm at the reference pose)", "N", "shank", "y")
+        row = ConstraintRow(
+            f"knee.{side}_contact",
+            "knee",
+            "contact",
+            ("thigh", "shank"),
+            f"tibiofemoral {side} contact force (N) along the tibial plateau normal, ≥ 0 in "
+            f"compression (flexion-dependent contact points of {poly.source}; normal offset "
+            f"{d0 * 1e3:.2f} mm at the reference pose)",
+            "N",
+            "shank",
+            "y",
+        )
         builder.add_polynomial(row, forms, -0.5 * d0)

@@ -110,8 +110,7 @@ def segment_inertia(segment: str, sex: Sex, body_mass_kg: float, length_m: float
         For an unknown segment or sex, or a non-positive length.
     """
     if not np.isfinite(body_mass_kg) or body_mass_kg <= 0:
-        raise MissingSubjectDataError(
-            f"inertial parameters need a positive body mass, got {body_mass_kg!r} kg")
+        raise MissingSubjectDataError(f"inertial parameters need a positive body mass, got {body_mass_kg!r} kg")
     name = "shank" if segment == "leg" else segment
     if name == "patella":
         return SegmentInertia(PATELLA_MASS_KG, np.zeros(3), np.zeros((3, 3)))
@@ -119,17 +118,20 @@ def segment_inertia(segment: str, sex: Sex, body_mass_kg: float, length_m: float
         raise ModelError(f"inertial parameters: sex must be 'male' or 'female', got {sex!r}")
     table = DUMAS_2007[sex].get(name)
     if table is None:
-        raise ModelError(f"inertial parameters: unknown segment {segment!r}; expected pelvis, "
-                         "thigh, shank, foot or patella")
+        raise ModelError(
+            f"inertial parameters: unknown segment {segment!r}; expected pelvis, thigh, shank, foot or patella"
+        )
     if not np.isfinite(length_m) or length_m <= 0:
         raise ModelError(f"inertial parameters: {name} length must be positive, got {length_m!r} m")
     mass = table.mass_pct / 100.0 * body_mass_kg
     com = np.asarray(table.com_pct) / 100.0 * length_m
     rxx, ryy, rzz, rxy, rxz, ryz = (r / 100.0 * length_m for r in table.radii_pct)
     sxy, sxz, syz = table.product_signs
-    inertia = mass * np.array([
-        [rxx**2, sxy * rxy**2, sxz * rxz**2],
-        [sxy * rxy**2, ryy**2, syz * ryz**2],
-        [sxz * rxz**2, syz * ryz**2, rzz**2],
-    ])
+    inertia = mass * np.array(
+        [
+            [rxx**2, sxy * rxy**2, sxz * rxz**2],
+            [sxy * rxy**2, ryy**2, syz * ryz**2],
+            [sxz * rxz**2, syz * ryz**2, rzz**2],
+        ]
+    )
     return SegmentInertia(float(mass), com, inertia)

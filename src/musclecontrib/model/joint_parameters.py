@@ -83,11 +83,18 @@ def _delp_sagittal(v: NDArray[np.float64]) -> NDArray[np.float64]:
 
 #: Delp 1990: mid-malleoli → talus origin, in the sagittal plane (≈ (−0.5, −26.6, 0) mm).
 DELP_MALLEOLI_TO_TALUS_M: NDArray[np.float64] = _delp_sagittal(
-    _DELP_TIBIA_TO_TALUS_M - 0.5 * (_DELP_MALLEOLI_M[0] + _DELP_MALLEOLI_M[1]))
+    _DELP_TIBIA_TO_TALUS_M - 0.5 * (_DELP_MALLEOLI_M[0] + _DELP_MALLEOLI_M[1])
+)
 #: Delp 1990: mid-epicondyles → mid-malleoli length in the sagittal plane (≈ 0.3914 m).
-DELP_SHANK_LENGTH_M: float = float(np.linalg.norm(_delp_sagittal(
-    _DELP_FEMUR_TO_TIBIA_M + 0.5 * (_DELP_MALLEOLI_M[0] + _DELP_MALLEOLI_M[1])
-    - 0.5 * (_DELP_EPICONDYLES_M[0] + _DELP_EPICONDYLES_M[1]))))
+DELP_SHANK_LENGTH_M: float = float(
+    np.linalg.norm(
+        _delp_sagittal(
+            _DELP_FEMUR_TO_TIBIA_M
+            + 0.5 * (_DELP_MALLEOLI_M[0] + _DELP_MALLEOLI_M[1])
+            - 0.5 * (_DELP_EPICONDYLES_M[0] + _DELP_EPICONDYLES_M[1])
+        )
+    )
+)
 
 
 def ankle_points_offset(choice: str, shank_length_m: float) -> NDArray[np.float64]:
@@ -123,8 +130,10 @@ def ankle_points_offset(choice: str, shank_length_m: float) -> NDArray[np.float6
             raise ModelError(f"ankle points: the shank length must be positive, got {shank_length_m!r}")
         return DELP_MALLEOLI_TO_TALUS_M * (float(shank_length_m) / DELP_SHANK_LENGTH_M)
     if choice == "tlem_talocrural":
-        raise ModelError("ankle points 'tlem_talocrural' come from the registered TLEM 2.0 tibia: "
-                         "use musclecontrib.model.registration.talocrural_offset")
+        raise ModelError(
+            "ankle points 'tlem_talocrural' come from the registered TLEM 2.0 tibia: "
+            "use musclecontrib.model.registration.talocrural_offset"
+        )
     if choice == "auto":
         raise ModelError("ankle points 'auto' depend on the geometry: resolve them with resolve_ankle_points first")
     raise ModelError(f"unknown ankle points {choice!r}; expected one of {', '.join(ANKLE_POINTS)}")
@@ -132,8 +141,7 @@ def ankle_points_offset(choice: str, shank_length_m: float) -> NDArray[np.float6
 
 def hinge_axis(nu_rad: float, delta_rad: float) -> NDArray[np.float64]:
     """Unit axis ``(sinν, cosν·sinδ, cosν·cosδ)`` in a segment's SCS (METHOD.md §3)."""
-    return np.array([np.sin(nu_rad), np.cos(nu_rad) * np.sin(delta_rad),
-                     np.cos(nu_rad) * np.cos(delta_rad)])
+    return np.array([np.sin(nu_rad), np.cos(nu_rad) * np.sin(delta_rad), np.cos(nu_rad) * np.cos(delta_rad)])
 
 
 def _vec(values_mm: Sequence[float]) -> tuple[float, float, float]:
@@ -273,7 +281,10 @@ def _rot_zxy(z: float, x: float, y: float) -> NDArray[np.float64]:
 
 
 def joint_alignment_from_q(
-    proximal_q: ArrayLike, proximal: SegmentGeometry, distal_q: ArrayLike, distal: SegmentGeometry,
+    proximal_q: ArrayLike,
+    proximal: SegmentGeometry,
+    distal_q: ArrayLike,
+    distal: SegmentGeometry,
 ) -> NDArray[np.float64]:
     """Estimate a joint alignment (module docstring) from marker-built segments.
 
@@ -309,5 +320,3 @@ def joint_alignment_from_q(
     rd = nearest_rotation(scs_axes(qd[good], distal))
     angles = _euler_zxy(np.swapaxes(rp, 1, 2) @ rd)
     return _rot_zxy(0.0, float(np.mean(angles[:, 1])), float(np.mean(angles[:, 2])))
-
-

@@ -66,31 +66,29 @@ from numpy.typing import ArrayLike, NDArray
 
 from musclecontrib.errors import ModelError
 from musclecontrib.model.constraints import ConstraintBuilder, ConstraintRow, QuadraticConstraints
-from musclecontrib.model.joint_parameters import (
-    ANKLE_POINTS as ANKLE_POINTS,
-    DELP_MALLEOLI_TO_TALUS_M as DELP_MALLEOLI_TO_TALUS_M,
-    DELP_SHANK_LENGTH_M as DELP_SHANK_LENGTH_M,
-    GEOMETRY_ANKLE_POINTS as GEOMETRY_ANKLE_POINTS,
-    PATELLA_LENGTH_M as PATELLA_LENGTH_M,
-    PATELLOFEMORAL as PATELLOFEMORAL,
-    AnkleModel as AnkleModel,
-    AnklePoints as AnklePoints,
-    JointParameters as JointParameters,
-    Patellofemoral as Patellofemoral,
-    ankle_points_offset as ankle_points_offset,
-    hinge_axis as hinge_axis,
-    joint_alignment_from_q as joint_alignment_from_q,
-    resolve_ankle_points as resolve_ankle_points,
-    universal_ankle_angle_from_q as universal_ankle_angle_from_q,
-)
+from musclecontrib.model.joint_parameters import ANKLE_POINTS as ANKLE_POINTS
+from musclecontrib.model.joint_parameters import DELP_MALLEOLI_TO_TALUS_M as DELP_MALLEOLI_TO_TALUS_M
+from musclecontrib.model.joint_parameters import DELP_SHANK_LENGTH_M as DELP_SHANK_LENGTH_M
+from musclecontrib.model.joint_parameters import GEOMETRY_ANKLE_POINTS as GEOMETRY_ANKLE_POINTS
+from musclecontrib.model.joint_parameters import PATELLA_LENGTH_M as PATELLA_LENGTH_M
+from musclecontrib.model.joint_parameters import PATELLOFEMORAL as PATELLOFEMORAL
+from musclecontrib.model.joint_parameters import AnkleModel as AnkleModel
+from musclecontrib.model.joint_parameters import AnklePoints as AnklePoints
+from musclecontrib.model.joint_parameters import JointParameters as JointParameters
+from musclecontrib.model.joint_parameters import Patellofemoral as Patellofemoral
+from musclecontrib.model.joint_parameters import ankle_points_offset as ankle_points_offset
+from musclecontrib.model.joint_parameters import hinge_axis as hinge_axis
+from musclecontrib.model.joint_parameters import joint_alignment_from_q as joint_alignment_from_q
+from musclecontrib.model.joint_parameters import resolve_ankle_points as resolve_ankle_points
+from musclecontrib.model.joint_parameters import universal_ankle_angle_from_q as universal_ankle_angle_from_q
 from musclecontrib.model.joint_rows import LimbExpressions, add_limb_rows
 from musclecontrib.model.segments import (
     ALL_SEGMENTS,
     DYNAMIC_SEGMENTS,
     RD,
+    SegmentGeometry,
     U,
     W,
-    SegmentGeometry,
     scs_axes,
     segment_slice,
 )
@@ -102,14 +100,25 @@ N_P: int = 12
 
 #: The 19 forces of interest λ1 (METHOD.md §6), in the paper's order, as row names.
 FORCES_OF_INTEREST: tuple[str, ...] = (
-    "ankle.contact.x", "ankle.contact.y", "ankle.contact.z",
-    "ankle.tical", "ankle.cafil",
-    "knee.medial_contact", "knee.lateral_contact",
-    "knee.acl", "knee.pcl",
-    "patellofemoral.hinge.x", "patellofemoral.hinge.y", "patellofemoral.hinge.z",
+    "ankle.contact.x",
+    "ankle.contact.y",
+    "ankle.contact.z",
+    "ankle.tical",
+    "ankle.cafil",
+    "knee.medial_contact",
+    "knee.lateral_contact",
+    "knee.acl",
+    "knee.pcl",
+    "patellofemoral.hinge.x",
+    "patellofemoral.hinge.y",
+    "patellofemoral.hinge.z",
     "patellar_tendon",
-    "hip.contact.x", "hip.contact.y", "hip.contact.z",
-    "thigh.rigid.vv", "patella.rigid.vv", "shank.rigid.vv",
+    "hip.contact.x",
+    "hip.contact.y",
+    "hip.contact.z",
+    "thigh.rigid.vv",
+    "patella.rigid.vv",
+    "shank.rigid.vv",
 )
 
 
@@ -230,16 +239,14 @@ class LowerLimbModel:
         if ankle not in ("parallel", "universal"):
             raise ModelError(f"unknown ankle model {ankle!r}; expected 'parallel' or 'universal'")
         if not 0.0 < universal_ankle_angle_rad < np.pi:
-            raise ModelError("universal ankle angle must lie in (0, pi) rad, got "
-                             f"{universal_ankle_angle_rad!r}")
+            raise ModelError(f"universal ankle angle must lie in (0, pi) rad, got {universal_ankle_angle_rad!r}")
         params = parameters or JointParameters()
         align = {"knee": np.eye(3), "ankle": np.eye(3)}
         for key, rot in (alignment or {}).items():
             if key not in align:
                 raise ModelError(f"model: alignment key {key!r} unknown; expected 'knee' or 'ankle'")
             r = np.asarray(rot, dtype=float)
-            if (r.shape != (3, 3) or not np.allclose(r.T @ r, np.eye(3), atol=1e-8)
-                    or np.linalg.det(r) < 0):
+            if r.shape != (3, 3) or not np.allclose(r.T @ r, np.eye(3), atol=1e-8) or np.linalg.det(r) < 0:
                 raise ModelError(f"model: {key} alignment must be a 3x3 rotation matrix")
             align[key] = r
 
@@ -263,10 +270,10 @@ class LowerLimbModel:
         add_limb_rows(ex, hip, params, ankle, universal_ankle_angle_rad, align)
         constraints = builder.build()
 
-        marker_a = (np.stack([ex.point_n(m.segment, m.n).A for m in specs])
-                    if specs else np.zeros((0, 3, builder.n_z)))
-        return cls(segs, hip, ankle, float(universal_ankle_angle_rad), params, align,
-                   tuple(specs), constraints, marker_a)
+        marker_a = np.stack([ex.point_n(m.segment, m.n).A for m in specs]) if specs else np.zeros((0, 3, builder.n_z))
+        return cls(
+            segs, hip, ankle, float(universal_ankle_angle_rad), params, align, tuple(specs), constraints, marker_a
+        )
 
     # --------------------------------------------------------------- metadata
     @property
@@ -319,14 +326,20 @@ class LowerLimbModel:
         """``K = ∂φ/∂Q``, ``(n_frames, m, 48)``."""
         return self.constraints.jacobian(q, pelvis_q)
 
-    def hessian_sum(self, lam: ArrayLike, q: ArrayLike | None = None,
-                    pelvis_q: ArrayLike | None = None) -> NDArray[np.float64]:
+    def hessian_sum(
+        self, lam: ArrayLike, q: ArrayLike | None = None, pelvis_q: ArrayLike | None = None
+    ) -> NDArray[np.float64]:
         """``Σ_k λ_k ∇²φ_k``, ``(n_frames, 48, 48)`` (``q``, ``pelvis_q``: needed with
         flexion-dependent knee contacts)."""
         return self.constraints.hessian_sum(lam, q, pelvis_q)
 
-    def jdot_qdot(self, qdot: ArrayLike, pelvis_qdot: ArrayLike | None = None, q: ArrayLike | None = None,
-                  pelvis_q: ArrayLike | None = None) -> NDArray[np.float64]:
+    def jdot_qdot(
+        self,
+        qdot: ArrayLike,
+        pelvis_qdot: ArrayLike | None = None,
+        q: ArrayLike | None = None,
+        pelvis_q: ArrayLike | None = None,
+    ) -> NDArray[np.float64]:
         """``K̇·Q̇``, ``(n_frames, m)`` (pelvis at rest when ``pelvis_qdot`` is None; ``q``,
         ``pelvis_q``: needed with flexion-dependent knee contacts)."""
         return self.constraints.jdot_qdot(qdot, pelvis_qdot, q, pelvis_q)
@@ -347,5 +360,8 @@ class LowerLimbModel:
     def hip_centre(self, pelvis_q: ArrayLike) -> NDArray[np.float64]:
         """Lab hip centre, ``(n_frames, 3)``, m."""
         p = np.atleast_2d(np.asarray(pelvis_q, dtype=float))
-        return p[:, 3:6] + (self.hip_centre_n[0] * p[:, U] + self.hip_centre_n[1]
-                            * (p[:, 3:6] - p[:, RD]) + self.hip_centre_n[2] * p[:, W])
+        return p[:, 3:6] + (
+            self.hip_centre_n[0] * p[:, U]
+            + self.hip_centre_n[1] * (p[:, 3:6] - p[:, RD])
+            + self.hip_centre_n[2] * p[:, W]
+        )

@@ -73,8 +73,13 @@ from musclecontrib.errors import ModelError
 from musclecontrib.model.contact_trajectories import CONTACT_POINTS, TibiofemoralPolynomials
 from musclecontrib.model.joints import JointParameters
 
-__all__ = ["KNEE_CONTACT_FIELDS", "POLYNOMIAL_NAMES", "knee_contact_parameters", "read_contact_polynomials",
-           "read_knee_contact_points"]
+__all__ = [
+    "KNEE_CONTACT_FIELDS",
+    "POLYNOMIAL_NAMES",
+    "knee_contact_parameters",
+    "read_contact_polynomials",
+    "read_knee_contact_points",
+]
 
 #: The polynomial variables of the authors' ``p_XX.mat``: point name → (x, y, z) names.
 POLYNOMIAL_NAMES: dict[str, tuple[str, str, str]] = {
@@ -124,9 +129,7 @@ def read_knee_contact_points(path: str | Path) -> dict[str, Any]:
             raise ModelError(f"{path}: {key!r} must be three finite numbers (mm), got {data[key]!r}")
         side = key.split("_")[1]
         if (side == "medial" and point[2] >= 0) or (side == "lateral" and point[2] <= 0):
-            raise ModelError(
-                f"{path}: {key!r} has Z = {point[2]:g} mm; right-limb SCS: medial Z < 0, lateral Z > 0"
-            )
+            raise ModelError(f"{path}: {key!r} has Z = {point[2]:g} mm; right-limb SCS: medial Z < 0, lateral Z > 0")
     return data
 
 
@@ -166,10 +169,14 @@ def _transform(path: Path, data: dict[str, Any], key: str) -> np.ndarray:
     if t is None or not np.all(np.isfinite(t)):
         raise ModelError(f"{path}: {key!r} must be a 4x4 list of finite numbers")
     rot = t[:3, :3]
-    if (not np.allclose(t[3], [0.0, 0.0, 0.0, 1.0]) or not np.allclose(rot.T @ rot, np.eye(3), atol=1e-3)
-            or np.linalg.det(rot) <= 0):
-        raise ModelError(f"{path}: {key!r} is not a rigid transform (rotation orthonormal to 1e-3, det > 0, "
-                         "last row 0 0 0 1)")
+    if (
+        not np.allclose(t[3], [0.0, 0.0, 0.0, 1.0])
+        or not np.allclose(rot.T @ rot, np.eye(3), atol=1e-3)
+        or np.linalg.det(rot) <= 0
+    ):
+        raise ModelError(
+            f"{path}: {key!r} is not a rigid transform (rotation orthonormal to 1e-3, det > 0, last row 0 0 0 1)"
+        )
     return t
 
 
@@ -225,10 +232,15 @@ def read_contact_polynomials(path: str | Path, data: dict[str, Any] | None = Non
         bone *= float(scale)
         z0 = bone[0, 2]
         if (side == "medial" and z0 >= 0) or (side == "lateral" and z0 <= 0):
-            raise ModelError(f"{path}: {POLYNOMIAL_NAMES[name][2]!r} gives Z = {z0 * 1e3:.1f} mm at FE = 0 in the "
-                             f"{segment} SCS; right limb: medial Z < 0, lateral Z > 0")
+            raise ModelError(
+                f"{path}: {POLYNOMIAL_NAMES[name][2]!r} gives Z = {z0 * 1e3:.1f} mm at FE = 0 in the "
+                f"{segment} SCS; right limb: medial Z < 0, lateral Z > 0"
+            )
         coefficients.append((name, tuple(tuple(float(v) for v in row) for row in bone)))
     normal = np.linalg.solve(transforms["shank"][:3, :3], [0.0, 1.0, 0.0])
     normal /= np.linalg.norm(normal)
-    return TibiofemoralPolynomials(tuple(coefficients), tuple(float(v) for v in normal),  # type: ignore[arg-type]
-                                   source=path.name)
+    return TibiofemoralPolynomials(
+        tuple(coefficients),
+        tuple(float(v) for v in normal),  # type: ignore[arg-type]
+        source=path.name,
+    )

@@ -78,9 +78,7 @@ def hip_joint_centre_harrington(
     """
     origin, x, y, z = pelvis_axes(asis_right, asis_left, psis_right, psis_left)
     width_mm = 1000.0 * np.linalg.norm(asis_right - asis_left, axis=-1)
-    depth_mm = 1000.0 * np.linalg.norm(
-        0.5 * (asis_right + asis_left) - 0.5 * (psis_right + psis_left), axis=-1
-    )
+    depth_mm = 1000.0 * np.linalg.norm(0.5 * (asis_right + asis_left) - 0.5 * (psis_right + psis_left), axis=-1)
     if np.any((width_mm < 100) | (width_mm > 500)):
         bad = np.flatnonzero((width_mm < 100) | (width_mm > 500))
         raise ModelError(
@@ -119,7 +117,9 @@ def shank_q(knee: np.ndarray, lateral_malleolus: np.ndarray, medial_malleolus: n
     return natural_q(u, knee, ankle, w)
 
 
-def foot_q(ankle: np.ndarray, calcaneus: np.ndarray, first_metatarsal: np.ndarray, fifth_metatarsal: np.ndarray) -> np.ndarray:
+def foot_q(
+    ankle: np.ndarray, calcaneus: np.ndarray, first_metatarsal: np.ndarray, fifth_metatarsal: np.ndarray
+) -> np.ndarray:
     """Foot natural coordinates: rP = ankle centre, rD = mid 1st/5th metatarsal heads,
     u = calcaneus → rD (along the sole), w = 1st → 5th metatarsal head."""
     toe = 0.5 * (first_metatarsal + fifth_metatarsal)

@@ -130,13 +130,18 @@ def cluster_candidates(walk: Trial, static: Trial, protocol: Protocol, max_gap_f
 
 
 def _assign_clusters(
-    walk: Trial, static: Trial, protocol: Protocol, side: Side, measurements: SubjectMeasurements | None,
+    walk: Trial,
+    static: Trial,
+    protocol: Protocol,
+    side: Side,
+    measurements: SubjectMeasurements | None,
     hip_rule: HipCentreRule,
 ) -> tuple[MarkerAssignment, ...]:
     """The segment each marker the protocol does not name tracks (both trials have it)."""
     known_labels = set(protocol.all_markers())
     candidates = [
-        label for label in walk.marker_labels
+        label
+        for label in walk.marker_labels
         if label not in known_labels and present_in(walk, label) and present_in(static, label)
     ]
     if not candidates:
@@ -230,9 +235,13 @@ def complete_trial(
                 walk_extra = {"hip centre": walk_hip}
                 static_extra = {"hip centre": np.nanmean(static_hip, axis=0)}
             positions, report = reconstruct_segment(
-                walk, static, segment, to_rebuild,
+                walk,
+                static,
+                segment,
+                to_rebuild,
                 list(protocol.segment_markers(segment, labels_side)) + tracked.get(segment, []),
-                walk_extra=walk_extra, static_extra=static_extra,
+                walk_extra=walk_extra,
+                static_extra=static_extra,
             )
             walk = with_markers_added(walk, positions)
             reconstructed.append(report)
@@ -322,10 +331,16 @@ def segment_landmarks(
             hips=(hip_r, hip_l),
         )
         return SegmentLandmarks(
-            spines=spines, hip_right=pig.hip_right, hip_left=pig.hip_left,
-            lateral_epicondyle=pig.lateral_epicondyle, medial_epicondyle=pig.medial_epicondyle,
-            lateral_malleolus=pig.lateral_malleolus, medial_malleolus=pig.medial_malleolus,
-            heel=marker(labels["foot"]["calcaneus"]), first_metatarsal=None, fifth_metatarsal=None,
+            spines=spines,
+            hip_right=pig.hip_right,
+            hip_left=pig.hip_left,
+            lateral_epicondyle=pig.lateral_epicondyle,
+            medial_epicondyle=pig.medial_epicondyle,
+            lateral_malleolus=pig.lateral_malleolus,
+            medial_malleolus=pig.medial_malleolus,
+            heel=marker(labels["foot"]["calcaneus"]),
+            first_metatarsal=None,
+            fifth_metatarsal=None,
             toe=marker(labels["foot"]["second_metatarsal_head"]),
             virtual={
                 "thigh": {"lateral_epicondyle": pig.lateral_epicondyle, "medial_epicondyle": pig.medial_epicondyle},
@@ -333,7 +348,9 @@ def segment_landmarks(
             },
         )
     return SegmentLandmarks(
-        spines=spines, hip_right=hip_r, hip_left=hip_l,
+        spines=spines,
+        hip_right=hip_r,
+        hip_left=hip_l,
         lateral_epicondyle=marker(labels["thigh"]["lateral_epicondyle"]),
         medial_epicondyle=marker(labels["thigh"]["medial_epicondyle"]),
         lateral_malleolus=marker(labels["shank"]["lateral_malleolus"]),

@@ -44,6 +44,7 @@ from musclecontrib.protocol import SubjectMeasurements
 DAVIS_THETA_RAD = 0.5
 DAVIS_BETA_RAD = 0.314
 
+
 def asis_trochanter_distance_m(leg_length_m: float) -> float:
     """Plug-in-Gait regression of the ASIS–greater trochanter distance, m:
     0.1288·LL − 48.56 mm (LL in mm)."""

@@ -62,8 +62,9 @@ def _align(a: NDArray[np.float64], b: NDArray[np.float64]) -> NDArray[np.float64
     return _rotation_about((axis / s)[None], np.array([np.arctan2(s, c)]))[0]
 
 
-def _patella_roots(model: LowerLimbModel, thigh_q: NDArray[np.float64],
-                   shank_q: NDArray[np.float64]) -> tuple[NDArray[np.float64], ...]:
+def _patella_roots(
+    model: LowerLimbModel, thigh_q: NDArray[np.float64], shank_q: NDArray[np.float64]
+) -> tuple[NDArray[np.float64], ...]:
     """Both placements of the patella about the femoral hinge axis that satisfy the
     tendon length; returns (rotations R1, lab axis, hinge point, both angles, side signs)."""
     p = model.parameters
@@ -81,8 +82,7 @@ def _patella_roots(model: LowerLimbModel, thigh_q: NDArray[np.float64],
     h = hinge - tendon
     a_cos = 2.0 * np.sum(h * e_perp, axis=1)
     b_sin = 2.0 * np.sum(h * np.cross(axis, e_perp), axis=1)
-    const = (np.sum((h + e_par) ** 2, axis=1) + np.sum(e_perp**2, axis=1)
-             - p.patellar_tendon_length_m**2)
+    const = np.sum((h + e_par) ** 2, axis=1) + np.sum(e_perp**2, axis=1) - p.patellar_tendon_length_m**2
     amp = np.hypot(a_cos, b_sin)
     phase = np.arctan2(b_sin, a_cos)
     spread = np.arccos(np.clip(-const / np.where(amp > 0, amp, 1.0), -1.0, 1.0))
@@ -120,8 +120,9 @@ def initial_patella_q(model: LowerLimbModel, thigh_q: ArrayLike, shank_q: ArrayL
     thigh = np.atleast_2d(np.asarray(thigh_q, dtype=float))
     shank = np.atleast_2d(np.asarray(shank_q, dtype=float))
     ref = reference_q(model, np.zeros(3), np.eye(3), _with_patella=False)
-    _, _, _, ref_angles, ref_sides = _patella_roots(model, ref[:, segment_slice("thigh")],
-                                                    ref[:, segment_slice("shank")])
+    _, _, _, ref_angles, ref_sides = _patella_roots(
+        model, ref[:, segment_slice("thigh")], ref[:, segment_slice("shank")]
+    )
     side = ref_sides[0, int(np.argmin(np.abs(ref_angles[0])))]
     r1, axis, hinge, angles, sides = _patella_roots(model, thigh, shank)
     pick = np.where(sides[:, 0] == side, 0, 1)
@@ -131,8 +132,9 @@ def initial_patella_q(model: LowerLimbModel, thigh_q: ArrayLike, shank_q: ArrayL
     return q_from_frame(rp, rot, model.segments["patella"])
 
 
-def reference_q(model: LowerLimbModel, hip_centre: ArrayLike, thigh_axes: ArrayLike,
-                *, _with_patella: bool = True) -> NDArray[np.float64]:
+def reference_q(
+    model: LowerLimbModel, hip_centre: ArrayLike, thigh_axes: ArrayLike, *, _with_patella: bool = True
+) -> NDArray[np.float64]:
     """The reference pose: femur, tibia and foot SCS aligned (up to the model's
     alignment rotations: ``R_shank = R_thigh·A_knee``, ``R_foot = R_shank·A_ankle``),
     ``rD_thigh = rP_shank``, ``rD_shank = rP_foot``, patella by :func:`initial_patella_q`.
@@ -175,8 +177,9 @@ def reference_q(model: LowerLimbModel, hip_centre: ArrayLike, thigh_axes: ArrayL
 # ------------------------------------------------------------------------ solvers
 
 
-def neutral_pose(model: LowerLimbModel, *, tol: float = 1e-12, max_iter: int = 30
-                 ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+def neutral_pose(
+    model: LowerLimbModel, *, tol: float = 1e-12, max_iter: int = 30
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     """The model's reference (neutral standing) pose.
 
     The pelvis SCS is the lab frame (``rP_pelvis`` at the origin); the thigh SCS is
@@ -263,8 +266,7 @@ def pose_at_angles(
     unknown = sorted(set(angles_rad) - set(names))
     if unknown:
         raise ModelError(f"pose_at_angles: unknown angles {unknown}; the model's angles: {', '.join(names)}")
-    values = np.broadcast_arrays(*[np.atleast_1d(np.asarray(angles_rad.get(n, 0.0), dtype=float))
-                                   for n in names])
+    values = np.broadcast_arrays(*[np.atleast_1d(np.asarray(angles_rad.get(n, 0.0), dtype=float)) for n in names])
     target = np.stack(values, axis=1)  # (n, k)
     n = target.shape[0]
     q0, p0 = neutral_pose(model)
@@ -281,6 +283,7 @@ def pose_at_angles(
                 break
             q = q - np.linalg.solve(np.concatenate([k, jac], axis=1), residual[..., None])[..., 0]
         else:
-            raise ModelError(f"pose_at_angles: Newton's method did not converge (residual "
-                             f"{np.max(np.abs(residual)):.1e})")
+            raise ModelError(
+                f"pose_at_angles: Newton's method did not converge (residual {np.max(np.abs(residual)):.1e})"
+            )
     return q, p

@@ -59,9 +59,7 @@ def segment_slice(name: str) -> slice:
     try:
         k = DYNAMIC_SEGMENTS.index(name)
     except ValueError:
-        raise ModelError(
-            f"unknown dynamic segment {name!r}; expected one of {', '.join(DYNAMIC_SEGMENTS)}"
-        ) from None
+        raise ModelError(f"unknown dynamic segment {name!r}; expected one of {', '.join(DYNAMIC_SEGMENTS)}") from None
     return slice(12 * k, 12 * k + 12)
 
 
@@ -103,9 +101,7 @@ class SegmentGeometry:
             raise ModelError(f"segment {self.name}: length must be positive, got {self.length_m!r} m")
         for label, angle in (("alpha", self.alpha_rad), ("beta", self.beta_rad), ("gamma", self.gamma_rad)):
             if not 0.0 < angle < np.pi:
-                raise ModelError(
-                    f"segment {self.name}: {label} must lie in (0, pi) rad, got {angle!r}"
-                )
+                raise ModelError(f"segment {self.name}: {label} must lie in (0, pi) rad, got {angle!r}")
         b33_sq = self._b33_squared()
         if b33_sq <= 1e-12:
             raise ModelError(
@@ -114,8 +110,7 @@ class SegmentGeometry:
             )
 
     def _b33_squared(self) -> float:
-        ca, cb, cg, sg = (np.cos(self.alpha_rad), np.cos(self.beta_rad),
-                          np.cos(self.gamma_rad), np.sin(self.gamma_rad))
+        ca, cb, cg, sg = (np.cos(self.alpha_rad), np.cos(self.beta_rad), np.cos(self.gamma_rad), np.sin(self.gamma_rad))
         b23 = (ca - cb * cg) / sg
         return float(1.0 - cb**2 - b23**2)
 
@@ -162,12 +157,9 @@ class SegmentGeometry:
     def B(self) -> NDArray[np.float64]:
         """The 3×3 matrix with ``[u v w] = [X Y Z]·B`` (METHOD.md §2)."""
         L = self.length_m
-        ca, cb, cg, sg = (np.cos(self.alpha_rad), np.cos(self.beta_rad),
-                          np.cos(self.gamma_rad), np.sin(self.gamma_rad))
+        ca, cb, cg, sg = (np.cos(self.alpha_rad), np.cos(self.beta_rad), np.cos(self.gamma_rad), np.sin(self.gamma_rad))
         b23 = (ca - cb * cg) / sg
-        return np.array(
-            [[1.0, L * cg, cb], [0.0, L * sg, b23], [0.0, 0.0, np.sqrt(self._b33_squared())]]
-        )
+        return np.array([[1.0, L * cg, cb], [0.0, L * sg, b23], [0.0, 0.0, np.sqrt(self._b33_squared())]])
 
     @property
     def B_inv(self) -> NDArray[np.float64]:
@@ -267,8 +259,12 @@ def point_positions(q: ArrayLike, n: ArrayLike) -> NDArray[np.float64]:
     n2 = n_arr.reshape(-1, 3)
     u, rp, rd, w = q[:, U], q[:, RP], q[:, RD], q[:, W]
     v = rp - rd
-    r = (rp[:, None, :] + n2[None, :, 0:1] * u[:, None, :] + n2[None, :, 1:2] * v[:, None, :]
-         + n2[None, :, 2:3] * w[:, None, :])
+    r = (
+        rp[:, None, :]
+        + n2[None, :, 0:1] * u[:, None, :]
+        + n2[None, :, 1:2] * v[:, None, :]
+        + n2[None, :, 2:3] * w[:, None, :]
+    )
     return r[:, 0, :] if single else r
 
 
@@ -387,14 +383,16 @@ def rigid_body_phi(q: ArrayLike, geometry: SegmentGeometry) -> NDArray[np.float6
     g = geometry
     L = g.length_m
     dot = lambda a, b: np.sum(a * b, axis=1)  # noqa: E731
-    return np.column_stack([
-        dot(u, u) - 1.0,
-        dot(u, v) - L * np.cos(g.gamma_rad),
-        dot(u, w) - np.cos(g.beta_rad),
-        dot(v, v) - L**2,
-        dot(v, w) - L * np.cos(g.alpha_rad),
-        dot(w, w) - 1.0,
-    ])
+    return np.column_stack(
+        [
+            dot(u, u) - 1.0,
+            dot(u, v) - L * np.cos(g.gamma_rad),
+            dot(u, w) - np.cos(g.beta_rad),
+            dot(v, v) - L**2,
+            dot(v, w) - L * np.cos(g.alpha_rad),
+            dot(w, w) - 1.0,
+        ]
+    )
 
 
 def rigid_body_jacobian(q: ArrayLike) -> NDArray[np.float64]:

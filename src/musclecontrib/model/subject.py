@@ -58,7 +58,6 @@ JointAlignment = Literal["none", "estimated"]
 BUILT_SEGMENTS: tuple[str, ...] = ("foot", "shank", "thigh", "pelvis")
 
 
-
 @dataclass(frozen=True, eq=False)
 class SubjectModel:
     """A subject's right (or mirrored left) lower-limb model.
@@ -270,7 +269,10 @@ def build_subject_model(
     markers: dict[str, list[tuple[str, NDArray[np.float64]]]] = {}
     for segment in ("pelvis", "thigh", "shank", "foot"):
         markers[segment] = [
-            (label, mean_n_from_positions(ref_q[segment], reference.marker(label), label=f"{reference.source}: {label}"))
+            (
+                label,
+                mean_n_from_positions(ref_q[segment], reference.marker(label), label=f"{reference.source}: {label}"),
+            )
             for label in tracked[segment]
         ]
     virtual = {
@@ -282,7 +284,11 @@ def build_subject_model(
     }
     hip_n = mean_n_from_positions(ref_q["pelvis"], ref_q["thigh"][:, 3:6], label=f"{reference.source}: hip centre")
     model = LowerLimbModel.build(
-        segments, hip_n, markers, ankle=ankle, alignment=_alignment(joint_alignment, ref_q, segments),
+        segments,
+        hip_n,
+        markers,
+        ankle=ankle,
+        alignment=_alignment(joint_alignment, ref_q, segments),
         parameters=_joint_parameters(ankle_points, segments, joint_parameters),
     )
 
@@ -342,19 +348,26 @@ def with_joint_parameters(subject: SubjectModel, parameters: JointParameters) ->
     for spec in old.markers:
         markers.setdefault(spec.segment, []).append((spec.label, spec.n))
     model = LowerLimbModel.build(
-        old.segments, old.hip_centre_n, markers, ankle=old.ankle, parameters=parameters,
-        universal_ankle_angle_rad=old.universal_ankle_angle_rad, alignment=old.alignment,
+        old.segments,
+        old.hip_centre_n,
+        markers,
+        ankle=old.ankle,
+        parameters=parameters,
+        universal_ankle_angle_rad=old.universal_ankle_angle_rad,
+        alignment=old.alignment,
     )
     return replace(subject, model=model)
 
 
-def _joint_parameters(ankle_points: str, segments: dict[str, SegmentGeometry],
-                      base: JointParameters | None = None) -> JointParameters:
+def _joint_parameters(
+    ankle_points: str, segments: dict[str, SegmentGeometry], base: JointParameters | None = None
+) -> JointParameters:
     """The joint constants (``base``, default METHOD.md §3's) with the ankle points placed as
     ``ankle_points`` says."""
     offset = ankle_points_offset(ankle_points, segments["shank"].length_m)
-    return replace(base or JointParameters(),
-                   ankle_points_offset_m=(float(offset[0]), float(offset[1]), float(offset[2])))
+    return replace(
+        base or JointParameters(), ankle_points_offset_m=(float(offset[0]), float(offset[1]), float(offset[2]))
+    )
 
 
 def build_subject_model_from_toolbox(
@@ -387,14 +400,20 @@ def build_subject_model_from_toolbox(
         if group is None or group.shape[1] == 0:
             continue
         n = [
-            mean_n_from_positions(trial.segment_q[segment], group[:, k], label=f"{trial.source}: {segment} marker {k + 1}")
+            mean_n_from_positions(
+                trial.segment_q[segment], group[:, k], label=f"{trial.source}: {segment} marker {k + 1}"
+            )
             for k in range(group.shape[1])
         ]
         roles = toolbox_marker_roles(segment, np.stack(n), segments[segment])
         markers[segment] = [(f"{segment}.{role}", nk) for role, nk in zip(roles, n)]
     hip_n = mean_n_from_positions(trial.segment_q["pelvis"], trial.segment_q["thigh"][:, 3:6], label="hip centre")
     model = LowerLimbModel.build(
-        segments, hip_n, markers, ankle=ankle, alignment=_alignment(joint_alignment, trial.segment_q, segments),
+        segments,
+        hip_n,
+        markers,
+        ankle=ankle,
+        alignment=_alignment(joint_alignment, trial.segment_q, segments),
         parameters=_joint_parameters(ankle_points, segments, joint_parameters),
     )
     by_label = {
@@ -412,9 +431,7 @@ def build_subject_model_from_toolbox(
         leg_length_m=trial.subject.leg_length_m.get("right"),
         source=f"{trial.source} (toolbox format)",
         landmark_roles={
-            label: (segment, label.split(".", 1)[1])
-            for segment, items in markers.items()
-            for label, _ in items
+            label: (segment, label.split(".", 1)[1]) for segment, items in markers.items() for label, _ in items
         },
     )
     frames = MarkerFrames(

@@ -137,8 +137,9 @@ class CylinderWrap:
     axial_s: NDArray[np.float64]
 
 
-def _smooth_min(a: NDArray[np.float64], b: NDArray[np.float64], width: float
-                ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+def _smooth_min(
+    a: NDArray[np.float64], b: NDArray[np.float64], width: float
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     """C¹ smooth minimum and its derivative with respect to ``a`` (that to ``b`` is 1 − it)."""
     gap = np.abs(a - b)
     value = np.minimum(a, b) - np.maximum(width - gap, 0.0) ** 2 / (4.0 * width)
@@ -158,7 +159,11 @@ def _norm(x: NDArray[np.float64]) -> NDArray[np.float64]:
 
 
 def wrap_cylinder(
-    p: ArrayLike, s: ArrayLike, centre: ArrayLike, axis: ArrayLike, radius: ArrayLike,
+    p: ArrayLike,
+    s: ArrayLike,
+    centre: ArrayLike,
+    axis: ArrayLike,
+    radius: ArrayLike,
     side: ArrayLike | None = None,
     inside: InsideTreatment = "lift",
 ) -> CylinderWrap:
@@ -272,8 +277,11 @@ def wrap_cylinder(
     ang2 = sigma * (sweep - alpha_s)
 
     def surface(angle: NDArray[np.float64], frac: NDArray[np.float64]) -> NDArray[np.float64]:
-        return (c + (zp + dz * frac)[..., None] * a
-                + r_eff[..., None] * (np.cos(angle)[..., None] * e1 + np.sin(angle)[..., None] * e2))
+        return (
+            c
+            + (zp + dz * frac)[..., None] * a
+            + r_eff[..., None] * (np.cos(angle)[..., None] * e1 + np.sin(angle)[..., None] * e2)
+        )
 
     t1 = np.where(wrapped[..., None], surface(ang1, frac1), p)
     t2 = np.where(wrapped[..., None], surface(ang2, frac2), p)
@@ -285,10 +293,16 @@ def wrap_cylinder(
     length = np.where(wrapped, wrapped_len, straight_len)
     # ∂ℓ/∂R at fixed end points = (Λ/ℓ)·Δ (belt over a pulley, unrolled helix)
     dl_dr = np.where(wrapped, planar / np.where(wrapped_len > 0, wrapped_len, 1.0) * arc, 0.0)
+
     # lifted end points: δℓ = −e_in·δP_eff + …, δP_eff = δP + δ(h u), h = d_eff − d:
     # δ(h u) = [h' u uᵀ + (h/d)(I − u uᵀ − a aᵀ)] δw
-    def lift_gradient(e: NDArray[np.float64], u: NDArray[np.float64], d: NDArray[np.float64],
-                      d_eff: NDArray[np.float64], g: NDArray[np.float64]) -> NDArray[np.float64]:
+    def lift_gradient(
+        e: NDArray[np.float64],
+        u: NDArray[np.float64],
+        d: NDArray[np.float64],
+        d_eff: NDArray[np.float64],
+        g: NDArray[np.float64],
+    ) -> NDArray[np.float64]:
         eu = _dot(e, u)
         e_plane = e - _dot(e, a)[..., None] * a
         h = np.where(ok, d_eff - d, 0.0)
@@ -300,11 +314,30 @@ def wrap_cylinder(
     # turning the axis (δâ ⊥ â) moves w by −(w·δâ)â − z δâ; the axial part turns the lift
     h_p = np.where(ok, dp_eff - dp, 0.0)
     h_s = np.where(ok, ds_eff - ds, 0.0)
-    grad_axis = (-zp[..., None] * grad_p - zs[..., None] * grad_s
-                 + (h_p * _dot(e_in, a))[..., None] * radial_p
-                 - (h_s * _dot(e_out, a))[..., None] * radial_s)
-    return CylinderWrap(length=length, e_in=e_in, e_out=e_out, t1=t1, t2=t2,
-                        wrapped=wrapped, inside=inside_axis, shrunk=shrunk, arc_rad=arc, radius=r_eff,
-                        dl_ddp=_dot(grad_p, radial_p), dl_dds=_dot(grad_s, radial_s),
-                        grad_p=grad_p, grad_s=grad_s, grad_axis=grad_axis,
-                        radial_p=radial_p, radial_s=radial_s, axial_p=zp, axial_s=zs)
+    grad_axis = (
+        -zp[..., None] * grad_p
+        - zs[..., None] * grad_s
+        + (h_p * _dot(e_in, a))[..., None] * radial_p
+        - (h_s * _dot(e_out, a))[..., None] * radial_s
+    )
+    return CylinderWrap(
+        length=length,
+        e_in=e_in,
+        e_out=e_out,
+        t1=t1,
+        t2=t2,
+        wrapped=wrapped,
+        inside=inside_axis,
+        shrunk=shrunk,
+        arc_rad=arc,
+        radius=r_eff,
+        dl_ddp=_dot(grad_p, radial_p),
+        dl_dds=_dot(grad_s, radial_s),
+        grad_p=grad_p,
+        grad_s=grad_s,
+        grad_axis=grad_axis,
+        radial_p=radial_p,
+        radial_s=radial_s,
+        axial_p=zp,
+        axial_s=zs,
+    )

@@ -63,23 +63,23 @@ from typing import TYPE_CHECKING, Any, NamedTuple
 import numpy as np
 from matplotlib.axes import Axes
 from matplotlib.backends.backend_agg import FigureCanvasAgg, RendererAgg, get_hinting_flag
+from matplotlib.collections import LineCollection
 from matplotlib.figure import Figure, SubFigure
-from matplotlib.lines import Line2D
 from matplotlib.font_manager import FontProperties, findfont, get_font
 from matplotlib.ft2font import FT2Font
-from matplotlib.collections import LineCollection
+from matplotlib.lines import Line2D
 from matplotlib.patches import Rectangle
 from matplotlib.transforms import Affine2D, Bbox, ScaledTranslation, blended_transform_factory
 from numpy.typing import ArrayLike, NDArray
 
 from musclecontrib.contributions import GRAVITY, MOTION, Contributions
+from musclecontrib.errors import MuscleContribError
 from musclecontrib.force_curves import (
     ForceCurves,
     available_forces,
     force_curves,
     muscle_level,
 )
-from musclecontrib.errors import MuscleContribError
 from musclecontrib.io.writers import write_atomic
 from musclecontrib.synthetic import SYNTHETIC_SOURCE
 
@@ -103,18 +103,34 @@ __all__ = [
 
 #: The paper's grouping of the forces into figures (Figs. 2–7): key → (heading, forces).
 FIGURE_GROUPS: dict[str, tuple[str, tuple[str, ...]]] = {
-    "ground_reaction": ("Ground reaction (cf. Fig. 2)",
-                        ("grf_x", "grf_y", "grf_z", "grm_x", "grm_y", "grm_z")),
-    "hip": ("Hip (cf. Fig. 3)",
-            ("hip_contact_anterior_posterior", "hip_contact_superior_inferior", "hip_contact_medial_lateral")),
-    "knee": ("Knee: tibiofemoral contact and ligaments (cf. Fig. 4)",
-             ("tibiofemoral_medial", "tibiofemoral_lateral", "acl", "pcl")),
-    "patellofemoral": ("Patellofemoral joint (cf. Fig. 5)",
-                       ("patellofemoral_anterior_posterior", "patellofemoral_superior_inferior",
-                        "patellofemoral_medial_lateral", "patellar_tendon")),
-    "ankle": ("Ankle: contact and ligaments (cf. Fig. 6)",
-              ("ankle_contact_anterior_posterior", "ankle_contact_superior_inferior",
-               "ankle_contact_medial_lateral", "tical", "cafil")),
+    "ground_reaction": ("Ground reaction (cf. Fig. 2)", ("grf_x", "grf_y", "grf_z", "grm_x", "grm_y", "grm_z")),
+    "hip": (
+        "Hip (cf. Fig. 3)",
+        ("hip_contact_anterior_posterior", "hip_contact_superior_inferior", "hip_contact_medial_lateral"),
+    ),
+    "knee": (
+        "Knee: tibiofemoral contact and ligaments (cf. Fig. 4)",
+        ("tibiofemoral_medial", "tibiofemoral_lateral", "acl", "pcl"),
+    ),
+    "patellofemoral": (
+        "Patellofemoral joint (cf. Fig. 5)",
+        (
+            "patellofemoral_anterior_posterior",
+            "patellofemoral_superior_inferior",
+            "patellofemoral_medial_lateral",
+            "patellar_tendon",
+        ),
+    ),
+    "ankle": (
+        "Ankle: contact and ligaments (cf. Fig. 6)",
+        (
+            "ankle_contact_anterior_posterior",
+            "ankle_contact_superior_inferior",
+            "ankle_contact_medial_lateral",
+            "tical",
+            "cafil",
+        ),
+    ),
     "bones": ("Bones (cf. Fig. 7)", ("femur_bone", "patella_bone", "tibia_bone")),
 }
 
@@ -129,9 +145,24 @@ _COMPARISON_TITLES = {
 
 #: Colours of the contributors (distinct from the grey of the force and the motion).
 _PALETTE: tuple[str, ...] = (
-    "#1f77b4", "#ff7f0e", "#2ca02c", "#d62728", "#9467bd", "#8c564b", "#e377c2", "#bcbd22",
-    "#17becf", "#000080", "#808000", "#00a3a8", "#8b4513", "#ff1493", "#2e8b57", "#daa520",
-    "#4b0082", "#a0522d",
+    "#1f77b4",
+    "#ff7f0e",
+    "#2ca02c",
+    "#d62728",
+    "#9467bd",
+    "#8c564b",
+    "#e377c2",
+    "#bcbd22",
+    "#17becf",
+    "#000080",
+    "#808000",
+    "#00a3a8",
+    "#8b4513",
+    "#ff1493",
+    "#2e8b57",
+    "#daa520",
+    "#4b0082",
+    "#a0522d",
 )
 _LINESTYLES: tuple[Any, ...] = ("-", (0, (5, 1.5, 1, 1.5)), (0, (1, 1)))
 _GRAVITY_STYLE: tuple[str, Any] = ("black", "-.")
@@ -171,8 +202,9 @@ def _assign_styles(panels: Sequence[Sequence[str]]) -> dict[str, tuple[str, Any]
         while k in used:
             k += 1
         index[n] = k
-    styles = {n: (_PALETTE[k % len(_PALETTE)], _LINESTYLES[(k // len(_PALETTE)) % len(_LINESTYLES)])
-              for n, k in index.items()}
+    styles = {
+        n: (_PALETTE[k % len(_PALETTE)], _LINESTYLES[(k // len(_PALETTE)) % len(_LINESTYLES)]) for n, k in index.items()
+    }
     styles[GRAVITY] = _GRAVITY_STYLE
     return styles
 
@@ -202,12 +234,14 @@ class _WholeStringTextRenderer(RendererAgg):
     Math text, and any text when this matplotlib lacks the calls used here, goes the
     standard way."""
 
-    def draw_text(self, gc: Any, x: float, y: float, s: str, prop: Any, angle: float,
-                  ismath: Any = False, mtext: Any = None) -> None:
+    def draw_text(
+        self, gc: Any, x: float, y: float, s: str, prop: Any, angle: float, ismath: Any = False, mtext: Any = None
+    ) -> None:
         if ismath or not _WHOLE_STRING_TEXT:
             return super().draw_text(gc, x, y, s, prop, angle, ismath=ismath, mtext=mtext)
-        text = _rasterised_text(findfont(prop), prop.get_size_in_points(), self.dpi, s, get_hinting_flag(),
-                                bool(gc.get_antialiased()))
+        text = _rasterised_text(
+            findfont(prop), prop.get_size_in_points(), self.dpi, s, get_hinting_flag(), bool(gc.get_antialiased())
+        )
         theta = math.radians(angle)
         x = round(x + text.x_offset + text.descent * math.sin(theta))
         y = round(y + text.y_offset + text.descent * math.cos(theta))
@@ -250,9 +284,17 @@ def _rasterised_text(font_file: str, size_pt: float, dpi: float, s: str, flags: 
 
 
 #: Whether :class:`_WholeStringTextRenderer` can use its FreeType calls here.
-_WHOLE_STRING_TEXT = all(hasattr(FT2Font, name) for name in
-                         ("set_text", "draw_glyphs_to_bitmap", "get_image", "get_bitmap_offset", "get_descent",
-                          "get_width_height"))
+_WHOLE_STRING_TEXT = all(
+    hasattr(FT2Font, name)
+    for name in (
+        "set_text",
+        "draw_glyphs_to_bitmap",
+        "get_image",
+        "get_bitmap_offset",
+        "get_descent",
+        "get_width_height",
+    )
+)
 
 
 class _Canvas(FigureCanvasAgg):
@@ -331,8 +373,17 @@ def _is_synthetic(dyn: DynamicsOutput) -> bool:
 
 def _mark_synthetic(fig: Figure, dyn: DynamicsOutput) -> None:
     if _is_synthetic(dyn) and not any(t.get_gid() == _SYNTHETIC_GID for t in fig.texts):
-        fig.text(0.005, 0.995, "synthetic data", ha="left", va="top", color="tab:red",  # a corner no legend uses
-                 fontsize=8, fontweight="bold", gid=_SYNTHETIC_GID)
+        fig.text(
+            0.005,
+            0.995,
+            "synthetic data",
+            ha="left",
+            va="top",
+            color="tab:red",  # a corner no legend uses
+            fontsize=8,
+            fontweight="bold",
+            gid=_SYNTHETIC_GID,
+        )
 
 
 def _info(dyn: DynamicsOutput, n_cycles: int) -> str:
@@ -344,23 +395,39 @@ def _info(dyn: DynamicsOutput, n_cycles: int) -> str:
 
 def _draw_force(ax: Axes, fc: ForceCurves, styles: Mapping[str, tuple[str, Any]], *, fontsize: float = 7.0) -> None:
     x = fc.percent
-    ax.fill_between(x, 0.0, fc.total, color=_TOTAL_COLOUR, linewidth=0.0, zorder=1,
-                    label=f"force, {fc.total_label}", gid="total")
+    ax.fill_between(
+        x, 0.0, fc.total, color=_TOTAL_COLOUR, linewidth=0.0, zorder=1, label=f"force, {fc.total_label}", gid="total"
+    )
     _hline0(ax, color="0.55", linewidth=0.5, zorder=1.5)
     entries: list[tuple[str, dict[str, Any] | None]] = [(f"force, {fc.total_label}", None)]
     for name in fc.main:
         colour, style = styles.get(name, (_PALETTE[0], "-"))
-        ax.plot(x, fc.curve(name), color=colour, linestyle=style, linewidth=1.3, zorder=3,
-                label=_label(name), gid=f"contributor:{name}")
+        ax.plot(
+            x,
+            fc.curve(name),
+            color=colour,
+            linestyle=style,
+            linewidth=1.3,
+            zorder=3,
+            label=_label(name),
+            gid=f"contributor:{name}",
+        )
         entries.append((_label(name), {"color": colour, "linestyle": style, "linewidth": 1.3}))
     ax.plot(x, fc.motion, zorder=2.5, label=MOTION_LABEL, gid="motion", **_MOTION_STYLE)
     ax.plot(x, fc.support, zorder=2.4, label=SUPPORT_LABEL, gid="support", **_SUPPORT_STYLE)
     entries += [(MOTION_LABEL, _MOTION_STYLE), (SUPPORT_LABEL, _SUPPORT_STYLE)]
     if fc.foot_off_percent is not None:
         _vline(ax, fc.foot_off_percent, color="0.35", linestyle=":", linewidth=0.9, zorder=2, gid="foot_off")
-        ax.text(fc.foot_off_percent + 1.0, 0.98, "foot off",
-                transform=blended_transform_factory(ax.transData, ax.transAxes),
-                ha="left", va="top", fontsize=fontsize - 1.5, color="0.35")
+        ax.text(
+            fc.foot_off_percent + 1.0,
+            0.98,
+            "foot off",
+            transform=blended_transform_factory(ax.transData, ax.transAxes),
+            ha="left",
+            va="top",
+            fontsize=fontsize - 1.5,
+            color="0.35",
+        )
     ax.set_xlim(0.0, 100.0)
     _axis_text(ax, fc.title, "gait cycle (%)", fc.unit, fontsize)
     _side_legend(ax, entries, fontsize - 1.0)
@@ -404,18 +471,46 @@ def _side_legend(ax: Axes, entries: Sequence[tuple[str, Mapping[str, Any] | None
     for i, (label, style) in enumerate(entries):
         y = -(i + 0.5) * row
         if style is None:
-            ax.add_artist(Rectangle((0.0, y - 0.35 * fontsize), handle, 0.7 * fontsize, transform=points,
-                                    facecolor=_TOTAL_COLOUR, edgecolor="none", clip_on=False, gid=LEGEND_GID))
+            ax.add_artist(
+                Rectangle(
+                    (0.0, y - 0.35 * fontsize),
+                    handle,
+                    0.7 * fontsize,
+                    transform=points,
+                    facecolor=_TOTAL_COLOUR,
+                    edgecolor="none",
+                    clip_on=False,
+                    gid=LEGEND_GID,
+                )
+            )
         else:
             segments.append([(0.0, y), (handle, y)])
             colours.append(style.get("color", "black"))
             styles.append(style.get("linestyle", "-"))
             widths.append(style.get("linewidth", 1.0))
-        ax.text(handle + pad, y, label, transform=points, fontsize=fontsize, ha="left", va="center_baseline",
-                clip_on=False, gid=LEGEND_GID)
+        ax.text(
+            handle + pad,
+            y,
+            label,
+            transform=points,
+            fontsize=fontsize,
+            ha="left",
+            va="center_baseline",
+            clip_on=False,
+            gid=LEGEND_GID,
+        )
     if segments:
-        ax.add_artist(LineCollection(segments, colors=colours, linestyles=styles, linewidths=widths,
-                                     transform=points, clip_on=False, gid=LEGEND_GID))
+        ax.add_artist(
+            LineCollection(
+                segments,
+                colors=colours,
+                linestyles=styles,
+                linewidths=widths,
+                transform=points,
+                clip_on=False,
+                gid=LEGEND_GID,
+            )
+        )
 
 
 def legend_labels(ax: Axes) -> list[str]:
@@ -477,8 +572,13 @@ def plot_force_contributions(
         width, height = 6.3, 3.4
         fig = _new_figure(width, height)
         legend = _legend_width_in(fig, _legend_labels(fc), 7.0)
-        ax = _place(fig, _LEFT_IN + 0.05, _BOTTOM_IN + 0.05, width - _LEFT_IN - 0.05 - legend - 0.15,
-                    height - _BOTTOM_IN - 0.05 - _TITLE_IN - 0.3)
+        ax = _place(
+            fig,
+            _LEFT_IN + 0.05,
+            _BOTTOM_IN + 0.05,
+            width - _LEFT_IN - 0.05 - legend - 0.15,
+            height - _BOTTOM_IN - 0.05 - _TITLE_IN - 0.3,
+        )
         fig.suptitle(_info(dyn, fc.n_cycles), fontsize=7, color="0.3", y=1.0 - 0.06 / height, va="top")
     else:
         fig = _root(ax.figure)
@@ -551,8 +651,9 @@ def _panels(
     if not isinstance(ncols, (int, np.integer)) or ncols < 1:
         raise MuscleContribError(f"figures: ncols must be a positive integer, got {ncols!r}")
     pooled = muscle_level(pooled, dyn)
-    blocks = [(heading, [force_curves(pooled, dyn, f, n_top=n_top) for f in names])
-              for heading, names in _blocks(forces)]
+    blocks = [
+        (heading, [force_curves(pooled, dyn, f, n_top=n_top) for f in names]) for heading, names in _blocks(forces)
+    ]
     styles = _assign_styles([fc.main for _, curves in blocks for fc in curves])
     rows = [-(-len(curves) // ncols) for _, curves in blocks]
     headed = len(blocks) > 1
@@ -566,20 +667,38 @@ def _panels(
     top = height - _TOP_IN
     for (heading, curves), n_rows, block_height in zip(blocks, rows, heights):
         if heading and headed:
-            fig.text(0.01, (top - 0.04) / height, heading, fontsize=9, fontweight="bold", ha="left", va="top",
-                     gid=_HEADING_GID)
+            fig.text(
+                0.01,
+                (top - 0.04) / height,
+                heading,
+                fontsize=9,
+                fontweight="bold",
+                ha="left",
+                va="top",
+                gid=_HEADING_GID,
+            )
             top -= _HEADING_IN
         for i, fc in enumerate(curves):
             r, c = divmod(i, ncols)
             cell_top = top - r * _ROW_IN
-            ax = _place(fig, c * cell + _LEFT_IN, cell_top - _ROW_IN + _BOTTOM_IN, axes_width,
-                        _ROW_IN - _BOTTOM_IN - _TITLE_IN, pool.pop(0) if pool else None)
+            ax = _place(
+                fig,
+                c * cell + _LEFT_IN,
+                cell_top - _ROW_IN + _BOTTOM_IN,
+                axes_width,
+                _ROW_IN - _BOTTOM_IN - _TITLE_IN,
+                pool.pop(0) if pool else None,
+            )
             _draw_force(ax, fc, styles, fontsize=7.0)
         top -= n_rows * _ROW_IN
     n_cycles = len(dyn.cycles)
     head = title or "Contributions to the ground reaction and to the joint contact, ligament and bone forces"
-    fig.suptitle(f"{head}{' (synthetic data)' if _is_synthetic(dyn) else ''}\n{_info(dyn, n_cycles)}", fontsize=9,
-                 y=1.0 - 0.04 / height, va="top")
+    fig.suptitle(
+        f"{head}{' (synthetic data)' if _is_synthetic(dyn) else ''}\n{_info(dyn, n_cycles)}",
+        fontsize=9,
+        y=1.0 - 0.04 / height,
+        va="top",
+    )
     _mark_synthetic(fig, dyn)
     return fig
 
@@ -592,8 +711,10 @@ def plot_paper_figures(pooled: Contributions, dyn: DynamicsOutput, *, n_top: int
     """One :func:`plot_contribution_panels` figure per group of :data:`FIGURE_GROUPS`
     (the paper's Figs. 2–7), keyed like it."""
     pooled = muscle_level(pooled, dyn)
-    return {key: plot_contribution_panels(pooled, dyn, key, title=heading, n_top=n_top)
-            for key, (heading, _) in FIGURE_GROUPS.items()}
+    return {
+        key: plot_contribution_panels(pooled, dyn, key, title=heading, n_top=n_top)
+        for key, (heading, _) in FIGURE_GROUPS.items()
+    }
 
 
 def write_paper_figures(
@@ -673,9 +794,16 @@ def plot_comparison_panels(
     width, height, legend_in, left_in = _A4_WIDTH_IN, 3.3, 0.3, _LEFT_IN
     fig = _new_figure(width, height)
     cell = width / len(COMPARISON_FORCES)
-    axes = [_place(fig, k * cell + left_in, legend_in + _BOTTOM_IN + 0.05, cell - left_in - 0.15,
-                   height - legend_in - _BOTTOM_IN - 0.05 - _TITLE_IN - 0.42)
-            for k in range(len(COMPARISON_FORCES))]
+    axes = [
+        _place(
+            fig,
+            k * cell + left_in,
+            legend_in + _BOTTOM_IN + 0.05,
+            cell - left_in - 0.15,
+            height - legend_in - _BOTTOM_IN - 0.05 - _TITLE_IN - 0.42,
+        )
+        for k in range(len(COMPARISON_FORCES))
+    ]
     handles: dict[str, Any] = {}
     n_cycles = len(dyn.cycles)
     for ax, force in zip(axes, COMPARISON_FORCES):
@@ -683,8 +811,9 @@ def plot_comparison_panels(
         x = fc.percent
         assigned, motion = fc.assigned, fc.motion
         lines = {
-            "force (GRF measured, joint forces estimated)":
-                ax.plot(x, fc.total, color="black", linewidth=1.8, gid="total")[0],
+            "force (GRF measured, joint forces estimated)": ax.plot(
+                x, fc.total, color="black", linewidth=1.8, gid="total"
+            )[0],
             "muscles + gravity (assigned)": ax.plot(x, assigned, color="tab:blue", linewidth=1.5, gid="assigned")[0],
             MOTION_LABEL: ax.plot(x, motion, gid="motion", **(_MOTION_STYLE | {"linewidth": 1.4}))[0],
             SUPPORT_LABEL: ax.plot(x, fc.support, gid="support", **(_SUPPORT_STYLE | {"linewidth": 1.4}))[0],
@@ -692,8 +821,9 @@ def plot_comparison_panels(
         ax.fill_between(x, 0.0, assigned, color="tab:blue", alpha=0.12, linewidth=0.0)
         if force in references:
             px, py = references[force]
-            lines[paper_label] = ax.plot(px, py, color="tab:orange", linestyle=(0, (1, 1)), linewidth=1.6,
-                                         gid="paper")[0]
+            lines[paper_label] = ax.plot(px, py, color="tab:orange", linestyle=(0, (1, 1)), linewidth=1.6, gid="paper")[
+                0
+            ]
         _hline0(ax, color="0.55", linewidth=0.5)
         if fc.foot_off_percent is not None:
             _vline(ax, fc.foot_off_percent, color="0.35", linestyle=":", linewidth=0.9, gid="foot_off")
@@ -706,19 +836,38 @@ def plot_comparison_panels(
         total_peak = peak(fc.total)
         share = abs(peak(motion)) / abs(total_peak) if total_peak else float("nan")
         # In the swing part of the cycle (upper right), where these forces are small.
-        ax.text(0.98, 0.97,
-                f"peaks ({fc.unit})\nforce {total_peak:.2f}\nassigned {peak(assigned):.2f}\n"
-                f"motion {peak(motion):.2f}\n({100 * share:.0f} % of force)\nsupport {peak(fc.support):.2f}",
-                transform=ax.transAxes, ha="right", va="top", fontsize=6, color="0.2", gid="peaks",
-                bbox={"facecolor": "white", "edgecolor": "none", "alpha": 0.8, "pad": 1.5})
+        ax.text(
+            0.98,
+            0.97,
+            f"peaks ({fc.unit})\nforce {total_peak:.2f}\nassigned {peak(assigned):.2f}\n"
+            f"motion {peak(motion):.2f}\n({100 * share:.0f} % of force)\nsupport {peak(fc.support):.2f}",
+            transform=ax.transAxes,
+            ha="right",
+            va="top",
+            fontsize=6,
+            color="0.2",
+            gid="peaks",
+            bbox={"facecolor": "white", "edgecolor": "none", "alpha": 0.8, "pad": 1.5},
+        )
         ax.set_xlim(0.0, 100.0)
         _axis_text(ax, _COMPARISON_TITLES[force], "gait cycle (%)", fc.unit, 8.0)
         ax.tick_params(labelsize=6.5)
-    fig.legend(list(handles.values()), list(handles.keys()), loc="lower center", bbox_to_anchor=(0.5, 0.0),
-               ncols=len(handles), frameon=False, fontsize=7)
+    fig.legend(
+        list(handles.values()),
+        list(handles.keys()),
+        loc="lower center",
+        bbox_to_anchor=(0.5, 0.0),
+        ncols=len(handles),
+        frameon=False,
+        fontsize=7,
+    )
     head = "What the method assigns to muscles and gravity (cf. Fig. 1)"
-    fig.suptitle(f"{head}{' (synthetic data)' if _is_synthetic(dyn) else ''}\n{_info(dyn, n_cycles)}", fontsize=8.5,
-                 y=1.0 - 0.04 / height, va="top")
+    fig.suptitle(
+        f"{head}{' (synthetic data)' if _is_synthetic(dyn) else ''}\n{_info(dyn, n_cycles)}",
+        fontsize=8.5,
+        y=1.0 - 0.04 / height,
+        va="top",
+    )
     _mark_synthetic(fig, dyn)
     return fig
 

@@ -55,7 +55,9 @@ def _is_stats(value: Any) -> bool:
     return isinstance(value, Mapping) and "mean" in value and "n" in value
 
 
-def _stat_leaves(tree: Mapping[str, Any], prefix: tuple[str, ...] = ()) -> list[tuple[tuple[str, ...], Mapping[str, Any]]]:
+def _stat_leaves(
+    tree: Mapping[str, Any], prefix: tuple[str, ...] = ()
+) -> list[tuple[tuple[str, ...], Mapping[str, Any]]]:
     out: list[tuple[tuple[str, ...], Mapping[str, Any]]] = []
     for key, value in tree.items():
         if _is_stats(value):
@@ -74,8 +76,10 @@ def _peaks_table(peaks: Mapping[str, Any], table_id: str) -> str:
         columns += [path for path in entry if path not in columns]
     if not columns:
         return ""
-    head = "".join(f"<th>{_e(' → '.join(_label(p) for p in path))}{' (%)' if path[-1] == 'percent' else ''}</th>"
-                   for path in columns)
+    head = "".join(
+        f"<th>{_e(' → '.join(_label(p) for p in path))}{' (%)' if path[-1] == 'percent' else ''}</th>"
+        for path in columns
+    )
     rows = []
     for key, entry in leaves.items():
         cells = "".join(
@@ -92,9 +96,11 @@ def section_group_peaks(group: Mapping[str, Any]) -> str:
     ``by_side``), mean ± SD across trials. Read generically: any peak key, any nesting
     of ``{mean, sd, n}`` statistics under it (BW for values, % of the cycle for
     ``percent``), so that a new peak layout of ``summary.json`` shows as it is."""
-    out = ['<h2 id="peaks">Peaks across trials (mean ± SD)</h2>',
-           '<p class="sub">Each trial\'s peaks of its mean cycle (summary.json → peaks_bw), pooled: mean ± SD '
-           "across trials (sample SD), BW and % of the cycle.</p>"]
+    out = [
+        '<h2 id="peaks">Peaks across trials (mean ± SD)</h2>',
+        '<p class="sub">Each trial\'s peaks of its mean cycle (summary.json → peaks_bw), pooled: mean ± SD '
+        "across trials (sample SD), BW and % of the cycle.</p>",
+    ]
     table = _peaks_table(group.get("peaks_bw") or {}, "group-peaks")
     out.append(table or "<p>No peaks in group_summary.json.</p>")
     for side, entry in (group.get("by_side") or {}).items():
@@ -104,8 +110,13 @@ def section_group_peaks(group: Mapping[str, Any]) -> str:
     return "".join(out)
 
 
-def _section_trials(out_dir: Path, members: Mapping[str, Path], summaries: Mapping[str, Mapping[str, Any]],
-                    failed: Mapping[str, str], reports: Mapping[str, str]) -> str:
+def _section_trials(
+    out_dir: Path,
+    members: Mapping[str, Path],
+    summaries: Mapping[str, Mapping[str, Any]],
+    failed: Mapping[str, str],
+    reports: Mapping[str, str],
+) -> str:
     rows = []
     for name, folder in members.items():
         data = summaries.get(name) or {}
@@ -122,8 +133,11 @@ def _section_trials(out_dir: Path, members: Mapping[str, Path], summaries: Mappi
         f"<th>measured forces</th><th>own report</th></tr>{''.join(rows)}</table>"
     )
     if failed:
-        out += ('<h3>Failed trials</h3><table id="group-failed"><tr><th>folder</th><th>error</th></tr>'
-                + "".join(f"<tr><td>{_e(n)}</td><td>{_e(err)}</td></tr>" for n, err in failed.items()) + "</table>")
+        out += (
+            '<h3>Failed trials</h3><table id="group-failed"><tr><th>folder</th><th>error</th></tr>'
+            + "".join(f"<tr><td>{_e(n)}</td><td>{_e(err)}</td></tr>" for n, err in failed.items())
+            + "</table>"
+        )
     return out
 
 
@@ -137,13 +151,19 @@ def _shares_at_peak(ds: Any, force: str) -> str:
     k = int(np.nanargmax(np.abs(total)))
     shares = ds["contribution_mean_bw"].sel(target=force).isel(cycle_percent=k)
     names = [str(n) for n in shares["contributor"].values]
-    kinds = [str(v) for v in ds["contributor_kind"].values] if "contributor_kind" in ds.coords else ["muscle"] * len(names)
+    kinds = (
+        [str(v) for v in ds["contributor_kind"].values] if "contributor_kind" in ds.coords else ["muscle"] * len(names)
+    )
     values = np.asarray(shares.values, dtype=float)
-    order = [i for i in np.argsort(-np.abs(np.nan_to_num(values))) if kinds[i] in ("muscle", "gravity")][:_SHARES_AT_PEAK]
+    order = [i for i in np.argsort(-np.abs(np.nan_to_num(values))) if kinds[i] in ("muscle", "gravity")][
+        :_SHARES_AT_PEAK
+    ]
     pct = float(ds["cycle_percent"].values[k])
-    items = "".join(f'<li class="{"pos" if values[i] >= 0 else "neg"}">{_e(_label(names[i]))} '
-                    f"{_num(float(values[i]), '+.2f')}</li>" for i in order)
-    return f"{_num(float(total[k]), '+.2f')} BW at {_num(pct, '.0f')} %:<ol class=\"contrib\">{items}</ol>"
+    items = "".join(
+        f'<li class="{"pos" if values[i] >= 0 else "neg"}">{_e(_label(names[i]))} {_num(float(values[i]), "+.2f")}</li>'
+        for i in order
+    )
+    return f'{_num(float(total[k]), "+.2f")} BW at {_num(pct, ".0f")} %:<ol class="contrib">{items}</ol>'
 
 
 def _ranked_list(entry: Mapping[str, Any], side: str, counts: Mapping[str, int], n_trials: int) -> str:
@@ -201,12 +221,17 @@ def _section_forces(out_dir: Path, group: Mapping[str, Any], foot_off: float | N
             ds = xr.open_dataset(nc, engine="h5netcdf").load()
         except (OSError, ValueError) as exc:
             raise ReportError(f"{nc}: cannot read the group results ({exc})") from exc
-        parts.append(f'<p class="sub">Curves: {_e(cycles)} (group_results.nc, every cycle of every trial pooled). '
-                     "Contributors ranked on the group mean cycle (METHOD.md §8).</p>")
+        parts.append(
+            f'<p class="sub">Curves: {_e(cycles)} (group_results.nc, every cycle of every trial pooled). '
+            "Contributors ranked on the group mean cycle (METHOD.md §8).</p>"
+        )
     else:
         skipped = group.get("group_results_skipped") or {}
-        parts.append("<p>No group_results.nc (no trial's results could be pooled"
-                     + (f": {_e('; '.join(f'{k}: {v}' for k, v in skipped.items()))}" if skipped else "") + ").</p>")
+        parts.append(
+            "<p>No group_results.nc (no trial's results could be pooled"
+            + (f": {_e('; '.join(f'{k}: {v}' for k, v in skipped.items()))}" if skipped else "")
+            + ").</p>"
+        )
     ranked = group.get("top_contributors_of_group_mean") or {}
     shown: set[str] = set()
     for key, (heading, names) in FIGURE_GROUPS.items():
@@ -229,8 +254,12 @@ def _section_forces(out_dir: Path, group: Mapping[str, Any], foot_off: float | N
     return "".join(parts)
 
 
-def render_group_report(out_dir: Path, members: Mapping[str, Path], failed: Mapping[str, str] | None = None,
-                        reports: Mapping[str, str] | None = None) -> str:
+def render_group_report(
+    out_dir: Path,
+    members: Mapping[str, Path],
+    failed: Mapping[str, str] | None = None,
+    reports: Mapping[str, str] | None = None,
+) -> str:
     """The HTML text of the group report of a batch folder.
 
     Parameters
@@ -258,29 +287,48 @@ def render_group_report(out_dir: Path, members: Mapping[str, Path], failed: Mapp
     if not path.is_file():
         raise ReportError(f"{path}: no group_summary.json (run musclecontrib batch PATTERN --out {out_dir} first)")
     group = _read_json(path, "group_summary.json")
-    summaries = {name: _read_json(folder / "summary.json", "summary.json")
-                 for name, folder in members.items() if (folder / "summary.json").is_file()}
-    offs = [c.get("foot_off_percent") for data in summaries.values() for c in data.get("cycles") or []
-            if _finite(c.get("foot_off_percent"))]
+    summaries = {
+        name: _read_json(folder / "summary.json", "summary.json")
+        for name, folder in members.items()
+        if (folder / "summary.json").is_file()
+    }
+    offs = [
+        c.get("foot_off_percent")
+        for data in summaries.values()
+        for c in data.get("cycles") or []
+        if _finite(c.get("foot_off_percent"))
+    ]
     foot_off = float(np.mean(offs)) if offs else None
-    body = "".join([
-        _section_trials(out_dir, members, summaries, failed or {}, reports or {}),
-        section_group_measured(members, group, foot_off),
-        section_group_peaks(group),
-        _section_forces(out_dir, group, foot_off),
-    ])
+    body = "".join(
+        [
+            _section_trials(out_dir, members, summaries, failed or {}, reports or {}),
+            section_group_measured(members, group, foot_off),
+            section_group_peaks(group),
+            _section_forces(out_dir, group, foot_off),
+        ]
+    )
     synthetic = any(bool(d.get("synthetic")) for d in summaries.values())
     banner = ""
     if synthetic:
         from musclecontrib.report.html import SYNTHETIC_BANNER
 
         banner = SYNTHETIC_BANNER
-    return _page(f"musclecontrib group report — {out_dir.name} ({len(members)} analyses)", body, banner=banner,
-                 footer=f"Generated by musclecontrib from {_e(out_dir)}.")
+    return _page(
+        f"musclecontrib group report — {out_dir.name} ({len(members)} analyses)",
+        body,
+        banner=banner,
+        footer=f"Generated by musclecontrib from {_e(out_dir)}.",
+    )
 
 
-def write_group_report(out_dir: Path, members: Mapping[str, Path], failed: Mapping[str, str] | None = None,
-                       reports: Mapping[str, str] | None = None, *, path: Path | None = None) -> Path:
+def write_group_report(
+    out_dir: Path,
+    members: Mapping[str, Path],
+    failed: Mapping[str, str] | None = None,
+    reports: Mapping[str, str] | None = None,
+    *,
+    path: Path | None = None,
+) -> Path:
     """Write :func:`render_group_report` to ``path`` (default ``out_dir/report.html``),
     atomically; returns the path."""
     from musclecontrib.report.html import REPORT_NAME

@@ -88,9 +88,11 @@ def _read_figures(out_dir: Path) -> dict[str, bytes]:
     return figures
 
 
-
 def _dataset_figures(
-    nc_path: Path, groups: Mapping[str, tuple[str, tuple[str, ...]]], synthetic: bool, foot_off: float | None,
+    nc_path: Path,
+    groups: Mapping[str, tuple[str, tuple[str, ...]]],
+    synthetic: bool,
+    foot_off: float | None,
     cycles: str | None = None,
 ) -> tuple[dict[str, bytes], dict[str, str]]:
     """Mean-cycle (± SD) joint forces per figure group and muscle forces, from
@@ -133,7 +135,7 @@ def _dataset_figures(
             ax.set_title(_label(name), fontsize=8)
             ax.set_ylabel("BW", fontsize=7)
             ax.set_xlabel("% of cycle", fontsize=7)
-        for ax in axes[len(present):]:
+        for ax in axes[len(present) :]:
             ax.set_visible(False)
         _fit(fig)
         fig.suptitle(f"{heading}: joint forces from {nc_path.name} ({cycles})", fontsize=9)
@@ -152,13 +154,15 @@ def _dataset_figures(
         for ax, i in zip(axes, order):
             _shade(ax, x, m_mean[:, i], m_sd[:, i], _label(muscles[i]), foot_off)
             ax.set_title(_label(muscles[i]), fontsize=7)
-        for ax in axes[len(order):]:
+        for ax in axes[len(order) :]:
             ax.set_visible(False)
         _fit(fig, bottom_in=0.35)
         fig.suptitle(f"Musculo-tendon forces (BW) against % of cycle, from {nc_path.name} ({cycles})", fontsize=9)
         _mark(fig, synthetic, foot_off)
         pngs["muscles"] = _png(fig)
-        captions["muscles"] = f"Muscle forces (sum of each muscle's lines, BW), largest peak first; at most {_MAX_MUSCLE_PANELS}, muscles under 1 % of the largest peak omitted."
+        captions["muscles"] = (
+            f"Muscle forces (sum of each muscle's lines, BW), largest peak first; at most {_MAX_MUSCLE_PANELS}, muscles under 1 % of the largest peak omitted."
+        )
     return pngs, captions
 
 
@@ -286,8 +290,11 @@ def _shares_cell(peak: Mapping[str, Any]) -> str:
     ranked = list(shares.items())
     head = "".join(item(n, v) for n, v in ranked[:_SHARES_SHOWN])
     rest = "".join(item(n, v) for n, v in ranked[_SHARES_SHOWN:])
-    fold = (f"<details class=\"shares\"><summary>all {len(ranked)} muscles</summary><ol class=\"contrib\">{head}{rest}</ol></details>"
-            if rest else "")
+    fold = (
+        f'<details class="shares"><summary>all {len(ranked)} muscles</summary><ol class="contrib">{head}{rest}</ol></details>'
+        if rest
+        else ""
+    )
     return f'<td><ol class="contrib">{head}</ol>{fold}</td>'
 
 
@@ -304,15 +311,17 @@ def _section_peak_shares(data: Mapping[str, Any]) -> str:
             peak = entry.get(key)
             if not isinstance(peak, Mapping):
                 if key == "second_peak" and entry.get("note"):
-                    rows.append(f'<tr id="shares-{_e(force)}-{key}"><td>{_e(_label(force))}</td><td>{title}</td>'
-                                f'<td colspan="8">{_e(entry["note"])}</td></tr>')
+                    rows.append(
+                        f'<tr id="shares-{_e(force)}-{key}"><td>{_e(_label(force))}</td><td>{title}</td>'
+                        f'<td colspan="8">{_e(entry["note"])}</td></tr>'
+                    )
                 continue
             rows.append(
                 f'<tr id="shares-{_e(force)}-{key}"><td>{_e(_label(force))}</td><td>{title}</td>'
                 f"{_td(peak.get('value'), '+.3f')}<td>{unit}</td>{_td(peak.get('percent'), '.0f')}"
                 f"<td>{_edge_text(peak)}</td>{_shares_cell(peak)}"
                 f"{_td(peak.get('gravity'), '+.3f')}"
-                f"<td class=\"num\">{_num(peak.get('motion'), '+.3f')} ({_num(peak.get('motion_support'), '+.3f')})</td>"
+                f'<td class="num">{_num(peak.get("motion"), "+.3f")} ({_num(peak.get("motion_support"), "+.3f")})</td>'
                 f"{_td(peak.get('cancellation_ratio'), '.3g')}</tr>"
             )
     return (
@@ -440,8 +449,14 @@ def _section_closure(data: Mapping[str, Any]) -> str:
             for force in forces
         )
         metric = data.get("contribution_metric")
-        metric_text = (f" Shares computed with the metric <code>{_e(metric)}</code> (the norm of the weighted "
-                       "pseudo-inverse, METHOD.md §7).") if metric else ""
+        metric_text = (
+            (
+                f" Shares computed with the metric <code>{_e(metric)}</code> (the norm of the weighted "
+                "pseudo-inverse, METHOD.md §7)."
+            )
+            if metric
+            else ""
+        )
         out += (
             '<h3>What the method cannot assign</h3><p class="sub">Per force, over the analysed frames: the peak of '
             "the motion remainder (BW; moments BW·m), of its support part (the ground wrench that produces no "
@@ -495,11 +510,14 @@ def report_sections(out_dir: Path) -> tuple[dict[str, Any], list[tuple[str, str]
     foot_off = float(np.mean(foot_offs)) if foot_offs else None
     pngs = _read_figures(out_dir)
     captions = {
-        key: f"{heading} — each force's total (grey) and its largest individual contributions." for key, (heading, _) in FIGURE_GROUPS.items()
+        key: f"{heading} — each force's total (grey) and its largest individual contributions."
+        for key, (heading, _) in FIGURE_GROUPS.items()
     }
     captions["comparison"] = "Comparison panels (cf. Fig. 1): vertical ground reaction, tibiofemoral and hip contact."
     if pngs:
-        note = f"Paper-style figures from {out_dir / 'figures'}; contributor lists from summary.json (top_contributors)."
+        note = (
+            f"Paper-style figures from {out_dir / 'figures'}; contributor lists from summary.json (top_contributors)."
+        )
     elif (out_dir / "results.nc").is_file():
         joint_groups = {k: v for k, v in FIGURE_GROUPS.items() if k != "ground_reaction"}
         pngs, drawn = _dataset_figures(out_dir / "results.nc", joint_groups, synthetic, foot_off)

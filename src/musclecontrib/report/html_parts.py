@@ -103,10 +103,7 @@ def _data_uri(png: bytes) -> str:
 
 
 def _img(png: bytes, alt: str, caption: str) -> str:
-    return (
-        f'<figure><img alt="{_e(alt)}" src="{_data_uri(png)}">'
-        f"<figcaption>{_e(caption)}</figcaption></figure>"
-    )
+    return f'<figure><img alt="{_e(alt)}" src="{_data_uri(png)}"><figcaption>{_e(caption)}</figcaption></figure>'
 
 
 # --------------------------------------------------------------------------- figures from results.nc
@@ -125,7 +122,9 @@ def _new_figure(width_in: float, height_in: float) -> Any:
 def _fit(fig: Any, top_in: float = 0.65, bottom_in: float = 0.45) -> None:
     """Margins in inches, whatever the figure's height."""
     height = fig.get_figheight()
-    fig.subplots_adjust(left=0.08, right=0.98, top=1.0 - top_in / height, bottom=bottom_in / height, hspace=0.55, wspace=0.25)
+    fig.subplots_adjust(
+        left=0.08, right=0.98, top=1.0 - top_in / height, bottom=bottom_in / height, hspace=0.55, wspace=0.25
+    )
 
 
 def _png(fig: Any, dpi: int = 100) -> bytes:

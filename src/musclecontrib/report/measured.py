@@ -143,21 +143,25 @@ def peaks_table(summary: Mapping[str, Any]) -> str:
     return (
         '<table class="measured-peaks"><tr><th>force</th><th>peak</th><th>measured (BW)</th><th>at (%)</th>'
         "<th>estimated (BW)</th><th>at (%)</th><th>error (BW)</th><th>error (% cycle)</th></tr>"
-        f"{''.join(rows)}</table><p class=\"sub\">A dash: summary.json has no estimated peak of that name.</p>"
+        f'{"".join(rows)}</table><p class="sub">A dash: summary.json has no estimated peak of that name.</p>'
     )
 
 
 def _curves_figure(
-    percent: np.ndarray, curves: Mapping[str, tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]],
-    foot_off: float | None, title: str,
+    percent: np.ndarray,
+    curves: Mapping[str, tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]],
+    foot_off: float | None,
+    title: str,
 ) -> bytes:
     """One panel per contact: measured and estimated curves (mean, and ± SD band where
     the SD is not zero), BW against % of the cycle."""
     fig = _new_figure(9.0, 3.0)
     axes = fig.subplots(1, len(curves), squeeze=False).ravel()
     for ax, (name, (m_mean, m_sd, e_mean, e_sd)) in zip(axes, curves.items()):
-        for mean, sd, colour, label in ((m_mean, m_sd, _MEASURED_COLOUR, "measured"),
-                                        (e_mean, e_sd, _ESTIMATED_COLOUR, "estimated")):
+        for mean, sd, colour, label in (
+            (m_mean, m_sd, _MEASURED_COLOUR, "measured"),
+            (e_mean, e_sd, _ESTIMATED_COLOUR, "estimated"),
+        ):
             ax.plot(percent, mean, color=colour, lw=1.5, label=label)
             if np.any(np.nan_to_num(sd) > 0):
                 ax.fill_between(percent, mean - sd, mean + sd, color=colour, alpha=0.15, lw=0)
@@ -180,13 +184,16 @@ def _metrics_rows(per_contact: Mapping[str, Mapping[str, Any]]) -> str:
         cells = "".join(_td((entry.get(part) or {}).get(key), fmt) for part, key, _, fmt in _METRICS)
         for peak in ("first_peak", "second_peak"):
             p = entry.get(peak) or {}
-            cells += _td(p.get("measured_bw"), ".3f") + _td(p.get("estimated_bw"), ".3f") + _td(p.get("error_bw"), "+.3f")
+            cells += (
+                _td(p.get("measured_bw"), ".3f") + _td(p.get("estimated_bw"), ".3f") + _td(p.get("error_bw"), "+.3f")
+            )
         rows.append(f"<tr><td>{_e(name)}</td>{cells}</tr>")
     return "".join(rows)
 
 
 _METRICS_HEAD = (
-    "<tr><th>contact</th>" + "".join(f"<th>{_e(title)}</th>" for _, _, title, _ in _METRICS)
+    "<tr><th>contact</th>"
+    + "".join(f"<th>{_e(title)}</th>" for _, _, title, _ in _METRICS)
     + "<th>1st peak measured (BW)</th><th>estimated</th><th>error</th>"
     + "<th>2nd peak measured (BW)</th><th>estimated</th><th>error</th></tr>"
 )
@@ -211,18 +218,32 @@ def section_measured(out_dir: Path, summary: Mapping[str, Any], foot_off: float 
         percent = np.asarray(comparison["cycle_percent"], dtype=float)
         zero = np.zeros_like(percent)
         curves = {
-            name: (np.asarray(c["measured_mean_bw"], dtype=float), zero,
-                   np.asarray(c["estimated_mean_bw"], dtype=float), zero)
+            name: (
+                np.asarray(c["measured_mean_bw"], dtype=float),
+                zero,
+                np.asarray(c["estimated_mean_bw"], dtype=float),
+                zero,
+            )
             for name, c in comparison["contacts"].items()
         }
-        png = _curves_figure(percent, curves, foot_off, "Tibiofemoral contact: measured in vivo and estimated (mean cycle)")
-        parts.append(_img(png, "measured against estimated", "Mean cycle of the measured (black) and estimated "
-                          "(blue) contact forces, BW; dotted line: foot off."))
+        png = _curves_figure(
+            percent, curves, foot_off, "Tibiofemoral contact: measured in vivo and estimated (mean cycle)"
+        )
+        parts.append(
+            _img(
+                png,
+                "measured against estimated",
+                "Mean cycle of the measured (black) and estimated (blue) contact forces, BW; dotted line: foot off.",
+            )
+        )
         failed = comparison.get("failed_frames") or 0
         parts.append(
             f'<table id="measured-metrics">{_METRICS_HEAD}{_metrics_rows(comparison["contacts"])}</table>'
-            + (f'<p class="sub">{_e(failed)} frame(s) whose optimisation failed are left out of the metrics.</p>'
-               if failed else "")
+            + (
+                f'<p class="sub">{_e(failed)} frame(s) whose optimisation failed are left out of the metrics.</p>'
+                if failed
+                else ""
+            )
         )
     if peaks:
         parts.append("<h3>Peaks of the mean cycle (summary.json)</h3>" + peaks)
@@ -238,7 +259,9 @@ def group_peaks_table(comparison: Mapping[str, Any]) -> str:
     follow a new peak layout)."""
     rows = []
     for force, tree in comparison.items():
-        for parent, key, stats, timing in _by_peak(tree, lambda v: isinstance(v, Mapping) and "estimated_minus_measured" in v):
+        for parent, key, stats, timing in _by_peak(
+            tree, lambda v: isinstance(v, Mapping) and "estimated_minus_measured" in v
+        ):
             stats, timing = stats or {}, timing or {}
             cells = "".join(
                 f'<td class="num">{_mean_sd(source.get(part), ("+" if part == "estimated_minus_measured" else "") + fmt)}</td>'
@@ -246,7 +269,9 @@ def group_peaks_table(comparison: Mapping[str, Any]) -> str:
                 for source, fmt in ((stats, ".3f"), (timing, ".0f"))
             )
             n = (stats.get("measured") or timing.get("measured") or {}).get("n")
-            rows.append(f"<tr><td>{_e(_label(force))}</td><td>{_e(_peak_name(parent, key))}</td>{cells}{_td(n, 'd')}</tr>")
+            rows.append(
+                f"<tr><td>{_e(_label(force))}</td><td>{_e(_peak_name(parent, key))}</td>{cells}{_td(n, 'd')}</tr>"
+            )
     if not rows:
         return ""
     return (
@@ -256,9 +281,7 @@ def group_peaks_table(comparison: Mapping[str, Any]) -> str:
     )
 
 
-def section_group_measured(
-    folders: Mapping[str, Path], group: Mapping[str, Any], foot_off: float | None = None
-) -> str:
+def section_group_measured(folders: Mapping[str, Path], group: Mapping[str, Any], foot_off: float | None = None) -> str:
     """The group report's section on the forces measured in vivo ("" when no trial of
     the batch carries them).
 
@@ -291,19 +314,31 @@ def section_group_measured(
         percent = np.asarray(first["cycle_percent"], dtype=float)
         curves = {}
         for contact in CONTACTS:
-            rows = [c["contacts"][contact] for c in compared.values()
-                    if contact in c["contacts"] and len(c["contacts"][contact]["measured_mean_bw"]) == percent.size]
+            rows = [
+                c["contacts"][contact]
+                for c in compared.values()
+                if contact in c["contacts"] and len(c["contacts"][contact]["measured_mean_bw"]) == percent.size
+            ]
             if not rows:
                 continue
             m = np.array([r["measured_mean_bw"] for r in rows], dtype=float)
             e = np.array([r["estimated_mean_bw"] for r in rows], dtype=float)
-            sd = (lambda a: np.nanstd(a, axis=0, ddof=1) if a.shape[0] > 1 else np.zeros(a.shape[1]))
+            sd = lambda a: np.nanstd(a, axis=0, ddof=1) if a.shape[0] > 1 else np.zeros(a.shape[1])
             curves[contact] = (np.nanmean(m, axis=0), sd(m), np.nanmean(e, axis=0), sd(e))
-        png = _curves_figure(percent, curves, foot_off,
-                             f"Tibiofemoral contact: measured in vivo and estimated, mean ± SD over {len(compared)} trial(s)")
-        parts.append(_img(png, "group measured against estimated",
-                          "Mean ± SD across trials of each trial's mean cycle: measured (black) and estimated (blue), "
-                          "BW; dotted line: mean foot off."))
+        png = _curves_figure(
+            percent,
+            curves,
+            foot_off,
+            f"Tibiofemoral contact: measured in vivo and estimated, mean ± SD over {len(compared)} trial(s)",
+        )
+        parts.append(
+            _img(
+                png,
+                "group measured against estimated",
+                "Mean ± SD across trials of each trial's mean cycle: measured (black) and estimated (blue), "
+                "BW; dotted line: mean foot off.",
+            )
+        )
     if peaks:
         parts.append("<h3>Peaks (group_summary.json → measured_vs_estimated)</h3>" + peaks)
     if compared:

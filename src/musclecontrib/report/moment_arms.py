@@ -45,25 +45,34 @@ __all__ = ["PUBLISHED_RANGES_MM", "geometry_summary", "plot_moment_arms"]
 #: sign of the moment arm in our convention, source).
 PUBLISHED_RANGES_MM: dict[str, dict[str, Any]] = {
     "quadriceps_knee_extension": {
-        "range_mm": (30.0, 60.0), "angle": "knee_flexion", "sign": -1.0,
+        "range_mm": (30.0, 60.0),
+        "angle": "knee_flexion",
+        "sign": -1.0,
         "muscles": ("rectus_femoris", "vastus_medialis", "vastus_intermedius", "vastus_lateralis"),
         "source": "patellar tendon / quadriceps moment arm near extension (e.g. Herzog & Read "
-                  "1993, J Anat 182:213; Krevolin et al. 2004, J Biomech 37:785)",
+        "1993, J Anat 182:213; Krevolin et al. 2004, J Biomech 37:785)",
     },
     "patellar_tendon_knee_extension": {
-        "range_mm": (30.0, 60.0), "angle": "knee_flexion", "sign": -1.0, "muscles": (),
+        "range_mm": (30.0, 60.0),
+        "angle": "knee_flexion",
+        "sign": -1.0,
+        "muscles": (),
         "source": "Herzog & Read 1993; Krevolin et al. 2004",
     },
     "gluteus_medius_abduction": {
-        "range_mm": (40.0, 80.0), "angle": "hip_adduction", "sign": -1.0,
+        "range_mm": (40.0, 80.0),
+        "angle": "hip_adduction",
+        "sign": -1.0,
         "muscles": ("gluteus_medius",),
         "source": "hip abductor moment arms (e.g. Dostal & Andrews 1981, J Biomech 14:803)",
     },
     "soleus_plantarflexion": {
-        "range_mm": (40.0, 60.0), "angle": "ankle_dorsiflexion", "sign": -1.0,
+        "range_mm": (40.0, 60.0),
+        "angle": "ankle_dorsiflexion",
+        "sign": -1.0,
         "muscles": ("soleus",),
         "source": "Achilles tendon moment arm at rest (e.g. Rugg et al. 1990, J Biomech 23:495; "
-                  "Maganaris et al. 1998, J Physiol 510:977)",
+        "Maganaris et al. 1998, J Physiol 510:977)",
     },
 }
 
@@ -98,11 +107,9 @@ def _checks(neutral: MomentArms, tendon_m: float) -> list[dict[str, Any]]:
             present = [m for m in spec["muscles"] if m in neutral.muscle_names]
             if not present:
                 continue
-            lines = [j for j, m in enumerate(neutral.line_muscle_index)
-                     if neutral.muscle_names[m] in present]
+            lines = [j for j, m in enumerate(neutral.line_muscle_index) if neutral.muscle_names[m] in present]
             value = float(np.mean(neutral.values[0, k, lines]))
-            by_muscle = {m: _mm(spec["sign"] * per_muscle[k, neutral.muscle_names.index(m)])
-                         for m in present}
+            by_muscle = {m: _mm(spec["sign"] * per_muscle[k, neutral.muscle_names.index(m)]) for m in present}
         else:
             value, by_muscle = tendon_m, {}
         measured = spec["sign"] * value
@@ -165,16 +172,22 @@ def geometry_summary(
     tendon = float(patellar_tendon_moment_arm(model, q0[None], p0[None])[0])
     per_muscle = neutral.per_muscle()[0]
     report: dict[str, Any] = {
-        "geometry": {"name": geometry.name, "title": geometry.title, "citation": geometry.citation,
-                     "licence": geometry.licence},
+        "geometry": {
+            "name": geometry.name,
+            "title": geometry.title,
+            "citation": geometry.citation,
+            "licence": geometry.licence,
+        },
         "subject": subject.source,
         "counts": paths.counts(),
         "registration": paths.registration.summary(),
         "paths": {
             "switch_band_deg": paths.switch_band_deg,
-            "quadriceps": ("patella (source)" if any(seg.model_segment == "patella"
-                                                    for seg in geometry.segments.values())
-                           else paths.quadriceps),
+            "quadriceps": (
+                "patella (source)"
+                if any(seg.model_segment == "patella" for seg in geometry.segments.values())
+                else paths.quadriceps
+            ),
             "wrapping": paths.wrapping,
             "coordinates": list(paths.coordinates),
             "notes": list(paths.notes),
@@ -182,8 +195,8 @@ def geometry_summary(
         "conventions": {
             "units": "mm",
             "moment_arm": "−dℓ/dθ along the model's constrained motion that changes only θ "
-                          "(positive: tends to increase θ: hip flexion, adduction, internal "
-                          "rotation, knee flexion, ankle dorsiflexion)",
+            "(positive: tends to increase θ: hip flexion, adduction, internal "
+            "rotation, knee flexion, ankle dorsiflexion)",
             "muscle_value": "mean over the muscle's lines of action",
             "neutral_pose": "all joint angles zero, patella on its mechanism",
         },
@@ -194,9 +207,11 @@ def geometry_summary(
                 for m, muscle in enumerate(neutral.muscle_names)
             },
             "lengths_mm": {
-                muscle: _mm(v) for muscle, v in zip(
+                muscle: _mm(v)
+                for muscle, v in zip(
                     neutral.muscle_names,
-                    _group_mean(neutral.lengths[0], neutral.line_muscle_index, len(neutral.muscle_names)))
+                    _group_mean(neutral.lengths[0], neutral.line_muscle_index, len(neutral.muscle_names)),
+                )
             },
         },
         "checks": _checks(neutral, tendon),
@@ -216,8 +231,10 @@ def geometry_summary(
         p_c = p_all[frames] if p_all.shape[0] > 1 else np.repeat(p_all, len(q_c), axis=0)
         finite = np.all(np.isfinite(q_c), axis=1) & np.all(np.isfinite(p_c), axis=1)
         if finite.sum() < 2:
-            raise ModelError(f"geometry_summary: fewer than 2 frames with finite coordinates in "
-                             f"frames {frames.start}..{frames.stop - 1}")
+            raise ModelError(
+                f"geometry_summary: fewer than 2 frames with finite coordinates in "
+                f"frames {frames.start}..{frames.stop - 1}"
+            )
         skipped = np.flatnonzero(~finite) + frames.start
         q_c, p_c = q_c[finite], p_c[finite]
         arms = moment_arms(q_c, p_c, paths)
@@ -229,8 +246,7 @@ def geometry_summary(
             "frames": [frames.start, frames.stop - 1],
             "frames_skipped_non_finite": [int(f) for f in skipped],
             "moment_arm_ranges_mm": {
-                muscle: {angle: [_mm(pm[:, k, m].min()), _mm(pm[:, k, m].max())]
-                         for k, angle in enumerate(arms.angles)}
+                muscle: {angle: [_mm(pm[:, k, m].min()), _mm(pm[:, k, m].max())] for k, angle in enumerate(arms.angles)}
                 for m, muscle in enumerate(arms.muscle_names)
             },
             "length_ranges_mm": {
@@ -300,13 +316,21 @@ def plot_moment_arms(
     colours = [palette(i % 20) for i in range(20)]
     for ax, angle in zip(axes, angles):
         k = arms.angle_index(angle)
-        chosen = (list(muscles) if muscles is not None else
-                  [m for j, m in enumerate(arms.muscle_names)
-                   if np.max(np.abs(per_muscle[:, k, j])) >= min_mm])
+        chosen = (
+            list(muscles)
+            if muscles is not None
+            else [m for j, m in enumerate(arms.muscle_names) if np.max(np.abs(per_muscle[:, k, j])) >= min_mm]
+        )
         for i, muscle in enumerate(chosen):
             j = arms.muscle_names.index(muscle)
-            ax.plot(x, per_muscle[:, k, j], color=colours[i % len(colours)],
-                    linestyle=("-", "--")[(i // 20) % 2], linewidth=1.2, label=muscle.replace("_", " "))
+            ax.plot(
+                x,
+                per_muscle[:, k, j],
+                color=colours[i % len(colours)],
+                linestyle=("-", "--")[(i // 20) % 2],
+                linewidth=1.2,
+                label=muscle.replace("_", " "),
+            )
         ax.axhline(0.0, color="0.5", linewidth=0.6)
         ax.set_title(ANGLE_LABELS.get(angle, angle))
         ax.set_xlabel(xlabel)

@@ -58,8 +58,8 @@ from musclecontrib.signals.cycles import (
     Cycle,
     MarkerStrikes,
     cycle_events,
-    event_source_descriptions,
     cycles_from_events,
+    event_source_descriptions,
     gait_cycles,
     require_plate_cycles,
     stance_plate,
@@ -84,7 +84,6 @@ from musclecontrib.signals.filters import (
     lowpass,
     zero_lag_design_cutoff_hz,
 )
-from musclecontrib.signals.plates import filter_plate_wrench
 from musclecontrib.signals.gaps import (
     Gap,
     GapReport,
@@ -92,6 +91,7 @@ from musclecontrib.signals.gaps import (
     fill_trial_gaps,
     find_gaps,
 )
+from musclecontrib.signals.plates import filter_plate_wrench
 from musclecontrib.signals.spikes import (
     DEFAULT_MAX_SPIKE_S,
     DEFAULT_SPIKE_NOISE_FACTOR,
@@ -101,7 +101,6 @@ from musclecontrib.signals.spikes import (
     detect_spikes,
     remove_spikes,
 )
-
 
 __all__ = [
     "DEFAULT_FOOT_MARKERS",

@@ -37,8 +37,6 @@ class SignalError(MuscleContribError, ValueError):
     """A signal or a filter setting that cannot be processed (NaN, cut-off, shape)."""
 
 
-
-
 def _true_runs(mask: np.ndarray) -> list[tuple[int, int]]:
     """Half-open ``(start, stop)`` runs where a 1-D boolean array is True."""
     padded = np.concatenate(([False], np.asarray(mask, dtype=bool), [False]))
@@ -58,9 +56,6 @@ def _frames_text(start: int, stop: int, rate_hz: float | None) -> str:
     if rate_hz:
         text += f" (t = {start / rate_hz:.3f}–{(stop - 1) / rate_hz:.3f} s)"
     return text
-
-
-
 
 
 def _unit_vertical(trial: Trial) -> np.ndarray:
@@ -97,9 +92,7 @@ def _nanmean_markers(trial: Trial, labels: Sequence[str]) -> np.ndarray:
 def _nanmedian(a: np.ndarray, axis: int = 0) -> np.ndarray:
     """Median ignoring NaN; NaN (without a warning) where a slice has no finite value."""
     with warnings.catch_warnings():
-        warnings.filterwarnings(
-            "ignore", message="All-NaN slice encountered", category=RuntimeWarning
-        )
+        warnings.filterwarnings("ignore", message="All-NaN slice encountered", category=RuntimeWarning)
         return np.nanmedian(a, axis=axis)
 
 
@@ -120,9 +113,7 @@ def _check_side(side: str) -> Side:
     return side  # type: ignore[return-value]
 
 
-def _foot_labels(
-    foot_marker_labels: Mapping[str, Sequence[str]], side: str, source: object
-) -> tuple[str, ...]:
+def _foot_labels(foot_marker_labels: Mapping[str, Sequence[str]], side: str, source: object) -> tuple[str, ...]:
     labels = tuple(foot_marker_labels.get(side, ()))
     if not labels:
         raise SignalError(f"{source}: no foot markers given for the {side} side")

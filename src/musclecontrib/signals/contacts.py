@@ -150,13 +150,8 @@ def plate_contacts(
                 distance = np.linalg.norm(offset, axis=2)  # (m, k)
                 distance = np.where(np.isfinite(distance), distance, np.inf)
                 nearest[s] = distance.min(axis=1)  # (m,)
-            usable = np.isfinite(cop).all(axis=1) & (
-                np.isfinite(nearest["right"]) | np.isfinite(nearest["left"])
-            )
-            median = {
-                s: float(np.median(nearest[s][usable])) if usable.any() else math.inf
-                for s in _SIDES
-            }
+            usable = np.isfinite(cop).all(axis=1) & (np.isfinite(nearest["right"]) | np.isfinite(nearest["left"]))
+            median = {s: float(np.median(nearest[s][usable])) if usable.any() else math.inf for s in _SIDES}
             side: Side | None
             if plate.foot is not None:
                 # the file says whose load this is (OpenSim ExternalLoads): all of it
@@ -173,9 +168,7 @@ def plate_contacts(
                 if middle.shape[0] == 0:
                     middle = markers[side][start:end]
                 position = _nanmedian(middle, axis=0)  # (k, 3)
-                on_plate = bool(
-                    _inside_convex_polygon(position @ basis.T, plate.corners_m @ basis.T).all()
-                )
+                on_plate = bool(_inside_convex_polygon(position @ basis.T, plate.corners_m @ basis.T).all())
             contacts.append(
                 PlateContact(
                     plate_index=index,

@@ -35,7 +35,6 @@ from musclecontrib.signals.events import (
 )
 from musclecontrib.trial import Side, Trial
 
-
 #: Where a detected or read gait event comes from (:attr:`Cycle.event_sources`).
 EventSource = Literal["file", "plate", "markers"]
 
@@ -56,6 +55,7 @@ EventSource = Literal["file", "plate", "markers"]
 MarkerStrikes = Literal["plate_offset", "as_detected"]
 
 MARKER_STRIKES: tuple[str, ...] = get_args(MarkerStrikes)
+
 
 def _check_marker_strikes(rule: str) -> None:
     if rule not in MARKER_STRIKES:
@@ -80,8 +80,10 @@ def event_source_descriptions(
     _check_marker_strikes(marker_strikes)
     markers = _MARKER_TEXT
     if marker_strikes == "plate_offset":
-        markers += ("; the strikes shifted by the median offset between that foot's plate strikes and the marker "
-                    "strikes in the same trial, when it has both")
+        markers += (
+            "; the strikes shifted by the median offset between that foot's plate strikes and the marker "
+            "strikes in the same trial, when it has both"
+        )
     return {"file": "the trial's events", "plate": _PLATE_STRIKE_TEXT[plate_strike], "markers": markers}
 
 
@@ -173,11 +175,7 @@ def _event_frames(trial: Trial, side: Side, kind: Literal["foot_strike", "foot_o
 
 def _merge(primary: np.ndarray, secondary: np.ndarray, tolerance: int) -> np.ndarray:
     """``primary`` plus the frames of ``secondary`` farther than ``tolerance`` from it."""
-    kept = [
-        int(f)
-        for f in secondary
-        if primary.size == 0 or np.min(np.abs(primary - f)) > tolerance
-    ]
+    kept = [int(f) for f in secondary if primary.size == 0 or np.min(np.abs(primary - f)) > tolerance]
     return np.unique(np.concatenate([primary.astype(int), np.array(kept, dtype=int)]))
 
 
@@ -188,11 +186,7 @@ def _stance_plate_index(
     stance_end: int,
     tolerance: int,
 ) -> int | None:
-    overlapping = [
-        c
-        for c in contacts
-        if c.side == side and c.start_frame < stance_end and c.end_frame > strike
-    ]
+    overlapping = [c for c in contacts if c.side == side and c.start_frame < stance_end and c.end_frame > strike]
     if len({c.plate_index for c in overlapping}) != 1 or len(overlapping) != 1:
         return None
     contact = overlapping[0]
@@ -313,21 +307,15 @@ def gait_cycles(
     rate = trial.point_rate_hz
     file_strikes = _event_frames(trial, side, "foot_strike")
     use_file = events == "file" or (events == "auto" and file_strikes.size > 0)
-    contacts = (
-        plate_contacts(trial, foot_marker_labels=foot_marker_labels) if trial.plates else []
-    )
+    contacts = plate_contacts(trial, foot_marker_labels=foot_marker_labels) if trial.plates else []
 
     def detect() -> tuple[np.ndarray, np.ndarray]:
         tolerance = max(1, int(round(merge_tolerance_s * rate)))
-        strikes_on_plates = (
-            plate_strike_frame(c, plate_strike) for c in contacts if c.side == side and not c.mixed
-        )
+        strikes_on_plates = (plate_strike_frame(c, plate_strike) for c in contacts if c.side == side and not c.mixed)
         plate_fs = np.array(sorted(f for f in strikes_on_plates if f is not None), dtype=int)
         plate_fo = np.array(
             sorted(
-                c.foot_off_frame
-                for c in contacts
-                if c.side == side and not c.mixed and c.foot_off_frame is not None
+                c.foot_off_frame for c in contacts if c.side == side and not c.mixed and c.foot_off_frame is not None
             ),
             dtype=int,
         )
@@ -399,8 +387,11 @@ def gait_cycles(
                 foot_off_frame=foot_off,
                 plate_index=_stance_plate_index(contacts, side, int(start), stance_end, tolerance),
                 events_from=origin,  # type: ignore[arg-type]
-                event_sources=(source(int(start), origin), source(foot_off, offs_origin),  # type: ignore[arg-type]
-                               source(int(end), origin)),
+                event_sources=(
+                    source(int(start), origin),
+                    source(foot_off, offs_origin),  # type: ignore[arg-type]
+                    source(int(end), origin),
+                ),
             )
         )
     return cycles
@@ -434,14 +425,15 @@ def require_plate_cycles(trial: Trial, side: Side, cycles: Sequence[Cycle]) -> l
         return kept
     rate = trial.point_rate_hz
     spans = ", ".join(f"{c.start_frame / rate:.2f}–{c.end_frame / rate:.2f} s" for c in cycles)
-    plates = "the trial has no force plates" if not trial.plates else (
-        f"cycles at t = {spans or 'none'}; a stance counts when one foot alone is wholly on "
-        "one plate from its strike"
+    plates = (
+        "the trial has no force plates"
+        if not trial.plates
+        else (
+            f"cycles at t = {spans or 'none'}; a stance counts when one foot alone is wholly on "
+            "one plate from its strike"
+        )
     )
-    raise NoContactError(
-        f"{trial.source}: the {side} foot never lands on a force plate during a full cycle "
-        f"({plates})"
-    )
+    raise NoContactError(f"{trial.source}: the {side} foot never lands on a force plate during a full cycle ({plates})")
 
 
 def cycles_from_events(trial: Trial, side: Side) -> list[Cycle]:
@@ -478,8 +470,6 @@ def cycles_from_events(trial: Trial, side: Side) -> list[Cycle]:
             )
         )
     return cycles
-
-
 
 
 def time_normalise(
@@ -553,9 +543,7 @@ def time_normalise(
     elif kind == "cubic":
         frames = np.arange(start, end + 1)
         if frames.size < 4:
-            raise SignalError(
-                f"cubic time normalisation needs at least 4 frames, got {frames.size}"
-            )
+            raise SignalError(f"cubic time normalisation needs at least 4 frames, got {frames.size}")
         segment = moved[start : end + 1]
         if not np.isfinite(segment).all():
             raise SignalError(

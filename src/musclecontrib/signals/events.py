@@ -123,9 +123,7 @@ def detect_foot_strikes_from_plates(
     _check_plate_strike(strike)
     contacts = tuple(
         c
-        for c in plate_contacts(
-            trial, foot_marker_labels=foot_marker_labels, min_contact_s=min_contact_s
-        )
+        for c in plate_contacts(trial, foot_marker_labels=foot_marker_labels, min_contact_s=min_contact_s)
         if c.side == side and not c.mixed
     )
     frames = (plate_strike_frame(c, strike) for c in contacts)
@@ -137,8 +135,6 @@ def detect_foot_strikes_from_plates(
         foot_off_frames=np.array(offs, dtype=int),
         contacts=contacts,
     )
-
-
 
 
 @dataclass(frozen=True)
@@ -298,9 +294,7 @@ def detect_events_from_markers(
         direction = _horizontal(np.asarray(walking_direction, dtype=float), vertical)
         length = float(np.linalg.norm(direction))
         if not np.isfinite(length) or length < 1e-9:
-            raise SignalError(
-                f"{source}: walking_direction {walking_direction} has no horizontal component"
-            )
+            raise SignalError(f"{source}: walking_direction {walking_direction} has no horizontal component")
         direction = direction / length
     if walking_speed_m_s is None:
         speed = travelled / ((valid[-1] - valid[0]) / rate)

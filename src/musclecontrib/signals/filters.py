@@ -14,7 +14,6 @@ from numpy.typing import ArrayLike
 
 from musclecontrib.signals.common import SignalError, _true_runs
 
-
 FilterKind = Literal["lowpass", "highpass"]
 NanPolicy = Literal["raise", "segments"]
 
@@ -146,9 +145,9 @@ def _zero_lag(
             out[:, whole] = _filtfilt_columns(sos, flat[:, whole], rate_hz, cutoff_hz, padtype)
         for k in np.flatnonzero(~whole):
             for start, stop in _true_runs(finite[:, k]):
-                out[start:stop, k] = _filtfilt_columns(
-                    sos, flat[start:stop, k : k + 1], rate_hz, cutoff_hz, padtype
-                )[:, 0]
+                out[start:stop, k] = _filtfilt_columns(sos, flat[start:stop, k : k + 1], rate_hz, cutoff_hz, padtype)[
+                    :, 0
+                ]
     return np.moveaxis(out.reshape(shape), 0, axis)
 
 
@@ -210,9 +209,7 @@ def lowpass(
     >>> bool(np.allclose(y[100:-100], np.sin(2 * np.pi * t[100:-100]), atol=1e-3))
     True
     """
-    return _zero_lag(
-        x, rate_hz, cutoff_hz, order=order, axis=axis, kind="lowpass", nan_policy=nan_policy
-    )
+    return _zero_lag(x, rate_hz, cutoff_hz, order=order, axis=axis, kind="lowpass", nan_policy=nan_policy)
 
 
 def highpass(
@@ -254,6 +251,4 @@ def highpass(
     SignalError
         As :func:`lowpass`.
     """
-    return _zero_lag(
-        x, rate_hz, cutoff_hz, order=order, axis=axis, kind="highpass", nan_policy=nan_policy
-    )
+    return _zero_lag(x, rate_hz, cutoff_hz, order=order, axis=axis, kind="highpass", nan_policy=nan_policy)

@@ -156,8 +156,7 @@ class GapReport:
             absent = [m for m in labels if m in self.missing_markers]
             if absent:
                 raise MissingMarkerError(
-                    f"{_where(self.source)}marker(s) {', '.join(map(repr, absent))} "
-                    "missing in every frame"
+                    f"{_where(self.source)}marker(s) {', '.join(map(repr, absent))} missing in every frame"
                 )
         wanted = None if labels is None else set(labels)
         start, stop = 0, self.n_frames
@@ -249,8 +248,7 @@ def fill_gaps(
     x = np.array(markers_m, dtype=float)  # a copy: the input is never modified
     if x.ndim != 3 or x.shape[1] != len(labels):
         raise SignalError(
-            f"{_where(source)}markers must be (n_frames, n_markers={len(labels)}, 3), "
-            f"got shape {x.shape}"
+            f"{_where(source)}markers must be (n_frames, n_markers={len(labels)}, 3), got shape {x.shape}"
         )
     if max_gap_frames < 0:
         raise SignalError(f"max_gap_frames must be >= 0, got {max_gap_frames}")
@@ -279,8 +277,7 @@ def fill_gaps(
                     gaps.append(Gap(str(label), start, stop, "interior", False))
                     continue
                 too_long.append(
-                    f"marker {label!r} has a gap of {stop - start} frames at "
-                    f"{_frames_text(start, stop, rate_hz)}"
+                    f"marker {label!r} has a gap of {stop - start} frames at {_frames_text(start, stop, rate_hz)}"
                 )
             else:
                 gaps.append(Gap(str(label), start, stop, "interior", True))
@@ -311,9 +308,7 @@ def fill_gaps(
     return x, report
 
 
-def fill_trial_gaps(
-    trial: Trial, *, max_gap_frames: int = DEFAULT_MAX_GAP_FRAMES
-) -> tuple[Trial, GapReport]:
+def fill_trial_gaps(trial: Trial, *, max_gap_frames: int = DEFAULT_MAX_GAP_FRAMES) -> tuple[Trial, GapReport]:
     """:func:`fill_gaps` on a trial's markers; returns a new trial and the report."""
     filled, report = fill_gaps(
         trial.markers_m,

@@ -16,7 +16,6 @@ from numpy.typing import ArrayLike
 
 from musclecontrib.signals.common import SignalError, _frames_text, _where
 
-
 #: Default smallest deviation of a marker from its own smooth trajectory that can count
 #: as a spike, m. A gait-lab marker is tracked to well under a millimetre and soft-tissue
 #: artefact is smooth, so a centimetre that appears and vanishes within a few frames is a
@@ -113,8 +112,7 @@ class SpikeReport:
         if not self.spikes:
             return f"{_where(self.source)}no marker spikes"
         shown = "; ".join(
-            f"{s.marker} {_frames_text(s.start_frame, s.stop_frame, None)} "
-            f"({1000.0 * s.deviation_m:.0f} mm)"
+            f"{s.marker} {_frames_text(s.start_frame, s.stop_frame, None)} ({1000.0 * s.deviation_m:.0f} mm)"
             for s in self.spikes[:10]
         )
         more = f"; and {len(self.spikes) - 10} more" if len(self.spikes) > 10 else ""
@@ -271,9 +269,7 @@ def _spike_runs(
     nu = np.where(use, nodes, -1e6 * (1 + np.arange(6))).astype(float)  # distinct dummies
     nu_i, nu_j = nu[:, None, :, None], nu[:, None, None, :]
     same = np.eye(6, dtype=bool)[None, None]
-    factors = np.where(
-        same | ~use[:, None, None, :], 1.0, (tau - nu_j) / np.where(same, 1.0, nu_i - nu_j)
-    )
+    factors = np.where(same | ~use[:, None, None, :], 1.0, (tau - nu_j) / np.where(same, 1.0, nu_i - nu_j))
     weights = np.prod(factors, axis=-1) * use[:, None, :]  # (r, k, 6)
     node_x = x[np.clip(nodes, 0, n - 1), marker[:, None], :]  # (r, 6, 3)
     node_x = np.where(use[:, :, None], node_x, 0.0)

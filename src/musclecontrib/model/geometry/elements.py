@@ -65,8 +65,7 @@ class SourceSegment:
             return self.landmarks[key]
         except KeyError:
             raise ModelError(
-                f"segment {self.name!r} has no landmark {key!r}; "
-                f"it has {sorted(self.landmarks) or 'none'}"
+                f"segment {self.name!r} has no landmark {key!r}; it has {sorted(self.landmarks) or 'none'}"
             ) from None
 
 
@@ -464,12 +463,8 @@ class MuscleGeometry:
     muscle_labels: Mapping[str, str]
     ligaments: tuple[Ligament, ...] = ()
     joints: Mapping[str, SourceJoint] = field(default_factory=lambda: MappingProxyType({}))
-    coordinates: Mapping[str, SourceCoordinate] = field(
-        default_factory=lambda: MappingProxyType({})
-    )
-    wrapping_surfaces: Mapping[str, WrappingSurface] = field(
-        default_factory=lambda: MappingProxyType({})
-    )
+    coordinates: Mapping[str, SourceCoordinate] = field(default_factory=lambda: MappingProxyType({}))
+    wrapping_surfaces: Mapping[str, WrappingSurface] = field(default_factory=lambda: MappingProxyType({}))
     side: str = "right"
     frames: str = ""
     header: Mapping[str, Any] = field(default_factory=lambda: MappingProxyType({}))
@@ -548,8 +543,7 @@ class MuscleGeometry:
         """Lines of action of ``muscle``, in order; ModelError listing the muscles."""
         if muscle not in self.muscle_labels:
             raise ModelError(
-                f"geometry {self.name!r} has no muscle {muscle!r}; "
-                f"muscles: {', '.join(self.muscle_names)}"
+                f"geometry {self.name!r} has no muscle {muscle!r}; muscles: {', '.join(self.muscle_names)}"
             )
         return tuple(line for line in self.lines if line.muscle == muscle)
 
@@ -557,9 +551,7 @@ class MuscleGeometry:
         """Lines of action of unit (muscle part) ``unit``, in order."""
         lines = tuple(line for line in self.lines if line.unit == unit)
         if not lines:
-            raise ModelError(
-                f"geometry {self.name!r} has no unit {unit!r}; units: {', '.join(self.unit_names)}"
-            )
+            raise ModelError(f"geometry {self.name!r} has no unit {unit!r}; units: {', '.join(self.unit_names)}")
         return lines
 
     def units_of_muscle(self, muscle: str) -> tuple[str, ...]:

@@ -107,9 +107,7 @@ def _fmm_coefficients(
     matrix[-1, -2], matrix[-1, -1] = h[-1], -h[-1]
     if n > 3:
         start = (delta[2] - delta[1]) / (x[3] - x[1]) - (delta[1] - delta[0]) / (x[2] - x[0])
-        end = (delta[-1] - delta[-2]) / (x[-1] - x[-3]) - (delta[-2] - delta[-3]) / (
-            x[-2] - x[-4]
-        )
+        end = (delta[-1] - delta[-2]) / (x[-1] - x[-3]) - (delta[-2] - delta[-3]) / (x[-2] - x[-4])
         rhs[0] = start * h[0] ** 2 / (x[3] - x[0])
         rhs[-1] = -end * h[-1] ** 2 / (x[-1] - x[-4])
     sigma = np.linalg.solve(matrix, rhs)
@@ -169,9 +167,7 @@ class CoordinateFunction:
         return self.spline.derivative(q)
 
 
-def _coordinate_values(
-    values: Mapping[str, ArrayLike] | None, name: str, what: str
-) -> NDArray[np.float64]:
+def _coordinate_values(values: Mapping[str, ArrayLike] | None, name: str, what: str) -> NDArray[np.float64]:
     if values is None or name not in values:
         given = sorted(values) if values else []
         raise ModelError(f"{what} depends on coordinate {name!r}; values given for {given}")

@@ -122,9 +122,7 @@ class _Reader:
         if kind == "moving":
             functions = self.get(record, "functions", what)
             fx, fy, fz = (self.function(self.get(functions, c, what), f"{what} {c}") for c in "xyz")
-            return PathPoint(
-                segment=segment, role=role, kind="moving", functions=(fx, fy, fz), note=note
-            )
+            return PathPoint(segment=segment, role=role, kind="moving", functions=(fx, fy, fz), note=note)
         raise self.fail(f"{what}: unknown point kind {kind!r}")
 
     def segment(self, name: str, record: Any) -> SourceSegment:
@@ -142,8 +140,7 @@ class _Reader:
             for key, value in record.get("joint_centres", {}).items()
         }
         axes = {
-            key: self.vector(value, f"{what} joint axis {key}")
-            for key, value in record.get("joint_axes", {}).items()
+            key: self.vector(value, f"{what} joint axis {key}") for key, value in record.get("joint_axes", {}).items()
         }
         return SourceSegment(
             name=name,
@@ -175,21 +172,15 @@ class _Reader:
                     name=axis_name,
                     kind=kind,
                     axis=self.vector(self.get(entry, "axis", what), f"{what} {axis_name} axis"),
-                    function=self.function(
-                        self.get(entry, "function", what), f"{what} {axis_name}"
-                    ),
+                    function=self.function(self.get(entry, "function", what), f"{what} {axis_name}"),
                 )
             )
         return SourceJoint(
             name=name,
             parent=parent,
             child=child,
-            location_in_parent=self.vector(
-                self.get(record, "location_in_parent", what), f"{what} location_in_parent"
-            ),
-            location_in_child=self.vector(
-                self.get(record, "location_in_child", what), f"{what} location_in_child"
-            ),
+            location_in_parent=self.vector(self.get(record, "location_in_parent", what), f"{what} location_in_parent"),
+            location_in_child=self.vector(self.get(record, "location_in_child", what), f"{what} location_in_child"),
             axis=None if axis is None else self.vector(axis, f"{what} axis"),
             coordinates=tuple(record.get("coordinates", [])),
             transform=tuple(transform),
@@ -200,8 +191,7 @@ class _Reader:
         name = self.get(record, "name", f"line {index}")
         what = f"line {name!r}"
         points = tuple(
-            self.point(p, f"{what} point {k}", segments)
-            for k, p in enumerate(self.get(record, "points", what))
+            self.point(p, f"{what} point {k}", segments) for k, p in enumerate(self.get(record, "points", what))
         )
         if len(points) < 2:
             raise self.fail(f"{what}: a line of action needs at least 2 points")
@@ -231,8 +221,7 @@ class _Reader:
         name = self.get(record, "name", f"ligament {index}")
         what = f"ligament {name!r}"
         points = tuple(
-            self.point(p, f"{what} point {k}", segments)
-            for k, p in enumerate(self.get(record, "points", what))
+            self.point(p, f"{what} point {k}", segments) for k, p in enumerate(self.get(record, "points", what))
         )
         return Ligament(
             name=name,
@@ -279,33 +268,17 @@ class _Reader:
             raise self.fail(f"not a musclecontrib geometry file (format {doc.get('format')!r})")
         if doc.get("format_version") != FORMAT_VERSION:
             raise self.fail(
-                f"format_version {doc.get('format_version')!r} is not supported "
-                f"(this version reads {FORMAT_VERSION})"
+                f"format_version {doc.get('format_version')!r} is not supported (this version reads {FORMAT_VERSION})"
             )
         header = self.get(doc, "header", "file")
-        segments = {
-            name: self.segment(name, record)
-            for name, record in self.get(doc, "segments", "file").items()
-        }
-        joints = {
-            name: self.joint(name, record, segments)
-            for name, record in doc.get("joints", {}).items()
-        }
-        coordinates = {
-            name: self.coordinate(name, record)
-            for name, record in doc.get("coordinates", {}).items()
-        }
+        segments = {name: self.segment(name, record) for name, record in self.get(doc, "segments", "file").items()}
+        joints = {name: self.joint(name, record, segments) for name, record in doc.get("joints", {}).items()}
+        coordinates = {name: self.coordinate(name, record) for name, record in doc.get("coordinates", {}).items()}
         surfaces = {
-            name: self.wrapping(name, record, segments)
-            for name, record in doc.get("wrapping_surfaces", {}).items()
+            name: self.wrapping(name, record, segments) for name, record in doc.get("wrapping_surfaces", {}).items()
         }
-        lines = tuple(
-            self.line(record, i, segments)
-            for i, record in enumerate(self.get(doc, "lines", "file"))
-        )
-        ligaments = tuple(
-            self.ligament(record, i, segments) for i, record in enumerate(doc.get("ligaments", []))
-        )
+        lines = tuple(self.line(record, i, segments) for i, record in enumerate(self.get(doc, "lines", "file")))
+        ligaments = tuple(self.ligament(record, i, segments) for i, record in enumerate(doc.get("ligaments", [])))
         muscle_labels: dict[str, str] = {}
         declared_units: dict[str, str] = {}
         for entry in self.get(doc, "muscles", "file"):
@@ -350,9 +323,7 @@ class _Reader:
         for line in lines:
             what = f"line {line.name!r}"
             if declared_units.get(line.unit) != line.muscle:
-                raise self.fail(
-                    f"{what}: unit {line.unit!r} / muscle {line.muscle!r} not declared in 'muscles'"
-                )
+                raise self.fail(f"{what}: unit {line.unit!r} / muscle {line.muscle!r} not declared in 'muscles'")
             for surface in line.wrapping:
                 if surface not in surfaces:
                     raise self.fail(f"{what}: unknown wrapping surface {surface!r}")
@@ -453,9 +424,7 @@ def load_geometry(name: str) -> MuscleGeometry:
     """
     key = str(name).strip().lower()
     if key not in _PACKAGED:
-        raise ModelError(
-            f"unknown muscle geometry {name!r}; available: {', '.join(_PACKAGED)}"
-        )
+        raise ModelError(f"unknown muscle geometry {name!r}; available: {', '.join(_PACKAGED)}")
     return _load_packaged(key)
 
 
@@ -466,7 +435,6 @@ def _load_packaged(name: str) -> MuscleGeometry:
         text = resource.read_text(encoding="utf-8")
     except OSError as exc:
         raise ModelError(
-            f"packaged geometry file {resource} is missing ({exc.strerror or exc}); "
-            f"reinstall musclecontrib"
+            f"packaged geometry file {resource} is missing ({exc.strerror or exc}); reinstall musclecontrib"
         ) from exc
     return _geometry_from_text(text, f"musclecontrib/data/geometry/{name}.json")

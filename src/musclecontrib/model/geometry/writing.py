@@ -38,16 +38,12 @@ def _is_flat_list(value: Any) -> bool:
 
 
 def _is_number_list(value: Any) -> bool:
-    return isinstance(value, list) and all(
-        isinstance(v, (int, float)) and not isinstance(v, bool) for v in value
-    )
+    return isinstance(value, list) and all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in value)
 
 
 def _inline(value: Any) -> str:
     if isinstance(value, Mapping):
-        items = ", ".join(
-            f"{json.dumps(k, ensure_ascii=False)}: {_inline(v)}" for k, v in value.items()
-        )
+        items = ", ".join(f"{json.dumps(k, ensure_ascii=False)}: {_inline(v)}" for k, v in value.items())
         return "{" + items + "}"
     if isinstance(value, list):
         return "[" + ", ".join(_inline(v) for v in value) + "]"

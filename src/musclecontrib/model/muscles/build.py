@@ -84,7 +84,9 @@ def _untwisted_over_range(point: PathPoint, bone: Any, geometry: MuscleGeometry)
 
 
 def _delp_patella_insertion(
-    point: PathPoint, registration: GeometryRegistration, model: LowerLimbModel,
+    point: PathPoint,
+    registration: GeometryRegistration,
+    model: LowerLimbModel,
     reference: tuple[NDArray[np.float64], NDArray[np.float64]],
 ) -> NDArray[np.float64]:
     """n-coordinates in the patella of Delp's moving quadriceps insertion at full
@@ -165,8 +167,10 @@ def muscle_paths(
 
     def coordinate_index(name: str, line: LineOfAction) -> int:
         if name not in _SOURCE_COORDINATES:
-            raise ModelError(f"line {line.name}: depends on coordinate {name!r}, which the model "
-                             f"does not provide (supported: {', '.join(_SOURCE_COORDINATES)})")
+            raise ModelError(
+                f"line {line.name}: depends on coordinate {name!r}, which the model "
+                f"does not provide (supported: {', '.join(_SOURCE_COORDINATES)})"
+            )
         if name not in coordinates:
             coordinates.append(name)
         return coordinates.index(name)
@@ -211,15 +215,22 @@ def muscle_paths(
         cyl = -1
         if wrapping and line.wrapping:
             if len(line.wrapping) > 1:
-                raise ModelError(f"line {line.name}: wrapping over {len(line.wrapping)} surfaces "
-                                 "is not supported (one cylinder per line)")
+                raise ModelError(
+                    f"line {line.name}: wrapping over {len(line.wrapping)} surfaces "
+                    "is not supported (one cylinder per line)"
+                )
             cyl = cylinder_index(line.wrapping[0])
         points = list(line.points)
         if reroute and line.muscle in _QUADRICEPS and points[-1].kind == "moving":
             assert reference is not None
             n_pat = _delp_patella_insertion(points[-1], reg, model, reference)
-            points[-1] = PathPoint(segment=_MODEL_PATELLA, role="insertion", kind="fixed",
-                                   xyz=n_pat, note="re-routed to the model's patella")
+            points[-1] = PathPoint(
+                segment=_MODEL_PATELLA,
+                role="insertion",
+                kind="fixed",
+                xyz=n_pat,
+                note="re-routed to the model's patella",
+            )
             rerouted.append(line.name)
         # compile the points of this line
         local: list[int] = []
@@ -237,16 +248,15 @@ def muscle_paths(
                     assert point.functions is not None
                     names = {f.coordinate for f in point.functions if f.coordinate is not None}
                     if len(names) != 1:
-                        raise ModelError(f"line {line.name}: a moving point must depend on one "
-                                         f"coordinate, got {sorted(names)}")
+                        raise ModelError(
+                            f"line {line.name}: a moving point must depend on one coordinate, got {sorted(names)}"
+                        )
                     if bone.twist_rad != 0.0 and not _untwisted_over_range(point, bone, geometry):
                         raise ModelError(f"line {line.name}: moving point on a twisted part of a bone")
                     b_inv = reg.segment_geometry_B_inv[bone.model_segment]
                     a_mat = b_inv @ (bone.scale * bone.rotation)
-                    b_vec = b_inv @ (bone.scale * bone.rotation @ bone.hosted[point.segment]
-                                     + bone.translation)
-                    moving.append(_MovingPoint(idx, coordinate_index(names.pop(), line),
-                                               point.functions, a_mat, b_vec))
+                    b_vec = b_inv @ (bone.scale * bone.rotation @ bone.hosted[point.segment] + bone.translation)
+                    moving.append(_MovingPoint(idx, coordinate_index(names.pop(), line), point.functions, a_mat, b_vec))
                     pt_coef.append(np.zeros(4))
                 else:
                     assert point.xyz is not None
@@ -273,17 +283,24 @@ def muscle_paths(
                 sp_var.append(v)
                 sp_cyl.append(cyl)
     if rerouted:
-        notes.append(f"Quadriceps lines re-routed to insert on the model's patella: {', '.join(rerouted)} "
-                     "(Delp's moving tibial insertion at full extension, at the model's reference pose).")
+        notes.append(
+            f"Quadriceps lines re-routed to insert on the model's patella: {', '.join(rerouted)} "
+            "(Delp's moving tibial insertion at full extension, at the model's reference pose)."
+        )
     if cond_lo:
-        notes.append(f"{len(cond_lo)} conditional points fade in/out over a {switch_band_deg:g}° band "
-                     "around their switching angles.")
+        notes.append(
+            f"{len(cond_lo)} conditional points fade in/out over a {switch_band_deg:g}° band "
+            "around their switching angles."
+        )
     if moving:
-        notes.append(f"{len(moving)} moving points follow their splines of the knee angle; L includes "
-                     "their ∂ℓ/∂θ·∂θ/∂Q term.")
+        notes.append(
+            f"{len(moving)} moving points follow their splines of the knee angle; L includes their ∂ℓ/∂θ·∂θ/∂Q term."
+        )
     if cylinders:
-        notes.append(f"Wrapping over {len(cylinders)} cylinders ({', '.join(cylinders)}), "
-                     "shortest path (tangent points, helical arc).")
+        notes.append(
+            f"Wrapping over {len(cylinders)} cylinders ({', '.join(cylinders)}), "
+            "shortest path (tangent points, helical arc)."
+        )
     elif geometry.wrapping_surfaces and not wrapping:
         notes.append("Wrapping surfaces ignored (wrapping=False): straight segments.")
 
@@ -303,17 +320,36 @@ def muscle_paths(
         _cyl_axis=np.asarray(cyl_axis, dtype=float).reshape(-1, 4),
         _cyl_radius=np.asarray(cyl_radius, dtype=float),
     )
-    ends = _compile_ends(arrays["_pt_seg"], arrays["_sp_a"], arrays["_sp_b"], arrays["_sp_var"],
-                         arrays["_sp_cyl"], arrays["_cyl_seg"], len(var_line), arrays["_pt_coef"],
-                         arrays["_cyl_centre"], arrays["_cyl_axis"],
-                         np.asarray([mp.index for mp in moving], dtype=np.intp))
+    ends = _compile_ends(
+        arrays["_pt_seg"],
+        arrays["_sp_a"],
+        arrays["_sp_b"],
+        arrays["_sp_var"],
+        arrays["_sp_cyl"],
+        arrays["_cyl_seg"],
+        len(var_line),
+        arrays["_pt_coef"],
+        arrays["_cyl_centre"],
+        arrays["_cyl_axis"],
+        np.asarray([mp.index for mp in moving], dtype=np.intp),
+    )
     paths = MusclePaths(
-        geometry=geometry, registration=reg, model=model,
-        line_names=geometry.line_names, muscle_names=geometry.muscle_names,
-        switch_band_deg=float(switch_band_deg), quadriceps=quadriceps, wrapping=bool(wrapping),
+        geometry=geometry,
+        registration=reg,
+        model=model,
+        line_names=geometry.line_names,
+        muscle_names=geometry.muscle_names,
+        switch_band_deg=float(switch_band_deg),
+        quadriceps=quadriceps,
+        wrapping=bool(wrapping),
         wrap_inside=wrap_inside,
-        notes=tuple(notes), _moving=tuple(moving), _coordinates=tuple(coordinates),
-        _var_conds=tuple(var_conds), _ends=ends, _sp_side=np.zeros(len(sp_a)), **arrays,
+        notes=tuple(notes),
+        _moving=tuple(moving),
+        _coordinates=tuple(coordinates),
+        _var_conds=tuple(var_conds),
+        _ends=ends,
+        _sp_side=np.zeros(len(sp_a)),
+        **arrays,
     )
     if cylinders:
         # each wrapped span keeps the side its straight segment passes on at the neutral pose
@@ -322,10 +358,19 @@ def muscle_paths(
     return paths
 
 
-def _compile_ends(pt_seg: NDArray[np.intp], sp_a: NDArray[np.intp], sp_b: NDArray[np.intp],
-                  sp_var: NDArray[np.intp], sp_cyl: NDArray[np.intp], cyl_seg: NDArray[np.intp],
-                  n_var: int, pt_coef: NDArray[np.float64], cyl_centre: NDArray[np.float64],
-                  cyl_axis: NDArray[np.float64], moving_points: NDArray[np.intp]) -> dict[str, Any]:
+def _compile_ends(
+    pt_seg: NDArray[np.intp],
+    sp_a: NDArray[np.intp],
+    sp_b: NDArray[np.intp],
+    sp_var: NDArray[np.intp],
+    sp_cyl: NDArray[np.intp],
+    cyl_seg: NDArray[np.intp],
+    n_var: int,
+    pt_coef: NDArray[np.float64],
+    cyl_centre: NDArray[np.float64],
+    cyl_axis: NDArray[np.float64],
+    moving_points: NDArray[np.intp],
+) -> dict[str, Any]:
     """Which span ends contribute to which block of ``L``, and how.
 
     End groups, in the order the contributions are stacked: ``a`` (start point, along
@@ -372,10 +417,18 @@ def _compile_ends(pt_seg: NDArray[np.intp], sp_a: NDArray[np.intp], sp_b: NDArra
         (pt_seg[s_point], sp_var[s_span], s_point, pt_coef[s_point]),
         (c_seg[t_wpos], w_var[t_wpos], no_point, np.full((t_wpos.size, 4), np.nan)),  # T1
         (c_seg[t_wpos], w_var[t_wpos], no_point, np.full((t_wpos.size, 4), np.nan)),  # T2
-        (seg_a[w_spans][rp_wpos], w_var[rp_wpos], sp_a[w_spans[rp_wpos]],  # reduced radius: P
-         pt_coef[sp_a[w_spans[rp_wpos]]]),
-        (seg_b[w_spans][rs_wpos], w_var[rs_wpos], sp_b[w_spans[rs_wpos]],  # S
-         pt_coef[sp_b[w_spans[rs_wpos]]]),
+        (
+            seg_a[w_spans][rp_wpos],
+            w_var[rp_wpos],
+            sp_a[w_spans[rp_wpos]],  # reduced radius: P
+            pt_coef[sp_a[w_spans[rp_wpos]]],
+        ),
+        (
+            seg_b[w_spans][rs_wpos],
+            w_var[rs_wpos],
+            sp_b[w_spans[rs_wpos]],  # S
+            pt_coef[sp_b[w_spans[rs_wpos]]],
+        ),
         (c_seg[t_wpos], w_var[t_wpos], no_point, cyl_centre[w_cyl].reshape(-1, 4)),  # cylinder centre
         (c_seg[t_wpos], w_var[t_wpos], no_point, cyl_axis[w_cyl].reshape(-1, 4)),  # cylinder axis
     ]
@@ -388,9 +441,13 @@ def _compile_ends(pt_seg: NDArray[np.intp], sp_a: NDArray[np.intp], sp_b: NDArra
     pair = pair.ravel()
     n_pairs = pair_keys.size
     moving = np.isin(points, moving_points) & (points >= 0)
-    tangent = np.concatenate([np.zeros(groups[0][0].size + groups[1][0].size + groups[2][0].size, dtype=bool),
-                              np.ones(2 * t_wpos.size, dtype=bool),
-                              np.zeros(n_ends - sum(g[0].size for g in groups[:5]), dtype=bool)])
+    tangent = np.concatenate(
+        [
+            np.zeros(groups[0][0].size + groups[1][0].size + groups[2][0].size, dtype=bool),
+            np.ones(2 * t_wpos.size, dtype=bool),
+            np.zeros(n_ends - sum(g[0].size for g in groups[:5]), dtype=bool),
+        ]
+    )
     import scipy.sparse as sp  # here: not needed before a model is built
 
     fixed_ends = np.flatnonzero(~moving & ~tangent)
@@ -399,15 +456,29 @@ def _compile_ends(pt_seg: NDArray[np.intp], sp_a: NDArray[np.intp], sp_b: NDArra
     fixed = sp.csr_matrix((const[fixed_ends].ravel(), (rows, cols)), shape=(4 * n_pairs, n_ends))
     moving_ends = np.flatnonzero(moving)
     var_ends = np.concatenate([np.flatnonzero(tangent), moving_ends])
-    var = sp.csr_matrix((np.ones(var_ends.size), (pair[var_ends], np.arange(var_ends.size))),
-                        shape=(n_pairs, var_ends.size))
+    var = sp.csr_matrix(
+        (np.ones(var_ends.size), (pair[var_ends], np.arange(var_ends.size))), shape=(n_pairs, var_ends.size)
+    )
     return {
-        "a_span": a_span, "a_point": sp_a[a_span], "a_sign": np.ones(a_span.size),
-        "b_span": b_span, "b_point": sp_b[b_span], "b_sign": -np.ones(b_span.size),
-        "s_span": s_span, "s_point": s_point, "s_sign": s_sign,
-        "t_wpos": t_wpos, "t_seg": c_seg[t_wpos],
-        "rp_wpos": rp_wpos, "rs_wpos": rs_wpos, "rc_wpos": t_wpos,
-        "pair_seg": pair_keys // n_var, "pair_var": pair_keys % n_var,
-        "fixed": fixed, "var": var, "var_ends": var_ends,
-        "moving_ends": moving_ends, "moving_points": points[moving_ends],
+        "a_span": a_span,
+        "a_point": sp_a[a_span],
+        "a_sign": np.ones(a_span.size),
+        "b_span": b_span,
+        "b_point": sp_b[b_span],
+        "b_sign": -np.ones(b_span.size),
+        "s_span": s_span,
+        "s_point": s_point,
+        "s_sign": s_sign,
+        "t_wpos": t_wpos,
+        "t_seg": c_seg[t_wpos],
+        "rp_wpos": rp_wpos,
+        "rs_wpos": rs_wpos,
+        "rc_wpos": t_wpos,
+        "pair_seg": pair_keys // n_var,
+        "pair_var": pair_keys % n_var,
+        "fixed": fixed,
+        "var": var,
+        "var_ends": var_ends,
+        "moving_ends": moving_ends,
+        "moving_points": points[moving_ends],
     }

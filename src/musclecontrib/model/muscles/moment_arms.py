@@ -90,8 +90,9 @@ class MomentArms:
         return self.per_muscle()[:, self.angle_index(angle), self.muscle_names.index(muscle)]
 
 
-def moment_arms(q: ArrayLike, pelvis_q: ArrayLike, paths: MusclePaths,
-                angles: Sequence[str] | None = None) -> MomentArms:
+def moment_arms(
+    q: ArrayLike, pelvis_q: ArrayLike, paths: MusclePaths, angles: Sequence[str] | None = None
+) -> MomentArms:
     """Moment arms ``r = −∂ℓ/∂θ = Lᵀ·∂Q/∂θ`` of every line (module docstring).
 
     Parameters
@@ -116,14 +117,18 @@ def moment_arms(q: ArrayLike, pelvis_q: ArrayLike, paths: MusclePaths,
     motion = constrained_motion(paths.model, q2, p2, names)
     values = np.einsum("nql,nqk->nkl", state.L, motion)
     theta, _ = joint_angle_jacobian(paths.model, q2, p2, names)
-    return MomentArms(values=values, angles=names, angles_rad=theta, line_names=paths.line_names,
-                      muscle_names=paths.muscle_names,
-                      line_muscle_index=np.asarray(paths.geometry.line_muscle_index),
-                      lengths=state.lengths)
+    return MomentArms(
+        values=values,
+        angles=names,
+        angles_rad=theta,
+        line_names=paths.line_names,
+        muscle_names=paths.muscle_names,
+        line_muscle_index=np.asarray(paths.geometry.line_muscle_index),
+        lengths=state.lengths,
+    )
 
 
-def patellar_tendon_moment_arm(model: LowerLimbModel, q: ArrayLike, pelvis_q: ArrayLike
-                               ) -> NDArray[np.float64]:
+def patellar_tendon_moment_arm(model: LowerLimbModel, q: ArrayLike, pelvis_q: ArrayLike) -> NDArray[np.float64]:
     """Knee-flexion moment arm of the patellar tendon, m (negative: extensor).
 
     The tendon line runs from the patella's ``rD`` to its tibial point; its moment arm
@@ -149,15 +154,20 @@ def patellar_tendon_moment_arm(model: LowerLimbModel, q: ArrayLike, pelvis_q: Ar
     patella = q2[:, segment_slice("patella")]
     s_tib = model.alignment["knee"].T @ np.asarray(model.parameters.tibia_tendon, dtype=float)
     n_tib = model.segments["shank"].B_inv @ s_tib
-    r_tib = (shank[:, 3:6] + n_tib[0] * shank[:, 0:3] + n_tib[1] * (shank[:, 3:6] - shank[:, 6:9])
-             + n_tib[2] * shank[:, 9:12])
+    r_tib = (
+        shank[:, 3:6]
+        + n_tib[0] * shank[:, 0:3]
+        + n_tib[1] * (shank[:, 3:6] - shank[:, 6:9])
+        + n_tib[2] * shank[:, 9:12]
+    )
     apex = patella[:, 6:9]
     n_apex = n_from_positions(thigh, apex)  # the apex, as a point of the thigh
     d = r_tib - apex
     e = d / np.linalg.norm(d, axis=1, keepdims=True)
     lever = np.zeros((n, N_Q))
-    lever[:, segment_slice("shank")] = -(_point_coefficients(np.broadcast_to(n_tib, (n, 3)))[:, :, None]
-                                         * e[:, None, :]).reshape(n, 12)
+    lever[:, segment_slice("shank")] = -(
+        _point_coefficients(np.broadcast_to(n_tib, (n, 3)))[:, :, None] * e[:, None, :]
+    ).reshape(n, 12)
     lever[:, segment_slice("thigh")] = (_point_coefficients(n_apex)[:, :, None] * e[:, None, :]).reshape(n, 12)
     motion = constrained_motion(model, q2, p2, model_angles(model))
     knee = model_angles(model).index("knee_flexion")

@@ -233,8 +233,9 @@ class MusclePaths:
         q2, p2 = _as_frames(q, pelvis_q)
         return self._evaluate(q2, p2, lever_arms)
 
-    def _coordinate_values(self, q: NDArray[np.float64], blocks: NDArray[np.float64]
-                           ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    def _coordinate_values(
+        self, q: NDArray[np.float64], blocks: NDArray[np.float64]
+    ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         n = q.shape[0]
         values = np.zeros((n, len(self._coordinates)))
         grads = np.zeros((n, len(self._coordinates), N_Q))
@@ -269,16 +270,25 @@ class MusclePaths:
             coef[:, mp.index] = np.stack([nn[:, 0], 1.0 + nn[:, 1], -nn[:, 1], nn[:, 2]], axis=1)
             moving_rate[mp.index] = np.stack([dn[:, 0], dn[:, 1], -dn[:, 1], dn[:, 2]], axis=1)
             r[:, mp.index] = np.einsum("nk,nkd->nd", coef[:, mp.index], blocks[:, self._pt_seg[mp.index]])
-        return {"blocks": blocks, "theta": theta, "grad_theta": grad_theta, "coef": coef,
-                "moving_rate": moving_rate, "r": r}
+        return {
+            "blocks": blocks,
+            "theta": theta,
+            "grad_theta": grad_theta,
+            "coef": coef,
+            "moving_rate": moving_rate,
+            "r": r,
+        }
 
-    def _cylinder_frames(self, blocks: NDArray[np.float64], spans: NDArray[np.intp]
-                         ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    def _cylinder_frames(
+        self, blocks: NDArray[np.float64], spans: NDArray[np.intp]
+    ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         """Axis points and (unnormalised) axis directions of the spans' cylinders."""
         cyl = self._sp_cyl[spans]
         cb = blocks[:, self._cyl_seg[cyl]]  # (n, W, 4, 3)
-        return (np.einsum("wk,nwkd->nwd", self._cyl_centre[cyl], cb),
-                np.einsum("wk,nwkd->nwd", self._cyl_axis[cyl], cb))
+        return (
+            np.einsum("wk,nwkd->nwd", self._cyl_centre[cyl], cb),
+            np.einsum("wk,nwkd->nwd", self._cyl_axis[cyl], cb),
+        )
 
     def _sides(self, q: NDArray[np.float64], pelvis_q: NDArray[np.float64]) -> NDArray[np.float64]:
         """Side (±1) of each wrapped span's cylinder that its straight segment passes on
@@ -296,8 +306,7 @@ class MusclePaths:
             sides[spans] = np.where(turn >= 0.0, 1.0, -1.0)
         return sides
 
-    def _evaluate(self, q: NDArray[np.float64], pelvis_q: NDArray[np.float64],
-                  want_l: bool) -> PathState:
+    def _evaluate(self, q: NDArray[np.float64], pelvis_q: NDArray[np.float64], want_l: bool) -> PathState:
         n = q.shape[0]
         pts = self._points(q, pelvis_q)
         blocks, theta, grad_theta = pts["blocks"], pts["theta"], pts["grad_theta"]
@@ -321,9 +330,15 @@ class MusclePaths:
         if cyl_spans.size:
             cyl = self._sp_cyl[cyl_spans]
             centre, axis = self._cylinder_frames(blocks, cyl_spans)
-            wrap = wrap_cylinder(ra[:, cyl_spans], rb[:, cyl_spans], centre, axis,
-                                 self._cyl_radius[cyl][None, :], self._sp_side[cyl_spans][None, :],
-                                 inside=self.wrap_inside)
+            wrap = wrap_cylinder(
+                ra[:, cyl_spans],
+                rb[:, cyl_spans],
+                centre,
+                axis,
+                self._cyl_radius[cyl][None, :],
+                self._sp_side[cyl_spans][None, :],
+                inside=self.wrap_inside,
+            )
             span_len = span_len.copy()
             span_len[:, cyl_spans] = wrap.length
             e_in, e_out = e.copy(), e.copy()
@@ -336,19 +351,27 @@ class MusclePaths:
         var_len = _segment_sum(span_len, self._sp_var, n_var)
         weights, dweights = self._variant_weights(theta)
         lengths = _line_sum(var_len * weights, self._var_line, self.n_lines)
-        wrapped_count = _line_sum(_segment_sum(wrapped.astype(float), self._sp_var, n_var),
-                                  self._var_line, self.n_lines).round().astype(int)
-        reduced_count = _line_sum(_segment_sum(reduced.astype(float), self._sp_var, n_var),
-                                  self._var_line, self.n_lines).round().astype(int)
+        wrapped_count = (
+            _line_sum(_segment_sum(wrapped.astype(float), self._sp_var, n_var), self._var_line, self.n_lines)
+            .round()
+            .astype(int)
+        )
+        reduced_count = (
+            _line_sum(_segment_sum(reduced.astype(float), self._sp_var, n_var), self._var_line, self.n_lines)
+            .round()
+            .astype(int)
+        )
         if not want_l:
             return PathState(lengths, None, wrapped_count, reduced_count)
 
         # ---- end contributions -> the non-zero 12-row blocks of L, one per (segment,
         # compiled path) pair: block = Σ over the pair's ends of N(coefficients)ᵀ·direction
         ends = self._ends
-        dirs = [e_in[:, ends["a_span"]] * ends["a_sign"][None, :, None],
-                e_out[:, ends["b_span"]] * ends["b_sign"][None, :, None],
-                e[:, ends["s_span"]] * ends["s_sign"][None, :, None]]
+        dirs = [
+            e_in[:, ends["a_span"]] * ends["a_sign"][None, :, None],
+            e_out[:, ends["b_span"]] * ends["b_sign"][None, :, None],
+            e[:, ends["s_span"]] * ends["s_sign"][None, :, None],
+        ]
         var_coefs = []
         if cyl_spans.size:
             assert wrap is not None
@@ -395,15 +418,15 @@ class MusclePaths:
                 coord_terms[:, mp.coordinate, self._sp_var[span]] -= np.sum(e_in[:, span] * rate, axis=1)
             for span in np.flatnonzero(self._sp_b == mp.index):
                 coord_terms[:, mp.coordinate, self._sp_var[span]] += np.sum(e_out[:, span] * rate, axis=1)
-        dl_dtheta = (_line_sum(coord_terms * weights[:, None, :], self._var_line, self.n_lines)
-                     + _line_sum(dweights * var_len[:, None, :], self._var_line, self.n_lines))
+        dl_dtheta = _line_sum(coord_terms * weights[:, None, :], self._var_line, self.n_lines) + _line_sum(
+            dweights * var_len[:, None, :], self._var_line, self.n_lines
+        )
         L = _line_sum(lv, self._var_line, self.n_lines)  # weights applied to the blocks
         if self._coordinates:
             L -= np.einsum("ncq,ncl->nql", grad_theta, dl_dtheta)
         return PathState(lengths, L, wrapped_count, reduced_count)
 
-    def _variant_weights(self, theta: NDArray[np.float64]
-                         ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    def _variant_weights(self, theta: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         """``(n, V)`` weights of the compiled paths and ``(n, n_coords, V)`` derivatives."""
         n = theta.shape[0]
         n_var = self.n_variants
@@ -445,8 +468,7 @@ def _segment_sum(x: NDArray[np.float64], group: NDArray[np.intp], n_groups: int)
     """Sum the last axis of ``x`` by ``group``: ``(..., n_groups)``."""
     import scipy.sparse as sp  # here: not needed before a model is built
 
-    matrix = sp.csr_matrix((np.ones(group.size), (group, np.arange(group.size))),
-                           shape=(n_groups, group.size))
+    matrix = sp.csr_matrix((np.ones(group.size), (group, np.arange(group.size))), shape=(n_groups, group.size))
     flat = x.reshape(-1, group.size)
     return np.asarray(matrix @ flat.T).T.reshape(x.shape[:-1] + (n_groups,))
 

@@ -73,7 +73,9 @@ def line_max_isometric_force_n(
     """
     sigma = float(stress_n_per_cm2)
     if not np.isfinite(sigma) or sigma <= 0:
-        raise ModelError(f"muscle strength: specific tension must be a positive number of N/cm², got {stress_n_per_cm2!r}")
+        raise ModelError(
+            f"muscle strength: specific tension must be a positive number of N/cm², got {stress_n_per_cm2!r}"
+        )
     geometry = _geometry(paths_or_geometry)
     out = np.empty(geometry.n_lines)
     for k, line in enumerate(geometry.lines):
@@ -89,9 +91,7 @@ def line_max_isometric_force_n(
     return out
 
 
-def line_strength_shares(
-    max_force_n: NDArray[np.float64], line_muscle_index: NDArray[np.intp]
-) -> NDArray[np.float64]:
+def line_strength_shares(max_force_n: NDArray[np.float64], line_muscle_index: NDArray[np.intp]) -> NDArray[np.float64]:
     """Each line's share of its muscle's strength, ``F_max,line / Σ_muscle F_max``.
 
     Parameters

@@ -45,8 +45,14 @@ def _rotation_fit(matrix: NDArray[np.float64]) -> NDArray[np.float64]:
     return u @ np.diag([1.0, 1.0, d]) @ vt
 
 
-def _fit(recipe: _Recipe, geometry: MuscleGeometry, targets: Mapping[str, NDArray[np.float64]],
-         joint_weight: float, prior_m2: float, prior: NDArray[np.float64]) -> BoneRegistration:
+def _fit(
+    recipe: _Recipe,
+    geometry: MuscleGeometry,
+    targets: Mapping[str, NDArray[np.float64]],
+    joint_weight: float,
+    prior_m2: float,
+    prior: NDArray[np.float64],
+) -> BoneRegistration:
     seg = recipe.model_segment
     what = f"{geometry.name} {recipe.host} → {seg}"
     for name in (recipe.anchor_target, *recipe.scale_target):
@@ -97,8 +103,11 @@ def _fit(recipe: _Recipe, geometry: MuscleGeometry, targets: Mapping[str, NDArra
     translation = a_tgt - scale * rotation @ a_src
     twist: dict[str, Any] = {}
     if recipe.twist_axis is not None:
-        twist = (_prior_twist(recipe, prior) if recipe.prior_twist
-                 else _twist_fit(recipe, used, scale, rotation, translation))
+        twist = (
+            _prior_twist(recipe, prior)
+            if recipe.prior_twist
+            else _twist_fit(recipe, used, scale, rotation, translation)
+        )
 
     hosted = {name: source_origin_in(geometry, name, recipe.host) for name in recipe.hosted}
     for value in hosted.values():
@@ -106,9 +115,16 @@ def _fit(recipe: _Recipe, geometry: MuscleGeometry, targets: Mapping[str, NDArra
     rotation.setflags(write=False)
     translation.setflags(write=False)
     bone = BoneRegistration(
-        host=recipe.host, model_segment=seg, hosted=hosted, scale=scale, rotation=rotation,
-        translation=translation, anchor=recipe.anchor_label, scale_from=recipe.scale_label,
-        correspondences=(), **twist,
+        host=recipe.host,
+        model_segment=seg,
+        hosted=hosted,
+        scale=scale,
+        rotation=rotation,
+        translation=translation,
+        anchor=recipe.anchor_label,
+        scale_from=recipe.scale_label,
+        correspondences=(),
+        **twist,
     )
     correspondences = []
     for pair, target, weight in used:
@@ -117,14 +133,21 @@ def _fit(recipe: _Recipe, geometry: MuscleGeometry, targets: Mapping[str, NDArra
             residual = float(np.arccos(np.clip(moved @ target, -1.0, 1.0)))
         else:
             residual = float(np.linalg.norm(bone.to_scs(pair.source) - target))
-        correspondences.append(Correspondence(pair.label, pair.kind, weight, pair.source.copy(),
-                                              np.asarray(target, dtype=float).copy(), residual))
+        correspondences.append(
+            Correspondence(
+                pair.label, pair.kind, weight, pair.source.copy(), np.asarray(target, dtype=float).copy(), residual
+            )
+        )
     return replace(bone, correspondences=tuple(correspondences))
 
 
-def _twist_fit(recipe: _Recipe, used: list[tuple[_Pair, NDArray[np.float64], float]],
-               scale: float, rotation: NDArray[np.float64],
-               translation: NDArray[np.float64]) -> dict[str, Any]:
+def _twist_fit(
+    recipe: _Recipe,
+    used: list[tuple[_Pair, NDArray[np.float64], float]],
+    scale: float,
+    rotation: NDArray[np.float64],
+    translation: NDArray[np.float64],
+) -> dict[str, Any]:
     """Twist about the source long axis that best aligns the ``twist`` landmarks."""
     assert recipe.twist_axis is not None
     origin, distal = recipe.twist_axis
@@ -145,8 +168,7 @@ def _twist_fit(recipe: _Recipe, used: list[tuple[_Pair, NDArray[np.float64], flo
     if not heights or max(heights) <= 0.0:
         return {}
     angle = float(np.arctan2(num, den)) / float(np.mean(heights))
-    return {"twist_rad": angle, "twist_origin": origin.copy(), "twist_axis": axis,
-            "twist_length_m": length}
+    return {"twist_rad": angle, "twist_origin": origin.copy(), "twist_axis": axis, "twist_length_m": length}
 
 
 def _prior_twist(recipe: _Recipe, prior: NDArray[np.float64]) -> dict[str, Any]:
@@ -162,8 +184,7 @@ def _prior_twist(recipe: _Recipe, prior: NDArray[np.float64]) -> dict[str, Any]:
     angle = float(np.arctan2(np.trace(prior @ skew), np.trace(prior) - axis @ prior @ axis))
     if angle == 0.0:
         return {}
-    return {"twist_rad": angle, "twist_origin": origin.copy(), "twist_axis": axis,
-            "twist_length_m": length}
+    return {"twist_rad": angle, "twist_origin": origin.copy(), "twist_axis": axis, "twist_length_m": length}
 
 
 def register_geometry(
@@ -210,9 +231,7 @@ def register_geometry(
     """
     recipe_fn = _RECIPES.get(geometry.name)
     if recipe_fn is None:
-        raise ModelError(
-            f"no registration recipe for geometry {geometry.name!r}; known: {', '.join(_RECIPES)}"
-        )
+        raise ModelError(f"no registration recipe for geometry {geometry.name!r}; known: {', '.join(_RECIPES)}")
     if not (joint_weight > 0 and rotation_prior_m2 >= 0):
         raise ModelError("registration: joint_weight must be > 0 and rotation_prior_m2 >= 0")
     if pelvis_fit not in ("directions", "points"):
@@ -221,10 +240,8 @@ def register_geometry(
     bones: dict[str, BoneRegistration] = {}
     host_of: dict[str, str] = {}
     for recipe in recipe_fn(geometry, pelvis_fit):
-        prior = (np.asarray(subject.model.alignment[recipe.prior], dtype=float).T
-                 if recipe.prior else np.eye(3))
-        bone = _fit(recipe, geometry, targets[recipe.model_segment], joint_weight,
-                    rotation_prior_m2, prior)
+        prior = np.asarray(subject.model.alignment[recipe.prior], dtype=float).T if recipe.prior else np.eye(3)
+        bone = _fit(recipe, geometry, targets[recipe.model_segment], joint_weight, rotation_prior_m2, prior)
         bones[recipe.host] = bone
         for name in recipe.hosted:
             if geometry.segments[name].model_segment != recipe.model_segment:
@@ -238,11 +255,15 @@ def register_geometry(
         raise ModelError(f"{geometry.name}: source segments {missing} have no registration")
     notes: list[str] = []
     if geometry.name == "delp1990":
-        notes.append("Delp 1990 has no bony landmarks: rotations are the source axes "
-                     "(identity prior, or the joint alignments; the tibia twisted by the knee "
-                     "alignment's axial rotation); only joint centres are fitted.")
-        notes.append("Delp 1990 has no patella: the quadriceps are re-routed to the model's "
-                     "patella (see musclecontrib.model.muscles).")
+        notes.append(
+            "Delp 1990 has no bony landmarks: rotations are the source axes "
+            "(identity prior, or the joint alignments; the tibia twisted by the knee "
+            "alignment's axial rotation); only joint centres are fitted."
+        )
+        notes.append(
+            "Delp 1990 has no patella: the quadriceps are re-routed to the model's "
+            "patella (see musclecontrib.model.muscles)."
+        )
     if geometry.name == "tlem2":
         notes.append("TLEM talus carries no muscle point; it is placed with the foot.")
     b_inv = {name: np.asarray(g.B_inv, dtype=float) for name, g in subject.model.segments.items()}
@@ -280,6 +301,7 @@ def talocrural_offset(subject: SubjectModel, geometry: MuscleGeometry) -> NDArra
     shank = subject.model.segments["shank"]
     from_distal = centre + np.asarray(shank.B, dtype=float)[:, 1]  # rD_shank is n = (0, −1, 0)
     model = subject.model
-    current = (np.asarray(model.parameters.shank_sphere_centre, dtype=float) if model.ankle == "parallel"
-               else np.zeros(3))
+    current = (
+        np.asarray(model.parameters.shank_sphere_centre, dtype=float) if model.ankle == "parallel" else np.zeros(3)
+    )
     return from_distal - current - np.asarray(model.parameters.ankle_points_offset_m, dtype=float)

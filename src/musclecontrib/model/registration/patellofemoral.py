@@ -141,9 +141,16 @@ def patella_flexion(model: LowerLimbModel, q: NDArray[np.float64]) -> NDArray[np
     return _rotation_angle(rel @ rel[0].T, model.parameters.femur_axis)
 
 
-def _hinge_path(hinge: NDArray[np.float64], axis: NDArray[np.float64], apex: NDArray[np.float64],
-                tibia: NDArray[np.float64], length: float, rt: NDArray[np.float64], rs: NDArray[np.float64],
-                knee_in_thigh: NDArray[np.float64]) -> NDArray[np.float64]:
+def _hinge_path(
+    hinge: NDArray[np.float64],
+    axis: NDArray[np.float64],
+    apex: NDArray[np.float64],
+    tibia: NDArray[np.float64],
+    length: float,
+    rt: NDArray[np.float64],
+    rs: NDArray[np.float64],
+    knee_in_thigh: NDArray[np.float64],
+) -> NDArray[np.float64]:
     """Patellar rotation about the hinge (rad, 0 at the reference placement) that keeps the
     tendon at ``length``, per pose; NaN where the length cannot be reached.
 
@@ -176,9 +183,12 @@ def _hinge_path(hinge: NDArray[np.float64], axis: NDArray[np.float64], apex: NDA
     return np.where(np.abs(ratio) <= 1.0, out, np.nan)
 
 
-def tlem_patellofemoral(subject: SubjectModel, geometry: MuscleGeometry,
-                        choice: Patellofemoral = "tlem2",
-                        flexion_deg: tuple[float, ...] = FIT_FLEXION_DEG) -> PatellofemoralFit:
+def tlem_patellofemoral(
+    subject: SubjectModel,
+    geometry: MuscleGeometry,
+    choice: Patellofemoral = "tlem2",
+    flexion_deg: tuple[float, ...] = FIT_FLEXION_DEG,
+) -> PatellofemoralFit:
     """The patellofemoral mechanism on the source's patella and patellar ligament.
 
     Parameters
@@ -211,8 +221,10 @@ def tlem_patellofemoral(subject: SubjectModel, geometry: MuscleGeometry,
     joint = geometry.joints.get("patellofemoral")
     ligament = [lig for lig in geometry.ligaments if lig.ligament == "patellar_ligament"]
     if joint is None or joint.axis is None or "patella" not in geometry.segments or not ligament:
-        raise ModelError(f"{geometry.name}: no patella with a patellofemoral joint (centre and axis) and "
-                         "a patellar_ligament (TLEM 2.0 has them)")
+        raise ModelError(
+            f"{geometry.name}: no patella with a patellofemoral joint (centre and axis) and "
+            "a patellar_ligament (TLEM 2.0 has them)"
+        )
     points = {pt.segment: np.asarray(pt.xyz, dtype=float) for pt in ligament[0].points}
     if set(points) != {"patella", "tibia"}:
         raise ModelError(f"{geometry.name}: the patellar ligament must join the patella and the tibia")
@@ -260,8 +272,10 @@ def tlem_patellofemoral(subject: SubjectModel, geometry: MuscleGeometry,
     final = path(shift)
     if not np.all(np.isfinite(final)):
         bad = angles[~np.isfinite(final)]
-        raise ModelError(f"patellofemoral {choice}: the tendon length cannot be kept at knee flexion "
-                         f"{', '.join(f'{a:.0f}' for a in bad)}°")
+        raise ModelError(
+            f"patellofemoral {choice}: the tendon length cannot be kept at knee flexion "
+            f"{', '.join(f'{a:.0f}' for a in bad)}°"
+        )
     patella_length = model.segments["patella"].length_m
     to_patella = np.array([0.0, -patella_length, 0.0]) - apex  # thigh SCS from rD → patella SCS from rP
     params = replace(

@@ -44,9 +44,13 @@ def subject_targets(subject: SubjectModel) -> dict[str, dict[str, NDArray[np.flo
     out: dict[str, dict[str, NDArray[np.float64]]] = {}
     for segment in ("pelvis", "thigh", "patella", "shank", "foot"):
         b = model.segments[segment].B
-        targets = {"rP": np.zeros(3), "rD": b @ np.array([0.0, -1.0, 0.0]),
-                   "axis_x": np.array([1.0, 0.0, 0.0]), "axis_y": np.array([0.0, 1.0, 0.0]),
-                   "axis_z": np.array([0.0, 0.0, 1.0])}
+        targets = {
+            "rP": np.zeros(3),
+            "rD": b @ np.array([0.0, -1.0, 0.0]),
+            "axis_x": np.array([1.0, 0.0, 0.0]),
+            "axis_y": np.array([0.0, 1.0, 0.0]),
+            "axis_z": np.array([0.0, 0.0, 1.0]),
+        }
         w = b @ np.array([0.0, 0.0, 1.0])
         targets["axis_w"] = w / np.linalg.norm(w)
         for role, n in subject.landmark_n(segment).items():
@@ -115,9 +119,7 @@ def source_origin_in(geometry: MuscleGeometry, segment: str, host: str) -> NDArr
                 seen[nxt] = seen[current] + offset
                 queue.append(nxt)
     if segment not in seen:
-        raise ModelError(
-            f"{geometry.name}: no joint path from source segment {host!r} to {segment!r}"
-        )
+        raise ModelError(f"{geometry.name}: no joint path from source segment {host!r} to {segment!r}")
     return seen[segment]
 
 
@@ -125,8 +127,7 @@ def _joint_centre(geometry: MuscleGeometry, segment: str, name: str) -> NDArray[
     seg = geometry.segments[segment]
     if name not in seg.joint_centres:
         raise ModelError(
-            f"{geometry.name}: segment {segment!r} has no joint centre {name!r} "
-            f"(has {sorted(seg.joint_centres)})"
+            f"{geometry.name}: segment {segment!r} has no joint centre {name!r} (has {sorted(seg.joint_centres)})"
         )
     return np.asarray(seg.joint_centres[name], dtype=float)
 

@@ -90,78 +90,133 @@ def _tlem_recipes(g: MuscleGeometry, pelvis_fit: PelvisFit = "directions") -> li
     r_asis, l_asis = _landmark(g, "pelvis", "right_asis"), _landmark(g, "pelvis", "left_asis")
     r_psis, l_psis = _landmark(g, "pelvis", "right_psis"), _landmark(g, "pelvis", "left_psis")
     spines = [
-        ("asis_right", r_asis, "asis_right"), ("asis_left", l_asis, "asis_left"),
-        ("psis_right", r_psis, "psis_right"), ("psis_left", l_psis, "psis_left"),
+        ("asis_right", r_asis, "asis_right"),
+        ("asis_left", l_asis, "asis_left"),
+        ("psis_right", r_psis, "psis_right"),
+        ("psis_left", l_psis, "psis_left"),
         ("mid_psis", 0.5 * (r_psis + l_psis), "mid_psis"),
     ]
     if pelvis_fit == "points":
         pelvis_pairs = [_Pair(label, "landmark", src, tgt) for label, src, tgt in spines]
     else:  # the orientation of the spines' frame; their positions only reported
         pelvis_pairs = [
-            _Pair("ASIS axis (left → right)", "direction", _unit(r_asis - l_asis),
-                  ("asis_right", "asis_left")),
-            _Pair("PSIS → ASIS", "direction",
-                  _unit(0.5 * (r_asis + l_asis) - 0.5 * (r_psis + l_psis)), ("mid_asis", "mid_psis")),
+            _Pair("ASIS axis (left → right)", "direction", _unit(r_asis - l_asis), ("asis_right", "asis_left")),
+            _Pair(
+                "PSIS → ASIS",
+                "direction",
+                _unit(0.5 * (r_asis + l_asis) - 0.5 * (r_psis + l_psis)),
+                ("mid_asis", "mid_psis"),
+            ),
             *[_Pair(label, "report", src, tgt) for label, src, tgt in spines],
         ]
     hip = _joint_centre(g, "pelvis", "hip")
     mid_z = 0.5 * (r_asis[2] + l_asis[2])
     hip_left = hip * np.array([1.0, 1.0, -1.0]) + np.array([0.0, 0.0, 2.0 * mid_z])
-    recipes.append(_Recipe(
-        "pelvis", "pelvis", ("pelvis",), "right hip centre", hip, "hip_right",
-        (hip, hip_left), ("hip_right", "hip_left"), None, "distance between the hip centres",
-        [
-            _Pair("left hip centre", "joint", hip_left, "hip_left"),
-            *pelvis_pairs,
-        ],
-    ))
+    recipes.append(
+        _Recipe(
+            "pelvis",
+            "pelvis",
+            ("pelvis",),
+            "right hip centre",
+            hip,
+            "hip_right",
+            (hip, hip_left),
+            ("hip_right", "hip_left"),
+            None,
+            "distance between the hip centres",
+            [
+                _Pair("left hip centre", "joint", hip_left, "hip_left"),
+                *pelvis_pairs,
+            ],
+        )
+    )
     # femur -> thigh
     f_hip = _joint_centre(g, "femur", "hip")
-    recipes.append(_Recipe(
-        "femur", "thigh", ("femur",), "hip centre", f_hip, "rP",
-        (f_hip, np.zeros(3)), ("rP", "rD"), None, "hip centre to mid-epicondyles",
-        [
-            _Pair("knee centre (mid-epicondyles)", "joint", np.zeros(3), "rD"),
-            _Pair("lateral_epicondyle", "landmark", _landmark(g, "femur", "lateral_epicondyle"),
-                  "lateral_epicondyle"),
-            _Pair("medial_epicondyle", "landmark", _landmark(g, "femur", "medial_epicondyle"),
-                  "medial_epicondyle"),
-            _Pair("greater_trochanter", "report", _landmark(g, "femur", "greater_trochanter"),
-                  "greater_trochanter"),
-        ],
-    ))
+    recipes.append(
+        _Recipe(
+            "femur",
+            "thigh",
+            ("femur",),
+            "hip centre",
+            f_hip,
+            "rP",
+            (f_hip, np.zeros(3)),
+            ("rP", "rD"),
+            None,
+            "hip centre to mid-epicondyles",
+            [
+                _Pair("knee centre (mid-epicondyles)", "joint", np.zeros(3), "rD"),
+                _Pair(
+                    "lateral_epicondyle", "landmark", _landmark(g, "femur", "lateral_epicondyle"), "lateral_epicondyle"
+                ),
+                _Pair("medial_epicondyle", "landmark", _landmark(g, "femur", "medial_epicondyle"), "medial_epicondyle"),
+                _Pair(
+                    "greater_trochanter", "report", _landmark(g, "femur", "greater_trochanter"), "greater_trochanter"
+                ),
+            ],
+        )
+    )
     # patella: hinge point, patellar-ligament origin (apex) and hinge axis
     pf = _joint_centre(g, "patella", "patellofemoral")
     ligament = next((lig for lig in g.ligaments if lig.ligament == "patellar_ligament"), None)
     if ligament is None:
         raise ModelError(f"{g.name}: no patellar_ligament among the ligaments")
     apex = next(np.asarray(p.xyz, dtype=float) for p in ligament.points if p.segment == "patella")
-    recipes.append(_Recipe(
-        "patella", "patella", ("patella",), "patellofemoral hinge point", pf, "hinge",
-        (pf, apex), ("hinge", "rD"), None, "hinge point to patellar-ligament origin",
-        [
-            _Pair("patellar ligament origin (rD)", "joint", apex, "rD"),
-            _Pair("hinge axis", "direction", _joint_axis(g, "patella", "patellofemoral"),
-                  ("hinge_axis", "")),
-        ],
-    ))
+    recipes.append(
+        _Recipe(
+            "patella",
+            "patella",
+            ("patella",),
+            "patellofemoral hinge point",
+            pf,
+            "hinge",
+            (pf, apex),
+            ("hinge", "rD"),
+            None,
+            "hinge point to patellar-ligament origin",
+            [
+                _Pair("patellar ligament origin (rD)", "joint", apex, "rD"),
+                _Pair("hinge axis", "direction", _joint_axis(g, "patella", "patellofemoral"), ("hinge_axis", "")),
+            ],
+        )
+    )
     # tibia -> shank: knee centre = femur origin in the tibia frame at the reference pose
     knee = source_origin_in(g, "femur", "tibia")
-    recipes.append(_Recipe(
-        "tibia", "shank", ("tibia",), "knee centre (mid-epicondyles)", knee, "rP",
-        (knee, np.zeros(3)), ("rP", "rD"), None, "knee centre to mid-malleoli",
-        [
-            _Pair("ankle centre (mid-malleoli)", "joint", np.zeros(3), "rD"),
-            _Pair("lateral_malleolus", "landmark", _landmark(g, "tibia", "lateral_malleolus"),
-                  "lateral_malleolus", twist=True),
-            _Pair("medial_malleolus", "landmark", _landmark(g, "tibia", "medial_malleolus"),
-                  "medial_malleolus", twist=True),
-            _Pair("fibular_head", "report", _landmark(g, "tibia", "fibular_head"), "fibular_head"),
-            _Pair("tibial_tuberosity", "report", _landmark(g, "tibia", "tibial_tuberosity"),
-                  "tibial_tuberosity"),
-        ],
-        twist_axis=(knee, np.zeros(3)), prior="knee",
-    ))
+    recipes.append(
+        _Recipe(
+            "tibia",
+            "shank",
+            ("tibia",),
+            "knee centre (mid-epicondyles)",
+            knee,
+            "rP",
+            (knee, np.zeros(3)),
+            ("rP", "rD"),
+            None,
+            "knee centre to mid-malleoli",
+            [
+                _Pair("ankle centre (mid-malleoli)", "joint", np.zeros(3), "rD"),
+                _Pair(
+                    "lateral_malleolus",
+                    "landmark",
+                    _landmark(g, "tibia", "lateral_malleolus"),
+                    "lateral_malleolus",
+                    twist=True,
+                ),
+                _Pair(
+                    "medial_malleolus",
+                    "landmark",
+                    _landmark(g, "tibia", "medial_malleolus"),
+                    "medial_malleolus",
+                    twist=True,
+                ),
+                _Pair("fibular_head", "report", _landmark(g, "tibia", "fibular_head"), "fibular_head"),
+                _Pair("tibial_tuberosity", "report", _landmark(g, "tibia", "tibial_tuberosity"), "tibial_tuberosity"),
+            ],
+            twist_axis=(knee, np.zeros(3)),
+            prior="knee",
+        )
+    )
     # foot (and talus) -> foot: ankle centre = tibia origin (mid-malleoli) in the foot frame
     ankle = source_origin_in(g, "tibia", "foot")
     first = _landmark(g, "foot", "first_metatarsal_contact")
@@ -169,26 +224,43 @@ def _tlem_recipes(g: MuscleGeometry, pelvis_fit: PelvisFit = "directions") -> li
     second = _landmark(g, "foot", "second_metatarsal_contact")
     heel = _landmark(g, "foot", "heel_contact")
     mid = 0.5 * (first + fifth)
-    recipes.append(_Recipe(
-        "foot", "foot", ("foot", "talus"), "ankle centre (mid-malleoli)", ankle, "rP",
-        (ankle, mid), ("rP", "rD"), (_unit(mid - heel), ("rD", "calcaneus")),
-        "distance from the ankle centre to the metatarsal heads along the heel → metatarsal "
-        "heads direction",
-        [
-            _Pair("heel to metatarsal heads", "direction", _unit(mid - heel), ("rD", "calcaneus")),
-            _Pair("first to fifth metatarsal head", "direction", _unit(fifth - first),
-                  ("fifth_metatarsal_head", "first_metatarsal_head")),
-            # Without metatarsal-head markers (the Grand Challenge toolbox files), the
-            # foot's w is that direction by the toolbox's definition (METHOD.md §2).
-            _Pair("first to fifth metatarsal head ↔ foot w", "direction", _unit(fifth - first),
-                  ("axis_w", ""), unless="fifth_metatarsal_head"),
-            _Pair("metatarsal heads (rD) / plantar contacts", "report", mid, "rD"),
-            _Pair("calcaneus / heel contact", "report", heel, "calcaneus"),
-            _Pair("first_metatarsal_head / contact", "report", first, "first_metatarsal_head"),
-            _Pair("second_metatarsal_head / contact", "report", second, "second_metatarsal_head"),
-            _Pair("fifth_metatarsal_head / contact", "report", fifth, "fifth_metatarsal_head"),
-        ],
-    ))
+    recipes.append(
+        _Recipe(
+            "foot",
+            "foot",
+            ("foot", "talus"),
+            "ankle centre (mid-malleoli)",
+            ankle,
+            "rP",
+            (ankle, mid),
+            ("rP", "rD"),
+            (_unit(mid - heel), ("rD", "calcaneus")),
+            "distance from the ankle centre to the metatarsal heads along the heel → metatarsal heads direction",
+            [
+                _Pair("heel to metatarsal heads", "direction", _unit(mid - heel), ("rD", "calcaneus")),
+                _Pair(
+                    "first to fifth metatarsal head",
+                    "direction",
+                    _unit(fifth - first),
+                    ("fifth_metatarsal_head", "first_metatarsal_head"),
+                ),
+                # Without metatarsal-head markers (the Grand Challenge toolbox files), the
+                # foot's w is that direction by the toolbox's definition (METHOD.md §2).
+                _Pair(
+                    "first to fifth metatarsal head ↔ foot w",
+                    "direction",
+                    _unit(fifth - first),
+                    ("axis_w", ""),
+                    unless="fifth_metatarsal_head",
+                ),
+                _Pair("metatarsal heads (rD) / plantar contacts", "report", mid, "rD"),
+                _Pair("calcaneus / heel contact", "report", heel, "calcaneus"),
+                _Pair("first_metatarsal_head / contact", "report", first, "first_metatarsal_head"),
+                _Pair("second_metatarsal_head / contact", "report", second, "second_metatarsal_head"),
+                _Pair("fifth_metatarsal_head / contact", "report", fifth, "fifth_metatarsal_head"),
+            ],
+        )
+    )
     return recipes
 
 
@@ -200,27 +272,60 @@ def _delp_recipes(g: MuscleGeometry, pelvis_fit: PelvisFit = "directions") -> li
     mtp = source_origin_in(g, "toes_r", "talus_r")
     return [
         _Recipe(
-            "pelvis", "pelvis", ("pelvis",), "right hip centre", hip, "hip_right",
-            (hip, hip_left), ("hip_right", "hip_left"), None, "distance between the hip centres",
+            "pelvis",
+            "pelvis",
+            ("pelvis",),
+            "right hip centre",
+            hip,
+            "hip_right",
+            (hip, hip_left),
+            ("hip_right", "hip_left"),
+            None,
+            "distance between the hip centres",
             [
                 _Pair("left hip centre", "joint", hip_left, "hip_left"),
                 _Pair("frame origin / mid_asis", "report", np.zeros(3), "mid_asis"),
             ],
         ),
         _Recipe(
-            "femur_r", "thigh", ("femur_r",), "hip centre", np.zeros(3), "rP",
-            (np.zeros(3), knee), ("rP", "rD"), None, "hip centre to knee centre",
+            "femur_r",
+            "thigh",
+            ("femur_r",),
+            "hip centre",
+            np.zeros(3),
+            "rP",
+            (np.zeros(3), knee),
+            ("rP", "rD"),
+            None,
+            "hip centre to knee centre",
             [_Pair("knee centre", "joint", knee, "rD")],
         ),
         _Recipe(
-            "tibia_r", "shank", ("tibia_r",), "knee centre", np.zeros(3), "rP",
-            (np.zeros(3), ankle), ("rP", "rD"), None, "knee centre to ankle centre",
-            [_Pair("ankle centre", "joint", ankle, "rD")], prior="knee",
-            twist_axis=(np.zeros(3), ankle), prior_twist=True,
+            "tibia_r",
+            "shank",
+            ("tibia_r",),
+            "knee centre",
+            np.zeros(3),
+            "rP",
+            (np.zeros(3), ankle),
+            ("rP", "rD"),
+            None,
+            "knee centre to ankle centre",
+            [_Pair("ankle centre", "joint", ankle, "rD")],
+            prior="knee",
+            twist_axis=(np.zeros(3), ankle),
+            prior_twist=True,
         ),
         _Recipe(
-            "talus_r", "foot", ("talus_r", "calcn_r", "toes_r"), "ankle centre", np.zeros(3), "rP",
-            (np.zeros(3), mtp), ("rP", "rD"), (np.array([1.0, 0.0, 0.0]), ("axis_x", "")),
+            "talus_r",
+            "foot",
+            ("talus_r", "calcn_r", "toes_r"),
+            "ankle centre",
+            np.zeros(3),
+            "rP",
+            (np.zeros(3), mtp),
+            ("rP", "rD"),
+            (np.array([1.0, 0.0, 0.0]), ("axis_x", "")),
             "anterior (X) distance from the ankle to the metatarsophalangeal joint",
             [_Pair("metatarsophalangeal joint / metatarsal heads (rD)", "report", mtp, "rD")],
             prior="ankle",

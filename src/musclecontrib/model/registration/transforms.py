@@ -156,8 +156,7 @@ class BoneRegistration:
         return float(np.degrees(np.arccos(cosine)))
 
     def _residuals(self, kinds: tuple[str, ...]) -> NDArray[np.float64]:
-        return np.array([c.residual for c in self.correspondences
-                         if c.kind in kinds and not c.is_direction])
+        return np.array([c.residual for c in self.correspondences if c.kind in kinds and not c.is_direction])
 
     @property
     def rms_mm(self) -> float:
@@ -276,16 +275,15 @@ class GeometryRegistration:
             "geometry": self.geometry_name,
             "subject": self.subject_source,
             "method": "per bone: anchor at the model's proximal joint centre, isotropic scale "
-                      "from joint-centre distances, rotation by weighted least squares on "
-                      "joint centres (weight 100), landmarks (1) and directions, weak prior "
-                      "towards the source axes",
+            "from joint-centre distances, rotation by weighted least squares on "
+            "joint centres (weight 100), landmarks (1) and directions, weak prior "
+            "towards the source axes",
             "bones": {name: bone.summary() for name, bone in self.bones.items()},
             "notes": list(self.notes),
         }
 
 
-def _rotate_about(x: NDArray[np.float64], axis: NDArray[np.float64],
-                  angle: ArrayLike) -> NDArray[np.float64]:
+def _rotate_about(x: NDArray[np.float64], axis: NDArray[np.float64], angle: ArrayLike) -> NDArray[np.float64]:
     """Rodrigues rotation of vectors ``x (..., 3)`` about the unit ``axis`` by ``angle``
     (rad, broadcast against ``x[..., 0]``)."""
     angle = np.asarray(angle, dtype=float)[..., None]
