@@ -102,8 +102,8 @@ def main(argv: list[str] | None = None) -> int:
             float(np.max(np.abs(contrib.wrench[ok, :-1] - w_ref[ok]))),
             float(np.max(np.abs(contrib.forces_n[ok, :-1] - l_ref[ok]))),
         )
-        fast = _median_time(lambda: compute_contributions(dyn, settings), args.repeat)
-        slow = _median_time(lambda: per_frame_baseline(dyn, settings), max(1, args.repeat // 3))
+        fast = _median_time(lambda dyn=dyn: compute_contributions(dyn, settings), args.repeat)
+        slow = _median_time(lambda dyn=dyn: per_frame_baseline(dyn, settings), max(1, args.repeat // 3))
         tracemalloc.start()
         compute_contributions(dyn, settings)
         peak = tracemalloc.get_traced_memory()[1] / 2**20

@@ -13,7 +13,8 @@ set is drawn and written as ``analyse --figures`` writes it: ``comparison.png``
 (Fig. 1) and one PNG per group of the paper's Figs. 2–7, 120 dpi
 (:func:`musclecontrib.report.figures.write_paper_figures`, or for an older baseline
 the same calls as its pipeline made). The fastest of ``--repeats`` runs of each is
-kept (after a garbage collection, outside the timing) and their ratio printed. The baseline is ``figures.py`` at git revision
+kept (after a garbage collection, outside the timing) and their ratio printed. The
+baseline is ``figures.py`` at git revision
 ``--baseline`` (default :data:`BASELINE_REV`, the version before the fixed layout),
 loaded from ``git show`` as a separate module beside this tree's package; the rest of
 the package is this tree's, so only the figure code differs. The machine's load

@@ -115,7 +115,8 @@ def print_trial_table(label: str, trials: list[str], rows: list[dict[str, float]
     head = (
         f"{'trial':<24} {'failed':>6} "
         + " ".join(f"{c + ' cyc':>17} {c + ' st':>17}" for c in ("med", "lat", "tot"))
-        + f" {'med P1':>14} {'med P2':>14} {'lat P1':>14} {'lat P2':>14} {'med r/R²':>12} {'lat r/R²':>12} {'tot r/R²':>12}"
+        + f" {'med P1':>14} {'med P2':>14} {'lat P1':>14} {'lat P2':>14}"
+        f" {'med r/R²':>12} {'lat r/R²':>12} {'tot r/R²':>12}"
     )
     print(head)
 
@@ -131,7 +132,7 @@ def print_trial_table(label: str, trials: list[str], rows: list[dict[str, float]
             cells.append(f"{get(f'{c}.cycle.r', 2)}/{get(f'{c}.cycle.r2', 2)}".rjust(12))
         return " ".join(cells)
 
-    for name, row in zip(trials, rows):
+    for name, row in zip(trials, rows, strict=True):
         print(
             line(
                 name,
@@ -149,7 +150,8 @@ def print_trial_table(label: str, trials: list[str], rows: list[dict[str, float]
 def print_variant_table(results: dict[str, list[dict[str, float]]]) -> None:
     """Mean ± SD over trials of the headline metrics, one row per variant."""
     print(
-        "\n== variants side by side (mean ± SD over trials; BW; goals: RMSE ≤ 0.35, medial R² ≥ 0.8, |peak error| ≤ 0.3)"
+        "\n== variants side by side (mean ± SD over trials; BW; "
+        "goals: RMSE ≤ 0.35, medial R² ≥ 0.8, |peak error| ≤ 0.3)"
     )
     keys = [
         ("failed", "failed_frames", 0),
@@ -186,7 +188,7 @@ def participant_figure(name: str, by_variant: dict[str, list[dict[str, Any]]], p
     pct = np.asarray(first[0]["cycle_percent"])
     colours = ("tab:red", "tab:blue", "tab:green", "tab:orange", "tab:purple", "tab:brown")
     fig, axes = plt.subplots(1, 2, figsize=(11, 4.2), sharey=True)
-    for ax, contact in zip(axes, ("medial", "lateral")):
+    for ax, contact in zip(axes, ("medial", "lateral"), strict=True):
         curves_list = [("measured in vivo", "black", [m["contacts"][contact]["measured_mean_bw"] for m in first])]
         curves_list += [
             (

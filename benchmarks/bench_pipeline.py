@@ -436,7 +436,7 @@ def main(argv: list[str] | None = None) -> int:
             fr = [int(by_copies[c][0]["frames"]) for c in copies]
             walls = [_median(by_copies[c], "wall_s") for c in copies]
             row: dict[str, Any] = {"frames": fr, "runs": {str(c): by_copies[c] for c in copies}}
-            for c, f in zip(copies, fr):
+            for c, f in zip(copies, fr, strict=True):
                 m = {key: _median(by_copies[c], key) for key in ("wall_s", "cpu_s", "sys_s", "startup_s", "stages_s")}
                 print(
                     f"  {name:<9}{c:>4}{f:>8}{m['wall_s']:8.3f}{m['cpu_s']:7.3f}{m['sys_s']:7.3f}{m['startup_s']:8.3f}"
@@ -470,10 +470,12 @@ def main(argv: list[str] | None = None) -> int:
         )
         if "baseline" in result["cli"]:
             base = result["cli"]["baseline"]
+            one_cycle = str(copies[0])
+            this_wall = _median(cli["this"][copies[0]], "wall_s")
             print(
                 f"  baseline/this: marginal frame {base['marginal_ms_per_frame'] / (1e3 * cli_marginal):.2f}×, "
-                f"start-up {base['startup_s'][str(copies[0])] / result['cli']['this']['startup_s'][str(copies[0])]:.2f}×,"
-                f" one cycle's wall {_median(cli['baseline'][copies[0]], 'wall_s') / _median(cli['this'][copies[0]], 'wall_s'):.2f}×"
+                f"start-up {base['startup_s'][one_cycle] / result['cli']['this']['startup_s'][one_cycle]:.2f}×,"
+                f" one cycle's wall {_median(cli['baseline'][copies[0]], 'wall_s') / this_wall:.2f}×"
             )
 
     if base_dataset is not None:
@@ -521,7 +523,8 @@ def main(argv: list[str] | None = None) -> int:
             print(
                 f"\nOpenSim {osim.__version__} StaticOptimization, gait2392 ({timing.n_muscles} muscles + "
                 f"{timing.n_other_actuators} reserves), {timing.frames} frames: marginal "
-                f"{1e3 * timing.marginal_per_frame_s:.1f} ms/frame, run()/frames {1e3 * timing.per_frame_s:.1f} ms/frame"
+                f"{1e3 * timing.marginal_per_frame_s:.1f} ms/frame, "
+                f"run()/frames {1e3 * timing.per_frame_s:.1f} ms/frame"
             )
             if cli_marginal is not None:
                 result["opensim"]["ratio_cli_marginal"] = timing.marginal_per_frame_s / cli_marginal

@@ -35,7 +35,7 @@ def second_peak_contributors(results: Path) -> tuple[float, list[tuple[str, floa
         window = (pct >= 40) & (pct <= 70)
         k = int(np.flatnonzero(window)[np.argmax(total[window])])
         values = contrib.isel(cycle_percent=k).values
-        muscles = [(str(n), float(v)) for n, v, kind in zip(names, values, kinds) if kind == "muscle"]
+        muscles = [(str(n), float(v)) for n, v, kind in zip(names, values, kinds, strict=True) if kind == "muscle"]
     return float(pct[k]), sorted(muscles, key=lambda item: -item[1])
 
 

@@ -218,7 +218,7 @@ def figure(trial_name: str, trial: Any, before: Any, after: Any, path: Path) -> 
     ax.set_xlabel("gait cycle (%)")
     ax.set_ylabel("force (BW)")
     ax.legend(fontsize=7)
-    for ax, contact in zip(axes[1:], CONTACTS):
+    for ax, contact in zip(axes[1:], CONTACTS, strict=True):
         ax.axvspan(0, 10, color="0.9", zorder=0)
         ax.plot(pct, cb[contact]["measured"], "k", linewidth=2.0, label="measured in vivo")
         ax.plot(pct, cb[contact]["estimated"], "tab:red", label="estimated, plate as read")
@@ -305,7 +305,8 @@ def main(argv: list[str] | None = None) -> int:
         print(
             f"{name:<20} frame {s['frame']:>2} ({s['percent']:.1f} %): |ΔR| {s['ground_change_n']:.0f} N of |R| "
             f"{s['ground_n']:.0f} N, |G·Q̈| {s['inertial_n']:.0f} N; shear {s['shear_raw_bw']:+.3f} → "
-            f"{s['shear_filtered_bw']:+.3f} BW, vertical {s['vertical_raw_bw']:.2f} → {s['vertical_filtered_bw']:.2f} BW; "
+            f"{s['shear_filtered_bw']:+.3f} BW, "
+            f"vertical {s['vertical_raw_bw']:.2f} → {s['vertical_filtered_bw']:.2f} BW; "
             f"medial −{s['medial_change_bw']:.2f}, lateral −{s['lateral_change_bw']:.2f} BW; lines (N): {lines}"
         )
     print("\nother trials (peaks over the analysed cycles, BW)")

@@ -80,14 +80,16 @@ def main() -> None:
         if entry["status"] != "far":
             print(
                 f"{entry['marker']:<12} {entry['status']:<10} segment {entry['segment']}, nearest "
-                f"{entry['nearest_segment']} at {entry['static_distance_mm']} mm, rigidity RMS {entry['rigidity_rms_mm']} mm"
+                f"{entry['nearest_segment']} at {entry['static_distance_mm']} mm, "
+                f"rigidity RMS {entry['rigidity_rms_mm']} mm"
             )
     far = [e["marker"] for e in report["unnamed_markers"] if e["status"] == "far"]
     print(f"far from every segment: {', '.join(far) or 'none'}")
     for r in report["reconstructed_from_static"]:
         print(
             f"rebuilt {', '.join(r['reconstructed'])} through {', '.join(r['from'])}: residual "
-            f"{r['residual_mm']['mean']} mm mean, {r['residual_mm']['max']} mm max, {r['frames_without_fit']} frames without fit"
+            f"{r['residual_mm']['mean']} mm mean, {r['residual_mm']['max']} mm max, "
+            f"{r['frames_without_fit']} frames without fit"
         )
     print(
         f"QP: original {original['qp']['frames']} frames, {len(original['qp']['failed'])} failed; "

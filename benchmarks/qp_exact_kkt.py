@@ -51,20 +51,24 @@ def main() -> None:
         rows.append((k, *dist, ok_b, ok_d, ok_q, cond))
         print(
             f"frame {k}: |x−x_exact| batched {dist[0]:.1e} daqp {dist[1]:.1e} quadprog {dist[2]:.1e} N; "
-            f"KKT exact batched {ok_b} daqp {ok_d} quadprog {ok_q}; residual batched {batched.equality_residual_n[k]:.1e} "
-            f"daqp {daqp.equality_residual_n[k]:.1e} quadprog {res_q:.1e} N; cond {cond:.1e}; {batched.status[k]}"
+            f"KKT exact batched {ok_b} daqp {ok_d} quadprog {ok_q}; "
+            f"residual batched {batched.equality_residual_n[k]:.1e} "
+            f"daqp {daqp.equality_residual_n[k]:.1e} quadprog {res_q:.1e} N; "
+            f"cond {cond:.1e}; {batched.status[k]}"
         )
     print(
         f"{args.trial} {args.geometry}: {problem.n_frames} frames, {len(rows)} differ from DAQP by > 1e-6 N; "
         f"batched failed {batched.failed_frames.size}, handed over {batched.fallback_frames.size}, "
-        f"max residual {np.nanmax(batched.equality_residual_n):.1e} N (DAQP {np.nanmax(daqp.equality_residual_n):.1e} N)"
+        f"max residual {np.nanmax(batched.equality_residual_n):.1e} N "
+        f"(DAQP {np.nanmax(daqp.equality_residual_n):.1e} N)"
     )
     if rows:
         r = np.array(rows, dtype=float)
         print(
             f"  on those frames max |x−x_exact|: batched {r[:, 1].max():.1e}, daqp {r[:, 2].max():.1e}, quadprog "
             f"{r[:, 3].max():.1e} N; exact KKT fails on the active set of batched {int((r[:, 4] == 0).sum())}, "
-            f"daqp {int((r[:, 5] == 0).sum())}, quadprog {int((r[:, 6] == 0).sum())} frames; cond {r[:, 7].min():.1e}–{r[:, 7].max():.1e}"
+            f"daqp {int((r[:, 5] == 0).sum())}, quadprog {int((r[:, 6] == 0).sum())} frames; "
+            f"cond {r[:, 7].min():.1e}–{r[:, 7].max():.1e}"
         )
 
 

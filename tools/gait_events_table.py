@@ -45,7 +45,8 @@ def _stored_force(path: Path) -> tuple[int, list[np.ndarray]]:
 
 def main() -> None:
     print(
-        "| file | side | event | file frame | plate (last unloaded / first loaded) | markers (as detected / plate offset) "
+        "| file | side | event | file frame | plate (last unloaded / first loaded) "
+        "| markers (as detected / plate offset) "
         "| stored plate force: first / last nonzero sample, frames | smallest stored |Fz|, N |"
     )
     print("| --- | --- | --- | --- | --- | --- | --- | --- |")
@@ -93,10 +94,14 @@ def main() -> None:
                             max(0, (contact.start_frame - 5) * ratio), min(fz.size, (contact.end_frame + 5) * ratio)
                         )
                         nonzero = window[fz[window] > 0]
-                        force = f"plate {contact.plate_index + 1}: {nonzero[0] / ratio:.2f} / {(nonzero[-1] + 1) / ratio:.2f}"
+                        force = (
+                            f"plate {contact.plate_index + 1}: "
+                            f"{nonzero[0] / ratio:.2f} / {(nonzero[-1] + 1) / ratio:.2f}"
+                        )
                         smallest = f"{fz[nonzero].min():.1f}"
                     print(
-                        f"| {Path(name).name} | {side} | {kind.replace('_', ' ')} | {frame} | {show(plate) if contact else '— (off the plates)'} "
+                        f"| {Path(name).name} | {side} | {kind.replace('_', ' ')} | {frame} "
+                        f"| {show(plate) if contact else '— (off the plates)'} "
                         f"| {show(marker)} | {force} | {smallest} |"
                     )
 

@@ -136,7 +136,7 @@ def patellar_tendon() -> None:
         f"(registered scale {reg.bones['patella'].scale:.3f})"
     )
     # geometry at extension, shank SCS from the knee centre (rP)
-    q0, p0 = q[0], p[0]
+    q0 = q[0]
     prm = model.parameters
     apex = q0[segment_slice("patella")][6:9]
     print("   at extension, shank SCS from the knee centre (mm; X anterior, Y proximal, Z lateral):")
