@@ -4,7 +4,8 @@ gait2.mat's cycle tiled N× (:func:`bench_pipeline.tile_mat`: each copy shifted 
 stride, so the walk goes on along the walkway; 300× is 30,601 frames, a 5-minute trial
 at 100 Hz), each analysed by the command line in a new process; its peak resident
 memory (``ru_maxrss`` of that process, from ``os.wait4``) and wall time are printed
-with their ratios to the 1× run of the same invocation, and, with ``--baseline SRC``, to
+with the marginal time per frame from the previous row (linear time: the same figure
+on every row), with their ratios to the first run of the same invocation, and, with ``--baseline SRC``, to
 the same trials analysed by another source tree (``PYTHONPATH=SRC``) in the same run.
 
     python benchmarks/bench_memory.py                      # 1×, 20×, 300×
@@ -61,8 +62,8 @@ def main() -> None:
         trees.append(("baseline", args.baseline))
     print(f"load {', '.join(f'{x:.2f}' for x in os.getloadavg())}")
     print(
-        f"{'tree':10s} {'copies':>6s} {'frames':>7s} {'s':>8s} {'ms/frame':>9s} {'peak MiB':>9s} "
-        f"{'time/frame vs 1×':>17s} {'peak vs 1×':>11s}"
+        f"{'tree':10s} {'copies':>6s} {'frames':>7s} {'s':>8s} {'marginal ms/frame':>18s} {'peak MiB':>9s} "
+        f"{'s vs first':>11s} {'peak vs first':>14s}"
     )
     with tempfile.TemporaryDirectory() as tmp:
         folder = Path(tmp)
@@ -74,13 +75,15 @@ def main() -> None:
             )
         for name, src in trees:
             first: tuple[float, float] | None = None
+            previous: tuple[float, int] | None = None
             for copies, (trial, frames) in trials.items():
                 seconds, peak = run_analyse(trial, folder / f"out_{name}_{copies}", src)
-                per_frame = 1e3 * seconds / frames
-                first = first or (per_frame, peak)
+                marginal = "" if previous is None else f"{1e3 * (seconds - previous[0]) / (frames - previous[1]):.3f}"
+                first = first or (seconds, peak)
+                previous = (seconds, frames)
                 print(
-                    f"{name:10s} {copies:6d} {frames:7d} {seconds:8.2f} {per_frame:9.3f} {peak:9.0f} "
-                    f"{per_frame / first[0]:17.2f} {peak / first[1]:11.2f}",
+                    f"{name:10s} {copies:6d} {frames:7d} {seconds:8.2f} {marginal:>18s} {peak:9.0f} "
+                    f"{seconds / first[0]:11.2f} {peak / first[1]:14.2f}",
                     flush=True,
                 )
 
