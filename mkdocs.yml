@@ -110,4 +110,5 @@ nav:
       - In vivo (Knee Grand Challenge): in_vivo.md
       - Gaps with the paper: paper_gaps.md
       - Performance: performance.md
+      - Memory on long trials: memory.md
       - Results of 2026-12-18: results_2026-12-18.md
