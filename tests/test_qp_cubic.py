@@ -36,7 +36,7 @@ def test_activation3_meets_kkt_and_beats_slsqp() -> None:
             x[k] * 1.1 + 1.0,
             method="SLSQP",
             bounds=bounds,
-            constraints=[{"type": "eq", "fun": lambda v: a @ v - b}],
+            constraints=[{"type": "eq", "fun": lambda v, a=a, b=b: a @ v - b}],  # this frame's a, b
             options={"ftol": 1e-14, "maxiter": 500},
         )
         assert _objective(problem, x[k]) <= _objective(problem, reference.x) * (1 + 1e-7) + 1e-9

@@ -485,7 +485,9 @@ class _Daqp(_Solver):
         self.box_upper = np.where(np.isfinite(self.upper), self.upper, 1e30)
         self.box_lower = np.where(np.isfinite(self.lower), self.lower, -1e30)
 
-    def solve(self, a, b, start):  # type: ignore[no-untyped-def]
+    def solve(
+        self, a: NDArray[np.float64], b: NDArray[np.float64], start: NDArray[np.float64] | None
+    ) -> tuple[NDArray[np.float64], str, int]:
         # Equality rows scaled to unit norm: the same solution, better conditioned.
         norm = np.linalg.norm(a, axis=1)
         norm[norm == 0] = 1.0
@@ -512,7 +514,9 @@ class _Quadprog(_Solver):
         self.bounded = np.flatnonzero(np.isfinite(self.lower))
         self.bound_rows = np.eye(self.n_x)[self.bounded]
 
-    def solve(self, a, b, start):  # type: ignore[no-untyped-def]
+    def solve(
+        self, a: NDArray[np.float64], b: NDArray[np.float64], start: NDArray[np.float64] | None
+    ) -> tuple[NDArray[np.float64], str, int]:
         c = np.vstack([a, self.bound_rows]).T
         rhs = np.concatenate([b, self.lower[self.bounded]])
         try:
@@ -537,7 +541,9 @@ class _Proxsuite(_Solver):
         self.started = False
         self._solved = proxsuite.proxqp.PROXQP_SOLVED
 
-    def solve(self, a, b, start):  # type: ignore[no-untyped-def]
+    def solve(
+        self, a: NDArray[np.float64], b: NDArray[np.float64], start: NDArray[np.float64] | None
+    ) -> tuple[NDArray[np.float64], str, int]:
         if not self.started:
             self.qp.init(self.hessian, np.zeros(self.n_x), a, b, None, None, None, self.l_box, self.u_box)
             self.started = True
@@ -569,7 +575,9 @@ class _Clarabel(_Solver):
         self.settings.tol_gap_rel = 1e-10
         self.settings.tol_feas = 1e-10
 
-    def solve(self, a, b, start):  # type: ignore[no-untyped-def]
+    def solve(
+        self, a: NDArray[np.float64], b: NDArray[np.float64], start: NDArray[np.float64] | None
+    ) -> tuple[NDArray[np.float64], str, int]:
         sparse, clarabel = self._sparse, self._clarabel
         constraint = sparse.vstack([sparse.csr_matrix(a), self.bound_rows]).tocsc()
         rhs = np.concatenate([b, -self.lower[self.bounded]])
@@ -584,7 +592,9 @@ class _Slsqp(_Solver):
     """SciPy's SLSQP: a general SQP method, the baseline that resembles the authors'
     MATLAB fmincon SQP (run here to a tight tolerance, not their TolFun 0.1)."""
 
-    def solve(self, a, b, start):  # type: ignore[no-untyped-def]
+    def solve(
+        self, a: NDArray[np.float64], b: NDArray[np.float64], start: NDArray[np.float64] | None
+    ) -> tuple[NDArray[np.float64], str, int]:
         from scipy.optimize import minimize
 
         # SLSQP's stopping test is on the objective's value: scale it to order one.
@@ -592,15 +602,31 @@ class _Slsqp(_Solver):
         w = self.weights * scale
         x0 = start if start is not None else np.clip(np.zeros(self.n_x), self.lower, self.upper)
         bounds = [
-            (lo if np.isfinite(lo) else None, up if np.isfinite(up) else None) for lo, up in zip(self.lower, self.upper)
+            (lo if np.isfinite(lo) else None, up if np.isfinite(up) else None)
+            for lo, up in zip(self.lower, self.upper, strict=True)
         ]
-        result = minimize(
-            lambda x: 0.5 * np.dot(w * x, x),
+
+        def objective(x: NDArray[np.float64]) -> float:
+            return 0.5 * float(np.dot(w * x, x))
+
+        def gradient(x: NDArray[np.float64]) -> NDArray[np.float64]:
+            return w * x
+
+        def equality(x: NDArray[np.float64]) -> NDArray[np.float64]:
+            return a @ x - b
+
+        def equality_jacobian(x: NDArray[np.float64]) -> NDArray[np.float64]:
+            return a
+
+        # scipy-stubs type a constraint dict's ``fun`` as scalar-valued; SLSQP takes vector-valued
+        # equality constraints (all rows of a·x = b at once), as documented.
+        result = minimize(  # type: ignore[call-overload]
+            objective,
             x0,
-            jac=lambda x: w * x,
+            jac=gradient,
             method="SLSQP",
             bounds=bounds,
-            constraints=[{"type": "eq", "fun": lambda x: a @ x - b, "jac": lambda x: a}],
+            constraints=[{"type": "eq", "fun": equality, "jac": equality_jacobian}],
             options={"ftol": 1e-12, "maxiter": 1000},
         )
         return np.asarray(result.x), "solved" if result.success else f"slsqp: {result.message}", int(result.nit)
@@ -726,7 +752,8 @@ def solve_qp(
     times = np.zeros(n)
     tolerance = settings.handover_tolerance_n if settings.solver == "batched" else settings.equality_tolerance_n
     finite = np.all(np.isfinite(problem.a_eq), axis=(1, 2)) & np.all(np.isfinite(problem.b_eq), axis=1)
-    first, chain = settings.solver, [settings.fallback_solver]
+    first: SolverName = settings.solver
+    chain: list[SolverName | None] = [settings.fallback_solver]
     if settings.solver == "batched":
         # Every finite frame at once; its time is shared equally among them.
         tic = time.perf_counter()
@@ -758,12 +785,12 @@ def solve_qp(
         todo[high] = True
     else:
         todo = finite.copy()
-    chain = [name for name in dict.fromkeys([first, *chain]) if name is not None]
-    solvers = {name: _SOLVERS[name](problem) for name in chain} if todo.any() else {}
+    order = [name for name in dict.fromkeys([first, *chain]) if name is not None]
+    solvers = {name: _SOLVERS[name](problem) for name in order} if todo.any() else {}
 
     def attempt(
-        chosen: _Solver, a: NDArray[np.float64], b: NDArray[np.float64], start: Any
-    ) -> tuple[Any, str, int, float]:
+        chosen: _Solver, a: NDArray[np.float64], b: NDArray[np.float64], start: NDArray[np.float64] | None
+    ) -> tuple[NDArray[np.float64], str, int, float]:
         xk, word, its = chosen.solve(a, b, start)
         if settings.solver == "batched":
             # Hand-over: bounds made exact as in the batched solutions (DAQP and quadprog
@@ -783,8 +810,8 @@ def solve_qp(
             # Each solver of the chain in turn until one solves the frame; the
             # reasons of the earlier ones are kept in the status.
             failures = [] if first == settings.solver else [f"{settings.solver}: {status[k].removeprefix('batched: ')}"]
-            best: tuple[float, str, NDArray[np.float64]] | None = None
-            for index, name in enumerate(chain):
+            best: tuple[float, SolverName, NDArray[np.float64]] | None = None
+            for index, name in enumerate(order):
                 xk, word, its, res = attempt(solvers[name], a, b, start if index == 0 else None)
                 iterations[k] += its
                 if word == "solved":

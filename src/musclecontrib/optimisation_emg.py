@@ -24,8 +24,9 @@ without EMG keep W alone.
 The QP is convex (strictly in X; the gains are fixed by the tracking wherever an
 envelope is not zero) and sparse; it is written with the tracking residuals
 ``r_m,t = P_m·f_t − g_m·e_m,t`` as unknowns, which keeps the Hessian diagonal. It is
-solved by PIQP (proximal interior point, sparse LDLᵀ of the full KKT system), the fastest of the sparse solvers measured (``docs/emg_informed.md``),
-then, where a frame's equality residual misses 1e-9 N, polished exactly: the bounds the
+solved by PIQP (proximal interior point, sparse LDLᵀ of the full KKT system), the
+fastest of the sparse solvers measured (``docs/emg_informed.md``), then, where a
+frame's equality residual misses 1e-9 N, polished exactly: the bounds the
 interior-point solution holds active are fixed and the equality-constrained KKT system
 solved directly; the polished point is kept when it is feasible and its bound
 multipliers are non-negative (the exact KKT point), otherwise the interior-point
@@ -97,11 +98,11 @@ class EmgTracking:
         """The tracking of the muscles ``keep`` selects."""
         keep = np.asarray(keep, dtype=bool)
         return EmgTracking(
-            tuple(m for m, k in zip(self.muscles, keep) if k),
-            tuple(c for c, k in zip(self.channels, keep) if k),
+            tuple(m for m, k in zip(self.muscles, keep, strict=True) if k),
+            tuple(c for c, k in zip(self.channels, keep, strict=True) if k),
             self.envelopes[:, keep],
             self.pooling[keep],
-            tuple(n for n, k in zip(self.normalisation, keep) if k),
+            tuple(n for n, k in zip(self.normalisation, keep, strict=True) if k),
             self.notes + ((note,) if note else ()),
         )
 
@@ -120,7 +121,7 @@ def usable_tracking(tracking: EmgTracking) -> EmgTracking:
     flat = ~finite | ~(top > 0) | (spread <= FLAT_RANGE_FRACTION * np.where(top > 0, top, 1.0))
     if not flat.any():
         return tracking
-    names = [f"{c} ({m})" for c, m, f in zip(tracking.channels, tracking.muscles, flat) if f]
+    names = [f"{c} ({m})" for c, m, f in zip(tracking.channels, tracking.muscles, flat, strict=True) if f]
     return tracking.subset(~flat, f"flat or non-finite EMG channel(s) left out of the tracking: {', '.join(names)}")
 
 
@@ -228,7 +229,8 @@ def _polish(qp: dict[str, Any], z: NDArray[np.float64], bound_dual: NDArray[np.f
     multiplier = (h @ out + a.T @ y)[active]
     if multiplier.size and np.min(multiplier) < -1e-7 * max(1.0, float(np.max(np.abs(multiplier)))):
         return None
-    return np.maximum(out, lower)
+    polished: NDArray[np.float64] = np.maximum(out, lower)
+    return polished
 
 
 def solve_coupled(
@@ -437,8 +439,10 @@ def solve_emg_informed(
     done = np.isfinite(residual)
     status[done] = "solved"
     high = done & (residual > settings.equality_tolerance_n)
-    for k in np.flatnonzero(high):
-        status[k] = f"emg-informed: equality residual {residual[k]:.2e} N above {settings.equality_tolerance_n:.0e} N"
+    for frame in np.flatnonzero(high):
+        status[frame] = (
+            f"emg-informed: equality residual {residual[frame]:.2e} N above {settings.equality_tolerance_n:.0e} N"
+        )
     x[high] = np.nan
     iterations = np.where(done, solution.iterations, per_frame.iterations)
     times = np.where(done, solution.solve_time_s / max(int(done.sum()), 1), per_frame.solve_time_s)

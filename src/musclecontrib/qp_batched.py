@@ -270,7 +270,8 @@ def solve_batched(
             leave[rows[done | hard]] = True
         if leave.any():
             keep = ~leave
-            active, bta, bsa, c, free, hessian, mu = (v[keep] for v in (active, bta, bsa, c, free, hessian, mu))
+            active, bta, bsa, c = active[keep], bta[keep], bsa[keep], c[keep]
+            free, hessian, mu = free[keep], hessian[keep], mu[keep]
         if active.size == 0 or it == max_iterations:
             break
         iterations[active] += 1
@@ -311,9 +312,8 @@ def solve_batched(
         if unbounded.any():
             reason[active[unbounded]] = "batched: dual unbounded (infeasible)"
             keep = ~unbounded
-            active, bta, bsa, c, free, hessian, mu, stable = (
-                v[keep] for v in (active, bta, bsa, c, free, hessian, mu, stable)
-            )
+            active, bta, bsa, c = active[keep], bta[keep], bsa[keep], c[keep]
+            free, hessian, mu, stable = free[keep], hessian[keep], mu[keep], stable[keep]
     mu_out[active] = mu
     return BatchedSolution(x, solved, reason.astype(str), iterations, mu_out)
 

@@ -126,7 +126,8 @@ def cubic_kkt_residual(
     violation = np.where(free, np.abs(r), np.where(at_bound, np.maximum(-r, 0.0), 0.0))
     scale = np.max(np.abs(gradient), axis=1)
     scale[scale == 0] = 1.0
-    return np.max(violation, axis=1) / scale
+    out: NDArray[np.float64] = np.max(violation, axis=1) / scale
+    return out
 
 
 def _step(
@@ -226,7 +227,7 @@ def solve_cubic(
         root = np.sqrt(v)
         u, ok, why = weighted_qp(a[active] / root[:, None, :], b[active])
         iterations[active] += 1
-        for k, reason in zip(active[~ok], why[~ok]):
+        for k, reason in zip(active[~ok], why[~ok], strict=True):
             status[k] = f"activation3: weighted QP failed at iteration {it + 1}: {reason}"
         x_hat = u[ok] / root[ok]
         rows = active[ok]

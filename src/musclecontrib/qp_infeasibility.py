@@ -91,12 +91,12 @@ def _phase_one(problem: StaticProblem, f: int) -> tuple[float, NDArray[np.float6
     a_eq = np.hstack([a, np.eye(m), -np.eye(m)])
     bounds = [
         (lo if np.isfinite(lo) else None, hi if np.isfinite(hi) else None)
-        for lo, hi in zip(problem.lower, problem.upper)
+        for lo, hi in zip(problem.lower, problem.upper, strict=True)
     ] + [(0.0, None)] * (2 * m)
     from scipy.optimize import linprog  # here: scipy.optimize is slow to import, and rarely needed
 
     res = linprog(cost, A_eq=a_eq, b_eq=b, bounds=bounds, method="highs")
-    if res.status != 0:
+    if res.status != 0 or res.fun is None:  # (HiGHS sets fun whenever status is 0)
         return float("nan"), np.full(m, np.nan)
     return float(res.fun), np.asarray(res.eqlin.marginals, dtype=float)
 
@@ -158,7 +158,7 @@ def diagnose(
         aty = problem.a_eq[f].T @ y
         lean = aty[n_lines:]
         tol = BOUND_RTOL * max(float(np.abs(aty).max()), 1e-300)
-        blocking = tuple(name for name, value, b in zip(names, lean, bounded) if b and abs(value) > tol)
+        blocking = tuple(name for name, value, b in zip(names, lean, bounded, strict=True) if b and abs(value) > tol)
         v = z[f] @ y
         omega = {
             seg: _angular_velocity(q[f, 12 * i : 12 * i + 12], v[12 * i : 12 * i + 12])
