@@ -14,7 +14,7 @@ import time
 from collections.abc import Callable
 from dataclasses import dataclass, replace
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, Literal, cast
 
 import numpy as np
 from numpy.typing import NDArray
@@ -24,7 +24,7 @@ from musclecontrib.errors import GapTooLongError, MissingMarkerError, MuscleCont
 from musclecontrib.joint_angles import grood_suntay_translation_m, joint_angles_deg
 from musclecontrib.kinematics import derivatives, initial_q, solve_kinematics_with_restarts
 from musclecontrib.model.geometry import load_geometry
-from musclecontrib.model.joints import resolve_ankle_points
+from musclecontrib.model.joints import AnklePoints, resolve_ankle_points
 from musclecontrib.model.marker_set import cluster_candidates, complete_trial
 from musclecontrib.model.muscles.strength import line_max_isometric_force_n
 from musclecontrib.model.registration import talocrural_offset, tlem_patellofemoral
@@ -142,7 +142,7 @@ def prepare_markers_with_report(trial: Trial, settings: KinematicsSettings) -> t
 
 
 def _prepare_markers(
-    trial: Trial, settings: KinematicsSettings, *, long_gaps: str
+    trial: Trial, settings: KinematicsSettings, *, long_gaps: Literal["raise", "keep"]
 ) -> tuple[Trial, SpikeReport | None, GapReport | None]:
     """:func:`prepare_markers_with_report`, also returning the gaps (``long_gaps="keep"``:
     the long interior ones left NaN)."""
@@ -166,7 +166,7 @@ def _prepare_markers(
         max_gap_frames=settings.max_gap_frames,
         source=str(trial.source),
         rate_hz=trial.point_rate_hz,
-        long_gaps=long_gaps,  # type: ignore[arg-type]
+        long_gaps=long_gaps,
     )
     filtered = lowpass(filled, trial.point_rate_hz, settings.marker_cutoff_hz, axis=0, nan_policy="segments")
     return trial.with_markers(filtered), spikes, gaps
@@ -221,7 +221,7 @@ def _protocol(settings: KinematicsSettings) -> Protocol:
 
 def _foot_labels(trial: Trial, protocol: Protocol) -> dict[str, list[str]]:
     """The protocol's foot markers of each side that the trial has."""
-    return {side: protocol.foot_labels(trial, side) for side in ("right", "left")}  # type: ignore[arg-type]
+    return {side: protocol.foot_labels(trial, side) for side in ("right", "left")}
 
 
 def _cycles(trial: Trial, protocol: Protocol, settings: KinematicsSettings, side: Side = "right") -> list[Cycle]:
@@ -294,7 +294,7 @@ def run_kinematics(
     """
     settings = settings or KinematicsSettings()
     if settings.ankle_points == "auto":  # recorded as the placement built (TLEM 2.0's, without a geometry)
-        settings = replace(settings, ankle_points=_ankle_points(settings))  # type: ignore[arg-type]
+        settings = replace(settings, ankle_points=_ankle_points(settings))
     timer = timer or null_timer()
     with timer.stage("preprocess"):
         trial, subject, frames, cycles, spikes, landmarks, window = _prepare(walk, static, settings)
@@ -331,7 +331,7 @@ def _prepare(
         static = protocol.match_case(static) if static is not None else None
         measurements = _measurements(walk, static, protocol, settings)
         extra = cluster_candidates(walk, static, protocol, settings.max_gap_frames) if static is not None else []
-        long_gaps = "keep" if settings.long_gaps == "cut" else "raise"
+        long_gaps: Literal["raise", "keep"] = "keep" if settings.long_gaps == "cut" else "raise"
         prepared, spikes, gaps = _prepare_markers(protocol.select(walk, extra), settings, long_gaps=long_gaps)
         if gaps is not None and gaps.long_gaps:
             prepared, window = _cut_at_long_gaps(prepared, gaps, protocol, settings)
@@ -369,13 +369,14 @@ def _prepare(
     return trial, subject, frames, cycles, spikes, landmarks, window
 
 
-def _ankle_points(settings: KinematicsSettings) -> str:
+def _ankle_points(settings: KinematicsSettings) -> AnklePoints:
     """The placement of the kinematics' ankle points (``"auto"`` alone, without a geometry
     to follow: TLEM 2.0's, the default geometry)."""
-    return resolve_ankle_points(settings.ankle_points, "tlem2")
+    # resolve_ankle_points is typed ``str -> str``; it returns the choice or a geometry's placement.
+    return cast(AnklePoints, resolve_ankle_points(settings.ankle_points, "tlem2"))
 
 
-def _built_ankle_points(settings: KinematicsSettings) -> str:
+def _built_ankle_points(settings: KinematicsSettings) -> AnklePoints:
     """What the subject builders place (the registered placement is applied afterwards)."""
     points = _ankle_points(settings)
     return "method" if points == "tlem_talocrural" else points
@@ -615,7 +616,7 @@ def run_static_optimisation_and_contributions(
     # The trial's per-frame results are allocated once and filled chunk by chunk.
     ground = _FrameFill(n)
     result = _FrameFill(n)
-    pooled = _FrameFill(n)
+    pooled_fill = _FrameFill(n)
     infeasibility: list[Infeasibility] = []
     template: tuple[DynamicsOutput, Contributions] | None = None
     for begin in range(0, n, size):
@@ -634,7 +635,7 @@ def run_static_optimisation_and_contributions(
         report("contributions", rows.stop, n)
         ground.add(rows, ground=dyn.ground)
         result.add(rows, **{name: getattr(dyn.result, name) for name in _RESULT_ARRAYS})
-        pooled.add(rows, **{name: getattr(part, name) for name in _CONTRIBUTION_ARRAYS})
+        pooled_fill.add(rows, **{name: getattr(part, name) for name in _CONTRIBUTION_ARRAYS})
         infeasibility += [replace(found, frame=found.frame + begin) for found in dyn.infeasibility]
         if template is None:
             template = (replace(dyn, lever_arms=None, k1=None, z=None), part)
@@ -649,9 +650,11 @@ def run_static_optimisation_and_contributions(
         cop_m=analysed.cop_m,
         stance=analysed.stance,
         infeasibility=tuple(infeasibility),
-        result=replace(first.result, **result.arrays),
+        # mypy checks a ** dict against every field; its keys are the array fields only
+        # (_RESULT_ARRAYS, _CONTRIBUTION_ARRAYS).
+        result=replace(first.result, **result.arrays),  # type: ignore[arg-type]
     )
-    return dyn, replace(part, **pooled.arrays)
+    return dyn, replace(part, **pooled_fill.arrays)  # type: ignore[arg-type]
 
 
 #: The per-frame arrays of a StaticResult and of a Contributions, filled chunk by chunk.

@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import json
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal
 
 import numpy as np
 import xarray as xr
@@ -29,7 +29,8 @@ from musclecontrib.stage_data import DynamicsOutput
 #: What each force of interest is, for the attributes and the docs.
 FORCE_DESCRIPTIONS: dict[str, str] = {
     "ankle.contact.x": "ankle contact force, foot SCS X (anterior): force of the foot on the tibia",
-    "ankle.contact.y": "ankle contact force, foot SCS Y (superior, normal): force of the foot on the tibia; compression > 0",
+    "ankle.contact.y": "ankle contact force, foot SCS Y (superior, normal): force of the foot on the tibia; "
+    "compression > 0",
     "ankle.contact.z": "ankle contact force, foot SCS Z (lateral): force of the foot on the tibia",
     "ankle.tical": "tibio-calcaneal ligament tension",
     "ankle.cafil": "calcaneo-fibular ligament tension",
@@ -37,7 +38,8 @@ FORCE_DESCRIPTIONS: dict[str, str] = {
     "knee.lateral_contact": "lateral tibiofemoral contact force (compression > 0)",
     "knee.acl": "anterior cruciate ligament tension",
     "knee.pcl": "posterior cruciate ligament tension",
-    "patellofemoral.hinge.x": "patellofemoral contact force, patella SCS X: force of the patella on the femur (compression < 0)",
+    "patellofemoral.hinge.x": "patellofemoral contact force, patella SCS X: force of the patella on the femur "
+    "(compression < 0)",
     "patellofemoral.hinge.y": "patellofemoral contact force, patella SCS Y: force of the patella on the femur",
     "patellofemoral.hinge.z": "patellofemoral contact force, patella SCS Z: force of the patella on the femur",
     "patellar_tendon": "patellar tendon tension",
@@ -186,7 +188,8 @@ def static_dataset(out: DynamicsOutput, settings: AnalysisSettings, *, synthetic
         "stance_end_from": stance_end_percent(out.cycles)[1],
         "settings": _json_attr(settings.to_dict()),
         "method": "Moissenet, Cheze & Dumas (2017) Multibody Syst Dyn 40:193-211; see METHOD.md",
-        "conventions": "lab frame of the file; joint forces in the named segment SCS (X anterior, Y proximal, Z lateral), right limb (a left limb is mirrored)",
+        "conventions": "lab frame of the file; joint forces in the named segment SCS (X anterior, Y proximal, "
+        "Z lateral), right limb (a left limb is mirrored)",
     }
     return ds
 
@@ -265,7 +268,11 @@ def _peak(peak: Any) -> dict[str, Any]:
     return {"percent": float(peak.percent), "value_bw": _rounded(peak.value, 3), "at_edge": peak.edge}
 
 
-def netcdf_engine() -> str:
+#: The xarray engines that write netCDF-4 files.
+NetcdfEngine = Literal["netcdf4", "h5netcdf"]
+
+
+def netcdf_engine() -> NetcdfEngine:
     """The xarray engine that writes netCDF-4 files: ``"netcdf4"`` (the Unidata library,
     about 6× faster than h5netcdf on ``results.nc``, whose cost is per variable; see
     docs/performance.md) when installed, else ``"h5netcdf"``. Both write the same
@@ -277,7 +284,7 @@ def netcdf_engine() -> str:
     return "netcdf4"
 
 
-def write_dataset(ds: xr.Dataset, path: str | Path, *, engine: str | None = None) -> Path:
+def write_dataset(ds: xr.Dataset, path: str | Path, *, engine: NetcdfEngine | None = None) -> Path:
     """Write a dataset to netCDF-4 atomically (``engine``: :func:`netcdf_engine` by
     default; ``"h5netcdf"`` or ``"netcdf4"``)."""
     chosen = engine or netcdf_engine()
@@ -449,7 +456,7 @@ def concordance(
         "mean": round(float(np.mean(per_cycle)), 2),
         "sd": round(float(np.std(per_cycle, ddof=1)), 2) if len(per_cycle) > 1 else 0.0,
         "cycles": len(per_cycle),
-        "per_muscle": {m: round(float(v), 1) for (_, m), v in zip(pairs, np.mean(per_muscle, axis=0))},
+        "per_muscle": {m: round(float(v), 1) for (_, m), v in zip(pairs, np.mean(per_muscle, axis=0), strict=True)},
         # The channels as the file labels them (a left limb is analysed mirrored).
         "channels": {(swap_emg_channel_side(label) if limb == "left" else label): m for label, m in pairs},
         "paper": "68.6 ± 4.7 % over 5 cycles (Moissenet et al. 2017)",
@@ -480,7 +487,9 @@ def emg_informed_summary(
     data |= {
         "muscles": {
             m: {"channel": c, "normalisation": norm, "gain_n": round(float(g), 3), "gain_bw": round(float(g) / bw, 5)}
-            for m, c, norm, g in zip(tracking.muscles, tracking.channels, tracking.normalisation, info.gains_n)
+            for m, c, norm, g in zip(
+                tracking.muscles, tracking.channels, tracking.normalisation, info.gains_n, strict=True
+            )
         },
         "polished": bool(info.polished),
         "coupled_qp_s": round(info.coupled_time_s, 4),
@@ -540,10 +549,10 @@ def contribution_summary(out: DynamicsOutput, contrib: Any, curves: dict[str, An
     """``closure`` and ``top_contributors`` of ``summary.json`` (METHOD.md §§7–8).
 
     ``contrib`` is :func:`musclecontrib.contributions.compute_contributions`'s output
-    (lines, pooled here into muscles) or its muscle pooling. Lines are pooled into muscles; each force's mean cycle (over the analysed
-    cycles) of every muscle and of gravity is ranked by
-    :func:`~musclecontrib.contributions.top_contributors` against the maximum of the
-    sum of its contributions over the mean cycle, by
+    (lines, pooled here into muscles) or its muscle pooling. Lines are pooled into
+    muscles; each force's mean cycle (over the analysed cycles) of every muscle and of
+    gravity is ranked by :func:`~musclecontrib.contributions.top_contributors` against
+    the maximum of the sum of its contributions over the mean cycle, by
     :func:`musclecontrib.force_curves.force_curves` (the figures use the same). Each
     entry is the contributor's **own** extreme anywhere over the mean cycle and where it
     occurs, not its share at the force's peak: the shares at the peaks are

@@ -241,7 +241,7 @@ class KinematicsSettings:
         if self.grf_filter == "paper":
             return (float(self.kinetics_cutoff_hz),) if markers_filtered else ()
         if self.grf_filter == "consistent":
-            stages = (float(self.marker_cutoff_hz),) if markers_filtered else ()
+            stages: tuple[float, ...] = (float(self.marker_cutoff_hz),) if markers_filtered else ()
             if self.derivative_cutoff_hz is not None:
                 stages += (float(self.derivative_cutoff_hz),) * 2
             return stages
