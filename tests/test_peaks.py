@@ -70,7 +70,7 @@ def test_shares_at_the_peaks_of_a_synthetic_dataset() -> None:
     k = 45
     contributions = ds["contribution_mean_bw"].isel(target=0).values[k]
     assert second["shares"] == pytest.approx(
-        dict(zip(["soleus", "sartorius", "gastrocnemius_medialis"], contributions[:3])), abs=5e-5
+        dict(zip(["soleus", "sartorius", "gastrocnemius_medialis"], contributions[:3], strict=True)), abs=5e-5
     )
     assert list(second["shares"]) == ["sartorius", "gastrocnemius_medialis", "soleus"]  # largest |share| first
     assert second["gravity"] == pytest.approx(0.1) and second["motion"] == pytest.approx(contributions[4], abs=5e-5)
@@ -137,7 +137,11 @@ def test_shares_at_every_peak_equal_results_nc(analysed: tuple[str, dict, xr.Dat
     peaks of the medial contact (and of every force), equal to results.nc's mean-cycle
     contributions at that point; they close on the force there."""
     name, summary, ds = analysed
-    muscles = {str(c) for c, kind in zip(ds["contributor"].values, ds["contributor_kind"].values) if kind == "muscle"}
+    muscles = {
+        str(c)
+        for c, kind in zip(ds["contributor"].values, ds["contributor_kind"].values, strict=True)
+        if kind == "muscle"
+    }
     targets = [str(t) for t in ds["target"].values] + [str(t) for t in ds["moment_target"].values]
     assert set(summary["stance_peaks"]) == set(targets)
     for force, entry in summary["stance_peaks"].items():
@@ -195,7 +199,7 @@ def test_mean_cycle_share_is_results_nc_per_frame_at_the_instant(analysed: tuple
     assert peak["time_s"] == [pytest.approx(instant, abs=1e-4)]
     bw = float(ds.attrs["body_weight_n"])
     rows = ["knee.medial_contact", "knee.lateral_contact"] if name == "schreiber" else ["knee.medial_contact"]
-    forces = [str(f) for f, r in zip(ds["force"].values, ds["force_row"].values) if r in rows]
+    forces = [str(f) for f, r in zip(ds["force"].values, ds["force_row"].values, strict=True) if r in rows]
     per_frame = (
         ds["contribution_force"].sel(contributor="gastrocnemius_medialis", force=forces).sum("force").values / bw
     )

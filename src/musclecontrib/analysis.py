@@ -122,7 +122,8 @@ def signed_extreme(series: NDArray[np.float64], axis: int = 0) -> NDArray[np.flo
 
 def extreme_timing(series: NDArray[np.float64], axis: int = 0) -> NDArray[np.intp]:
     """Index of the value of largest magnitude along ``axis`` (NaN ignored)."""
-    return np.argmax(np.abs(np.where(np.isfinite(series), series, 0.0)), axis=axis)
+    index: NDArray[np.intp] = np.argmax(np.abs(np.where(np.isfinite(series), series, 0.0)), axis=axis)
+    return index
 
 
 def stance_peaks(
@@ -275,7 +276,7 @@ def window_humps(
     found, props = find_peaks(padded, prominence=max(float(min_prominence), 0.0), height=PEAK_FLOOR)
     n = series.shape[0]
     out = []
-    for position, prominence in zip(found, props["prominences"]):
+    for position, prominence in zip(found, props["prominences"], strict=True):
         k = start + int(position) - 1
         out.append(
             Peak(k, 100.0 * k / (n - 1), float(series[k]), float(prominence), _edge(k, start, stop, n, stance_end))
@@ -400,11 +401,11 @@ def limb_emg_channels(
             + ")"
         )
     pairs = [(label, emg_muscle(label, mapping)) for label in own]
-    kept = [(label, m) for label, m in pairs if m in muscles]
+    kept = [(label, m) for label, m in pairs if m is not None and m in muscles]
     if not kept:
         shown = [swap_emg_channel_side(label) if limb == "left" else label for label in own]
         return [], f"none of the {limb} leg's EMG channels ({', '.join(shown)}) maps to a model muscle"
-    return kept, None  # type: ignore[return-value]
+    return kept, None
 
 
 def phase_activity(curves: NDArray[np.float64], threshold: float = 0.2) -> NDArray[np.bool_]:
@@ -595,7 +596,7 @@ def _landmark_summary(output: KinematicsOutput) -> dict[str, Any] | None:
     if output.landmarks is None:
         return None
     data = output.landmarks.summary()
-    for entry, fit in zip(data["reconstructed_from_static"], output.landmarks.reconstructed):
+    for entry, fit in zip(data["reconstructed_from_static"], output.landmarks.reconstructed, strict=True):
         entry["residual_mm_per_frame"] = [
             None if not np.isfinite(v) else round(1000.0 * float(v), 3) for v in fit.residual_m
         ]
@@ -677,7 +678,7 @@ def kinematics_summary(output: KinematicsOutput) -> dict[str, Any]:
         "max_constraint_residual": _nan_max(result.constraint_residual),
         "marker_rms_mm": {
             "mean": round(float(1000.0 * np.nanmean(result.marker_rms_m)), 3),
-            "per_marker": {label: round(float(v), 3) for label, v in zip(labels, per_marker_mm)},
+            "per_marker": {label: round(float(v), 3) for label, v in zip(labels, per_marker_mm, strict=True)},
         },
         "segment_lengths_m": {k: round(v, 5) for k, v in output.subject.segment_lengths_m.items()},
         "marker_spikes": None if output.spikes is None else [s.to_dict() for s in output.spikes.spikes],

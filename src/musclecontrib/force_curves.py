@@ -201,7 +201,8 @@ def _series(
         return np.concatenate([pooled.wrench[rows, :, k], support[:, None, k]], axis=1)
 
     def vertical(x: NDArray[np.float64]) -> NDArray[np.float64]:  # x·e over the last axis, per frame
-        return np.einsum("...i,i->...", x, e)
+        along: NDArray[np.float64] = np.einsum("...i,i->...", x, e)
+        return along
 
     if force in ("grf_x", "grf_y", "grf_z", "grm_x", "grm_y", "grm_z"):
         axis = force[-1]
@@ -308,12 +309,12 @@ def all_force_curves(
     series: list[tuple[str, str, str]] = []
     for begin in range(0, max(n, 1), CURVE_CHUNK_FRAMES):
         rows = slice(begin, begin + CURVE_CHUNK_FRAMES)
-        found = []
+        found: list[tuple[str, str, str]] = []
         for j, force in enumerate(names_f):
-            values, measured, *labels = _series(pooled, dyn, force, rows)
+            values, measured, unit, total_label, title = _series(pooled, dyn, force, rows)
             stacked[rows, j, :-1] = values
             stacked[rows, j, -1] = measured
-            found.append(tuple(labels))
+            found.append((unit, total_label, title))
         series = found
     per_cycle_all = cycle_curves(stacked, pooled.frames, dyn.cycles)  # (n_cycles, n_points, forces, n_c + 2)
     names = tuple(pooled.contributor_names)

@@ -140,7 +140,7 @@ def peak_tables(ds: xr.Dataset, stance_percent: float) -> dict[str, dict[str, An
     for key, names in PEAK_KEYS.items():
         if not all(n in rows for n in names):
             continue
-        series = sum(mean[:, rows.index(n)] for n in names)
+        series = np.asarray(sum(mean[:, rows.index(n)] for n in names))
         found = curve_peaks(series, stance_percent)
         end = found.stance_end_index
         for table, peak, window in (
@@ -211,7 +211,7 @@ def _cycle_times(ds: xr.Dataset, percent: float) -> list[float | None]:
     if "cycle_start_s" not in ds.coords or "cycle_end_s" not in ds.coords:
         return []
     start, end = ds["cycle_start_s"].values, ds["cycle_end_s"].values
-    return [_round(a + percent / 100.0 * (b - a), 4) for a, b in zip(start, end)]
+    return [_round(a + percent / 100.0 * (b - a), 4) for a, b in zip(start, end, strict=True)]
 
 
 def _with_shares(peak: Peak | None, curves: _Curves, ds: xr.Dataset) -> dict[str, Any] | None:

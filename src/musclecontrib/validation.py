@@ -94,7 +94,7 @@ def _rows(ds: xr.Dataset, var: str, row_var: str, names: tuple[str, ...]) -> NDA
     if not all(n in rows for n in names):
         return None
     values = ds[var].values
-    return sum(values[..., rows.index(n)] for n in names)  # type: ignore[return-value]
+    return np.asarray(sum(values[..., rows.index(n)] for n in names))  # names is never empty here
 
 
 def compare_dataset(ds: xr.Dataset, *, stance_end_percent: float | None = None) -> dict[str, Any]:
@@ -160,7 +160,7 @@ def compare_dataset(ds: xr.Dataset, *, stance_end_percent: float | None = None) 
         }
         measured_peaks = stance_peaks(meas_mean, stance_end_percent)
         estimated_peaks = stance_peaks(est_mean, stance_end_percent)
-        for key, (mp, mv), (ep, ev) in zip(("first_peak", "second_peak"), measured_peaks, estimated_peaks):
+        for key, (mp, mv), (ep, ev) in zip(("first_peak", "second_peak"), measured_peaks, estimated_peaks, strict=True):
             entry[key] = {
                 "measured_bw": mv,
                 "estimated_bw": ev,
@@ -345,7 +345,7 @@ def pool_measured_peaks(summaries: Mapping[str, Mapping[str, Any]]) -> dict[str,
                     path: {
                         "measured": summary_stats(m),
                         "estimated": summary_stats(e),
-                        "estimated_minus_measured": summary_stats([b - a for a, b in zip(m, e)]),
+                        "estimated_minus_measured": summary_stats([b - a for a, b in zip(m, e, strict=True)]),
                     }
                     for path, (m, e) in entry.items()
                 }

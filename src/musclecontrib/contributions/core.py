@@ -176,7 +176,8 @@ def _batched_pinv(
             f"{source}: {what} is rank-deficient at trial frames {_frames_text(frames[deficient])} "
             "(singular configuration); contributions are undefined there"
         )
-    return np.swapaxes(vt, 1, 2) @ (np.swapaxes(u, 1, 2) / s[:, :, None])
+    pinv: NDArray[np.float64] = np.swapaxes(vt, 1, 2) @ (np.swapaxes(u, 1, 2) / s[:, :, None])
+    return pinv
 
 
 @dataclass(frozen=True, eq=False)
@@ -295,7 +296,10 @@ class ContributionOperator:
         if single:
             arr = arr[:, :, None]
         out = self.apply_reduced(self.zt @ arr)
-        return tuple(o[:, 0] for o in out) if single else out  # type: ignore[return-value]
+        if single:
+            w, y, lam1, residual = out
+            return w[:, 0], y[:, 0], lam1[:, 0], residual[:, 0]
+        return out
 
 
 def _inputs(dyn: DynamicsOutput) -> dict[str, Any]:
@@ -322,7 +326,8 @@ def _inputs(dyn: DynamicsOutput) -> dict[str, Any]:
         )
 
     def finite(a: NDArray[np.float64]) -> NDArray[np.bool_]:
-        return np.all(np.isfinite(a.reshape(n, -1)), axis=1)
+        ok: NDArray[np.bool_] = np.all(np.isfinite(a.reshape(n, -1)), axis=1)
+        return ok
 
     solved = np.asarray(dyn.result.status) == "solved"
     ok = solved & finite(q) & finite(qddot) & finite(f) & finite(lam) & finite(lever)
@@ -546,17 +551,23 @@ class Contributions:
 
     def total_wrench(self, *, include_motion: bool = True) -> NDArray[np.float64]:
         """``(n, 6)`` Σ_c W_c (the measured wrench when the motion is included)."""
+        total: NDArray[np.float64]
         if include_motion:
-            return np.sum(self.wrench, axis=1)
+            total = np.sum(self.wrench, axis=1)
+            return total
         keep = np.array([k != "motion" for k in self.contributor_kinds])
-        return np.sum(self.wrench, axis=1, where=keep[None, :, None])  # no copy of the contributors
+        total = np.sum(self.wrench, axis=1, where=keep[None, :, None])  # no copy of the contributors
+        return total
 
     def total_forces(self, *, include_motion: bool = True) -> NDArray[np.float64]:
         """``(n, n_forces)`` Σ_c λ1_c (the optimisation's λ1 when the motion is included)."""
+        total: NDArray[np.float64]
         if include_motion:
-            return np.sum(self.forces_n, axis=1)
+            total = np.sum(self.forces_n, axis=1)
+            return total
         keep = np.array([k != "motion" for k in self.contributor_kinds])
-        return np.sum(self.forces_n, axis=1, where=keep[None, :, None])  # no copy of the contributors
+        total = np.sum(self.forces_n, axis=1, where=keep[None, :, None])  # no copy of the contributors
+        return total
 
     def to_dataset(self) -> xr.Dataset:
         """The contributions as a labelled :class:`xarray.Dataset` (dims ``frame``,
@@ -582,7 +593,8 @@ class Contributions:
                 self.wrench,
                 {
                     "units": "N (force), N m (moment)",
-                    "description": "contribution to the ground-on-foot force at the CoP and moment about the CoP, lab frame",
+                    "description": "contribution to the ground-on-foot force at the CoP and moment about the CoP, "
+                    "lab frame",
                 },
             ),
             "free_moment": (
@@ -623,7 +635,8 @@ class Contributions:
                 self.inertial_wrench,
                 {
                     "units": "N (force), N m (moment)",
-                    "description": "contribution to each segment's inertial wrench at its CoM, lab frame (NaN for motion)",
+                    "description": "contribution to each segment's inertial wrench at its CoM, lab frame "
+                    "(NaN for motion)",
                 },
             )
         return xr.Dataset(

@@ -101,20 +101,20 @@ def closure_errors(contrib: Contributions, dyn: DynamicsOutput) -> dict[str, Any
         lambda1_max_abs_error_bw=float(np.max(lam_err) / bw),
         equation_residual_max_n=float(np.max(contrib.equation_residual_n[idx])),
         remainder_peak_bw={
-            **{k: float(v / bw) for k, v in zip(names_w, rem_w)},
-            **{k: float(v / bw) for k, v in zip(names_l, rem_l)},
+            **{k: float(v / bw) for k, v in zip(names_w, rem_w, strict=True)},
+            **{k: float(v / bw) for k, v in zip(names_l, rem_l, strict=True)},
         },
         remainder_peak_fraction={
-            **{k: ratio(a, b) for k, a, b in zip(names_w, rem_w, peak_w)},
-            **{k: ratio(a, b) for k, a, b in zip(names_l, rem_l, peak_l)},
+            **{k: ratio(a, b) for k, a, b in zip(names_w, rem_w, peak_w, strict=True)},
+            **{k: ratio(a, b) for k, a, b in zip(names_l, rem_l, peak_l, strict=True)},
         },
         remainder_support_peak_bw={
-            **{k: float(v / bw) for k, v in zip(names_w, sup_w)},
-            **{k: float(v / bw) for k, v in zip(names_l, sup_l)},
+            **{k: float(v / bw) for k, v in zip(names_w, sup_w, strict=True)},
+            **{k: float(v / bw) for k, v in zip(names_l, sup_l, strict=True)},
         },
         remainder_inertial_peak_bw={
-            **{k: float(v / bw) for k, v in zip(names_w, rest_w)},
-            **{k: float(v / bw) for k, v in zip(names_l, rest_l)},
+            **{k: float(v / bw) for k, v in zip(names_w, rest_w, strict=True)},
+            **{k: float(v / bw) for k, v in zip(names_l, rest_l, strict=True)},
         },
     )
     return out
@@ -163,4 +163,4 @@ def cancellation_ratios(contrib: Contributions, dyn: DynamicsOutput) -> dict[str
         values = np.concatenate([contrib.wrench[rows], contrib.forces_n[rows]], axis=2)
         gross = np.maximum(gross, np.max(np.sum(np.abs(values), axis=1), axis=0))
         net = np.maximum(net, np.max(np.abs(np.sum(values, axis=1)), axis=0))
-    return {k: float(g / v) if v > 1e-6 * bw else float("nan") for k, g, v in zip(names, gross, net)}
+    return {k: float(g / v) if v > 1e-6 * bw else float("nan") for k, g, v in zip(names, gross, net, strict=True)}

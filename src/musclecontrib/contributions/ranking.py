@@ -71,10 +71,13 @@ def pool_contributions(contrib: Contributions, pooling: ArrayLike, names: Sequen
     residual_lines = (np.abs(contrib.equation_residual_n[:, None, lines]) @ p.T)[:, 0]
     return replace(
         contrib,
-        contributor_names=(*tuple(names), *(n for n, keep in zip(contrib.contributor_names, rest) if keep)),
+        contributor_names=(
+            *tuple(names),
+            *(n for n, keep in zip(contrib.contributor_names, rest, strict=True) if keep),
+        ),
         contributor_kinds=(
             *(("muscle",) * p.shape[0]),
-            *(k for k, keep in zip(contrib.contributor_kinds, rest) if keep),
+            *(k for k, keep in zip(contrib.contributor_kinds, rest, strict=True) if keep),
         ),
         wrench=pool(contrib.wrench, True),
         free_moment_nm=pool(contrib.free_moment_nm, False),
@@ -159,7 +162,8 @@ def mean_cycle(
     ndarray
         ``(n_points, ...)``.
     """
-    return np.mean(cycle_curves(values, frames, cycles, n_points=n_points), axis=0)
+    mean: NDArray[np.float64] = np.mean(cycle_curves(values, frames, cycles, n_points=n_points), axis=0)
+    return mean
 
 
 def top_contributors(
