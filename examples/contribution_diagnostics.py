@@ -71,10 +71,12 @@ rows = np.array(rows)
 print(f"contribution metric: {contrib.settings.metric} (docs/contribution_metric.md)")
 print("support line over stance (min / median / max):")
 print(
-    f"  distance to the hip centre    {1e3 * rows[:, 0].min():7.2f} / {1e3 * np.median(rows[:, 0]):7.2f} / {1e3 * rows[:, 0].max():7.2f} mm"
+    f"  distance to the hip centre    {1e3 * rows[:, 0].min():7.2f} / {1e3 * np.median(rows[:, 0]):7.2f} / "
+    f"{1e3 * rows[:, 0].max():7.2f} mm"
 )
 print(
-    f"  distance to the ankle centre  {1e3 * rows[:, 1].min():7.0f} / {1e3 * np.median(rows[:, 1]):7.0f} / {1e3 * rows[:, 1].max():7.0f} mm"
+    f"  distance to the ankle centre  {1e3 * rows[:, 1].min():7.0f} / {1e3 * np.median(rows[:, 1]):7.0f} / "
+    f"{1e3 * rows[:, 1].max():7.0f} mm"
 )
 print(f"  pitch |F·M|/|F|²              {1e3 * rows[:, 2].max():7.2f} mm at most")
 k_peak = int(np.argmax(rows[:, 3]))
@@ -148,7 +150,10 @@ for name in ("iliacus", "soleus"):
             print(f"  {name:8s} frame {dyn.frames[k]:3d}: silent (0 N), no share")
             continue
 
-        def line_distance(point: np.ndarray) -> float:
+        def line_distance(
+            point: np.ndarray, force: np.ndarray = force, moment: np.ndarray = moment, k: int = k
+        ) -> float:
+            """Distance (m) from ``point`` to the line of action of this frame's share."""
             m = moment + np.cross(cop[k] - point, force)
             return float(np.linalg.norm(np.cross(force, m)) / (force @ force))
 
@@ -171,7 +176,8 @@ for name in ("soleus", "gastrocnemius_medialis", "gastrocnemius_lateralis"):
         j for j, m in enumerate(dyn.paths.geometry.line_muscle_index) if dyn.paths.geometry.muscle_names[m] == name
     ]
     cells = ", ".join(
-        f"frame {f}: {1e3 * arms.values[i][knee, lines].mean():5.1f} / {1e3 * arms.values[i][ankle, lines].mean():5.1f} mm, "
+        f"frame {f}: {1e3 * arms.values[i][knee, lines].mean():5.1f} / "
+        f"{1e3 * arms.values[i][ankle, lines].mean():5.1f} mm, "
         f"{dyn.result.muscle_forces_n[f, lines].sum() / bw:4.2f} BW"
         for i, f in enumerate(frames)
     )

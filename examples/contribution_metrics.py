@@ -47,7 +47,7 @@ from musclecontrib.pipeline import (
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "tests"))
-from unit_scaling import millimetre_dynamics
+from unit_scaling import millimetre_dynamics  # noqa: E402 (tests/ helper, on the path just above)
 
 #: (label, settings) compared; the reaction weight is the paper's 1e-2.
 VARIANTS: tuple[tuple[str, ContributionSettings], ...] = (
