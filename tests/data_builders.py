@@ -26,6 +26,7 @@ import numpy as np
 #: Corners (mm) of a 600 x 400 mm plate whose z axis points down (C3D convention),
 #: lab frame Z up: x_plate = lab +Y, y_plate = lab +X.
 DEFAULT_CORNERS_MM = np.array([[600.0, 400.0, 0.0], [600.0, 0.0, 0.0], [0.0, 0.0, 0.0], [0.0, 400.0, 0.0]])
+DEFAULT_ORIGIN_MM = np.array([0.0, 0.0, -40.0])
 
 _INT, _FLOAT, _CHAR = 2, 4, -1  # ezc3d parameter type codes
 
@@ -75,7 +76,7 @@ def plate_channels(
     free_moment: np.ndarray,
     *,
     corners: np.ndarray = DEFAULT_CORNERS_MM,
-    origin: np.ndarray = np.array([0.0, 0.0, -40.0]),
+    origin: np.ndarray = DEFAULT_ORIGIN_MM,
     cal_matrix: np.ndarray | None = None,
 ) -> np.ndarray:
     """Analog channels giving a chosen ground reaction on a plate.

@@ -41,7 +41,7 @@ def _renamed_copy(source: Path, target: Path, prefix: str = "LAB_") -> dict[str,
     renamed = [prefix + label if label.startswith("R_") else label for label in labels]
     c3d["parameters"]["POINT"]["LABELS"]["value"] = renamed
     c3d.write(str(target))
-    return {new: old for new, old in zip(renamed, labels) if new != old}
+    return {new: old for new, old in zip(renamed, labels, strict=True) if new != old}
 
 
 @pytest.fixture(scope="module")

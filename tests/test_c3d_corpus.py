@@ -70,7 +70,7 @@ def test_big_endian_file_equals_its_intel_twin() -> None:
     for other in (mips, dec):
         assert other.marker_labels == intel.marker_labels
         np.testing.assert_allclose(other.markers_m, intel.markers_m, atol=2e-3, equal_nan=True)
-        for a, b in zip(other.plates, intel.plates):
+        for a, b in zip(other.plates, intel.plates, strict=True):
             np.testing.assert_allclose(a.force_n, b.force_n, atol=2.0)
     assert intel.subject.mass_kg == pytest.approx(82.7, abs=1e-3) and intel.subject.sex == "female"
     assert mips.subject.mass_kg == pytest.approx(intel.subject.mass_kg)
@@ -99,7 +99,7 @@ def test_plate_wrench_equals_ezc3d_extraction() -> None:
         types = plate_types(path, layout)
         mine = raw_plates(path, dataclasses.replace(layout, analog_ratio=1), samples.analog, samples.analog.shape[0])
         theirs = ezc3d.c3d(str(path), extract_forceplat_data=True)["data"]["platform"]
-        for ours, ref, plate_type in zip(mine, theirs, types):
+        for ours, ref, _plate_type in zip(mine, theirs, types, strict=True):
             assert ref["unit_force"] == "N" and ref["unit_moment"] == "Nmm"
             np.testing.assert_allclose(ours.force_n, ref["force"].T, atol=1e-9)
             np.testing.assert_allclose(ours.moment_centre_nm * 1000.0, ref["moment"].T, atol=1e-7)

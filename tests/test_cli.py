@@ -397,8 +397,8 @@ def test_report_and_export_on_a_both_limbs_folder(tmp_path: Path, schreiber_walk
     right = json.loads((out / "right" / "summary.json").read_text())["peaks_bw"]["tibiofemoral_total"]["value"]
     left = json.loads((out / "left" / "summary.json").read_text())["peaks_bw"]["tibiofemoral_total"]["value"]
     assert (
-        f'<tr><td>tibiofemoral total</td><td>value</td><td class="num">{right:+.3f}</td><td class="num">{left:+.3f}</td>'
-        in text
+        "<tr><td>tibiofemoral total</td><td>value</td>"
+        f'<td class="num">{right:+.3f}</td><td class="num">{left:+.3f}</td>' in text
     )
 
 

@@ -465,7 +465,7 @@ def test_on_a_real_results_file(tmp_path: Path, moissenet_gait: Path) -> None:
     csv_bytes = sum(p.stat().st_size for k, p in default.items() if p.suffix == ".csv")
     assert csv_bytes <= 5e6, f"default CSV export {csv_bytes / 1e6:.1f} MB"
     written = export_results(tmp_path / "run", tmp_path / "all", quantities="all", per_line=True)
-    for key, path in written.items():
+    for path in written.values():
         if path.suffix == ".csv":
             _one_unit_per_column(_read(path)[0])
     header, cols = _read(written["muscle_forces"])

@@ -80,7 +80,7 @@ def test_walk_cop_lies_inside_stance_foot_footprint(walk) -> None:
     sides = [_stance_foot(walk, plate) for plate in walk.plates]
     assert sides == ["R", "L"]
     body_weight = SCHREIBER_MASS_KG * STANDARD_GRAVITY_M_S2
-    for plate, side in zip(walk.plates, sides):
+    for plate, side in zip(walk.plates, sides, strict=True):
         outside = _distance_outside_footprint(walk, plate, side)
         fz = (plate.force_n @ walk.vertical)[plate.loaded(walk.vertical)]
         assert outside.size > 100
@@ -106,7 +106,7 @@ def test_walk_cop_and_free_moment_conventions(walk, schreiber_walk: Path) -> Non
     import ezc3d
 
     c3d = ezc3d.c3d(str(schreiber_walk), extract_forceplat_data=True)
-    for plate, raw in zip(walk.plates, c3d["data"]["platform"]):
+    for plate, raw in zip(walk.plates, c3d["data"]["platform"], strict=True):
         loaded = plate.loaded(walk.vertical)
         np.testing.assert_allclose(plate.cop_m[loaded, 2], -0.002, atol=1e-9)
         assert np.all(np.isnan(plate.cop_m[~loaded])) and np.all(np.isnan(plate.free_moment_nm[~loaded]))
@@ -284,7 +284,7 @@ def test_byte_flipped_files(schreiber_walk: Path, tmp_path: Path) -> None:
     run = subprocess.run([sys.executable, "-c", _FLIP_SCRIPT, *paths], capture_output=True, text=True, timeout=60)
     assert run.returncode == 0, run.stderr[-2000:]
     results = json.loads(run.stdout)
-    for path, change in zip(paths, _CRASHING_CHANGES):
+    for path, change in zip(paths, _CRASHING_CHANGES, strict=True):
         assert results[path] == "read" or results[path].startswith("TrialReadError: "), (change, results[path])
         if results[path] != "read":
             assert Path(path).name in results[path]
@@ -415,7 +415,7 @@ def test_mm_and_m_files_give_the_same_metres(tmp_path: Path) -> None:
     in_m = read_c3d(_plate_trial(tmp_path, "m.c3d", units="m"))
     np.testing.assert_allclose(in_mm.markers_m, in_m.markers_m, rtol=1e-6)
     assert 0.9 < np.mean(in_mm.marker("R_IAS")[:, 2]) < 1.0
-    for a, b in zip(in_mm.plates, in_m.plates):
+    for a, b in zip(in_mm.plates, in_m.plates, strict=True):
         np.testing.assert_allclose(a.force_n, b.force_n, rtol=1e-5)
         np.testing.assert_allclose(a.cop_m, b.cop_m, atol=1e-6)
         np.testing.assert_allclose(a.free_moment_nm, b.free_moment_nm, atol=1e-4)

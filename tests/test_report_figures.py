@@ -140,7 +140,7 @@ def test_force_figure_content(case, force: str) -> None:
     x = np.linspace(0.0, 100.0, expected.size)
     points = _grey_area_points(ax)
     finite = np.isfinite(expected)
-    for xi, yi in zip(x[finite], expected[finite]):
+    for xi, yi in zip(x[finite], expected[finite], strict=True):
         at = np.isclose(points[:, 0], xi, atol=1e-9)
         assert np.any(np.isclose(points[at, 1], yi, rtol=1e-9, atol=1e-9)), (force, xi, yi)
 
@@ -298,7 +298,7 @@ def test_panels(case) -> None:
     assert len(fig.axes) == 25
     assert fig.get_figwidth() == pytest.approx(8.27)
     colour: dict[str, tuple[str, str]] = {}
-    for ax, force in zip(fig.axes, forces):
+    for ax, force in zip(fig.axes, forces, strict=True):
         fc = force_curves(pooled, dyn, force)
         assert _legend_texts(ax)[1:-2] == [n.replace("_", " ") for n in fc.main]
         seen = set()
@@ -336,7 +336,7 @@ def test_comparison_panels(gait2) -> None:
         paper_label="Moissenet et al. 2017",
     )
     assert len(fig.axes) == len(COMPARISON_FORCES) == 3
-    for ax, force in zip(fig.axes, COMPARISON_FORCES):
+    for ax, force in zip(fig.axes, COMPARISON_FORCES, strict=True):
         total = _line(ax, "total").get_ydata()
         assigned = _line(ax, "assigned").get_ydata()
         motion = _line(ax, "motion").get_ydata()

@@ -16,7 +16,8 @@ from musclecontrib.model.subject import SubjectModel
 from musclecontrib.report import geometry_summary, plot_moment_arms
 
 
-def test_geometry_summary_and_figure(subject: SubjectModel, paths, cycle) -> None:
+# subject, paths and cycle are the fixtures imported from muscle_fixtures (pytest injects them by name)
+def test_geometry_summary_and_figure(subject: SubjectModel, paths, cycle) -> None:  # noqa: F811
     from matplotlib._pylab_helpers import Gcf
     from matplotlib.figure import Figure
 

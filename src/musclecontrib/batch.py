@@ -504,7 +504,7 @@ def analysis_jobs(names: list[str], sides: list[str]) -> list[tuple[int, str, st
     taken is numbered (``-2``), so that every job has its own folder."""
     jobs = []
     taken: set[str] = set()
-    for i, (name, side) in enumerate(zip(names, sides)):
+    for i, (name, side) in enumerate(zip(names, sides, strict=True)):
         for limb, folder in (
             [("right", f"{name}_right"), ("left", f"{name}_left")] if side == "both" else [(side, name)]
         ):
@@ -612,7 +612,7 @@ def run_batch(
     overrides = [overrides_for(p, subjects) for p in paths]
     statics: list[Path | None] = []
     static_errors: list[str | None] = []
-    for path, values in zip(paths, overrides):
+    for path, values in zip(paths, overrides, strict=True):
         try:
             statics.append(static_for(path, values, static_pattern))
             static_errors.append(None)
@@ -640,7 +640,7 @@ def run_batch(
 
     outcomes: list[TrialOutcome | None] = [None] * len(paths)
     todo = []
-    for i, (path, folder) in enumerate(zip(paths, folders)):
+    for i, (path, folder) in enumerate(zip(paths, folders, strict=True)):
         if not force and (folder / "summary.json").is_file():
             outcomes[i] = TrialOutcome(path, folder, "skipped", static=_recorded_static(folder), side=sides[i])
         elif static_errors[i] is not None:

@@ -349,7 +349,8 @@ def format_inspection(report: dict[str, Any]) -> str:
         lines.append(f"not used   {why}")
     for plate in report["plates"]:
         stances = "; ".join(
-            f"{a:.2f}-{b:.2f} s ({side or '?'})" for (a, b), side in zip(plate["stance"], plate["stance_side"])
+            f"{a:.2f}-{b:.2f} s ({side or '?'})"
+            for (a, b), side in zip(plate["stance"], plate["stance_side"], strict=True)
         )
         peak = f"{plate['peak_vertical_n']} N" + (
             f" = {plate['peak_vertical_bw']} BW" if plate["peak_vertical_bw"] else ""

@@ -215,7 +215,8 @@ def analyse(
     preset: Optional[str] = PresetOpt,
     config: Optional[Path] = ConfigOpt,
 ) -> None:
-    """Estimate musculo-tendon, joint contact, ligament and bone forces and each muscle's contributions; write DIR/results.nc and DIR/summary.json.
+    """Estimate musculo-tendon, joint contact, ligament and bone forces and each muscle's contributions;
+    write DIR/results.nc and DIR/summary.json.
 
     With --side both, each limb is analysed into DIR/right and DIR/left; a limb that
     cannot be analysed (e.g. no full cycle on a plate) is reported and does not stop the
@@ -349,5 +350,6 @@ def demo(
     report = write_report(out)
     typer.echo(_format_analysis(data))
     typer.echo(
-        f"wrote {out / 'inspect.json'}, {out / 'kinematics.json'}, {out / 'results.nc'}, {out / 'summary.json'}, {out / 'figures'} and {report}"
+        f"wrote {out / 'inspect.json'}, {out / 'kinematics.json'}, {out / 'results.nc'}, {out / 'summary.json'}, "
+        f"{out / 'figures'} and {report}"
     )

@@ -52,7 +52,8 @@ from musclecontrib.errors import MuscleContribError
 SubjectsOpt = typer.Option(
     None,
     "--subjects",
-    help="CSV of subjects: file,mass_kg,height_m,sex,static,side (only file required; empty cells keep the file's values; "
+    help="CSV of subjects: file,mass_kg,height_m,sex,static,side "
+    "(only file required; empty cells keep the file's values; "
     "static: the trial's static trial, relative to the CSV's folder or absolute; side: right, left or both).",
 )
 StaticPatternOpt = typer.Option(
@@ -78,7 +79,8 @@ def batch(
     scheduler: Optional[str] = typer.Option(
         None,
         "--scheduler",
-        help="Address of a running Dask scheduler (tcp://host:8786) instead of a local cluster; 'synchronous' runs in this process.",
+        help="Address of a running Dask scheduler (tcp://host:8786) instead of a local cluster; "
+        "'synchronous' runs in this process.",
     ),
     force: bool = typer.Option(
         False, "--force", help="Re-analyse trials already done (e.g. after changing static trials or the marker map)."
@@ -115,7 +117,8 @@ def batch(
     preset: Optional[str] = PresetOpt,
     config: Optional[Path] = ConfigOpt,
 ) -> None:
-    """Analyse many trials on Dask, each as analyse would (with its static trial and the marker map): one folder per trial, resumable, failures recorded; a group summary.
+    """Analyse many trials on Dask, each as analyse would (with its static trial and the marker map):
+    one folder per trial, resumable, failures recorded; a group summary.
 
     Static trials come from the --subjects CSV's static column, else from --static-pattern; a trial
     whose static trial is missing (or matched more than once) fails alone, as does every trial when

@@ -84,7 +84,8 @@ SideOpt = typer.Option("right", "--side", help="Limb to analyse: right or left."
 MaxGapOpt = typer.Option(
     DEFAULT_MAX_GAP_FRAMES,
     "--max-gap",
-    help="Longest gap in a marker, in frames, filled by cubic splines; a longer one stops the trial, naming the marker and frames.",
+    help="Longest gap in a marker, in frames, filled by cubic splines; "
+    "a longer one stops the trial, naming the marker and frames.",
 )
 GrfFilterOpt = typer.Option(
     "consistent",
@@ -107,13 +108,21 @@ AnkleOpt = typer.Option("parallel", "--ankle", help="Ankle model: parallel (the 
 AlignOpt = typer.Option(
     "none",
     "--joint-alignment",
-    help="none: METHOD.md's knee constants in the marker-built shank frame, as the method states them; estimated: in a shank frame aligned with the thigh's at the reference pose (removes the tibial torsion of the marker-built frame).",
+    help="none: METHOD.md's knee constants in the marker-built shank frame, as the method states them; "
+    "estimated: in a shank frame aligned with the thigh's at the reference pose "
+    "(removes the tibial torsion of the marker-built frame).",
 )
 
 AnklePointsOpt = typer.Option(
     "auto",
     "--ankle-points",
-    help="auto (default): the ankle mechanism on the ankle centre of the geometry in use (tlem_talocrural for tlem2, authors_offset for delp1990), so that the muscles turn the foot about the joint's centre; method: METHOD.md's ankle points, from the mid-malleoli (the paper's; --preset moissenet2017); authors_offset: every ankle point shifted to Delp's talus origin scaled to the shank (the authors' toolbox ankle centre, ≈ 26.6 mm distal for Delp's shank); tlem_talocrural: the mechanism translated so that its sphere centre is TLEM 2.0's talocrural centre registered on the subject.",
+    help="auto (default): the ankle mechanism on the ankle centre of the geometry in use "
+    "(tlem_talocrural for tlem2, authors_offset for delp1990), so that the muscles turn the foot about the joint's "
+    "centre; method: METHOD.md's ankle points, from the mid-malleoli (the paper's; --preset moissenet2017); "
+    "authors_offset: every ankle point shifted to Delp's talus origin scaled to the shank "
+    "(the authors' toolbox ankle centre, ≈ 26.6 mm distal for Delp's shank); "
+    "tlem_talocrural: the mechanism translated so that its sphere centre is TLEM 2.0's talocrural centre "
+    "registered on the subject.",
 )
 
 PatellofemoralOpt = typer.Option(
@@ -152,7 +161,8 @@ GeometryOpt = typer.Option("tlem2", "--model", help="Muscle geometry: tlem2 (the
 SolverOpt = typer.Option(
     "batched",
     "--solver",
-    help="QP solver: batched (all frames at once; unverified frames to daqp), daqp, quadprog, proxsuite, clarabel or slsqp.",
+    help="QP solver: batched (all frames at once; unverified frames to daqp), "
+    "daqp, quadprog, proxsuite, clarabel or slsqp.",
 )
 OutOpt = typer.Option(..., "--out", help="Output folder (results.nc, summary.json).")
 ReactionWeightOpt = typer.Option(

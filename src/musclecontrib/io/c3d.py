@@ -38,7 +38,8 @@ Force platforms
     666 N (1.01 BW of 67 kg). Other TYPEs raise
     :class:`~musclecontrib.errors.UnknownPlateTypeError`.
     Units: FORCE_PLATFORM:UNITS (N when absent) and POINT:UNITS, checked against
-    ANALOG:UNITS of a TYPE 2 plate's channels where those are force or moment units. Analog samples are brought to the marker rate by a centred moving average of
+    ANALOG:UNITS of a TYPE 2 plate's channels where those are force or moment units.
+    Analog samples are brought to the marker rate by a centred moving average of
     ``r`` samples (``r`` = analog samples per marker frame; for an even ``r`` the window
     has ``r + 1`` taps with half weight at both ends), evaluated at the analog sample
     that coincides with each marker frame; at the ends of the trial the window is
@@ -373,10 +374,11 @@ def _without_subject_prefix(labels: tuple[str, ...], layout: Layout, notes: list
     stripped = [label[len(prefix) :] if label.startswith(prefix) else label for label in labels]
     taken = {label for label in labels if not label.startswith(prefix)}
     out = tuple(
-        new if new and (new not in taken and stripped.count(new) == 1) else old for old, new in zip(labels, stripped)
+        new if new and (new not in taken and stripped.count(new) == 1) else old
+        for old, new in zip(labels, stripped, strict=True)
     )
-    kept = sum(1 for old, new in zip(labels, out) if old == new and old.startswith(prefix))
-    changed = sum(1 for old, new in zip(labels, out) if old != new)
+    kept = sum(1 for old, new in zip(labels, out, strict=True) if old == new and old.startswith(prefix))
+    changed = sum(1 for old, new in zip(labels, out, strict=True) if old != new)
     if changed:
         notes.append(
             f"subject prefix {prefix!r} removed from {changed} marker label(s)"

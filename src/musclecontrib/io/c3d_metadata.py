@@ -210,7 +210,7 @@ def subject_from_parameters(path: Path, layout: Layout) -> tuple[Subject, list[s
             )
             if entry.table:
                 bad_tables.add(entry.table)
-    for slot, (number, entry) in found.items():
+    for slot, (_number, entry) in found.items():
         if slot not in implausible and entry.table in bad_tables:
             implausible[slot] = (
                 f"{entry.where} = {_shown(entry.value)} comes from {entry.table}, whose other values are "

@@ -331,7 +331,7 @@ def _blocks(
             names = [variable.removeprefix("contribution_")]
         k_n = len(names)
 
-        def stack(blocks: list[np.ndarray]) -> np.ndarray:  # each (p, c, k) → rows (c·p, k)
+        def stack(blocks: list[np.ndarray], k_n: int = k_n) -> np.ndarray:  # each (p, c, k) → rows (c·p, k)
             return np.concatenate([b.transpose(1, 0, 2).reshape(-1, k_n) for b in blocks], axis=0)
 
         empty = np.full((n_p, 1, k_n), np.nan)
@@ -385,7 +385,7 @@ def _frame_contributions(ds: xr.Dataset, digits: int) -> tuple[list[str], list[n
     )
     for part, mask, unit in (("ground_force", is_force, "N"), ("ground_moment", ~is_force, "N m")):
         dim = f"{part}_component"
-        split = split.assign_coords({dim: [n for n, m in zip(names, mask) if m]})
+        split = split.assign_coords({dim: [n for n, m in zip(names, mask, strict=True) if m]})
         values = wrench.transpose("frame", "contributor", "wrench_component").values[:, :, mask]
         split[part] = (("frame", "contributor", dim), values, {"units": unit})
         support = ds["support_ground_wrench"].transpose("frame", "wrench_component").values[:, mask]

@@ -187,7 +187,7 @@ def raw_plates(
     rows = channel_param.dims[0] if channel_param.dims else channel_param.numbers().size
     all_channels = plate_channel_indices(layout, types)
     plates = []
-    for index, (plate_type, channels) in enumerate(zip(types, all_channels)):
+    for index, (plate_type, channels) in enumerate(zip(types, all_channels, strict=True)):
         number = index + 1
         needed = _N_CHANNELS[plate_type]
         if rows < needed or len(channels) < needed:
@@ -284,7 +284,7 @@ def _check_channel_units(
 ) -> None:
     """ANALOG:UNITS of a TYPE 2 plate's channels must agree with the platform's units."""
     tables = [FORCE_TO_N] * 3 + [MOMENT_TO_NM] * 3
-    for k, (channel, table) in enumerate(zip(channels, tables)):
+    for k, (channel, table) in enumerate(zip(channels, tables, strict=True)):
         unit = units[channel] if channel < len(units) else ""
         key = _unit_key(unit)
         want = moment_unit if k >= 3 else "N"

@@ -292,7 +292,8 @@ def _plate(
     )
     if point is None:
         raise TrialReadError(
-            f"{storage.source}: ExternalForce {spec.name!r} has no point_identifier: its point of application is unknown"
+            f"{storage.source}: ExternalForce {spec.name!r} has no point_identifier: "
+            "its point of application is unknown"
         )
     moment0 = np.cross(point, force) + torque
     rate = 1.0 / float(np.median(np.diff(times_s))) if times_s.size > 1 else 1.0

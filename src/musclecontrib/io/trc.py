@@ -64,7 +64,8 @@ def read_trc_markers(path: str | Path) -> tuple[tuple[str, ...], np.ndarray, flo
         raise TrialReadError(f"{path}: not a TRC file (its first line does not start with 'PathFileType')")
     keys = [k.strip() for k in lines[1].split("\t")]
     values = [v.strip() for v in lines[2].split("\t")]
-    header = dict(zip(keys, values))
+    # A header's value line may carry fewer (or more) tab-separated fields than its key line.
+    header = dict(zip(keys, values, strict=False))
     for key in ("DataRate", "Units", "NumMarkers"):
         if not header.get(key):
             raise TrialReadError(f"{path}: line 2-3: the TRC header has no {key}")

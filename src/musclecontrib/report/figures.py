@@ -657,7 +657,9 @@ def _panels(
     styles = _assign_styles([fc.main for _, curves in blocks for fc in curves])
     rows = [-(-len(curves) // ncols) for _, curves in blocks]
     headed = len(blocks) > 1
-    heights = [r * _ROW_IN + (_HEADING_IN if heading and headed else 0.0) for r, (heading, _) in zip(rows, blocks)]
+    heights = [
+        r * _ROW_IN + (_HEADING_IN if heading and headed else 0.0) for r, (heading, _) in zip(rows, blocks, strict=True)
+    ]
     width, height = _A4_WIDTH_IN, sum(heights) + _TOP_IN
     n_panels = sum(len(curves) for _, curves in blocks)
     fig, pool = (_new_figure(width, height), []) if reuse is None else _reuse(reuse, width, height, n_panels)
@@ -665,7 +667,7 @@ def _panels(
     cell = width / ncols
     axes_width = cell - _LEFT_IN - 0.02 * cell - legend - _GAP_IN
     top = height - _TOP_IN
-    for (heading, curves), n_rows, block_height in zip(blocks, rows, heights):
+    for (heading, curves), n_rows in zip(blocks, rows, strict=True):
         if heading and headed:
             fig.text(
                 0.01,
@@ -806,7 +808,7 @@ def plot_comparison_panels(
     ]
     handles: dict[str, Any] = {}
     n_cycles = len(dyn.cycles)
-    for ax, force in zip(axes, COMPARISON_FORCES):
+    for ax, force in zip(axes, COMPARISON_FORCES, strict=True):
         fc = force_curves(pooled, dyn, force)
         x = fc.percent
         assigned, motion = fc.assigned, fc.motion

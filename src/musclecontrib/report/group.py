@@ -118,7 +118,7 @@ def _section_trials(
     reports: Mapping[str, str],
 ) -> str:
     rows = []
-    for name, folder in members.items():
+    for name in members:
         data = summaries.get(name) or {}
         subject = data.get("subject") or {}
         link = f'<a href="{_e(reports[name])}">report</a>' if name in reports else "–"

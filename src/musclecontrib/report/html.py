@@ -129,7 +129,8 @@ def _dataset_figures(
             continue
         fig = _new_figure(7.5, 2.3 * math.ceil(len(present) / 2) + 0.6)
         axes = fig.subplots(math.ceil(len(present) / 2), 2, squeeze=False).ravel()
-        for ax, name in zip(axes, present):
+        # Two columns: an odd count leaves one axis spare (hidden below).
+        for ax, name in zip(axes, present, strict=False):
             k = forces.index(name)
             _shade(ax, x, f_mean[:, k], f_sd[:, k], _label(name), foot_off)
             ax.set_title(_label(name), fontsize=8)
@@ -151,7 +152,8 @@ def _dataset_figures(
         nrows = math.ceil(len(order) / ncols)
         fig = _new_figure(9.0, 1.6 * nrows + 0.8)
         axes = fig.subplots(nrows, ncols, squeeze=False, sharex=True).ravel()
-        for ax, i in zip(axes, order):
+        # The grid's last row may have spare axes (hidden below).
+        for ax, i in zip(axes, order, strict=False):
             _shade(ax, x, m_mean[:, i], m_sd[:, i], _label(muscles[i]), foot_off)
             ax.set_title(_label(muscles[i]), fontsize=7)
         for ax in axes[len(order) :]:
@@ -161,7 +163,8 @@ def _dataset_figures(
         _mark(fig, synthetic, foot_off)
         pngs["muscles"] = _png(fig)
         captions["muscles"] = (
-            f"Muscle forces (sum of each muscle's lines, BW), largest peak first; at most {_MAX_MUSCLE_PANELS}, muscles under 1 % of the largest peak omitted."
+            "Muscle forces (sum of each muscle's lines, BW), largest peak first; "
+            f"at most {_MAX_MUSCLE_PANELS}, muscles under 1 % of the largest peak omitted."
         )
     return pngs, captions
 
@@ -263,8 +266,8 @@ def _section_peaks(data: Mapping[str, Any]) -> str:
         out += (
             f'<p class="sub">Stance peak: the value of largest magnitude from 0 % to foot-off '
             f"({_num(stance, '.1f')} %, {_e(method.get('stance_end_from', 'foot-off'))}); swing peak: from foot-off "
-            "to 100 %; cycle extreme: over the whole cycle. A peak on the first or last point of its window is flagged: "
-            "the curve still rises there.</p>"
+            "to 100 %; cycle extreme: over the whole cycle. "
+            "A peak on the first or last point of its window is flagged: the curve still rises there.</p>"
             '<table id="peaks-table"><tr><th>force</th><th>stance peak (BW)</th><th>at (% of cycle)</th><th>edge</th>'
             "<th>swing peak (BW)</th><th>at (%)</th><th>cycle extreme (BW)</th><th>at (%)</th></tr>"
             f"{body}</table>"
@@ -291,7 +294,8 @@ def _shares_cell(peak: Mapping[str, Any]) -> str:
     head = "".join(item(n, v) for n, v in ranked[:_SHARES_SHOWN])
     rest = "".join(item(n, v) for n, v in ranked[_SHARES_SHOWN:])
     fold = (
-        f'<details class="shares"><summary>all {len(ranked)} muscles</summary><ol class="contrib">{head}{rest}</ol></details>'
+        f'<details class="shares"><summary>all {len(ranked)} muscles</summary>'
+        f'<ol class="contrib">{head}{rest}</ol></details>'
         if rest
         else ""
     )
@@ -436,7 +440,10 @@ def _section_closure(data: Mapping[str, Any]) -> str:
     if not closure:
         return '<h2 id="closure">Closure errors</h2><p>No closure errors in the summary.</p>'
     scalars = [(k, v) for k, v in closure.items() if not isinstance(v, Mapping)]
-    out = '<h2 id="closure">Closure errors</h2><p class="sub">Sum of all contributions minus the force itself (should be at round-off).</p>'
+    out = (
+        '<h2 id="closure">Closure errors</h2>'
+        '<p class="sub">Sum of all contributions minus the force itself (should be at round-off).</p>'
+    )
     out += "<table>" + _rows((_label(k), _num(v, ".2e")) for k, v in scalars) + "</table>"
     columns = [(key, title, fmt) for key, title, fmt in _REMAINDER_COLUMNS if isinstance(closure.get(key), Mapping)]
     if columns:

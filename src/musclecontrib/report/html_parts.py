@@ -19,7 +19,8 @@ from musclecontrib.errors import MuscleContribError
 PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
 
 _CSS = """
-body{font-family:-apple-system,"Segoe UI",Helvetica,Arial,sans-serif;margin:0;color:#1d1d1f;background:#fafafa;line-height:1.4}
+body{font-family:-apple-system,"Segoe UI",Helvetica,Arial,sans-serif;margin:0;color:#1d1d1f;
+background:#fafafa;line-height:1.4}
 main{max-width:1180px;margin:0 auto;padding:1em 1.5em 3em}
 h1{font-size:1.6em;margin:.4em 0 .2em}
 h2{font-size:1.25em;margin:1.6em 0 .5em;padding-bottom:.2em;border-bottom:2px solid #d0d4dc}

@@ -26,6 +26,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from numpy.typing import NDArray
 
 from musclecontrib.report.html_parts import (
     ReportError,
@@ -157,7 +158,7 @@ def _curves_figure(
     the SD is not zero), BW against % of the cycle."""
     fig = _new_figure(9.0, 3.0)
     axes = fig.subplots(1, len(curves), squeeze=False).ravel()
-    for ax, (name, (m_mean, m_sd, e_mean, e_sd)) in zip(axes, curves.items()):
+    for ax, (name, (m_mean, m_sd, e_mean, e_sd)) in zip(axes, curves.items(), strict=True):
         for mean, sd, colour, label in (
             (m_mean, m_sd, _MEASURED_COLOUR, "measured"),
             (e_mean, e_sd, _ESTIMATED_COLOUR, "estimated"),
@@ -251,6 +252,11 @@ def section_measured(out_dir: Path, summary: Mapping[str, Any], foot_off: float 
 
 
 # ------------------------------------------------------------------------ batches
+def _sign_format(part: str) -> str:
+    """The format flag that shows the sign of a difference (estimated minus measured)."""
+    return "+" if part == "estimated_minus_measured" else ""
+
+
 def group_peaks_table(comparison: Mapping[str, Any]) -> str:
     """``group_summary.json``'s ``measured_vs_estimated`` as a table: per force and
     peak (any key path; a peak's ``percent`` is its timing), measured, estimated and
@@ -264,7 +270,7 @@ def group_peaks_table(comparison: Mapping[str, Any]) -> str:
         ):
             stats, timing = stats or {}, timing or {}
             cells = "".join(
-                f'<td class="num">{_mean_sd(source.get(part), ("+" if part == "estimated_minus_measured" else "") + fmt)}</td>'
+                f'<td class="num">{_mean_sd(source.get(part), _sign_format(part) + fmt)}</td>'
                 for part in ("measured", "estimated", "estimated_minus_measured")
                 for source, fmt in ((stats, ".3f"), (timing, ".0f"))
             )
@@ -279,6 +285,11 @@ def group_peaks_table(comparison: Mapping[str, Any]) -> str:
         "<th>estimated (BW)</th><th>at (%)</th><th>error (BW)</th><th>error (% cycle)</th><th>trials</th></tr>"
         f"{''.join(rows)}</table>"
     )
+
+
+def _sample_sd(a: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Sample SD (ddof 1) over the trials (axis 0), ignoring NaN; zeros for a single trial."""
+    return np.nanstd(a, axis=0, ddof=1) if a.shape[0] > 1 else np.zeros(a.shape[1])
 
 
 def section_group_measured(folders: Mapping[str, Path], group: Mapping[str, Any], foot_off: float | None = None) -> str:
@@ -323,8 +334,7 @@ def section_group_measured(folders: Mapping[str, Path], group: Mapping[str, Any]
                 continue
             m = np.array([r["measured_mean_bw"] for r in rows], dtype=float)
             e = np.array([r["estimated_mean_bw"] for r in rows], dtype=float)
-            sd = lambda a: np.nanstd(a, axis=0, ddof=1) if a.shape[0] > 1 else np.zeros(a.shape[1])
-            curves[contact] = (np.nanmean(m, axis=0), sd(m), np.nanmean(e, axis=0), sd(e))
+            curves[contact] = (np.nanmean(m, axis=0), _sample_sd(m), np.nanmean(e, axis=0), _sample_sd(e))
         png = _curves_figure(
             percent,
             curves,

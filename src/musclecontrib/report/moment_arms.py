@@ -211,6 +211,7 @@ def geometry_summary(
                 for muscle, v in zip(
                     neutral.muscle_names,
                     _group_mean(neutral.lengths[0], neutral.line_muscle_index, len(neutral.muscle_names)),
+                    strict=True,
                 )
             },
         },
@@ -314,7 +315,7 @@ def plot_moment_arms(
     axes = fig.subplots(1, len(angles), squeeze=False)[0]
     palette = matplotlib.colormaps["tab20"]
     colours = [palette(i % 20) for i in range(20)]
-    for ax, angle in zip(axes, angles):
+    for ax, angle in zip(axes, angles, strict=True):
         k = arms.angle_index(angle)
         chosen = (
             list(muscles)

@@ -63,7 +63,8 @@ def _check_marker_strikes(rule: str) -> None:
 
 
 _PLATE_STRIKE_TEXT: dict[str, str] = {
-    "last_unloaded": "the last frame before the force plate's vertical force exceeds its threshold (foot strike; BTK's convention) "
+    "last_unloaded": "the last frame before the force plate's vertical force exceeds its threshold "
+    "(foot strike; BTK's convention) "
     "and the first frame after it falls to it (foot off)",
     "first_loaded": "the first frame the force plate's vertical force exceeds its threshold (foot strike) "
     "and the first frame after it falls to it (foot off)",
@@ -456,7 +457,7 @@ def cycles_from_events(trial: Trial, side: Side) -> list[Cycle]:
             f"{_where(str(trial.source))}fewer than two {side} foot strikes in the file's events: no full cycle"
         )
     cycles = []
-    for start, end in zip(strikes[:-1], strikes[1:]):
+    for start, end in zip(strikes[:-1], strikes[1:], strict=True):
         inside = offs[(offs > start) & (offs < end)]
         cycles.append(
             Cycle(
