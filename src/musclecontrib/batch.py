@@ -478,19 +478,20 @@ def _client(workers: int, scheduler: str | None) -> tuple[Any, Any]:
 
     from distributed import Client, LocalCluster
 
+    # distributed does not annotate Client's and LocalCluster's constructors (no-untyped-call)
     if scheduler is not None:
-        return Client(scheduler), None
+        return Client(scheduler), None  # type: ignore[no-untyped-call]
     # The scheduler's HTTP server (dashboard, /metrics) takes any free port: with the
     # default (8787, also used when the dashboard is off) a second batch on the same
     # machine fails to start while another holds the port.
-    cluster = LocalCluster(
+    cluster = LocalCluster(  # type: ignore[no-untyped-call]
         n_workers=workers,
         threads_per_worker=1,
         processes=True,
         dashboard_address=":0",
         silence_logs=logging.ERROR,
     )
-    return Client(cluster), cluster
+    return Client(cluster), cluster  # type: ignore[no-untyped-call]
 
 
 def with_side(settings_dict: dict[str, Any], side: str) -> dict[str, Any]:
@@ -643,9 +644,9 @@ def run_batch(
     for i, (path, folder) in enumerate(zip(paths, folders, strict=True)):
         if not force and (folder / "summary.json").is_file():
             outcomes[i] = TrialOutcome(path, folder, "skipped", static=_recorded_static(folder), side=sides[i])
-        elif static_errors[i] is not None:
-            _fail(folder, static_errors[i])
-            outcomes[i] = TrialOutcome(path, folder, "failed", static_errors[i], side=sides[i])
+        elif (static_error := static_errors[i]) is not None:
+            _fail(folder, static_error)
+            outcomes[i] = TrialOutcome(path, folder, "failed", static_error, side=sides[i])
         else:
             todo.append(i)
 
@@ -703,7 +704,7 @@ def run_batch(
                     ): i
                     for i in todo
                 }
-                for future in as_completed(futures):
+                for future in as_completed(futures):  # type: ignore[no-untyped-call]  # distributed: unannotated
                     i = futures[future]
                     try:
                         record(i, future.result())
@@ -732,7 +733,11 @@ def run_batch(
         except (OSError, ValueError) as error:
             outcome.status, outcome.error = "failed", f"{outcome.output / 'summary.json'}: unreadable ({error})"
     group = group_summary(summaries)
-    in_memory = {o.output / "results.nc": carried[i]["group_means"] for i, o in enumerate(outcomes) if i in carried}
+    in_memory = {
+        o.output / "results.nc": carried[i]["group_means"]
+        for i, o in enumerate(outcomes)
+        if i in carried and o is not None
+    }
     group.update(
         _group_results(
             out,

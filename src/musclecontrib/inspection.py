@@ -81,7 +81,7 @@ def protocol_fit(trial: Trial, protocol: Protocol) -> dict[str, Any]:
             for role, label in protocol.segment_labels(segment, labels_side).items():  # type: ignore[arg-type]
                 alternative = protocol.alternative_label(segment, role, labels_side)  # type: ignore[arg-type]
                 if label not in labels and alternative in labels:
-                    stand_in[label] = alternative  # type: ignore[assignment]
+                    stand_in[label] = alternative
     from_static: dict[str, None] = {}
     for side in ("right", "left"):
         needed = protocol.required_labels(side)  # type: ignore[arg-type]
@@ -161,7 +161,7 @@ def _present(trial: Trial, protocol: Protocol, segment: str) -> dict[str, list[s
     """Per side, the protocol's landmarks of ``segment`` that the trial has (its order)."""
     labels = set(protocol.match_case(trial).marker_labels)
     return {
-        side: [label for label in protocol.segment_labels(segment, side).values() if label in labels]  # type: ignore[arg-type]
+        side: [label for label in protocol.segment_labels(segment, side).values() if label in labels]
         for side in ("right", "left")
     }
 
@@ -247,12 +247,12 @@ def inspect_trial(trial: Trial, protocol: Protocol | None = None) -> dict[str, A
             if both_feet and pelvis:
                 found = gait_cycles(
                     trial,
-                    side,  # type: ignore[arg-type]
+                    side,
                     foot_marker_labels=feet,
                     pelvis_marker_labels=pelvis,
                 )
             else:
-                found = cycles_from_events(trial, side)  # type: ignore[arg-type]
+                found = cycles_from_events(trial, side)
         except MuscleContribError as error:
             cycles[side] = []
             cycle_notes[side] = str(error)

@@ -38,7 +38,7 @@ def mediolateral_axis(trial: Trial, asis_labels: tuple[str, str] = ("R_IAS", "L_
         travel = np.nanmean(np.diff(np.nanmean(trial.markers_m, axis=1), axis=0), axis=0)
         across = np.cross(vertical, travel)
     scores = [abs(float(axis @ across)) for axis in candidates]
-    return candidates[int(np.argmax(scores))]
+    return np.asarray(candidates[int(np.argmax(scores))])
 
 
 def swap_side_label(label: str, prefixes: tuple[str, str] = DEFAULT_SIDE_PREFIXES) -> str:

@@ -159,7 +159,7 @@ class Protocol:
         labels: list[str] = []
         for segment in MARKER_SEGMENTS:
             for side in ("right", "left"):
-                labels.extend(self.segment_markers(segment, side))  # type: ignore[arg-type]
+                labels.extend(self.segment_markers(segment, side))
         return tuple(dict.fromkeys(labels))
 
     def select(self, trial: Trial, keep: tuple[str, ...] | list[str] = ()) -> Trial:
@@ -173,11 +173,11 @@ class Protocol:
         """
         trial = self.match_case(trial)
         known = set(self.all_markers()) | set(keep)
-        keep = [k for k, label in enumerate(trial.marker_labels) if label in known]
-        if len(keep) == len(trial.marker_labels):
+        kept = [k for k, label in enumerate(trial.marker_labels) if label in known]
+        if len(kept) == len(trial.marker_labels):
             return trial
         return replace(
-            trial, marker_labels=tuple(trial.marker_labels[k] for k in keep), markers_m=trial.markers_m[:, keep]
+            trial, marker_labels=tuple(trial.marker_labels[k] for k in kept), markers_m=trial.markers_m[:, kept]
         )
 
     def match_case(self, trial: Trial) -> Trial:
@@ -299,8 +299,8 @@ def load_protocol(name_or_path: str | Path = "ior") -> Protocol:
             raise MuscleContribError(
                 f"{source}: a {protocol.kind} protocol needs the {segment} landmarks {', '.join(lacking)}"
             )
-    for segment, roles in protocol.optional.items():
-        for role in roles:
+    for segment, optional_roles in protocol.optional.items():
+        for role in optional_roles:
             if role not in protocol.landmarks.get(segment, {}):
                 raise MuscleContribError(f"{source}: optional landmark {role!r} is not a {segment} landmark")
             if role in needed.get(segment, ()):

@@ -8,12 +8,15 @@ them (:mod:`musclecontrib.contributions` included) and below the pipeline.
 from __future__ import annotations
 
 from dataclasses import dataclass, field, replace
-from typing import Any
+from typing import TYPE_CHECKING, Any, cast
 
 from musclecontrib.contributions import ContributionSettings
 from musclecontrib.model.joints import resolve_ankle_points
 from musclecontrib.optimisation import PAPER_FORCE_WEIGHTS, PAPER_NONNEGATIVE_FORCES, OptimisationSettings
 from musclecontrib.stage_data import KinematicsSettings
+
+if TYPE_CHECKING:
+    from musclecontrib.model.joints import AnklePoints
 
 __all__ = ["PRESETS", "AnalysisSettings", "preset_settings"]
 
@@ -88,9 +91,10 @@ class AnalysisSettings:
             raise ValueError(f"unknown preset {self.preset!r}; known: {', '.join(PRESETS)}")
         # ``ankle_points="auto"``: the mechanism on the ankle centre of this geometry,
         # recorded as the placement it resolves to.
-        chosen = resolve_ankle_points(self.kinematics.ankle_points, self.geometry)
+        # resolve_ankle_points gives one of ANKLE_POINTS (typed as a str): cast to the setting's literal type.
+        chosen: str = resolve_ankle_points(self.kinematics.ankle_points, self.geometry)
         if chosen != self.kinematics.ankle_points:
-            object.__setattr__(self, "kinematics", replace(self.kinematics, ankle_points=chosen))
+            object.__setattr__(self, "kinematics", replace(self.kinematics, ankle_points=cast("AnklePoints", chosen)))
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready settings."""

@@ -116,7 +116,7 @@ def _rot_y(angle: np.ndarray) -> np.ndarray:
 
 
 def _apply(rotation: np.ndarray, local: np.ndarray) -> np.ndarray:
-    return np.einsum("...ij,j->...i", rotation, local)
+    return np.asarray(np.einsum("...ij,j->...i", rotation, local))
 
 
 def _limb_markers(

@@ -15,7 +15,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field, replace
 from pathlib import Path
-from typing import Literal
+from typing import Any, Literal
 
 import numpy as np
 
@@ -82,11 +82,11 @@ class Subject:
         A given body mass or height must be finite and positive
         (:class:`MissingSubjectDataError` naming ``source`` otherwise).
         """
-        kept = {k: v for k, v in changes.items() if v is not None}
+        kept: dict[str, Any] = {k: v for k, v in changes.items() if v is not None}
         where = f"{source}: " if source else ""
         for name, unit in (("mass_kg", "kg"), ("height_m", "m")):
             value = kept.get(name)
-            if value is not None and not (np.isfinite(float(value)) and float(value) > 0):  # type: ignore[arg-type]
+            if value is not None and not (np.isfinite(float(value)) and float(value) > 0):
                 what = "body mass" if name == "mass_kg" else "height"
                 raise MissingSubjectDataError(f"{where}the given {what} ({value!r} {unit}) must be a positive number")
         implausible = {k: v for k, v in self.implausible.items() if k not in kept}
@@ -135,7 +135,7 @@ class ForcePlate:
     def loaded(self, vertical: np.ndarray) -> np.ndarray:
         """Boolean ``(n_frames,)``: the vertical force exceeds the threshold."""
         fz = self.force_n @ np.asarray(vertical, dtype=float)
-        return np.nan_to_num(fz, nan=0.0) > self.threshold_n
+        return np.asarray(np.nan_to_num(fz, nan=0.0) > self.threshold_n, dtype=bool)
 
 
 @dataclass(frozen=True)
@@ -285,8 +285,8 @@ class Trial:
             raise ValueError(f"marker array shape {markers_m.shape} != {self.markers_m.shape}")
         return replace(self, markers_m=markers_m)
 
-    def replace(self, **changes: object) -> "Trial":
-        """A copy with the given fields replaced."""
+    def replace(self, **changes: Any) -> "Trial":
+        """A copy with the given fields replaced (any of the dataclass's fields, each of its own type)."""
         return replace(self, **changes)
 
     def cropped(self, start: int, stop: int) -> "Trial":

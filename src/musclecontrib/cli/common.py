@@ -7,11 +7,14 @@ import json
 import sys
 from functools import wraps
 from pathlib import Path
-from typing import Any, Callable, Optional
+from typing import TYPE_CHECKING, Any, Callable, Optional
 
 import typer
 
 from musclecontrib.errors import MuscleContribError
+
+if TYPE_CHECKING:
+    from musclecontrib.trial import Trial
 
 
 def _clean_errors(command: Callable[..., Any]) -> Callable[..., Any]:
@@ -58,7 +61,7 @@ def _load(
     emg: Optional[Path] = None,
     sex: Optional[str] = None,
     opensim: Optional[dict[str, Any]] = None,
-):
+) -> Trial:
     from musclecontrib.io import read_trial
     from musclecontrib.protocol import read_label_mapping, rename_markers
 

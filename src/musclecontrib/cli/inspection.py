@@ -4,7 +4,7 @@
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Optional
+from typing import TYPE_CHECKING, Optional, cast
 
 import typer
 
@@ -26,6 +26,10 @@ from musclecontrib.cli.options import (
     StaticOpt,
     TrialArg,
 )
+
+if TYPE_CHECKING:
+    from musclecontrib.model.joints import AnklePoints, Patellofemoral
+    from musclecontrib.trial import Side
 
 
 @_clean_errors
@@ -101,12 +105,13 @@ def geometry(
     kin = run_kinematics(
         walk,
         static=still,
+        # side, ankle points and patellofemoral are among their choices (checked above)
         settings=KinematicsSettings(
-            side=side,
-            ankle_points=ankle_points,  # type: ignore[arg-type]
-            patellofemoral=patellofemoral,
+            side=cast("Side", side),
+            ankle_points=cast("AnklePoints", ankle_points),
+            patellofemoral=cast("Patellofemoral", patellofemoral),
         ),
-    )  # type: ignore[arg-type]
+    )
     paths = muscle_paths(kin.subject, source)
     cycle = kin.cycles[0] if kin.cycles else None
     if trial is None:

@@ -4,13 +4,22 @@ settings file's values under the options given on the command line."""
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Any, Optional
+from typing import TYPE_CHECKING, Any, Optional, cast
 
 import typer
 
 from musclecontrib.cli.common import _check_choice
 from musclecontrib.constants import DEFAULT_MAX_GAP_FRAMES
 from musclecontrib.errors import MuscleContribError
+
+if TYPE_CHECKING:
+    from musclecontrib.contributions.metric import Metric, ReactionColumns
+    from musclecontrib.model.joints import AnkleModel, AnklePoints, Patellofemoral
+    from musclecontrib.model.marker_set import HipCentreRule
+    from musclecontrib.model.subject import JointAlignment
+    from musclecontrib.optimisation import MuscleCost, SolverName
+    from musclecontrib.stage_data import GrfFilter
+    from musclecontrib.trial import Side
 
 
 def _knee_contact(path: Optional[Path]) -> Optional[str]:
@@ -127,20 +136,21 @@ def _kinematics_settings(
     _check_choice(patellofemoral, PATELLOFEMORAL, "--patellofemoral")
     _check_choice(hip_centre, ("protocol", "harrington"), "--hip-centre")
     _check_choice(grf_filter, GRF_FILTERS, "--grf-filter")
+    # Each option is one of its choices (checked above): cast to the setting's literal type.
     return KinematicsSettings(
-        side=side,
-        ankle=ankle,
+        side=cast("Side", side),
+        ankle=cast("AnkleModel", ankle),
         protocol=protocol,
-        joint_alignment=joint_alignment,  # type: ignore[arg-type]
+        joint_alignment=cast("JointAlignment", joint_alignment),
         knee_contact_points=_knee_contact(knee_contact_points),
         leg_length_m=measurements[0],
         knee_width_m=measurements[1],
         ankle_width_m=measurements[2],
-        hip_centre=hip_centre,
-        ankle_points=ankle_points,  # type: ignore[arg-type]
+        hip_centre=cast("HipCentreRule", hip_centre),
+        ankle_points=cast("AnklePoints", ankle_points),
         max_gap_frames=_max_gap(max_gap_frames),
-        patellofemoral=patellofemoral,
-        grf_filter=grf_filter,  # type: ignore[arg-type]
+        patellofemoral=cast("Patellofemoral", patellofemoral),
+        grf_filter=cast("GrfFilter", grf_filter),
     )
 
 
@@ -202,11 +212,12 @@ def _analysis_settings(
         raise MuscleContribError(f"--emg-weight must be a non-negative number, got {emg_weight}")
     if not (0 <= emg_delay < 1.0):
         raise MuscleContribError(f"--emg-delay must be between 0 and 1 s, got {emg_delay}")
+    # Each option is one of its choices (checked above): cast to the setting's literal type.
     return AnalysisSettings(
         kinematics=kinematics,
         optimisation=OptimisationSettings(
-            solver=solver,
-            muscle_cost=muscle_cost,  # type: ignore[arg-type]
+            solver=cast("SolverName", solver),
+            muscle_cost=cast("MuscleCost", muscle_cost),
             specific_tension_n_per_cm2=specific_tension,
             emg_informed=informed,
             emg_weight=emg_weight,
@@ -216,8 +227,8 @@ def _analysis_settings(
         geometry=model,
         contributions=ContributionSettings(
             reaction_weight=reaction_weight,
-            reaction_columns=reaction_columns,  # type: ignore[arg-type]
-            metric=contribution_metric,
-        ),  # type: ignore[arg-type]
+            reaction_columns=cast("ReactionColumns", reaction_columns),
+            metric=cast("Metric", contribution_metric),
+        ),
         emg_mapping=None if emg_map is None else str(Path(emg_map).absolute()),
     )

@@ -89,7 +89,7 @@ from __future__ import annotations
 
 import math
 import re
-from collections.abc import Mapping, Sequence
+from collections.abc import Iterable, Mapping, Sequence
 from pathlib import Path
 
 import numpy as np
@@ -234,8 +234,9 @@ def read_c3d(
             "plate instead of the ground reaction?)"
         )
     except _NoVertical as error:
-        lab_vertical = _screen_vertical(layout)
-        if lab_vertical is not None:
+        screen_vertical = _screen_vertical(layout)
+        if screen_vertical is not None:
+            lab_vertical = screen_vertical
             notes.append(f"lab vertical {lab_vertical.tolist()} from POINT:Y_SCREEN (no plate, no pelvis/foot markers)")
         elif require_vertical:
             raise TrialReadError(str(error)) from None
@@ -280,14 +281,15 @@ def read_c3d(
 # --------------------------------------------------------------------------------------
 
 
-def _strings(value: object) -> list[str]:
+def _strings(value: str | np.ndarray | Iterable[object] | None) -> list[str]:
+    """A parameter's value (text, numbers or a list of either) as a list of strings."""
     if value is None:
         return []
     if isinstance(value, str):
         return [clean_text(value)]
     if isinstance(value, np.ndarray):
         return [f"{v:g}" for v in value.ravel(order="F")]
-    return [clean_text(str(v)) for v in value]  # type: ignore[union-attr]
+    return [clean_text(str(v)) for v in value]
 
 
 def _numbers(value: object) -> np.ndarray:
@@ -508,7 +510,7 @@ def _nanmean(values: np.ndarray, axis: int) -> np.ndarray:
     count = finite.sum(axis=axis)
     total = np.where(finite, values, 0.0).sum(axis=axis)
     with np.errstate(invalid="ignore", divide="ignore"):
-        return total / count
+        return np.asarray(total / count)
 
 
 # --------------------------------------------------------------------------------------

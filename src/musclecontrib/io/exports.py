@@ -300,7 +300,7 @@ def _blocks(
     ds: xr.Dataset,
     lead: str,
     lead_columns: tuple[list[str], list[np.ndarray]],
-    groups: Sequence[tuple[str, str, str | None, str | None, str]],
+    groups: Sequence[tuple[str, str, str | None, str | None, str | None]],
     digits: int,
 ) -> tuple[list[str], list[np.ndarray]]:
     """Rows = contributor blocks (then ``force``/``support`` blocks) × ``lead`` points.

@@ -332,7 +332,7 @@ def to_marker_rate(samples: np.ndarray, ratio: int, n_frames: int) -> np.ndarray
     inside = (index >= 0) & (index < n)
     w = np.where(inside, weights[None, :], 0.0)
     taken = samples[np.clip(index, 0, n - 1)]  # (n_frames, taps, k)
-    return np.einsum("ft,ftk->fk", w, taken) / w.sum(axis=1)[:, None]
+    return np.asarray(np.einsum("ft,ftk->fk", w, taken) / w.sum(axis=1)[:, None])
 
 
 def finish_plate(raw: RawPlate, vertical: np.ndarray, threshold: float) -> ForcePlate:

@@ -153,6 +153,7 @@ def read_toolbox(
         height_m=None if height_m is None else float(height_m),
         sex=_override_sex(sex),
     )
+    mvc: dict[str, float]
     if emg_path is not None:
         envelopes, mvc = read_toolbox_emg(emg_path), {}
     else:

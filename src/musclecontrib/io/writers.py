@@ -17,8 +17,8 @@ import numpy as np
 NULL_VALUES_KEY = "null_values"
 
 
-def write_atomic(path: str | Path, write: Callable[[Path], None]) -> Path:
-    """Call ``write(tmp_path)`` then rename the temporary file onto ``path``.
+def write_atomic(path: str | Path, write: Callable[[Path], object]) -> Path:
+    """Call ``write(tmp_path)`` (its return value ignored) then rename the temporary file onto ``path``.
 
     The temporary file is removed if ``write`` raises.
     """

@@ -58,7 +58,7 @@ from collections import Counter
 from collections.abc import Mapping, Sequence
 from functools import lru_cache
 from pathlib import Path
-from typing import TYPE_CHECKING, Any, NamedTuple
+from typing import TYPE_CHECKING, Any, NamedTuple, cast
 
 import numpy as np
 from matplotlib.axes import Axes
@@ -166,8 +166,8 @@ _PALETTE: tuple[str, ...] = (
 )
 _LINESTYLES: tuple[Any, ...] = ("-", (0, (5, 1.5, 1, 1.5)), (0, (1, 1)))
 _GRAVITY_STYLE: tuple[str, Any] = ("black", "-.")
-_MOTION_STYLE = {"color": "0.25", "linestyle": "--", "linewidth": 1.1}
-_SUPPORT_STYLE = {"color": "0.45", "linestyle": (0, (1, 1.2)), "linewidth": 1.1}
+_MOTION_STYLE: dict[str, Any] = {"color": "0.25", "linestyle": "--", "linewidth": 1.1}
+_SUPPORT_STYLE: dict[str, Any] = {"color": "0.45", "linestyle": (0, (1, 1.2)), "linewidth": 1.1}
 _TOTAL_COLOUR = "0.82"
 MOTION_LABEL = "motion (not assigned)"
 #: Legend label of the motion's part that no contributor can take.
@@ -237,10 +237,13 @@ class _WholeStringTextRenderer(RendererAgg):
     def draw_text(
         self, gc: Any, x: float, y: float, s: str, prop: Any, angle: float, ismath: Any = False, mtext: Any = None
     ) -> None:
+        # matplotlib's backend_agg is not annotated: its calls are untyped (no-untyped-call)
         if ismath or not _WHOLE_STRING_TEXT:
-            return super().draw_text(gc, x, y, s, prop, angle, ismath=ismath, mtext=mtext)
+            super().draw_text(gc, x, y, s, prop, angle, ismath=ismath, mtext=mtext)  # type: ignore[no-untyped-call]
+            return
+        hinting = get_hinting_flag()  # type: ignore[no-untyped-call]
         text = _rasterised_text(
-            findfont(prop), prop.get_size_in_points(), self.dpi, s, get_hinting_flag(), bool(gc.get_antialiased())
+            findfont(prop), prop.get_size_in_points(), self.dpi, s, hinting, bool(gc.get_antialiased())
         )
         theta = math.radians(angle)
         x = round(x + text.x_offset + text.descent * math.sin(theta))
@@ -249,9 +252,13 @@ class _WholeStringTextRenderer(RendererAgg):
 
     def get_text_width_height_descent(self, s: str, prop: Any, ismath: Any) -> tuple[float, float, float]:
         if ismath or not _WHOLE_STRING_TEXT:
-            return super().get_text_width_height_descent(s, prop, ismath)
+            metrics: tuple[float, float, float] = super().get_text_width_height_descent(  # type: ignore[no-untyped-call]
+                s, prop, ismath
+            )
+            return metrics
         # Measured with the anti-aliased rasterising, which drawing then finds cached.
-        text = _rasterised_text(findfont(prop), prop.get_size_in_points(), self.dpi, s, get_hinting_flag(), True)
+        hinting = get_hinting_flag()  # type: ignore[no-untyped-call]
+        text = _rasterised_text(findfont(prop), prop.get_size_in_points(), self.dpi, s, hinting, True)
         return text.width, text.height, text.descent
 
 
@@ -302,7 +309,7 @@ class _Canvas(FigureCanvasAgg):
     :class:`_WholeStringTextRenderer` (the same pixels but the texts' fine placement)."""
 
     def get_renderer(self) -> RendererAgg:
-        renderer = super().get_renderer()
+        renderer: RendererAgg = super().get_renderer()  # type: ignore[no-untyped-call]  # backend_agg: unannotated
         if _WHOLE_STRING_TEXT and type(renderer) is RendererAgg and hasattr(renderer, "_renderer"):
             renderer.__class__ = _WholeStringTextRenderer
         return renderer
@@ -317,9 +324,10 @@ def _new_figure(width_in: float, height_in: float) -> Figure:
 def _legend_width_in(fig: Figure, labels: Sequence[str], fontsize: float) -> float:
     """Width of a right-hand legend of these labels (its frame's padding, handle and
     the widest label), inches, from the Agg renderer's text metrics."""
-    renderer = fig.canvas.get_renderer()
+    renderer = cast(_Canvas, fig.canvas).get_renderer()  # this module's figures have a _Canvas (_new_figure)
     prop = FontProperties(size=fontsize)
-    widest = max((renderer.get_text_width_height_descent(t, prop, ismath=False)[0] for t in labels), default=0.0)
+    metrics = renderer.get_text_width_height_descent  # backend_agg's methods are not annotated: untyped calls
+    widest = max((metrics(t, prop, ismath=False)[0] for t in labels), default=0.0)  # type: ignore[no-untyped-call]
     return widest / fig.dpi + (0.4 + _HANDLE_LENGTH + 0.8) * fontsize / 72.0
 
 
@@ -465,7 +473,10 @@ def _side_legend(ax: Axes, entries: Sequence[tuple[str, Mapping[str, Any] | None
     """
     fig = _root(ax.figure)
     # Offsets in points from the anchor (1.02, 1.0) in axes coordinates.
-    points = Affine2D().scale(1.0 / 72.0) + fig.dpi_scale_trans + ScaledTranslation(1.02, 1.0, ax.transAxes)
+    # ax.transAxes is an affine BboxTransformTo at run time; matplotlib's stubs type it as a Transform
+    points = (
+        Affine2D().scale(1.0 / 72.0) + fig.dpi_scale_trans + ScaledTranslation(1.02, 1.0, ax.transAxes)  # type: ignore[arg-type]
+    )
     row, handle, pad = 1.25 * fontsize, _HANDLE_LENGTH * fontsize, 0.8 * fontsize
     segments, colours, styles, widths = [], [], [], []
     for i, (label, style) in enumerate(entries):
@@ -910,5 +921,5 @@ def save_figure(fig: Figure, path: str | Path, *, dpi: float = 200.0) -> Path:
             f"figures: cannot write {path}: unknown suffix {path.suffix or '(none)'!r}; use .png, .svg or .pdf"
         )
     fmt, metadata = _FORMATS[suffix]
-    extra = {"pil_kwargs": {"compress_level": _PNG_COMPRESS_LEVEL}} if fmt == "png" else {}
+    extra: dict[str, Any] = {"pil_kwargs": {"compress_level": _PNG_COMPRESS_LEVEL}} if fmt == "png" else {}
     return write_atomic(path, lambda tmp: fig.savefig(tmp, format=fmt, dpi=dpi, metadata=metadata or None, **extra))

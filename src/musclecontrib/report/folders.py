@@ -72,7 +72,8 @@ def _limb_peaks_table(summaries: Mapping[str, Mapping[str, Any]]) -> str:
         for path in paths:
             values = [leaves[limb].get(key, {}).get(path) for limb in limbs]
             fmt = ".0f" if path and path[-1] == "percent" else "+.3f"
-            diff = values[1] - values[0] if len(values) == 2 and None not in values else None
+            before, after = (values[0], values[1]) if len(values) == 2 else (None, None)
+            diff = after - before if before is not None and after is not None else None
             cells = "".join(f'<td class="num">{_num(v, fmt)}</td>' for v in values)
             if len(limbs) == 2:
                 cells += f'<td class="num">{_num(diff, fmt)}</td>'

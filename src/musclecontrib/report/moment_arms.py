@@ -94,7 +94,8 @@ def _frames(cycle: Cycle | slice | None, n_frames: int) -> slice:
 def _group_mean(values: NDArray[np.float64], index: NDArray[np.intp], n_groups: int) -> NDArray[np.float64]:
     """Mean over the last axis by group: ``(..., n_groups)``."""
     total = np.zeros(values.shape[:-1] + (n_groups,))
-    np.add.at(total, (..., index), values)
+    # numpy's stubs type ufunc.at's indices without tuples; a (..., index) tuple is valid at run time
+    np.add.at(total, (..., index), values)  # type: ignore[arg-type]
     return total / np.maximum(np.bincount(index, minlength=n_groups), 1)
 
 

@@ -68,7 +68,7 @@ def _unit_vertical(trial: Trial) -> np.ndarray:
 
 def _horizontal(vectors: np.ndarray, vertical: np.ndarray) -> np.ndarray:
     """Projection of ``(..., 3)`` vectors onto the horizontal plane."""
-    return vectors - (vectors @ vertical)[..., None] * vertical
+    return np.asarray(vectors - (vectors @ vertical)[..., None] * vertical)
 
 
 def _horizontal_basis(vertical: np.ndarray) -> np.ndarray:
@@ -86,14 +86,15 @@ def _nanmean_markers(trial: Trial, labels: Sequence[str]) -> np.ndarray:
     finite = np.isfinite(stacked).all(axis=2)
     total = np.where(finite[..., None], stacked, 0.0).sum(axis=1)
     count = finite.sum(axis=1)[:, None]
-    return np.divide(total, count, out=np.full(total.shape, np.nan), where=count > 0)
+    return np.asarray(np.divide(total, count, out=np.full(total.shape, np.nan), where=count > 0))
 
 
 def _nanmedian(a: np.ndarray, axis: int = 0) -> np.ndarray:
     """Median ignoring NaN; NaN (without a warning) where a slice has no finite value."""
     with warnings.catch_warnings():
         warnings.filterwarnings("ignore", message="All-NaN slice encountered", category=RuntimeWarning)
-        return np.nanmedian(a, axis=axis)
+        median: np.ndarray = np.nanmedian(a, axis=axis)  # an array: callers pass (k, ...) arrays
+        return median
 
 
 def _inside_convex_polygon(points_2d: np.ndarray, corners_2d: np.ndarray) -> np.ndarray:
@@ -104,13 +105,13 @@ def _inside_convex_polygon(points_2d: np.ndarray, corners_2d: np.ndarray) -> np.
     edges = np.roll(ring, -1, axis=0) - ring  # (m, 2)
     rel = points_2d[:, None, :] - ring[None, :, :]  # (k, m, 2)
     cross = edges[None, :, 0] * rel[..., 1] - edges[None, :, 1] * rel[..., 0]
-    return np.all(cross >= -1e-12, axis=1) & np.isfinite(points_2d).all(axis=1)
+    return np.asarray(np.all(cross >= -1e-12, axis=1) & np.isfinite(points_2d).all(axis=1))
 
 
 def _check_side(side: str) -> Side:
     if side not in _SIDES:
         raise SignalError(f"side must be 'right' or 'left', got {side!r}")
-    return side  # type: ignore[return-value]
+    return side
 
 
 def _foot_labels(foot_marker_labels: Mapping[str, Sequence[str]], side: str, source: object) -> tuple[str, ...]:

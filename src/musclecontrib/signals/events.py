@@ -184,7 +184,7 @@ def _speed(position: np.ndarray, rate_hz: float) -> np.ndarray:
     """Norm of the central-difference velocity of ``(n, 3)`` positions, m/s."""
     if position.shape[0] < 2:
         return np.full(position.shape[0], np.nan)
-    return np.linalg.norm(np.gradient(position, 1.0 / rate_hz, axis=0), axis=1)
+    return np.asarray(np.linalg.norm(np.gradient(position, 1.0 / rate_hz, axis=0), axis=1))
 
 
 def detect_events_from_markers(

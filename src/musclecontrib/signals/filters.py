@@ -16,6 +16,8 @@ from musclecontrib.signals.common import SignalError, _true_runs
 
 FilterKind = Literal["lowpass", "highpass"]
 NanPolicy = Literal["raise", "segments"]
+#: How scipy.signal.sosfiltfilt extends the signal at both ends before filtering.
+PadType = Literal["odd", "even", "constant"]
 
 
 def _check_order(order: int) -> int:
@@ -80,8 +82,8 @@ def _zero_lag_sos(rate_hz: float, cutoff_hz: float, order: int, kind: FilterKind
     from scipy.signal import butter  # here: scipy.signal costs ~0.3 s to import (it loads scipy.stats)
 
     design_hz = zero_lag_design_cutoff_hz(rate_hz, cutoff_hz, order=order, kind=kind)
-    btype = "lowpass" if kind == "lowpass" else "highpass"
-    return butter(order // 2, design_hz, btype=btype, fs=rate_hz, output="sos")
+    btype: FilterKind = "lowpass" if kind == "lowpass" else "highpass"
+    return np.asarray(butter(order // 2, design_hz, btype=btype, fs=rate_hz, output="sos"))
 
 
 def _pad_length(n_samples: int, rate_hz: float, cutoff_hz: float, sos: np.ndarray) -> int:
@@ -96,7 +98,7 @@ def _filtfilt_columns(
     x2d: np.ndarray,
     rate_hz: float,
     cutoff_hz: float,
-    padtype: str,
+    padtype: PadType,
 ) -> np.ndarray:
     """sosfiltfilt along axis 0 of a finite ``(n, k)`` array."""
     from scipy.signal import sosfiltfilt
@@ -104,7 +106,7 @@ def _filtfilt_columns(
     padlen = _pad_length(x2d.shape[0], rate_hz, cutoff_hz, sos)
     if padlen == 0:
         return x2d.copy()
-    return sosfiltfilt(sos, x2d, axis=0, padtype=padtype, padlen=padlen)
+    return np.asarray(sosfiltfilt(sos, x2d, axis=0, padtype=padtype, padlen=padlen))
 
 
 def _zero_lag(
@@ -116,7 +118,7 @@ def _zero_lag(
     axis: int,
     kind: FilterKind,
     nan_policy: NanPolicy,
-    padtype: str = "odd",
+    padtype: PadType = "odd",
 ) -> np.ndarray:
     a = np.asarray(x, dtype=float)
     if a.ndim == 0 or a.shape[axis] == 0:

@@ -174,7 +174,7 @@ def _detrended_median_residual(x: np.ndarray, half: int) -> np.ndarray:
     k = np.arange(-half, half + 1, dtype=float)
     trend = velocity[..., None] * k + 0.5 * acceleration[..., None] * k**2
     centre = _nanmedian_last_axis(_windows(x, half) - trend)
-    return np.linalg.norm(x - centre, axis=2)
+    return np.asarray(np.linalg.norm(x - centre, axis=2))
 
 
 def _robust_noise_sd(x: np.ndarray) -> np.ndarray:
@@ -192,7 +192,7 @@ def _robust_noise_sd(x: np.ndarray) -> np.ndarray:
         centre = np.nanmedian(d4, axis=0)
         mad = np.nanmedian(np.abs(d4 - centre), axis=0)  # (n_markers, 3)
     sd = _MAD_TO_SD * mad / _D4_NOISE_GAIN
-    return np.sqrt(np.sum(sd**2, axis=-1))
+    return np.asarray(np.sqrt(np.sum(sd**2, axis=-1)))
 
 
 def _nearest_valid(valid: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -242,7 +242,7 @@ def _spike_runs(
         return np.where(frame > 0, previous[np.clip(frame - 1, 0, n - 1), marker], -1)
 
     def step_forward(frame: np.ndarray) -> np.ndarray:
-        return np.where(frame < n - 1, following[np.clip(frame + 1, 0, n - 1), marker], n)
+        return np.asarray(np.where(frame < n - 1, following[np.clip(frame + 1, 0, n - 1), marker], n))
 
     left1 = step_back(start)
     left2 = step_back(np.maximum(left1, 0))
