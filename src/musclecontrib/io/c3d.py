@@ -38,7 +38,8 @@ Force platforms
     666 N (1.01 BW of 67 kg). Other TYPEs raise
     :class:`~musclecontrib.errors.UnknownPlateTypeError`.
     Units: FORCE_PLATFORM:UNITS (N when absent) and POINT:UNITS, checked against
-    ANALOG:UNITS of a TYPE 2 plate's channels where those are force or moment units. Analog samples are brought to the marker rate by a centred moving average of
+    ANALOG:UNITS of a TYPE 2 plate's channels where those are force or moment units.
+    Analog samples are brought to the marker rate by a centred moving average of
     ``r`` samples (``r`` = analog samples per marker frame; for an even ``r`` the window
     has ``r + 1`` taps with half weight at both ends), evaluated at the analog sample
     that coincides with each marker frame; at the ends of the trial the window is
@@ -88,7 +89,7 @@ from __future__ import annotations
 
 import math
 import re
-from collections.abc import Mapping, Sequence
+from collections.abc import Iterable, Mapping, Sequence
 from pathlib import Path
 
 import numpy as np
@@ -233,8 +234,9 @@ def read_c3d(
             "plate instead of the ground reaction?)"
         )
     except _NoVertical as error:
-        lab_vertical = _screen_vertical(layout)
-        if lab_vertical is not None:
+        screen_vertical = _screen_vertical(layout)
+        if screen_vertical is not None:
+            lab_vertical = screen_vertical
             notes.append(f"lab vertical {lab_vertical.tolist()} from POINT:Y_SCREEN (no plate, no pelvis/foot markers)")
         elif require_vertical:
             raise TrialReadError(str(error)) from None
@@ -279,14 +281,15 @@ def read_c3d(
 # --------------------------------------------------------------------------------------
 
 
-def _strings(value: object) -> list[str]:
+def _strings(value: str | np.ndarray | Iterable[object] | None) -> list[str]:
+    """A parameter's value (text, numbers or a list of either) as a list of strings."""
     if value is None:
         return []
     if isinstance(value, str):
         return [clean_text(value)]
     if isinstance(value, np.ndarray):
         return [f"{v:g}" for v in value.ravel(order="F")]
-    return [clean_text(str(v)) for v in value]  # type: ignore[union-attr]
+    return [clean_text(str(v)) for v in value]
 
 
 def _numbers(value: object) -> np.ndarray:
@@ -373,10 +376,11 @@ def _without_subject_prefix(labels: tuple[str, ...], layout: Layout, notes: list
     stripped = [label[len(prefix) :] if label.startswith(prefix) else label for label in labels]
     taken = {label for label in labels if not label.startswith(prefix)}
     out = tuple(
-        new if new and (new not in taken and stripped.count(new) == 1) else old for old, new in zip(labels, stripped)
+        new if new and (new not in taken and stripped.count(new) == 1) else old
+        for old, new in zip(labels, stripped, strict=True)
     )
-    kept = sum(1 for old, new in zip(labels, out) if old == new and old.startswith(prefix))
-    changed = sum(1 for old, new in zip(labels, out) if old != new)
+    kept = sum(1 for old, new in zip(labels, out, strict=True) if old == new and old.startswith(prefix))
+    changed = sum(1 for old, new in zip(labels, out, strict=True) if old != new)
     if changed:
         notes.append(
             f"subject prefix {prefix!r} removed from {changed} marker label(s)"
@@ -506,7 +510,7 @@ def _nanmean(values: np.ndarray, axis: int) -> np.ndarray:
     count = finite.sum(axis=axis)
     total = np.where(finite, values, 0.0).sum(axis=axis)
     with np.errstate(invalid="ignore", divide="ignore"):
-        return total / count
+        return np.asarray(total / count)
 
 
 # --------------------------------------------------------------------------------------

@@ -187,7 +187,7 @@ def raw_plates(
     rows = channel_param.dims[0] if channel_param.dims else channel_param.numbers().size
     all_channels = plate_channel_indices(layout, types)
     plates = []
-    for index, (plate_type, channels) in enumerate(zip(types, all_channels)):
+    for index, (plate_type, channels) in enumerate(zip(types, all_channels, strict=True)):
         number = index + 1
         needed = _N_CHANNELS[plate_type]
         if rows < needed or len(channels) < needed:
@@ -284,7 +284,7 @@ def _check_channel_units(
 ) -> None:
     """ANALOG:UNITS of a TYPE 2 plate's channels must agree with the platform's units."""
     tables = [FORCE_TO_N] * 3 + [MOMENT_TO_NM] * 3
-    for k, (channel, table) in enumerate(zip(channels, tables)):
+    for k, (channel, table) in enumerate(zip(channels, tables, strict=True)):
         unit = units[channel] if channel < len(units) else ""
         key = _unit_key(unit)
         want = moment_unit if k >= 3 else "N"
@@ -332,7 +332,7 @@ def to_marker_rate(samples: np.ndarray, ratio: int, n_frames: int) -> np.ndarray
     inside = (index >= 0) & (index < n)
     w = np.where(inside, weights[None, :], 0.0)
     taken = samples[np.clip(index, 0, n - 1)]  # (n_frames, taps, k)
-    return np.einsum("ft,ftk->fk", w, taken) / w.sum(axis=1)[:, None]
+    return np.asarray(np.einsum("ft,ftk->fk", w, taken) / w.sum(axis=1)[:, None])
 
 
 def finish_plate(raw: RawPlate, vertical: np.ndarray, threshold: float) -> ForcePlate:

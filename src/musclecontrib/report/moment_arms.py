@@ -94,7 +94,8 @@ def _frames(cycle: Cycle | slice | None, n_frames: int) -> slice:
 def _group_mean(values: NDArray[np.float64], index: NDArray[np.intp], n_groups: int) -> NDArray[np.float64]:
     """Mean over the last axis by group: ``(..., n_groups)``."""
     total = np.zeros(values.shape[:-1] + (n_groups,))
-    np.add.at(total, (..., index), values)
+    # numpy's stubs type ufunc.at's indices without tuples; a (..., index) tuple is valid at run time
+    np.add.at(total, (..., index), values)  # type: ignore[arg-type]
     return total / np.maximum(np.bincount(index, minlength=n_groups), 1)
 
 
@@ -211,6 +212,7 @@ def geometry_summary(
                 for muscle, v in zip(
                     neutral.muscle_names,
                     _group_mean(neutral.lengths[0], neutral.line_muscle_index, len(neutral.muscle_names)),
+                    strict=True,
                 )
             },
         },
@@ -314,7 +316,7 @@ def plot_moment_arms(
     axes = fig.subplots(1, len(angles), squeeze=False)[0]
     palette = matplotlib.colormaps["tab20"]
     colours = [palette(i % 20) for i in range(20)]
-    for ax, angle in zip(axes, angles):
+    for ax, angle in zip(axes, angles, strict=True):
         k = arms.angle_index(angle)
         chosen = (
             list(muscles)
