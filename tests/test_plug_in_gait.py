@@ -40,7 +40,10 @@ def test_chord_function_geometry() -> None:
     assert np.allclose(np.sum((centre - knee_marker) * normal, axis=1), 0.0, atol=1e-12)  # in the plane
     # on the side of the line hip–marker away from the wand
     e1 = (hip - knee_marker) / np.linalg.norm(hip - knee_marker, axis=1, keepdims=True)
-    off = lambda p: (p - knee_marker) - np.sum((p - knee_marker) * e1, axis=1, keepdims=True) * e1
+
+    def off(p: np.ndarray) -> np.ndarray:
+        return (p - knee_marker) - np.sum((p - knee_marker) * e1, axis=1, keepdims=True) * e1
+
     assert (np.sum(off(centre) * off(wand), axis=1) < 0).all()
 
 
