@@ -210,7 +210,8 @@ def pseudo_inertia(geometry: SegmentGeometry, inertia: SegmentInertia) -> NDArra
             f"has eigenvalue {lowest:.3g} kg·m² < 0)"
         )
     b_inv = geometry.B_inv
-    return b_inv @ (second + m * np.outer(rc, rc)) @ b_inv.T
+    inertia_n: NDArray[np.float64] = b_inv @ (second + m * np.outer(rc, rc)) @ b_inv.T
+    return inertia_n
 
 
 def com_n(geometry: SegmentGeometry, inertia: SegmentInertia) -> NDArray[np.float64]:
@@ -692,8 +693,9 @@ def kinetic_energy(g: ArrayLike, qdot: ArrayLike) -> NDArray[np.float64]:
     qd, single = _frames(qdot, gm.shape[0] if gm.ndim == 2 else _N_Q, "generalised velocities")
     if gm.shape != (qd.shape[1], qd.shape[1]):
         raise ModelError(f"dynamics: mass matrix must be ({qd.shape[1]}, {qd.shape[1]}), got {gm.shape}")
-    t = 0.5 * np.einsum("ni,ij,nj->n", qd, gm, qd)
-    return t[0] if single else t
+    t: NDArray[np.float64] = 0.5 * np.einsum("ni,ij,nj->n", qd, gm, qd)
+    energy: NDArray[np.float64] = t[0] if single else t
+    return energy
 
 
 def segment_velocities(

@@ -20,6 +20,7 @@ axis is the anterior (+) / posterior drawer.
 from __future__ import annotations
 
 import numpy as np
+from numpy.typing import NDArray
 
 #: Names of the three angles of each joint, in the order of the arrays returned.
 ANGLE_NAMES: dict[str, tuple[str, str, str]] = {
@@ -31,7 +32,7 @@ ANGLE_NAMES: dict[str, tuple[str, str, str]] = {
 _FLEXION_SIGN = {"hip": 1.0, "knee": -1.0, "ankle": 1.0}
 
 
-def cardan_zxy(rotation: np.ndarray) -> np.ndarray:
+def cardan_zxy(rotation: np.ndarray) -> NDArray[np.float64]:
     """Angles (a, b, c) of ``R = Rz(a)·Rx(b)·Ry(c)``, radians.
 
     Parameters
@@ -48,10 +49,11 @@ def cardan_zxy(rotation: np.ndarray) -> np.ndarray:
     b = np.arcsin(np.clip(r[..., 2, 1], -1.0, 1.0))
     a = np.arctan2(-r[..., 0, 1], r[..., 1, 1])
     c = np.arctan2(-r[..., 2, 0], r[..., 2, 2])
-    return np.stack([a, b, c], axis=-1)
+    angles: NDArray[np.float64] = np.stack([a, b, c], axis=-1)
+    return angles
 
 
-def joint_angles_deg(proximal: np.ndarray, distal: np.ndarray, joint: str) -> np.ndarray:
+def joint_angles_deg(proximal: np.ndarray, distal: np.ndarray, joint: str) -> NDArray[np.float64]:
     """Joint angles of one joint, degrees.
 
     Parameters
@@ -68,14 +70,14 @@ def joint_angles_deg(proximal: np.ndarray, distal: np.ndarray, joint: str) -> np
         ``(n_frames, 3)`` in the order of :data:`ANGLE_NAMES` [joint], degrees.
     """
     relative = np.swapaxes(proximal, -1, -2) @ distal
-    angles = np.degrees(cardan_zxy(relative))
+    angles: NDArray[np.float64] = np.degrees(cardan_zxy(relative))
     angles[..., 0] *= _FLEXION_SIGN[joint]
     return angles
 
 
 def grood_suntay_translation_m(
     femur: np.ndarray, tibia: np.ndarray, femur_origin: np.ndarray, tibia_origin: np.ndarray
-) -> np.ndarray:
+) -> NDArray[np.float64]:
     """Knee translations on the joint coordinate system axes, m.
 
     Parameters
@@ -97,4 +99,5 @@ def grood_suntay_translation_m(
     e2 /= np.linalg.norm(e2, axis=-1, keepdims=True)
     axes = np.stack([e1, e2, e3], axis=-1)
     displacement = tibia_origin - femur_origin
-    return np.linalg.solve(axes, displacement[..., None])[..., 0]
+    translation: NDArray[np.float64] = np.linalg.solve(axes, displacement[..., None])[..., 0]
+    return translation

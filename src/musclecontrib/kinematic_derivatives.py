@@ -20,8 +20,9 @@ from musclecontrib.signals import lowpass
 def solve_batch(a: NDArray[np.float64], b: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.bool_]]:
     """Batched ``a x = b``; singular systems get NaN and ``ok = False``."""
     try:
-        x = np.linalg.solve(a, b[..., None])[..., 0]
-        ok = np.all(np.isfinite(x), axis=1)
+        # float64 already: asarray only restores the dtype the stubs widen to floating[Any]
+        x = np.asarray(np.linalg.solve(a, b[..., None])[..., 0], dtype=float)
+        ok: NDArray[np.bool_] = np.all(np.isfinite(x), axis=1)
         return x, ok
     except np.linalg.LinAlgError:
         x = np.full(b.shape, np.nan)
@@ -126,7 +127,8 @@ def derivatives(
         if not ok.all():
             bad = rows[np.flatnonzero(~ok)][:10].tolist()
             raise ModelError(f"derivatives: singular constraint Jacobian at frames {bad}")
-        return x - np.einsum("nki,nk->ni", k, y)
+        corrected: NDArray[np.float64] = x - np.einsum("nki,nk->ni", k, y)
+        return corrected
 
     qd_rows = correct(qd[rows], -np.einsum("nkj,nj->nk", kp, pd[rows]))
     qdd_rows = correct(
@@ -144,7 +146,7 @@ def _differentiate_runs(
     NaN elsewhere (a frame whose markers are missing, at a trial's start or end)."""
     xd, xdd = np.full(x.shape, np.nan), np.full(x.shape, np.nan)
     edges = np.diff(np.concatenate([[0], finite.astype(np.int8), [0]]))
-    for start, stop in zip(np.flatnonzero(edges == 1), np.flatnonzero(edges == -1)):
+    for start, stop in zip(np.flatnonzero(edges == 1), np.flatnonzero(edges == -1), strict=True):
         if stop - start >= 3:
             xd[start:stop], xdd[start:stop] = _differentiate(x[start:stop], rate_hz, cutoff_hz, order)
     return xd, xdd

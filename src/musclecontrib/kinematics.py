@@ -36,6 +36,7 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 from dataclasses import dataclass, replace
+from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -240,8 +241,9 @@ def _reduced(z: NDArray[np.float64], hess: NDArray[np.float64]) -> NDArray[np.fl
 
 def _extreme_eigenvalues(reduced: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     """Smallest eigenvalue and largest |eigenvalue| of symmetric ``reduced``."""
-    eig = np.linalg.eigvalsh(reduced)
-    return eig[:, 0], np.maximum(np.abs(eig).max(axis=1), np.finfo(float).tiny)
+    eig = np.asarray(np.linalg.eigvalsh(reduced), dtype=float)  # float64 already (the stubs say floating[Any])
+    lowest: NDArray[np.float64] = eig[:, 0]
+    return lowest, np.maximum(np.abs(eig).max(axis=1), np.finfo(float).tiny)
 
 
 def _reduced_extreme_eigenvalues(
@@ -413,13 +415,11 @@ def solve_kinematics(
         for b in range(0, n, KINEMATICS_BLOCK_FRAMES)
     ]
     first = parts[0]
-    result = (
-        replace(
-            first, **{name: np.concatenate([getattr(part, name) for part in parts], axis=0) for name in _RESULT_FIELDS}
-        )
-        if len(parts) > 1
-        else first
-    )
+    # the per-frame array fields only; typed Any as mypy checks a ** dict against every field
+    stacked: dict[str, Any] = {
+        name: np.concatenate([getattr(part, name) for part in parts], axis=0) for name in _RESULT_FIELDS
+    }
+    result = replace(first, **stacked) if len(parts) > 1 else first
     result.q[:, points] += np.tile(origin, points.size // 3)
     return result
 
@@ -477,7 +477,9 @@ def _solve_kinematics_block(
     converged = np.zeros(n, dtype=bool)
     failed = ~usable
 
-    def residual(idx: NDArray[np.intp], qq: NDArray[np.float64], ll: NDArray[np.float64]):
+    def residual(
+        idx: NDArray[np.intp], qq: NDArray[np.float64], ll: NDArray[np.float64]
+    ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         phi, k = cons.phi_and_jacobian(qq, p[idx])
         grad = (ntn[idx] @ qq[..., None])[..., 0] - nty[idx] + (ll[:, None, :] @ k)[:, 0]
         return np.concatenate([grad, phi], axis=1), k
@@ -613,7 +615,7 @@ def _merged(
     """``base`` with its ``rows`` replaced by ``other``'s ``other_rows``."""
     from dataclasses import replace
 
-    merged = {}
+    merged: dict[str, Any] = {}  # per-frame array fields; Any as mypy checks a ** dict against every field
     for name in _RESULT_FIELDS:
         values = np.array(getattr(base, name), copy=True)
         values[rows] = np.asarray(getattr(other, name))[other_rows]
@@ -751,7 +753,7 @@ def solve_kinematics_with_restarts(
     rows = failed[better]
     if rows.size == 0:
         return first
-    merged = {}
+    merged: dict[str, Any] = {}  # per-frame array fields; Any as mypy checks a ** dict against every field
     for name in (
         "q",
         "converged",

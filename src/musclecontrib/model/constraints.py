@@ -204,7 +204,8 @@ class FlexionTerms:
         num = b[..., 0] * ga - a[..., 0] * gb  # (n, n_q)
         h = ((b * ha - a * hb) + ga[:, :, None] * gb[:, None, :] - gb[:, :, None] * ga[:, None, :]) / rho
         h = h - 2.0 * num[:, :, None] * (a[..., 0] * ga + b[..., 0] * gb)[:, None, :] / rho**2
-        return self.scale * 0.5 * (h + np.swapaxes(h, 1, 2))
+        hessian: NDArray[np.float64] = self.scale * 0.5 * (h + np.swapaxes(h, 1, 2))
+        return hessian
 
     def directional_second(self, e: dict[str, NDArray[np.float64]], qd: NDArray[np.float64]) -> NDArray[np.float64]:
         """``Q̇ᵀ(∇²φ_j − ∇²F_j0)Q̇`` for the polynomial rows, ``(n, J)``."""
@@ -218,12 +219,13 @@ class FlexionTerms:
         n, j = len(qd), len(self.rows)
         fqq = self.terms.velocity_product(qd).reshape(n, j, self.degree)  # Q̇ᵀH_jkQ̇
         fd = np.einsum("njkq,nq->njk", e["kf"], qd)
-        return (
+        second: NDArray[np.float64] = (
             np.einsum("njk,nk->nj", fqq, e["pw"])
             + 2.0 * theta_d[:, None] * np.einsum("njk,nk->nj", fd, e["dpw"])
             + e["gg"] * theta_d[:, None] ** 2
             + e["g"] * theta_dd[:, None]
         )
+        return second
 
 
 @dataclass(frozen=True, eq=False)
@@ -334,7 +336,7 @@ class QuadraticConstraints:
         """Constraint values ``φ(Q, P)``, ``(n_frames, m)``."""
         single = np.ndim(q) == 1 and np.ndim(p) == 1
         z = self.augmented(q, p)
-        out = 0.5 * np.einsum("nkj,nj->nk", self._mz(z), z)
+        out: NDArray[np.float64] = 0.5 * np.einsum("nkj,nj->nk", self._mz(z), z)
         if self.flexion is not None:
             e = self._flexion_frames(z)
             out[:, self.flexion.rows] += np.einsum("njk,nk->nj", e["f"], e["pw"])
@@ -379,14 +381,14 @@ class QuadraticConstraints:
         """Linear coefficients ``g_k(t)``, ``(n_frames, m, n_q)``."""
         p2, single = as_frames(p, self.n_p, "prescribed (pelvis) coordinates")
         tail = np.concatenate([p2, np.ones((len(p2), 1))], axis=1)
-        out = np.einsum("kij,nj->nki", self.M[:, : self.n_q, self.n_q :], tail)
+        out: NDArray[np.float64] = np.einsum("kij,nj->nki", self.M[:, : self.n_q, self.n_q :], tail)
         return out[0] if single else out
 
     def c(self, p: ArrayLike) -> NDArray[np.float64]:
         """Constant terms ``c_k(t)``, ``(n_frames, m)``."""
         p2, single = as_frames(p, self.n_p, "prescribed (pelvis) coordinates")
         tail = np.concatenate([p2, np.ones((len(p2), 1))], axis=1)
-        out = 0.5 * np.einsum("ni,kij,nj->nk", tail, self.M[:, self.n_q :, self.n_q :], tail)
+        out: NDArray[np.float64] = 0.5 * np.einsum("ni,kij,nj->nk", tail, self.M[:, self.n_q :, self.n_q :], tail)
         return out[0] if single else out
 
     def _need_q(self, what: str, q: ArrayLike | None, p: ArrayLike | None) -> NDArray[np.float64]:
@@ -447,7 +449,7 @@ class QuadraticConstraints:
             The configuration: needed by flexion-dependent rows only (``Q̇ᵀ∇²φ_kQ̇``).
         """
         qd, single = as_frames(qdot, self.n_q, "velocities")
-        out = np.einsum("ni,kij,nj->nk", qd, self.H, qd)
+        out: NDArray[np.float64] = np.einsum("ni,kij,nj->nk", qd, self.H, qd)
         if pdot is not None:
             pd, _ = as_frames(pdot, self.n_p, "prescribed velocities")
             mqp = self.M[:, : self.n_q, self.n_q : self.n_q + self.n_p]
@@ -470,7 +472,7 @@ class QuadraticConstraints:
         else:
             pd = as_frames(pdot, self.n_p, "prescribed velocities")[0]
         zd = np.concatenate([qd, pd, np.zeros((len(qd), 1))], axis=1)
-        out = np.einsum("nkj,nj->nk", self._mz(zd), zd)
+        out: NDArray[np.float64] = np.einsum("nkj,nj->nk", self._mz(zd), zd)
         if self.flexion is not None:
             out[:, self.flexion.rows] += self._flexion_second("velocity_product", qd, q, p)
         return out[0] if single else out

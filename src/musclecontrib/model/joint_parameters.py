@@ -277,7 +277,8 @@ def _rot_zxy(z: float, x: float, y: float) -> NDArray[np.float64]:
     rz = np.array([[cz, -sz, 0.0], [sz, cz, 0.0], [0.0, 0.0, 1.0]])
     rx = np.array([[1.0, 0.0, 0.0], [0.0, cx, -sx], [0.0, sx, cx]])
     ry = np.array([[cy, 0.0, sy], [0.0, 1.0, 0.0], [-sy, 0.0, cy]])
-    return rz @ rx @ ry
+    rotation: NDArray[np.float64] = rz @ rx @ ry
+    return rotation
 
 
 def joint_alignment_from_q(
@@ -314,7 +315,8 @@ def joint_alignment_from_q(
     def nearest_rotation(r: NDArray[np.float64]) -> NDArray[np.float64]:
         u_, _, vt = np.linalg.svd(r)
         u_[:, :, 2] *= np.sign(np.linalg.det(u_ @ vt))[:, None]
-        return u_ @ vt
+        nearest: NDArray[np.float64] = u_ @ vt
+        return nearest
 
     rp = nearest_rotation(scs_axes(qp[good], proximal))
     rd = nearest_rotation(scs_axes(qd[good], distal))

@@ -188,7 +188,8 @@ def _hip_rows(ex: LimbExpressions, hip_centre_n: NDArray[np.float64]) -> None:
 
 def _knee_rows(ex: LimbExpressions, p: JointParameters, knee: NDArray[np.float64]) -> None:
     normal = ex.direction("shank", knee.T @ np.array([0.0, 1.0, 0.0]))
-    fixed = (
+    # (side, femoral condyle, tibial contact, sphere radius) of each fixed-sphere contact
+    fixed: tuple[tuple[str, tuple[float, float, float], tuple[float, float, float], float], ...] = (
         ("medial", p.femur_medial_condyle, p.tibia_medial_contact, p.medial_radius_m),
         ("lateral", p.femur_lateral_condyle, p.tibia_lateral_contact, p.lateral_radius_m),
     )

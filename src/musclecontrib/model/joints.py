@@ -347,7 +347,8 @@ class LowerLimbModel:
     def marker_positions(self, q: ArrayLike, pelvis_q: ArrayLike) -> NDArray[np.float64]:
         """Model marker positions, ``(n_frames, n_markers, 3)``, m."""
         z = self.constraints.augmented(q, pelvis_q)
-        return np.einsum("kij,nj->nki", self._marker_A, z)
+        positions: NDArray[np.float64] = np.einsum("kij,nj->nki", self._marker_A, z)
+        return positions
 
     def segment_q(self, q: ArrayLike, name: str) -> NDArray[np.float64]:
         """The ``(n_frames, 12)`` block of segment ``name`` in ``q`` (``(n_frames, 48)``)."""
@@ -360,8 +361,9 @@ class LowerLimbModel:
     def hip_centre(self, pelvis_q: ArrayLike) -> NDArray[np.float64]:
         """Lab hip centre, ``(n_frames, 3)``, m."""
         p = np.atleast_2d(np.asarray(pelvis_q, dtype=float))
-        return p[:, 3:6] + (
+        centre: NDArray[np.float64] = p[:, 3:6] + (
             self.hip_centre_n[0] * p[:, U]
             + self.hip_centre_n[1] * (p[:, 3:6] - p[:, RD])
             + self.hip_centre_n[2] * p[:, W]
         )
+        return centre

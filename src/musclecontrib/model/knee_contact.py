@@ -10,7 +10,7 @@ instrumented prosthesis, a segmented MRI) sets them with a JSON file
     {
       "description": "what these points are",
       "source": "where the numbers come from",
-      "frames": "METHOD.md §3 SCS: X anterior, Y proximal, Z lateral (right limb); tibia from rP_shank, femur from rD_thigh",
+      "frames": "METHOD.md §3 SCS (X anterior, Y proximal, Z lateral; right limb); tibia: rP_shank, femur: rD_thigh",
       "tibia_medial_contact_mm":  [-5.0, -20.2, -22.3],
       "tibia_lateral_contact_mm": [ 5.0, -20.2,  22.3],
       "femur_medial_condyle_mm":  [-5.0,   0.6, -22.3],
@@ -68,9 +68,10 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from numpy.typing import NDArray
 
 from musclecontrib.errors import ModelError
-from musclecontrib.model.contact_trajectories import CONTACT_POINTS, TibiofemoralPolynomials
+from musclecontrib.model.contact_trajectories import CONTACT_POINTS, TibiofemoralPolynomials, Vec3
 from musclecontrib.model.joints import JointParameters
 
 __all__ = [
@@ -149,7 +150,10 @@ def knee_contact_parameters(path: str | Path, base: JointParameters | None = Non
     data = read_knee_contact_points(path)
     if "polynomials" in data:
         return replace(base or JointParameters(), tibiofemoral_polynomials=read_contact_polynomials(path, data))
-    values = {field: tuple(float(v) * 1e-3 for v in data[key]) for key, field in KNEE_CONTACT_FIELDS.items()}
+    # (3,) points, m (checked on reading); Any as mypy checks a ** dict against every field
+    values: dict[str, Any] = {
+        field: tuple(float(v) * 1e-3 for v in data[key]) for key, field in KNEE_CONTACT_FIELDS.items()
+    }
     params = replace(base or JointParameters(), **values)
     for side, radius in (("medial", params.medial_radius_m), ("lateral", params.lateral_radius_m)):
         if not _RADIUS_RANGE_M[0] <= radius <= _RADIUS_RANGE_M[1]:
@@ -219,7 +223,7 @@ def read_contact_polynomials(path: str | Path, data: dict[str, Any] | None = Non
     transforms = {seg: _transform(path, data, key) for seg, key in _TRANSFORMS.items()}
     raw = {name: [_polynomial(path, mat, content, v) for v in POLYNOMIAL_NAMES[name]] for name in CONTACT_POINTS}
     degree = max(len(c) for cs in raw.values() for c in cs) - 1
-    coefficients = []
+    coefficients: list[tuple[str, tuple[Vec3, ...]]] = []
     for name, (segment, side) in CONTACT_POINTS.items():
         implant = np.zeros((degree + 1, 3))
         for axis, c in enumerate(raw[name]):
@@ -236,11 +240,13 @@ def read_contact_polynomials(path: str | Path, data: dict[str, Any] | None = Non
                 f"{path}: {POLYNOMIAL_NAMES[name][2]!r} gives Z = {z0 * 1e3:.1f} mm at FE = 0 in the "
                 f"{segment} SCS; right limb: medial Z < 0, lateral Z > 0"
             )
-        coefficients.append((name, tuple(tuple(float(v) for v in row) for row in bone)))
+        coefficients.append((name, tuple(_vec3(row) for row in bone)))
     normal = np.linalg.solve(transforms["shank"][:3, :3], [0.0, 1.0, 0.0])
     normal /= np.linalg.norm(normal)
-    return TibiofemoralPolynomials(
-        tuple(coefficients),
-        tuple(float(v) for v in normal),  # type: ignore[arg-type]
-        source=path.name,
-    )
+    return TibiofemoralPolynomials(tuple(coefficients), _vec3(normal), source=path.name)
+
+
+def _vec3(values: NDArray[np.float64]) -> Vec3:
+    """A ``(3,)`` array as a tuple of three floats."""
+    x, y, z = (float(v) for v in values)
+    return (x, y, z)

@@ -89,7 +89,8 @@ def hip_joint_centre_harrington(
     offset_x = (-0.24 * depth_mm - 9.9) / 1000.0
     offset_y = (-0.30 * width_mm - 10.9) / 1000.0
     offset_z = sign * (0.33 * width_mm + 7.3) / 1000.0
-    return origin + offset_x[:, None] * x + offset_y[:, None] * y + offset_z[:, None] * z
+    centre: np.ndarray = origin + offset_x[:, None] * x + offset_y[:, None] * y + offset_z[:, None] * z
+    return centre
 
 
 def natural_q(u: np.ndarray, rp: np.ndarray, rd: np.ndarray, w: np.ndarray) -> np.ndarray:

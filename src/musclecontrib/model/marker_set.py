@@ -212,7 +212,7 @@ def complete_trial(
     alternatives: list[dict[str, str]] = []
     asis_distance = None
     clusters = _assign_clusters(walk, static, protocol, side, measurements, hip_rule) if static is not None else ()
-    tracked = {c.segment: [] for c in clusters}
+    tracked: dict[str | None, list[str]] = {c.segment: [] for c in clusters}
     for c in clusters:
         if c.segment is not None:
             tracked[c.segment].append(c.label)
@@ -224,7 +224,7 @@ def complete_trial(
             to_rebuild = [label for label in missing if present_in(static, label)]
         else:
             to_rebuild = []
-        if to_rebuild:
+        if to_rebuild and static is not None:  # (to_rebuild is empty without a static trial)
             walk_extra = static_extra = None
             if segment == "thigh" and static is not None:
                 index = 0 if side == "right" else 1
@@ -234,7 +234,7 @@ def complete_trial(
                 static_hip = hip_centres(static, protocol, measurements, asis_distance, hip_rule)[index]
                 walk_extra = {"hip centre": walk_hip}
                 static_extra = {"hip centre": np.nanmean(static_hip, axis=0)}
-            positions, report = reconstruct_segment(
+            positions, segment_report = reconstruct_segment(
                 walk,
                 static,
                 segment,
@@ -244,7 +244,7 @@ def complete_trial(
                 static_extra=static_extra,
             )
             walk = with_markers_added(walk, positions)
-            reconstructed.append(report)
+            reconstructed.append(segment_report)
         for role, label in roles.items():
             if present_in(walk, label):
                 continue

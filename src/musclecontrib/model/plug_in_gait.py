@@ -135,7 +135,8 @@ def chord_joint_centre(
     with np.errstate(invalid="ignore", divide="ignore"):
         cos_t = delta_m / length
         sin_t = np.sqrt(np.where(cos_t <= 1.0, 1.0 - cos_t**2, np.nan))
-    return lateral_marker + delta_m * (cos_t * e1 - sin_t * e2)
+    centre: NDArray[np.float64] = lateral_marker + delta_m * (cos_t * e1 - sin_t * e2)
+    return centre
 
 
 def virtual_pair(

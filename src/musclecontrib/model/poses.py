@@ -59,7 +59,8 @@ def _align(a: NDArray[np.float64], b: NDArray[np.float64]) -> NDArray[np.float64
     s, c = np.linalg.norm(axis), float(np.dot(a, b))
     if s < 1e-12:
         return np.eye(3)
-    return _rotation_about((axis / s)[None], np.array([np.arctan2(s, c)]))[0]
+    rotation: NDArray[np.float64] = _rotation_about((axis / s)[None], np.array([np.arctan2(s, c)]))[0]
+    return rotation
 
 
 def _patella_roots(

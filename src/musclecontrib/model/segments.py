@@ -66,7 +66,8 @@ def segment_slice(name: str) -> slice:
 def _angle(a: NDArray[np.float64], b: NDArray[np.float64]) -> NDArray[np.float64]:
     """Angle between the rows of ``a`` and ``b`` (radians, ``(n,)``)."""
     cosine = np.sum(a * b, axis=-1) / (np.linalg.norm(a, axis=-1) * np.linalg.norm(b, axis=-1))
-    return np.arccos(np.clip(cosine, -1.0, 1.0))
+    angle: NDArray[np.float64] = np.arccos(np.clip(cosine, -1.0, 1.0))
+    return angle
 
 
 @dataclass(frozen=True)
@@ -164,7 +165,7 @@ class SegmentGeometry:
     @property
     def B_inv(self) -> NDArray[np.float64]:
         """``B⁻¹``: SCS coordinates → n-coordinates in ``(u, v, w)``."""
-        return np.linalg.inv(self.B)
+        return np.asarray(np.linalg.inv(self.B), dtype=float)  # the stubs type inv's result as floating[Any]
 
     def n_from_scs(self, s: ArrayLike, origin: Origin = "proximal") -> NDArray[np.float64]:
         """See :func:`n_from_scs`."""
@@ -208,7 +209,8 @@ def interpolation_matrix(n: ArrayLike) -> NDArray[np.float64]:
     n = np.asarray(n, dtype=float)
     if n.shape != (3,):
         raise ModelError(f"n-coordinates must have shape (3,), got {n.shape}")
-    return interpolation_matrices(n[None])[0]
+    matrix: NDArray[np.float64] = interpolation_matrices(n[None])[0]
+    return matrix
 
 
 def direction_matrix(n: ArrayLike) -> NDArray[np.float64]:
@@ -216,12 +218,14 @@ def direction_matrix(n: ArrayLike) -> NDArray[np.float64]:
     n = np.asarray(n, dtype=float)
     if n.shape != (3,):
         raise ModelError(f"n-coordinates must have shape (3,), got {n.shape}")
-    return direction_matrices(n[None])[0]
+    matrix: NDArray[np.float64] = direction_matrices(n[None])[0]
+    return matrix
 
 
 def _coefficient_matrices(c: NDArray[np.float64]) -> NDArray[np.float64]:
     """(k, 4) coefficients of u, rP, rD, w → (k, 3, 12) matrices ``[c1 E3, c2 E3, c3 E3, c4 E3]``."""
-    return np.einsum("ka,ij->kiaj", c, np.eye(3)).reshape(len(c), 3, 12)
+    matrices: NDArray[np.float64] = np.einsum("ka,ij->kiaj", c, np.eye(3)).reshape(len(c), 3, 12)
+    return matrices
 
 
 def interpolation_matrices(n: ArrayLike) -> NDArray[np.float64]:
@@ -265,7 +269,8 @@ def point_positions(q: ArrayLike, n: ArrayLike) -> NDArray[np.float64]:
         + n2[None, :, 1:2] * v[:, None, :]
         + n2[None, :, 2:3] * w[:, None, :]
     )
-    return r[:, 0, :] if single else r
+    positions: NDArray[np.float64] = r[:, 0, :] if single else r
+    return positions
 
 
 def n_from_positions(q: ArrayLike, r: ArrayLike) -> NDArray[np.float64]:
@@ -322,7 +327,8 @@ def mean_n_from_positions(q: ArrayLike, r: ArrayLike, *, label: str = "point") -
     good = np.all(np.isfinite(n), axis=1)
     if not good.any():
         raise ModelError(f"{label}: no frame where both the point and its segment are defined")
-    return n[good].mean(axis=0)
+    mean: NDArray[np.float64] = n[good].mean(axis=0)
+    return mean
 
 
 def scs_axes(q: ArrayLike, geometry: SegmentGeometry) -> NDArray[np.float64]:
@@ -382,7 +388,11 @@ def rigid_body_phi(q: ArrayLike, geometry: SegmentGeometry) -> NDArray[np.float6
     u, v, w = q[:, U], q[:, RP] - q[:, RD], q[:, W]
     g = geometry
     L = g.length_m
-    dot = lambda a, b: np.sum(a * b, axis=1)  # noqa: E731
+
+    def dot(a: NDArray[np.float64], b: NDArray[np.float64]) -> NDArray[np.float64]:
+        products: NDArray[np.float64] = np.sum(a * b, axis=1)
+        return products
+
     return np.column_stack(
         [
             dot(u, u) - 1.0,

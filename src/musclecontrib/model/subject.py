@@ -21,6 +21,7 @@ natural coordinates that start the kinematics optimisation.
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass, field, replace
 from typing import Literal
 
@@ -155,7 +156,7 @@ def marker_built_q(
     return marker_set.built_q(marker_set.segment_landmarks(trial, protocol, measurements, asis_distance_m))
 
 
-def _inertia(sex: str, mass_kg: float, segments: dict[str, SegmentGeometry]) -> dict[str, SegmentInertia]:
+def _inertia(sex: str, mass_kg: float, segments: Mapping[str, SegmentGeometry]) -> dict[str, SegmentInertia]:
     """Dumas et al. (2007) parameters of the dynamic segments (the pelvis is prescribed:
     its inertia is not needed, and its L here is not [D07]'s pelvis length)."""
     return {
@@ -406,7 +407,7 @@ def build_subject_model_from_toolbox(
             for k in range(group.shape[1])
         ]
         roles = toolbox_marker_roles(segment, np.stack(n), segments[segment])
-        markers[segment] = [(f"{segment}.{role}", nk) for role, nk in zip(roles, n)]
+        markers[segment] = [(f"{segment}.{role}", nk) for role, nk in zip(roles, n, strict=True)]
     hip_n = mean_n_from_positions(trial.segment_q["pelvis"], trial.segment_q["thigh"][:, 3:6], label="hip centre")
     model = LowerLimbModel.build(
         segments,

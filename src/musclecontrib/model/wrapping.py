@@ -148,7 +148,8 @@ def _smooth_min(
 
 
 def _dot(a: NDArray[np.float64], b: NDArray[np.float64]) -> NDArray[np.float64]:
-    return np.einsum("...i,...i->...", a, b)
+    dot: NDArray[np.float64] = np.einsum("...i,...i->...", a, b)
+    return dot
 
 
 def _norm(x: NDArray[np.float64]) -> NDArray[np.float64]:
@@ -244,9 +245,9 @@ def wrap_cylinder(
     else:
         raise ValueError(f"wrap_cylinder: inside must be 'lift' or 'shrink', not {inside!r}")
     # lifted end points (identical to p and s with "shrink" or away from the surface)
-    p = p + np.where(ok, dp_eff - dp, 0.0)[..., None] * radial_p
-    s = s + np.where(ok, ds_eff - ds, 0.0)[..., None] * radial_s
-    straight = s - p
+    p_lift: NDArray[np.float64] = p + np.where(ok, dp_eff - dp, 0.0)[..., None] * radial_p
+    s_lift: NDArray[np.float64] = s + np.where(ok, ds_eff - ds, 0.0)[..., None] * radial_s
+    straight = s_lift - p_lift
     straight_len = _norm(straight)
     e_straight = straight / np.where(straight_len > 0, straight_len, 1.0)[..., None]
 
@@ -277,15 +278,16 @@ def wrap_cylinder(
     ang2 = sigma * (sweep - alpha_s)
 
     def surface(angle: NDArray[np.float64], frac: NDArray[np.float64]) -> NDArray[np.float64]:
-        return (
+        point: NDArray[np.float64] = (
             c
             + (zp + dz * frac)[..., None] * a
             + r_eff[..., None] * (np.cos(angle)[..., None] * e1 + np.sin(angle)[..., None] * e2)
         )
+        return point
 
-    t1 = np.where(wrapped[..., None], surface(ang1, frac1), p)
-    t2 = np.where(wrapped[..., None], surface(ang2, frac2), p)
-    d_in, d_out = t1 - p, s - t2
+    t1 = np.where(wrapped[..., None], surface(ang1, frac1), p_lift)
+    t2 = np.where(wrapped[..., None], surface(ang2, frac2), p_lift)
+    d_in, d_out = t1 - p_lift, s_lift - t2
     n_in = _norm(d_in)
     n_out = _norm(d_out)
     e_in = np.where(wrapped[..., None], d_in / np.where(n_in > 0, n_in, 1.0)[..., None], e_straight)
@@ -307,7 +309,10 @@ def wrap_cylinder(
         e_plane = e - _dot(e, a)[..., None] * a
         h = np.where(ok, d_eff - d, 0.0)
         dh = np.where(ok, g - 1.0, 0.0)
-        return dh[..., None] * eu[..., None] * u + (h / d)[..., None] * (e_plane - eu[..., None] * u)
+        gradient: NDArray[np.float64] = dh[..., None] * eu[..., None] * u + (h / d)[..., None] * (
+            e_plane - eu[..., None] * u
+        )
+        return gradient
 
     grad_p = (dl_dr * dr_ddp)[..., None] * radial_p - lift_gradient(e_in, radial_p, safe_dp, dp_eff, gdp)
     grad_s = (dl_dr * dr_dds)[..., None] * radial_s + lift_gradient(e_out, radial_s, safe_ds, ds_eff, gds)

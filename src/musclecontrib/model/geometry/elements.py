@@ -287,8 +287,7 @@ class PathPoint:
             else:
                 q = _coordinate_values(values, fn.coordinate, f"moving point on {self.segment}")
                 parts.append(fn(q))
-        parts = np.broadcast_arrays(*parts)
-        return np.stack(parts, axis=-1)
+        return np.stack(np.broadcast_arrays(*parts), axis=-1)
 
 
 @dataclass(frozen=True, eq=False, kw_only=True)

@@ -110,7 +110,7 @@ def _fmm_coefficients(
         end = (delta[-1] - delta[-2]) / (x[-1] - x[-3]) - (delta[-2] - delta[-3]) / (x[-2] - x[-4])
         rhs[0] = start * h[0] ** 2 / (x[3] - x[0])
         rhs[-1] = -end * h[-1] ** 2 / (x[-1] - x[-4])
-    sigma = np.linalg.solve(matrix, rhs)
+    sigma = np.asarray(np.linalg.solve(matrix, rhs), dtype=float)  # float64 already (the stubs say floating[Any])
     b = np.empty(n)
     d = np.empty(n)
     b[:-1] = delta - h * (sigma[1:] + 2.0 * sigma[:-1])

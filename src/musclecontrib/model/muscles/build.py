@@ -98,7 +98,8 @@ def _delp_patella_insertion(
     u, rp, rd, w = shank[0:3], shank[3:6], shank[6:9], shank[9:12]
     r = rp + n_shank[0] * u + n_shank[1] * (rp - rd) + n_shank[2] * w
     patella = q_ref[segment_slice("patella")]
-    return n_from_positions(patella[None], r[None])[0]
+    n_patella: NDArray[np.float64] = n_from_positions(patella[None], r[None])[0]
+    return n_patella
 
 
 def muscle_paths(
@@ -277,7 +278,7 @@ def muscle_paths(
             v = len(var_line)
             var_line.append(j)
             var_conds.append(tuple((conds[i], bool(mask >> i & 1)) for i in range(len(cond_positions))))
-            for a, b in zip(path[:-1], path[1:]):
+            for a, b in zip(path[:-1], path[1:], strict=True):
                 sp_a.append(a)
                 sp_b.append(b)
                 sp_var.append(v)

@@ -80,7 +80,8 @@ class MomentArms:
         """``(n_frames, n_angles, n_muscles)``: mean moment arm of each muscle's lines, m."""
         counts = np.bincount(self.line_muscle_index, minlength=len(self.muscle_names))
         total = np.zeros(self.values.shape[:2] + (len(self.muscle_names),))
-        np.add.at(total, (slice(None), slice(None), self.line_muscle_index), self.values)
+        # numpy's stubs accept no tuple of indices for ufunc.at (numpy itself does)
+        np.add.at(total, (slice(None), slice(None), self.line_muscle_index), self.values)  # type: ignore[arg-type]
         return total / np.maximum(counts, 1)
 
     def of_muscle(self, muscle: str, angle: str) -> NDArray[np.float64]:
@@ -171,4 +172,5 @@ def patellar_tendon_moment_arm(model: LowerLimbModel, q: ArrayLike, pelvis_q: Ar
     lever[:, segment_slice("thigh")] = (_point_coefficients(n_apex)[:, :, None] * e[:, None, :]).reshape(n, 12)
     motion = constrained_motion(model, q2, p2, model_angles(model))
     knee = model_angles(model).index("knee_flexion")
-    return np.einsum("nq,nq->n", lever, motion[:, :, knee])
+    arm: NDArray[np.float64] = np.einsum("nq,nq->n", lever, motion[:, :, knee])
+    return arm

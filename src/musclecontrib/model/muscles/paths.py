@@ -374,7 +374,7 @@ class MusclePaths:
         ]
         var_coefs = []
         if cyl_spans.size:
-            assert wrap is not None
+            assert wrap is not None and axis is not None
             # tangent points, as points fixed in the cylinder's segment
             tw = ends["t_wpos"]
             tb = blocks[:, ends["t_seg"]]  # (n, T, 4, 3)
@@ -406,7 +406,7 @@ class MusclePaths:
             blocks_l = blocks_l + (ends["var"] @ outer.reshape(outer.shape[0], -1)).reshape(n_pairs, n, 4, 3)
         if self._cond_lo.size:
             blocks_l = blocks_l * weights.T[ends["pair_var"]][:, :, None, None]
-        lv = np.zeros((n, 4, 4, 3, n_var))
+        lv: NDArray[np.float64] = np.zeros((n, 4, 4, 3, n_var))
         lv[:, ends["pair_seg"], :, :, ends["pair_var"]] = blocks_l
         lv = lv.reshape(n, N_Q, n_var)
 

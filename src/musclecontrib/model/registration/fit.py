@@ -42,7 +42,8 @@ def _rotation_fit(matrix: NDArray[np.float64]) -> NDArray[np.float64]:
     """The rotation R maximising tr(Rᵀ M) (proper, det = +1)."""
     u, _, vt = np.linalg.svd(matrix)
     d = np.sign(np.linalg.det(u @ vt)) or 1.0
-    return u @ np.diag([1.0, 1.0, d]) @ vt
+    rotation: NDArray[np.float64] = u @ np.diag([1.0, 1.0, d]) @ vt
+    return rotation
 
 
 def _fit(
@@ -63,13 +64,13 @@ def _fit(
     s0, s1 = recipe.scale_source
     t0, t1 = (targets[n] for n in recipe.scale_target)
     if recipe.scale_axis is None:
-        src_len, tgt_len = np.linalg.norm(s1 - s0), np.linalg.norm(t1 - t0)
+        src_len, tgt_len = float(np.linalg.norm(s1 - s0)), float(np.linalg.norm(t1 - t0))
     else:  # distances along the same anatomical direction in both
         src_dir, (head, tail) = recipe.scale_axis
         if head not in targets or (tail and tail not in targets):
             raise ModelError(f"registration {what}: the subject has no {head!r}/{tail!r} on the {seg}")
         tgt_dir = _unit(targets[head] - (targets[tail] if tail else 0.0))
-        src_len, tgt_len = abs((s1 - s0) @ src_dir), abs((t1 - t0) @ tgt_dir)
+        src_len, tgt_len = abs(float((s1 - s0) @ src_dir)), abs(float((t1 - t0) @ tgt_dir))
     if not (src_len > 1e-6 and tgt_len > 1e-6):
         raise ModelError(f"registration {what}: zero length for the scale ({recipe.scale_label})")
     scale = float(tgt_len / src_len)
@@ -80,7 +81,8 @@ def _fit(
         if pair.unless and pair.unless in targets:
             continue
         if pair.kind == "direction":
-            head, tail = pair.target  # type: ignore[misc]
+            assert isinstance(pair.target, tuple)  # a direction's target is (head, tail)
+            head, tail = pair.target
             if head not in targets or (tail and tail not in targets):
                 continue
             target = targets[head] - (targets[tail] if tail else 0.0)
@@ -88,12 +90,13 @@ def _fit(
             weight = float(pair.weight)
             matrix += weight * _DIRECTION_LEVER_M**2 * np.outer(target, pair.source)
         else:
-            name = pair.target
-            if name not in targets:  # type: ignore[operator]
+            target_name = pair.target
+            assert isinstance(target_name, str)  # a point's target is a name
+            if target_name not in targets:
                 continue
-            if name == "mid_psis" and "psis_right" in targets and "psis_left" in targets:
+            if target_name == "mid_psis" and "psis_right" in targets and "psis_left" in targets:
                 continue  # both spines are fitted individually
-            target = targets[name]  # type: ignore[index]
+            target = targets[target_name]
             weight = {"joint": joint_weight, "landmark": float(pair.weight), "report": 0.0}[pair.kind]
             matrix += weight * np.outer(target - a_tgt, scale * (pair.source - a_src))
         used.append((pair, target, weight))
@@ -304,4 +307,7 @@ def talocrural_offset(subject: SubjectModel, geometry: MuscleGeometry) -> NDArra
     current = (
         np.asarray(model.parameters.shank_sphere_centre, dtype=float) if model.ankle == "parallel" else np.zeros(3)
     )
-    return from_distal - current - np.asarray(model.parameters.ankle_points_offset_m, dtype=float)
+    offset: NDArray[np.float64] = (
+        from_distal - current - np.asarray(model.parameters.ankle_points_offset_m, dtype=float)
+    )
+    return offset

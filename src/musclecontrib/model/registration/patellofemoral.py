@@ -129,7 +129,8 @@ def _rotation_angle(rel: NDArray[np.float64], axis: NDArray[np.float64]) -> NDAr
     """Signed angle about unit ``axis`` of rotations ``rel`` ``(n, 3, 3)``, rad."""
     skew = rel - np.swapaxes(rel, 1, 2)
     vee = 0.5 * np.stack([skew[:, 2, 1], skew[:, 0, 2], skew[:, 1, 0]], axis=1)
-    return np.arctan2(vee @ axis, 0.5 * (np.trace(rel, axis1=1, axis2=2) - 1.0))
+    angle: NDArray[np.float64] = np.arctan2(vee @ axis, 0.5 * (np.trace(rel, axis1=1, axis2=2) - 1.0))
+    return angle
 
 
 def patella_flexion(model: LowerLimbModel, q: NDArray[np.float64]) -> NDArray[np.float64]:
@@ -254,7 +255,8 @@ def tlem_patellofemoral(
     def path(shift: NDArray[np.float64]) -> NDArray[np.float64]:
         hinge = centre + shift[0] * e1 + shift[1] * e2
         turn = _hinge_path(hinge, axis, apex, tib, length, rt, rs, knee)
-        return turn - turn[0]
+        relative: NDArray[np.float64] = turn - turn[0]
+        return relative
 
     shift = np.zeros(2)
     if choice == "tlem2":

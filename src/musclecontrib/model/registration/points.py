@@ -34,9 +34,10 @@ def subject_targets(subject: SubjectModel) -> dict[str, dict[str, NDArray[np.flo
     -------
     dict
         ``{segment: {name: (3,)}}`` for ``pelvis``, ``thigh``, ``patella``, ``shank``,
-        ``foot``: ``rP`` (zero) and ``rD``; the SCS axes ``axis_x``, ``axis_y``, ``axis_w`` (the segment's w),
-        ``axis_z`` (unit directions); every marker landmark of the segment by its role; pelvis ``hip_right``, ``hip_left``, ``mid_asis`` (when both ASIS are
-        known) and ``mid_psis``; patella ``hinge`` (patellofemoral hinge point, or the source centre of
+        ``foot``: ``rP`` (zero) and ``rD``; the SCS axes ``axis_x``, ``axis_y``, ``axis_w`` (the
+        segment's w), ``axis_z`` (unit directions); every marker landmark of the segment by its
+        role; pelvis ``hip_right``, ``hip_left``, ``mid_asis`` (when both ASIS are known) and
+        ``mid_psis``; patella ``hinge`` (patellofemoral hinge point, or the source centre of
         :attr:`~musclecontrib.model.joints.JointParameters.patella_source_centre`) and the
         unit ``hinge_axis``.
     """
@@ -138,7 +139,8 @@ def _joint_axis(geometry: MuscleGeometry, segment: str, name: str) -> NDArray[np
         raise ModelError(f"{geometry.name}: segment {segment!r} has no joint axis {name!r}")
     axis = np.asarray(seg.joint_axes[name], dtype=float)
     axis = axis / np.linalg.norm(axis)
-    return axis if axis[2] >= 0.0 else -axis  # lateral, like the model's axes
+    lateral: NDArray[np.float64] = axis if axis[2] >= 0.0 else -axis  # lateral, like the model's axes
+    return lateral
 
 
 def _landmark(geometry: MuscleGeometry, segment: str, name: str) -> NDArray[np.float64]:

@@ -289,4 +289,5 @@ def _rotate_about(x: NDArray[np.float64], axis: NDArray[np.float64], angle: Arra
     angle = np.asarray(angle, dtype=float)[..., None]
     cos, sin = np.cos(angle), np.sin(angle)
     along = (x @ axis)[..., None] * axis
-    return x * cos + np.cross(axis, x) * sin + along * (1.0 - cos)
+    rotated: NDArray[np.float64] = x * cos + np.cross(axis, x) * sin + along * (1.0 - cos)
+    return rotated
