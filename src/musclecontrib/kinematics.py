@@ -414,12 +414,13 @@ def solve_kinematics(
         )
         for b in range(0, n, KINEMATICS_BLOCK_FRAMES)
     ]
-    first = parts[0]
-    # the per-frame array fields only; typed Any as mypy checks a ** dict against every field
-    stacked: dict[str, Any] = {
-        name: np.concatenate([getattr(part, name) for part in parts], axis=0) for name in _RESULT_FIELDS
-    }
-    result = replace(first, **stacked) if len(parts) > 1 else first
+    result = parts[0]
+    if len(parts) > 1:
+        # the per-frame array fields only; typed Any as mypy checks a ** dict against every field
+        stacked: dict[str, Any] = {
+            name: np.concatenate([getattr(part, name) for part in parts], axis=0) for name in _RESULT_FIELDS
+        }
+        result = replace(result, **stacked)
     result.q[:, points] += np.tile(origin, points.size // 3)
     return result
 
