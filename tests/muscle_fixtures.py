@@ -1,8 +1,9 @@
 """The synthetic subject, its compiled muscle paths and a gait cycle of configurations,
 shared by the tests of the muscle geometry (paths, moment arms, angles, poses, report).
 
-Import the fixtures into a test module (``from muscle_fixtures import cycle, paths,
-subject``); with module scope each test module builds them once.
+A test module registers the fixtures with ``pytest_plugins = ["muscle_fixtures"]`` (and
+imports the helpers, ``gait_angles``, ``DELP``, ``TLEM``, by name); with module scope
+each test module builds them once.
 """
 
 from __future__ import annotations

@@ -77,10 +77,10 @@ def _random_rigid_states(geoms, inertia, n, seed):
         u, v, w = qi[:, 0:3], qi[:, 3:6] - qi[:, 6:9], qi[:, 9:12]
         om, al = omega[:, k], alpha[:, k]
 
-        def vel(x):
+        def vel(x, om=om):  # this segment's ω (bound: the loop rebinds it)
             return np.cross(om, x)
 
-        def acc(x):
+        def acc(x, om=om, al=al):
             return np.cross(al, x) + np.cross(om, np.cross(om, x))
 
         sl = segment_slice(name)
@@ -175,7 +175,7 @@ def test_segment_mass_matrix_equals_sum_over_point_masses(subject, name):
     points, masses = _point_cloud(inertia)
     reference = sum(
         mj * interpolation_matrix(geom.B_inv @ p).T @ interpolation_matrix(geom.B_inv @ p)
-        for p, mj in zip(points, masses)
+        for p, mj in zip(points, masses, strict=True)
     )
     got = dy.segment_mass_matrix(geom, inertia)
     np.testing.assert_allclose(got, reference, rtol=1e-10, atol=1e-14)

@@ -4,13 +4,16 @@ from __future__ import annotations
 
 import numpy as np
 
-# the shared fixtures (subject, paths, cycle) and helpers of the muscle-geometry tests
-from muscle_fixtures import cycle, gait_angles, subject  # noqa: F401
+# helpers of the muscle-geometry tests
+from muscle_fixtures import gait_angles
 
 from musclecontrib.joint_angles import joint_angles_deg
 from musclecontrib.model.muscles import constrained_motion, joint_angle_jacobian
 from musclecontrib.model.segments import scs_axes
 from musclecontrib.model.subject import SubjectModel
+
+# the shared fixtures (subject, paths, cycle) of the muscle-geometry tests
+pytest_plugins = ["muscle_fixtures"]
 
 
 def test_knee_angle_is_the_kinematics_angle(subject: SubjectModel, cycle) -> None:

@@ -35,12 +35,13 @@ def make_model(ankle: str = "parallel", **kwargs) -> LowerLimbModel:
     return LowerLimbModel.build(SEGMENTS, HIP_N, MARKERS, ankle=ankle, **kwargs)
 
 
-def pelvis_at(origin=(0.1, 0.9, 0.05), rot=np.eye(3)) -> np.ndarray:
+def pelvis_at(origin=(0.1, 0.9, 0.05), rot: np.ndarray | None = None) -> np.ndarray:
+    rot = np.eye(3) if rot is None else rot
     return q_from_frame(np.asarray(origin)[None], rot[None], SEGMENTS["pelvis"])
 
 
-def reference(model: LowerLimbModel, pelvis_q: np.ndarray, rot=np.eye(3)) -> np.ndarray:
-    return reference_q(model, model.hip_centre(pelvis_q), rot)
+def reference(model: LowerLimbModel, pelvis_q: np.ndarray, rot: np.ndarray | None = None) -> np.ndarray:
+    return reference_q(model, model.hip_centre(pelvis_q), np.eye(3) if rot is None else rot)
 
 
 def flexed(
@@ -185,7 +186,7 @@ def static_multipliers(
     k = model.jacobian(q, pelvis)[0]
     lam, *_ = np.linalg.lstsq(k.T, -external, rcond=None)
     assert np.allclose(k.T @ lam, -external, atol=1e-9), "load not statically admissible"
-    return dict(zip(model.row_names, lam))
+    return dict(zip(model.row_names, lam, strict=True))
 
 
 def only(lam: dict[str, float], expected: dict[str, float]) -> None:

@@ -6,8 +6,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-# the shared fixtures (subject, paths, cycle) and helpers of the muscle-geometry tests
-from muscle_fixtures import DELP, TLEM, gait_angles, paths, subject  # noqa: F401
+# helpers of the muscle-geometry tests
+from muscle_fixtures import DELP, TLEM, gait_angles
 
 from musclecontrib.io import read_trial
 from musclecontrib.model.muscles import (
@@ -21,6 +21,9 @@ from musclecontrib.model.muscles import (
 )
 from musclecontrib.model.registration import source_origin_in
 from musclecontrib.model.subject import SubjectModel, build_subject_model_from_toolbox
+
+# the shared fixtures (subject, paths, cycle) of the muscle-geometry tests
+pytest_plugins = ["muscle_fixtures"]
 
 
 def test_moment_arms_are_minus_dl_dtheta(subject: SubjectModel, paths) -> None:
@@ -124,12 +127,12 @@ def test_delp_moment_arms_match_opensim(subject: SubjectModel, paths, delp_osim)
     signs = (1.0, 1.0, 1.0, -1.0, 1.0)  # knee_angle_r is negative in flexion
     theirs = np.zeros_like(ours.values)
     for f in range(len(q)):
-        for name, sign, value in zip(names, signs, ours.angles_rad[f]):
+        for name, sign, value in zip(names, signs, ours.angles_rad[f], strict=True):
             coords.get(name).setValue(state, sign * value, False)
         model.realizePosition(state)
         for j, line in enumerate(DELP.lines):
             muscle = model.getMuscles().get(line.source_name)
-            for k, (name, sign) in enumerate(zip(names, signs)):
+            for k, (name, sign) in enumerate(zip(names, signs, strict=True)):
                 theirs[f, k, j] = sign * muscle.computeMomentArm(state, coords.get(name))
     difference = np.abs(ours.values - theirs).mean(axis=0)  # (angles, lines), m
     # same hip centre, same points: the hip moment arms agree (the femur is turned by

@@ -8,8 +8,8 @@ import time
 import numpy as np
 import pytest
 
-# the shared fixtures (subject, paths, cycle) and helpers of the muscle-geometry tests
-from muscle_fixtures import DELP, TLEM, cycle, gait_angles, paths, subject  # noqa: F401
+# helpers of the muscle-geometry tests
+from muscle_fixtures import DELP, TLEM, gait_angles
 
 from musclecontrib import synthetic
 from musclecontrib.errors import ModelError
@@ -24,6 +24,9 @@ from musclecontrib.model.muscles import (
 )
 from musclecontrib.model.segments import segment_slice
 from musclecontrib.model.subject import SubjectModel, build_subject_model
+
+# the shared fixtures (subject, paths, cycle) of the muscle-geometry tests
+pytest_plugins = ["muscle_fixtures"]
 
 
 @pytest.mark.parametrize("name, n_lines, n_muscles", [("tlem2", 166, 38), ("delp1990", 43, 35)])

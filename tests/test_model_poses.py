@@ -4,11 +4,11 @@ from __future__ import annotations
 
 import numpy as np
 
-# the shared fixtures (subject, paths, cycle) and helpers of the muscle-geometry tests
-from muscle_fixtures import subject  # noqa: F401
-
 from musclecontrib.model.muscles import joint_angle_jacobian, neutral_pose
 from musclecontrib.model.subject import SubjectModel
+
+# the shared fixtures (subject, paths, cycle) of the muscle-geometry tests
+pytest_plugins = ["muscle_fixtures"]
 
 
 def test_neutral_pose(subject: SubjectModel) -> None:

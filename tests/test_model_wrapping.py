@@ -117,7 +117,8 @@ def test_wrap_cylinder_near_the_surface_keeps_an_exact_gradient(inside: str) -> 
             d_c, d_o = rng.normal(size=3), rng.normal(size=3)
             unit = axis / np.linalg.norm(axis)
 
-            def moved(t: float) -> float:
+            # (p, s, d_c, d_o, unit bound as defaults: the loops rebind them)
+            def moved(t: float, p=p, s=s, d_c=d_c, d_o=d_o, unit=unit) -> float:
                 angle = np.linalg.norm(d_o) * t
                 k_ = d_o / np.linalg.norm(d_o)
                 turned = (
