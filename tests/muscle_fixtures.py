@@ -4,6 +4,10 @@ shared by the tests of the muscle geometry (paths, moment arms, angles, poses, r
 A test module registers the fixtures with ``pytest_plugins = ["muscle_fixtures"]`` (and
 imports the helpers, ``gait_angles``, ``DELP``, ``TLEM``, by name); with module scope
 each test module builds them once.
+
+PYTEST_DONT_REWRITE: the module has no assertions, and a test module may import it by
+name before another registers it as a plugin (pytest would warn that it cannot rewrite
+a module already imported, an error under ``filterwarnings = error``).
 """
 
 from __future__ import annotations
