@@ -52,6 +52,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from musclecontrib.errors import ModelError
 from musclecontrib.model.constraints import ConstraintRow, LinearExpr, dot_form
+from musclecontrib.model.segments import Origin
 
 __all__ = ["CONTACT_POINTS", "TibiofemoralPolynomials", "add_polynomial_contact_rows"]
 
@@ -124,7 +125,7 @@ class TibiofemoralPolynomials:
 class _Expressions(Protocol):
     b: Any
 
-    def point(self, segment: str, s: ArrayLike, origin: str = "proximal") -> LinearExpr: ...
+    def point(self, segment: str, s: ArrayLike, origin: Origin = "proximal") -> LinearExpr: ...
 
     def direction(self, segment: str, d: ArrayLike) -> LinearExpr: ...
 

@@ -144,8 +144,9 @@ def hinge_axis(nu_rad: float, delta_rad: float) -> NDArray[np.float64]:
     return np.array([np.sin(nu_rad), np.cos(nu_rad) * np.sin(delta_rad), np.cos(nu_rad) * np.cos(delta_rad)])
 
 
-def _vec(values_mm: Sequence[float]) -> tuple[float, float, float]:
-    return tuple(float(v) * _MM for v in values_mm)  # type: ignore[return-value]
+def _vec(values_mm: tuple[float, float, float]) -> tuple[float, float, float]:
+    x, y, z = values_mm
+    return (float(x) * _MM, float(y) * _MM, float(z) * _MM)
 
 
 @dataclass(frozen=True)

@@ -21,6 +21,7 @@ from musclecontrib.model.joint_parameters import AnkleModel, JointParameters
 from musclecontrib.model.segments import (
     DYNAMIC_SEGMENTS,
     RIGID_ROW_SUFFIXES,
+    Origin,
     SegmentGeometry,
     direction_matrix,
     direction_n_from_scs,
@@ -58,8 +59,8 @@ class LimbExpressions:
     def direction_n(self, segment: str, n: ArrayLike) -> LinearExpr:
         return self._block(segment, direction_matrix(n))
 
-    def point(self, segment: str, s: ArrayLike, origin: str = "proximal") -> LinearExpr:
-        return self.point_n(segment, n_from_scs(self.seg[segment], s, origin))  # type: ignore[arg-type]
+    def point(self, segment: str, s: ArrayLike, origin: Origin = "proximal") -> LinearExpr:
+        return self.point_n(segment, n_from_scs(self.seg[segment], s, origin))
 
     def direction(self, segment: str, d: ArrayLike) -> LinearExpr:
         return self.direction_n(segment, direction_n_from_scs(self.seg[segment], d))

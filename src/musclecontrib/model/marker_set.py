@@ -61,7 +61,10 @@ def _pelvis_labels(trial: Trial, protocol: Protocol) -> dict[str, str]:
 def pelvis_spines(trial: Trial, protocol: Protocol) -> tuple[Array, Array, Array, Array]:
     """ASIS right, ASIS left, PSIS right, PSIS left of the trial (lab sides), ``(n, 3)``."""
     labels = _pelvis_labels(trial, protocol)
-    return tuple(trial.marker(labels[r]) for r in ("asis_right", "asis_left", "psis_right", "psis_left"))  # type: ignore[return-value]
+    asis_right, asis_left, psis_right, psis_left = (
+        trial.marker(labels[r]) for r in ("asis_right", "asis_left", "psis_right", "psis_left")
+    )
+    return asis_right, asis_left, psis_right, psis_left
 
 
 def inter_asis_m(reference: Trial, protocol: Protocol, measurements: SubjectMeasurements | None) -> float:

@@ -30,7 +30,7 @@ from numpy.typing import NDArray
 
 from musclecontrib.errors import MissingSubjectDataError, ModelError
 from musclecontrib.model import marker_set
-from musclecontrib.model.inertia import SegmentInertia, segment_inertia
+from musclecontrib.model.inertia import SegmentInertia, Sex, segment_inertia
 from musclecontrib.model.joints import (
     AnkleModel,
     AnklePoints,
@@ -156,23 +156,25 @@ def marker_built_q(
     return marker_set.built_q(marker_set.segment_landmarks(trial, protocol, measurements, asis_distance_m))
 
 
-def _inertia(sex: str, mass_kg: float, segments: Mapping[str, SegmentGeometry]) -> dict[str, SegmentInertia]:
+def _inertia(sex: Sex, mass_kg: float, segments: Mapping[str, SegmentGeometry]) -> dict[str, SegmentInertia]:
     """Dumas et al. (2007) parameters of the dynamic segments (the pelvis is prescribed:
     its inertia is not needed, and its L here is not [D07]'s pelvis length)."""
     return {
-        name: segment_inertia(name, sex, mass_kg, segments[name].length_m)  # type: ignore[arg-type]
+        name: segment_inertia(name, sex, mass_kg, segments[name].length_m)
         for name in ("foot", "shank", "thigh", "patella")
     }
 
 
-def _sex(trial: Trial, sex: str | None) -> Literal["male", "female"]:
+def _sex(trial: Trial, sex: str | None) -> Sex:
     chosen = sex or trial.subject.sex
-    if chosen not in ("male", "female"):
-        raise MissingSubjectDataError(
-            f"{trial.source}: the subject's sex is unknown ({chosen!r}); it selects the inertial "
-            "parameters (Dumas 2007): give --sex male|female, or a subjects CSV's sex column in a batch"
-        )
-    return chosen  # type: ignore[return-value]
+    if chosen == "male":
+        return "male"
+    if chosen == "female":
+        return "female"
+    raise MissingSubjectDataError(
+        f"{trial.source}: the subject's sex is unknown ({chosen!r}); it selects the inertial "
+        "parameters (Dumas 2007): give --sex male|female, or a subjects CSV's sex column in a batch"
+    )
 
 
 def build_subject_model(
