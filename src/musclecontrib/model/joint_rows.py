@@ -21,6 +21,7 @@ from musclecontrib.model.joint_parameters import AnkleModel, JointParameters
 from musclecontrib.model.segments import (
     DYNAMIC_SEGMENTS,
     RIGID_ROW_SUFFIXES,
+    Origin,
     SegmentGeometry,
     direction_matrix,
     direction_n_from_scs,
@@ -58,8 +59,8 @@ class LimbExpressions:
     def direction_n(self, segment: str, n: ArrayLike) -> LinearExpr:
         return self._block(segment, direction_matrix(n))
 
-    def point(self, segment: str, s: ArrayLike, origin: str = "proximal") -> LinearExpr:
-        return self.point_n(segment, n_from_scs(self.seg[segment], s, origin))  # type: ignore[arg-type]
+    def point(self, segment: str, s: ArrayLike, origin: Origin = "proximal") -> LinearExpr:
+        return self.point_n(segment, n_from_scs(self.seg[segment], s, origin))
 
     def direction(self, segment: str, d: ArrayLike) -> LinearExpr:
         return self.direction_n(segment, direction_n_from_scs(self.seg[segment], d))
@@ -188,7 +189,8 @@ def _hip_rows(ex: LimbExpressions, hip_centre_n: NDArray[np.float64]) -> None:
 
 def _knee_rows(ex: LimbExpressions, p: JointParameters, knee: NDArray[np.float64]) -> None:
     normal = ex.direction("shank", knee.T @ np.array([0.0, 1.0, 0.0]))
-    fixed = (
+    # (side, femoral condyle, tibial contact, sphere radius) of each fixed-sphere contact
+    fixed: tuple[tuple[str, tuple[float, float, float], tuple[float, float, float], float], ...] = (
         ("medial", p.femur_medial_condyle, p.tibia_medial_contact, p.medial_radius_m),
         ("lateral", p.femur_lateral_condyle, p.tibia_lateral_contact, p.lateral_radius_m),
     )
