@@ -346,6 +346,17 @@ def test_chunked_analysis_equals_the_one_piece_run(moissenet_gait, tmp_path) -> 
     dyn, pooled = run_static_optimisation_and_contributions(kin, settings, chunk_frames=32)
     assert dyn.lever_arms is None and dyn.k1 is None and dyn.z is None and pooled.inertial_wrench is None
     assert dyn.frames.size == pooled.frames.size == 103 and dyn.result.status.shape == (103,)
+    # every per-frame array of the two results is filled chunk by chunk (a field added
+    # later and not listed would keep the first chunk's rows)
+    from dataclasses import fields
+
+    from musclecontrib.pipeline import _CONTRIBUTION_ARRAYS, _RESULT_ARRAYS
+
+    per_frame = {f.name for f in fields(pooled) if isinstance(getattr(pooled, f.name), np.ndarray)}
+    assert per_frame - {"vertical"} == set(_CONTRIBUTION_ARRAYS)
+    assert {f.name for f in fields(dyn.result) if isinstance(getattr(dyn.result, f.name), np.ndarray)} == set(
+        _RESULT_ARRAYS
+    )
     with pytest.raises(MuscleContribError, match="chunks"):
         compute_contributions(dyn)
     with pytest.raises(MuscleContribError, match="chunk_frames"):
