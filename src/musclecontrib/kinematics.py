@@ -437,23 +437,19 @@ KINEMATICS_BLOCK_FRAMES = 1024
 
 def _solve_kinematics_block(
     model: LowerLimbModel,
-    markers_m: Mapping[str, ArrayLike] | ArrayLike,
-    pelvis_q: ArrayLike,
-    q0: ArrayLike,
+    measured: NDArray[np.float64],
+    p: NDArray[np.float64],
+    q0: NDArray[np.float64],
     *,
     tol: float,
     max_iter: int,
     lam0: ArrayLike | None,
 ) -> KinematicsResult:
-    """:func:`solve_kinematics` on one block of frames."""
-    q = np.array(np.atleast_2d(q0), dtype=float)
+    """:func:`solve_kinematics` on one block of frames, its arrays checked there:
+    ``measured`` ``(n, k, 3)``, ``p`` ``(n, 12)``, ``q0`` ``(n, 48)``, about the frames'
+    origins."""
+    q = np.array(q0, dtype=float)
     n = len(q)
-    if q.shape[1] != N_Q:
-        raise ModelError(f"kinematics: q0 must have shape (n_frames, {N_Q}), got {q.shape}")
-    p = np.atleast_2d(np.asarray(pelvis_q, dtype=float))
-    if p.shape != (n, N_P):
-        raise ModelError(f"kinematics: pelvis_q must have shape ({n}, {N_P}), got {p.shape}")
-    measured = _marker_array(model, markers_m, n)
     cons = model.constraints
     m = cons.n_rows
     size = N_Q + m

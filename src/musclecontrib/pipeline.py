@@ -596,23 +596,6 @@ def run_static_optimisation_and_contributions(
         if progress is not None:
             progress(stage, done, total)
 
-    if n <= size:
-        dyn = _solve_frames(
-            kin,
-            settings,
-            paths,
-            analysed,
-            slice(None),
-            timer=timer,
-            progress=lambda done, total: report("static optimisation", done, total),
-        )
-        report("contributions", 0, n)
-        with timer.stage("contributions"):
-            contrib = compute_contributions(dyn, settings.contributions)
-        with timer.stage("results"):
-            pooled = muscle_contributions(contrib, dyn)
-        report("contributions", n, n)
-        return dyn, pooled
     # The trial's per-frame results are allocated once and filled chunk by chunk.
     ground = _FrameFill(n)
     result = _FrameFill(n)
@@ -630,9 +613,12 @@ def run_static_optimisation_and_contributions(
         with timer.stage("contributions"):
             contrib = compute_contributions(dyn, settings.contributions)
         with timer.stage("results"):
-            part = replace(muscle_contributions(contrib, dyn), inertial_wrench=None)
+            part = muscle_contributions(contrib, dyn)
         del contrib
         report("contributions", rows.stop, n)
+        if n <= size:  # one chunk: everything kept, as run_static_optimisation gives it
+            return dyn, part
+        part = replace(part, inertial_wrench=None)
         ground.add(rows, ground=dyn.ground)
         result.add(rows, **{name: getattr(dyn.result, name) for name in _RESULT_ARRAYS})
         pooled_fill.add(rows, **{name: getattr(part, name) for name in _CONTRIBUTION_ARRAYS})
