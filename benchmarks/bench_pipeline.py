@@ -18,7 +18,8 @@ machine only the ratios measured in the same run are comparable):
   Per run: wall time from spawn to exit, the child's CPU time, **start-up** (spawn to
   the first stage's start, recorded by a driver that wraps ``StageTimer.stage`` and
   then calls the console script's ``main()``), the stages' sum (``--timings``) and
-  what lies outside them (start-up, printing, exit). The slope of median wall time
+  what lies outside them (start-up, printing, exit). The trees' bytecode is compiled
+  first (``compileall``), as an installed package has it. The slope of median wall time
   against frames is the command line's cost of one more frame, also per stage.
 * **Marginal ms per frame, warm in one process.** gait2.mat's one cycle (103 frames), and the same cycle
   tiled 2×, 5×, … (:func:`tile_trial`: the cycle's frames repeated, each copy shifted
@@ -295,9 +296,15 @@ def bench_cli(
     driver only). Per run: wall s (spawn to exit, measured here), CPU s of the child
     (user + sys, its rusage), start-up s (spawn to the first stage), the stages' seconds
     (summary.json → timings) and the analysed frames."""
+    import compileall
     import resource
     import subprocess
 
+    # Each tree's bytecode compiled first, as pip does when it installs a package: a
+    # machine that sets PYTHONDONTWRITEBYTECODE (this one does) would otherwise compile
+    # musclecontrib's modules from source in every process (0.15-0.2 s of start-up).
+    for tree in trees.values():
+        compileall.compile_dir(str(tree), quiet=1)
     out: dict[str, dict[int, list[dict[str, float]]]] = {name: {c: [] for c in files} for name in trees}
     with tempfile.TemporaryDirectory(prefix="bench_cli_") as tmp:
         for k in range(runs):
