@@ -372,24 +372,35 @@ def _compile_ends(
     cyl_axis: NDArray[np.float64],
     moving_points: NDArray[np.intp],
 ) -> dict[str, Any]:
-    """Which span ends contribute to which block of ``L``, and how.
+    """Which span ends contribute to which block of ``L``, and how (the evaluation plan
+    of :meth:`~musclecontrib.model.muscles.paths.MusclePaths.state`).
 
-    End groups, in the order the contributions are stacked: ``a`` (start point, along
-    ``e_in``), ``b`` (end point, along ``−e_out``), ``s`` (same-segment correction of a
-    wrapped span: ``−N_aᵀe + N_bᵀe``), then for the wrapped spans the tangent points
-    ``T1`` (``−e_in``) and ``T2`` (``+e_out``) and the reduced-radius terms at the end
-    points, the cylinder centre and its axis. Pelvis ends are dropped.
+    End groups: ``a`` (start point, along ``e_in``), ``b`` (end point, along
+    ``−e_out``), ``s`` (same-segment correction of a wrapped span: ``−N_aᵀe + N_bᵀe``),
+    then for the wrapped spans the tangent points ``T1`` (``−e_in``) and ``T2``
+    (``+e_out``) and the reduced-radius terms at the end points, the cylinder centre and
+    its axis. Pelvis ends are dropped.
 
     Each end adds ``c ⊗ d`` (its 4 point coefficients ``c``, its direction ``d``, m⁻¹·m)
     to the 12-row block of ``L`` of its (segment, compiled path) pair. ``pair_seg`` and
-    ``pair_var`` list the pairs that have ends; ``fixed`` is the sparse
-    ``(4·pairs, ends)`` matrix of the constant coefficients (fixed points, cylinder
-    centres and axes), so that the blocks of those ends are ``fixed @ directions``;
-    ``var_ends`` are the ends whose coefficients change with the frame (tangent points,
-    then ends on moving points ``moving_ends`` at the points ``moving_points``), summed
-    into their pairs by the 0/1 matrix ``var``.
+    ``pair_var`` list the pairs that have ends. The directions are rows of a table
+    computed once per evaluation, each ``(n, 3)``: the straight unit vectors of the
+    spans ``e_spans`` (rows ``0 … S_e − 1``), then, over the wrapped spans
+    ``cyl_spans`` (W of them), ``e_in``, ``e_out``, ``grad_p``, ``grad_s``,
+    ``grad_p + grad_s`` and the axis term (``W`` rows each; ``in_row``/``out_row``:
+    the rows of each span's ``e_in``/``e_out``, −1 where not computed). ``fixed`` is the
+    sparse ``(4·pairs, rows)`` matrix of the constant coefficients (fixed points,
+    cylinder centres and axes) times the ends' signs, so that the blocks of those ends
+    are ``fixed @ table``. The ends whose coefficients change with the frame (the
+    tangent points, then ends on moving points at ``moving_points``) take the table
+    rows ``var_rows`` with the signs ``var_sign``; ``var`` sums them into the pairs
+    ``var_pairs``. ``columns`` are the flat positions in one frame of ``L``
+    (``48 × n_var``) of the ``(4, 3, pairs)`` block entries; ``seg_points`` the fixed
+    points of each segment and their coefficients (positions as one product per
+    segment); ``var_starts`` and ``cyl_var``/``cyl_starts`` sum spans into compiled paths.
     """
     seg_a, seg_b = pt_seg[sp_a], pt_seg[sp_b]
+    n_spans = sp_a.size
     wrapped = sp_cyl >= 0
     keep_straight = seg_a != seg_b
     a_mask = (keep_straight | wrapped) & (seg_a != _PELVIS)
@@ -403,83 +414,136 @@ def _compile_ends(
     s_point = np.concatenate([sp_a[s_idx], sp_b[s_idx]])
     s_sign = np.concatenate([-np.ones(s_idx.size), np.ones(s_idx.size)])
     w_spans = np.flatnonzero(wrapped)
-    c_seg = cyl_seg[sp_cyl[w_spans]] if w_spans.size else np.zeros(0, dtype=np.intp)
+    n_w = w_spans.size
+    c_seg = cyl_seg[sp_cyl[w_spans]] if n_w else np.zeros(0, dtype=np.intp)
     w_var = sp_var[w_spans]
     # positions among the wrapped spans (the order of wrap_cylinder's outputs)
     t_wpos = np.flatnonzero(c_seg != _PELVIS)
     rp_wpos = np.flatnonzero(seg_a[w_spans] != _PELVIS)
     rs_wpos = np.flatnonzero(seg_b[w_spans] != _PELVIS)
     w_cyl = sp_cyl[w_spans[t_wpos]]
+    # rows of the direction table
+    moving_span = np.isin(sp_a, moving_points) | np.isin(sp_b, moving_points)
+    straight_used = np.zeros(n_spans, dtype=bool)
+    straight_used[a_span] = True
+    straight_used[b_span] = True
+    straight_used[moving_span] = True
+    straight_used &= ~wrapped
+    straight_used[s_idx] = True
+    e_spans = np.flatnonzero(straight_used)
+    n_e = e_spans.size
+    straight_row = np.full(n_spans, -1, dtype=np.intp)
+    straight_row[e_spans] = np.arange(n_e)
+    in_row = np.where(wrapped, -1, straight_row)
+    out_row = in_row.copy()
+    in_row[w_spans] = n_e + np.arange(n_w)
+    out_row[w_spans] = n_e + n_w + np.arange(n_w)
+    g_row = n_e + 2 * n_w  # grad_p, grad_s, grad_p + grad_s, axis term: W rows each
     no_point = np.full(t_wpos.size, -1, dtype=np.intp)
-    # (segment, compiled path, point whose coefficients it takes or −1, constant coefficients)
+    # (segment, compiled path, point whose coefficients it takes or −1, constant
+    # coefficients, table row, sign)
     groups = [
-        (pt_seg[sp_a[a_span]], sp_var[a_span], sp_a[a_span], pt_coef[sp_a[a_span]]),
-        (pt_seg[sp_b[b_span]], sp_var[b_span], sp_b[b_span], pt_coef[sp_b[b_span]]),
-        (pt_seg[s_point], sp_var[s_span], s_point, pt_coef[s_point]),
-        (c_seg[t_wpos], w_var[t_wpos], no_point, np.full((t_wpos.size, 4), np.nan)),  # T1
-        (c_seg[t_wpos], w_var[t_wpos], no_point, np.full((t_wpos.size, 4), np.nan)),  # T2
+        (pt_seg[sp_a[a_span]], sp_var[a_span], sp_a[a_span], pt_coef[sp_a[a_span]], in_row[a_span], 1.0),
+        (pt_seg[sp_b[b_span]], sp_var[b_span], sp_b[b_span], pt_coef[sp_b[b_span]], out_row[b_span], -1.0),
+        (pt_seg[s_point], sp_var[s_span], s_point, pt_coef[s_point], straight_row[s_span], s_sign),
+        (c_seg[t_wpos], w_var[t_wpos], no_point, np.full((t_wpos.size, 4), np.nan), n_e + t_wpos, -1.0),  # T1
+        (c_seg[t_wpos], w_var[t_wpos], no_point, np.full((t_wpos.size, 4), np.nan), n_e + n_w + t_wpos, 1.0),  # T2
         (
             seg_a[w_spans][rp_wpos],
             w_var[rp_wpos],
             sp_a[w_spans[rp_wpos]],  # reduced radius: P
             pt_coef[sp_a[w_spans[rp_wpos]]],
+            g_row + rp_wpos,
+            -1.0,
         ),
         (
             seg_b[w_spans][rs_wpos],
             w_var[rs_wpos],
             sp_b[w_spans[rs_wpos]],  # S
             pt_coef[sp_b[w_spans[rs_wpos]]],
+            g_row + n_w + rs_wpos,
+            -1.0,
         ),
-        (c_seg[t_wpos], w_var[t_wpos], no_point, cyl_centre[w_cyl].reshape(-1, 4)),  # cylinder centre
-        (c_seg[t_wpos], w_var[t_wpos], no_point, cyl_axis[w_cyl].reshape(-1, 4)),  # cylinder axis
+        (  # cylinder centre
+            c_seg[t_wpos],
+            w_var[t_wpos],
+            no_point,
+            cyl_centre[w_cyl].reshape(-1, 4),
+            g_row + 2 * n_w + t_wpos,
+            1.0,
+        ),
+        (  # cylinder axis
+            c_seg[t_wpos],
+            w_var[t_wpos],
+            no_point,
+            cyl_axis[w_cyl].reshape(-1, 4),
+            g_row + 3 * n_w + t_wpos,
+            1.0,
+        ),
     ]
     segs = np.concatenate([g[0] for g in groups]).astype(np.intp)
     vars_ = np.concatenate([g[1] for g in groups]).astype(np.intp)
     points = np.concatenate([g[2] for g in groups]).astype(np.intp)
     const = np.concatenate([g[3] for g in groups]).reshape(-1, 4)
+    table_rows = np.concatenate([g[4] for g in groups]).astype(np.intp)
+    signs = np.concatenate([np.broadcast_to(g[5], g[0].shape) for g in groups]).astype(float)
+    assert np.all(table_rows >= 0)
     n_ends = segs.size
+    n_rows = n_e + 6 * n_w
     pair_keys, pair = np.unique(segs * n_var + vars_, return_inverse=True)
     pair = pair.ravel()
     n_pairs = pair_keys.size
     moving = np.isin(points, moving_points) & (points >= 0)
-    tangent = np.concatenate(
-        [
-            np.zeros(groups[0][0].size + groups[1][0].size + groups[2][0].size, dtype=bool),
-            np.ones(2 * t_wpos.size, dtype=bool),
-            np.zeros(n_ends - sum(g[0].size for g in groups[:5]), dtype=bool),
-        ]
-    )
+    tangent = np.zeros(n_ends, dtype=bool)
+    first_t = sum(g[0].size for g in groups[:3])
+    tangent[first_t : first_t + 2 * t_wpos.size] = True
     import scipy.sparse as sp  # here: not needed before a model is built
 
     fixed_ends = np.flatnonzero(~moving & ~tangent)
     rows = (pair[fixed_ends, None] * 4 + np.arange(4)[None, :]).ravel()
-    cols = np.repeat(fixed_ends, 4)
-    fixed = sp.csr_matrix((const[fixed_ends].ravel(), (rows, cols)), shape=(4 * n_pairs, n_ends))
+    cols = np.repeat(table_rows[fixed_ends], 4)
+    values = (const[fixed_ends] * signs[fixed_ends, None]).ravel()
+    fixed = sp.csr_matrix((values, (rows, cols)), shape=(4 * n_pairs, n_rows))
     moving_ends = np.flatnonzero(moving)
     var_ends = np.concatenate([np.flatnonzero(tangent), moving_ends])
+    var_pairs, var_pair = np.unique(pair[var_ends], return_inverse=True)
     var = sp.csr_matrix(
-        (np.ones(var_ends.size), (pair[var_ends], np.arange(var_ends.size))), shape=(n_pairs, var_ends.size)
+        (np.ones(var_ends.size), (var_pair.ravel(), np.arange(var_ends.size))), shape=(var_pairs.size, var_ends.size)
     )
+    pair_seg, pair_var = pair_keys // n_var, pair_keys % n_var
+    columns = (
+        (pair_seg[None, None, :] * 12 + 3 * np.arange(4)[:, None, None] + np.arange(3)[None, :, None]) * n_var
+        + pair_var[None, None, :]
+    ).ravel()
+    fixed_points = np.setdiff1d(np.arange(pt_seg.size), moving_points)
+    seg_points = tuple(
+        (int(s), fixed_points[pt_seg[fixed_points] == s], pt_coef[fixed_points[pt_seg[fixed_points] == s]])
+        for s in np.unique(pt_seg[fixed_points])
+    )
+    if np.any(np.diff(sp_var) < 0) or np.unique(sp_var).size != n_var:
+        raise ModelError("compiled paths: spans are not grouped by compiled path")  # a bug, not bad input
+    var_starts = np.flatnonzero(np.r_[True, np.diff(sp_var) != 0])
+    cyl_var = sp_var[w_spans]
+    cyl_starts = np.flatnonzero(np.r_[True, np.diff(cyl_var) != 0]) if n_w else np.zeros(0, dtype=np.intp)
     return {
-        "a_span": a_span,
-        "a_point": sp_a[a_span],
-        "a_sign": np.ones(a_span.size),
-        "b_span": b_span,
-        "b_point": sp_b[b_span],
-        "b_sign": -np.ones(b_span.size),
-        "s_span": s_span,
-        "s_point": s_point,
-        "s_sign": s_sign,
         "t_wpos": t_wpos,
         "t_seg": c_seg[t_wpos],
-        "rp_wpos": rp_wpos,
-        "rs_wpos": rs_wpos,
-        "rc_wpos": t_wpos,
-        "pair_seg": pair_keys // n_var,
-        "pair_var": pair_keys % n_var,
+        "cyl_spans": w_spans,
+        "e_spans": e_spans,
+        "in_row": in_row,
+        "out_row": out_row,
+        "n_rows": n_rows,
+        "pair_seg": pair_seg,
+        "pair_var": pair_var,
+        "columns": columns,
         "fixed": fixed,
         "var": var,
-        "var_ends": var_ends,
-        "moving_ends": moving_ends,
+        "var_pairs": var_pairs,
+        "var_rows": table_rows[var_ends],
+        "var_sign": signs[var_ends],
         "moving_points": points[moving_ends],
+        "seg_points": seg_points,
+        "var_starts": var_starts,
+        "cyl_var": cyl_var[cyl_starts] if n_w else cyl_var,
+        "cyl_starts": cyl_starts,
     }

@@ -247,19 +247,22 @@ class MusclePaths:
         return values, grads
 
     def _points(self, q: NDArray[np.float64], pelvis_q: NDArray[np.float64]) -> dict[str, Any]:
-        """Segment blocks, coordinates, point coefficients and positions at each frame."""
+        """Segment blocks, coordinates, point coefficients and positions at each frame.
+
+        Positions are point-major, ``r`` of shape ``(P, n, 3)`` (m), so that the spans'
+        gathers copy contiguous rows; moving points' coefficients ``coef`` and their
+        rates ``moving_rate`` (per θ) are ``(n, 4)`` per moving point."""
         n = q.shape[0]
         blocks = _blocks(q, pelvis_q)  # (n, 5, 4, 3)
         theta, grad_theta = self._coordinate_values(q, blocks)
-        n_pts = self._pt_seg.size
-        # fixed points: r = C·blocks, with C the (P, 5·4) coefficients in each point's
-        # segment (zeros elsewhere), one batched matrix product over the frames
-        full = np.zeros((n_pts, blocks.shape[1], 4))
-        full[np.arange(n_pts), self._pt_seg] = self._pt_coef
-        r = np.matmul(full.reshape(n_pts, -1), blocks.reshape(n, -1, 3))  # (n, P, 3)
-        coef = np.broadcast_to(self._pt_coef, (n, n_pts, 4))
-        if self._moving:
-            coef = coef.copy()
+        # fixed points: r = c·[u, rP, rD, w] of their segment, one (points × 4)·(4 × n·3)
+        # product per segment (einsum: a BLAS product of this size runs on several
+        # threads, whose spinning costs more CPU time than the product on this machine)
+        by_segment = np.ascontiguousarray(blocks.transpose(1, 2, 0, 3)).reshape(blocks.shape[1], 4, 3 * n)
+        r = np.empty((self._pt_seg.size, n, 3))
+        for seg, index, coefficients in self._ends["seg_points"]:
+            r[index] = np.einsum("pk,kx->px", coefficients, by_segment[seg]).reshape(index.size, n, 3)
+        coef: dict[int, NDArray[np.float64]] = {}
         moving_rate: dict[int, NDArray[np.float64]] = {}
         for mp in self._moving:
             th = theta[:, mp.coordinate]
@@ -267,9 +270,9 @@ class MusclePaths:
             dp = np.stack([f.derivative(th) for f in mp.functions], axis=1)
             nn = p @ mp.A.T + mp.b
             dn = dp @ mp.A.T
-            coef[:, mp.index] = np.stack([nn[:, 0], 1.0 + nn[:, 1], -nn[:, 1], nn[:, 2]], axis=1)
+            coef[mp.index] = np.stack([nn[:, 0], 1.0 + nn[:, 1], -nn[:, 1], nn[:, 2]], axis=1)
             moving_rate[mp.index] = np.stack([dn[:, 0], dn[:, 1], -dn[:, 1], dn[:, 2]], axis=1)
-            r[:, mp.index] = np.einsum("nk,nkd->nd", coef[:, mp.index], blocks[:, self._pt_seg[mp.index]])
+            r[mp.index] = np.einsum("nk,nkd->nd", coef[mp.index], blocks[:, self._pt_seg[mp.index]])
         return {
             "blocks": blocks,
             "theta": theta,
@@ -282,13 +285,13 @@ class MusclePaths:
     def _cylinder_frames(
         self, blocks: NDArray[np.float64], spans: NDArray[np.intp]
     ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-        """Axis points and (unnormalised) axis directions of the spans' cylinders."""
+        """Axis points and (unnormalised) axis directions of the spans' cylinders,
+        ``(W, n, 3)`` (m; computed per cylinder, then gathered per span)."""
+        cb = blocks[:, self._cyl_seg]  # (n, cylinders, 4, 3)
+        centre = np.einsum("ck,nckd->cnd", self._cyl_centre, cb)
+        axis = np.einsum("ck,nckd->cnd", self._cyl_axis, cb)
         cyl = self._sp_cyl[spans]
-        cb = blocks[:, self._cyl_seg[cyl]]  # (n, W, 4, 3)
-        return (
-            np.einsum("wk,nwkd->nwd", self._cyl_centre[cyl], cb),
-            np.einsum("wk,nwkd->nwd", self._cyl_axis[cyl], cb),
-        )
+        return centre[cyl], axis[cyl]
 
     def _sides(self, q: NDArray[np.float64], pelvis_q: NDArray[np.float64]) -> NDArray[np.float64]:
         """Side (±1) of each wrapped span's cylinder that its straight segment passes on
@@ -299,132 +302,123 @@ class MusclePaths:
         if spans.size:
             centre, axis = self._cylinder_frames(pts["blocks"], spans)
             a = axis / _norm(axis)[..., None]
-            rp = pts["r"][:, self._sp_a[spans]] - centre
-            rs = pts["r"][:, self._sp_b[spans]] - centre
+            rp = pts["r"][self._sp_a[spans]] - centre
+            rs = pts["r"][self._sp_b[spans]] - centre
             # sense of rotation about the axis from P to S
-            turn = np.einsum("nwd,nwd->nw", np.cross(rp, rs), a)[0]
+            turn = np.einsum("wnd,wnd->wn", np.cross(rp, rs), a)[:, 0]
             sides[spans] = np.where(turn >= 0.0, 1.0, -1.0)
         return sides
 
     def _evaluate(self, q: NDArray[np.float64], pelvis_q: NDArray[np.float64], want_l: bool) -> PathState:
+        # Span-major throughout: (spans, n, 3) arrays, rows of the direction table of
+        # build._compile_ends, the blocks of L as (pairs, 4, n, 3).
         n = q.shape[0]
         pts = self._points(q, pelvis_q)
         blocks, theta, grad_theta = pts["blocks"], pts["theta"], pts["grad_theta"]
         coef, moving_rate, r = pts["coef"], pts["moving_rate"], pts["r"]
+        ends = self._ends
 
-        ra, rb = r[:, self._sp_a], r[:, self._sp_b]
-        d = rb - ra
-        span_len = _norm(d)
+        d = r[self._sp_b] - r[self._sp_a]  # (S, n, 3)
+        span_len = _norm(d)  # (S, n)
         if np.any(span_len <= 1e-9):
-            frame, span = np.argwhere(span_len <= 1e-9)[0]
+            span, frame = np.argwhere(span_len <= 1e-9)[0]
             line = self.line_names[self._var_line[self._sp_var[span]]]
             raise ModelError(f"line {line}: two consecutive path points coincide at frame {frame}")
-        e = d / span_len[..., None]
-        e_in, e_out = e, e
-        n_spans = self._sp_a.size
-        wrapped = np.zeros((n, n_spans), dtype=bool)
-        reduced = np.zeros((n, n_spans), dtype=bool)
-        cyl_spans = np.flatnonzero(self._sp_cyl >= 0)
+        cyl_spans = ends["cyl_spans"]
+        n_w = cyl_spans.size
+        e_spans = ends["e_spans"]
+        n_e = e_spans.size
+        # direction table: straight e of e_spans, then over the wrapped spans e_in, e_out,
+        # grad_p, grad_s, grad_p + grad_s, axis term
+        table = np.empty((ends["n_rows"], n, 3))
+        np.divide(d[e_spans], span_len[e_spans][..., None], out=table[:n_e])
         wrap = None
-        axis = None
-        if cyl_spans.size:
+        if n_w:
             cyl = self._sp_cyl[cyl_spans]
             centre, axis = self._cylinder_frames(blocks, cyl_spans)
             wrap = wrap_cylinder(
-                ra[:, cyl_spans],
-                rb[:, cyl_spans],
+                r[self._sp_a[cyl_spans]],
+                r[self._sp_b[cyl_spans]],
                 centre,
                 axis,
-                self._cyl_radius[cyl][None, :],
-                self._sp_side[cyl_spans][None, :],
+                self._cyl_radius[cyl][:, None],
+                self._sp_side[cyl_spans][:, None],
                 inside=self.wrap_inside,
             )
-            span_len = span_len.copy()
-            span_len[:, cyl_spans] = wrap.length
-            e_in, e_out = e.copy(), e.copy()
-            e_in[:, cyl_spans] = wrap.e_in
-            e_out[:, cyl_spans] = wrap.e_out
-            wrapped[:, cyl_spans] = wrap.wrapped
-            reduced[:, cyl_spans] = wrap.shrunk | wrap.inside
+            span_len[cyl_spans] = wrap.length
+            w = n_e
+            for part in (wrap.e_in, wrap.e_out, wrap.grad_p, wrap.grad_s):
+                table[w : w + n_w] = part
+                w += n_w
+            np.add(wrap.grad_p, wrap.grad_s, out=table[w : w + n_w])
+            # turning the axis: δâ = (I − â âᵀ) δa / |a|
+            np.divide(wrap.grad_axis, -_norm(axis)[..., None], out=table[w + n_w :])
 
         n_var = self.n_variants
-        var_len = _segment_sum(span_len, self._sp_var, n_var)
+        var_len = np.add.reduceat(span_len, ends["var_starts"], axis=0).T  # (n, V)
         weights, dweights = self._variant_weights(theta)
-        lengths = _line_sum(var_len * weights, self._var_line, self.n_lines)
-        wrapped_count = (
-            _line_sum(_segment_sum(wrapped.astype(float), self._sp_var, n_var), self._var_line, self.n_lines)
-            .round()
-            .astype(int)
-        )
-        reduced_count = (
-            _line_sum(_segment_sum(reduced.astype(float), self._sp_var, n_var), self._var_line, self.n_lines)
-            .round()
-            .astype(int)
-        )
+        lengths = _line_sum(var_len * weights if self._cond_lo.size else var_len, self._var_line, self.n_lines)
+        wrapped_var = np.zeros((n, n_var))
+        reduced_var = np.zeros((n, n_var))
+        if wrap is not None:
+            starts, cyl_var = ends["cyl_starts"], ends["cyl_var"]
+            wrapped_var[:, cyl_var] = np.add.reduceat(wrap.wrapped.astype(float), starts, axis=0).T
+            reduced_var[:, cyl_var] = np.add.reduceat((wrap.shrunk | wrap.inside).astype(float), starts, axis=0).T
+        wrapped_count = _line_sum(wrapped_var, self._var_line, self.n_lines).round().astype(int)
+        reduced_count = _line_sum(reduced_var, self._var_line, self.n_lines).round().astype(int)
         if not want_l:
-            return PathState(lengths, None, wrapped_count, reduced_count)
+            return PathState(np.ascontiguousarray(lengths), None, wrapped_count, reduced_count)
 
         # ---- end contributions -> the non-zero 12-row blocks of L, one per (segment,
-        # compiled path) pair: block = Σ over the pair's ends of N(coefficients)ᵀ·direction
-        ends = self._ends
-        dirs = [
-            e_in[:, ends["a_span"]] * ends["a_sign"][None, :, None],
-            e_out[:, ends["b_span"]] * ends["b_sign"][None, :, None],
-            e[:, ends["s_span"]] * ends["s_sign"][None, :, None],
-        ]
-        var_coefs = []
-        if cyl_spans.size:
-            assert wrap is not None and axis is not None
-            # tangent points, as points fixed in the cylinder's segment
-            tw = ends["t_wpos"]
-            tb = blocks[:, ends["t_seg"]]  # (n, T, 4, 3)
-            basis = np.stack([tb[:, :, 0], tb[:, :, 1] - tb[:, :, 2], tb[:, :, 3]], axis=-1)
-            n1 = np.linalg.solve(basis, (wrap.t1[:, tw] - tb[:, :, 1])[..., None])[..., 0]
-            n2 = np.linalg.solve(basis, (wrap.t2[:, tw] - tb[:, :, 1])[..., None])[..., 0]
-            span_t = cyl_spans[tw]
-            dirs += [-e_in[:, span_t], e_out[:, span_t]]
-            var_coefs += [_point_coefficients(n1), _point_coefficients(n2)]
-            # end points near the surface: reduced radius −(∂ℓ/∂dP)∇dP − (∂ℓ/∂dS)∇dS
-            # (or lifted end points): the length's dependence on w = (P − C) ⊥ axis
-            gp, gs = wrap.grad_p, wrap.grad_s  # (n, W, 3)
-            axis_norm = _norm(axis)[..., None]
-            ga = -wrap.grad_axis / axis_norm
-            pw, sw, cw = ends["rp_wpos"], ends["rs_wpos"], ends["rc_wpos"]
-            dirs += [-gp[:, pw], -gs[:, sw], (gp + gs)[:, cw], ga[:, cw]]
-        if ends["moving_ends"].size:
-            var_coefs.append(coef[:, ends["moving_points"]])
-        # end-major directions (E, n·3): the fixed ends' blocks are one sparse product
-        # with their constant coefficients, without forming coefficient ⊗ direction
-        dirs_t = np.concatenate([d.transpose(1, 0, 2) for d in dirs], axis=0)
+        # compiled path) pair: block = Σ over the pair's ends of N(coefficients)ᵀ·direction.
+        # Ends with constant coefficients: one sparse product with the direction table.
         n_pairs = ends["pair_seg"].size
-        blocks_l = (ends["fixed"] @ dirs_t.reshape(dirs_t.shape[0], -1)).reshape(n_pairs, 4, n, 3)
-        blocks_l = blocks_l.transpose(0, 2, 1, 3)  # (pairs, n, 4, 3)
+        blocks_l = (ends["fixed"] @ table.reshape(ends["n_rows"], -1)).reshape(n_pairs, 4, n, 3)
+        var_coefs: list[NDArray[np.float64]] = []
+        if wrap is not None:
+            # tangent points, as points fixed in the cylinder's segment: n-coordinates
+            # from the segment's [u, rP − rD, w] basis
+            tw, t_seg = ends["t_wpos"], ends["t_seg"]
+            n1 = np.empty((tw.size, n, 3))
+            n2 = np.empty((tw.size, n, 3))
+            for seg in np.unique(t_seg):
+                at = np.flatnonzero(t_seg == seg)
+                inverse = _inverse_basis(blocks[:, seg])  # (n, 3, 3)
+                origin = blocks[:, seg, 1]
+                n1[at] = _apply(inverse, wrap.t1[tw[at]] - origin)
+                n2[at] = _apply(inverse, wrap.t2[tw[at]] - origin)
+            var_coefs += [_point_coefficients_major(n1), _point_coefficients_major(n2)]
+        if ends["moving_points"].size:
+            var_coefs.append(np.stack([coef[int(p)].T for p in ends["moving_points"]]))  # (E_m, 4, n)
         if var_coefs:
             # ends whose coefficients change with the frame (tangent points, moving points)
-            vc = np.concatenate(var_coefs, axis=1).transpose(1, 0, 2)  # (E_v, n, 4)
-            outer = vc[..., :, None] * dirs_t[ends["var_ends"]][..., None, :]  # (E_v, n, 4, 3)
-            blocks_l = blocks_l + (ends["var"] @ outer.reshape(outer.shape[0], -1)).reshape(n_pairs, n, 4, 3)
+            vc = np.concatenate(var_coefs, axis=0)  # (E_v, 4, n)
+            directions = table[ends["var_rows"]] * ends["var_sign"][:, None, None]  # (E_v, n, 3)
+            outer = vc[..., None] * directions[:, None]  # (E_v, 4, n, 3)
+            summed = ends["var"] @ outer.reshape(outer.shape[0], -1)
+            blocks_l[ends["var_pairs"]] += summed.reshape(-1, 4, n, 3)
         if self._cond_lo.size:
-            blocks_l = blocks_l * weights.T[ends["pair_var"]][:, :, None, None]
-        lv: NDArray[np.float64] = np.zeros((n, 4, 4, 3, n_var))
-        lv[:, ends["pair_seg"], :, :, ends["pair_var"]] = blocks_l
+            blocks_l *= weights.T[ends["pair_var"]][:, None, :, None]
+        lv: NDArray[np.float64] = np.zeros((n, N_Q * n_var))
+        lv[:, ends["columns"]] = blocks_l.transpose(2, 1, 3, 0).reshape(n, -1)
         lv = lv.reshape(n, N_Q, n_var)
 
         # ---- coordinate terms: moving points and conditional blending
         coord_terms = np.zeros((n, len(self._coordinates), n_var))
+        in_row, out_row = ends["in_row"], ends["out_row"]
         for mp in self._moving:
             rate = np.einsum("nk,nkd->nd", moving_rate[mp.index], blocks[:, self._pt_seg[mp.index]])
             for span in np.flatnonzero(self._sp_a == mp.index):
-                coord_terms[:, mp.coordinate, self._sp_var[span]] -= np.sum(e_in[:, span] * rate, axis=1)
+                coord_terms[:, mp.coordinate, self._sp_var[span]] -= np.sum(table[in_row[span]] * rate, axis=1)
             for span in np.flatnonzero(self._sp_b == mp.index):
-                coord_terms[:, mp.coordinate, self._sp_var[span]] += np.sum(e_out[:, span] * rate, axis=1)
-        dl_dtheta = _line_sum(coord_terms * weights[:, None, :], self._var_line, self.n_lines) + _line_sum(
-            dweights * var_len[:, None, :], self._var_line, self.n_lines
-        )
+                coord_terms[:, mp.coordinate, self._sp_var[span]] += np.sum(table[out_row[span]] * rate, axis=1)
         L = _line_sum(lv, self._var_line, self.n_lines)  # weights applied to the blocks
         if self._coordinates:
+            dl_dtheta = _line_sum(coord_terms * weights[:, None, :], self._var_line, self.n_lines) + _line_sum(
+                dweights * var_len[:, None, :], self._var_line, self.n_lines
+            )
             L -= np.einsum("ncq,ncl->nql", grad_theta, dl_dtheta)
-        return PathState(lengths, L, wrapped_count, reduced_count)
+        return PathState(np.ascontiguousarray(lengths), L, wrapped_count, reduced_count)
 
     def _variant_weights(self, theta: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         """``(n, V)`` weights of the compiled paths and ``(n, n_coords, V)`` derivatives."""
@@ -464,13 +458,34 @@ def _point_coefficients(n: NDArray[np.float64]) -> NDArray[np.float64]:
     return np.stack([n[..., 0], 1.0 + n[..., 1], -n[..., 1], n[..., 2]], axis=-1)
 
 
-def _segment_sum(x: NDArray[np.float64], group: NDArray[np.intp], n_groups: int) -> NDArray[np.float64]:
-    """Sum the last axis of ``x`` by ``group``: ``(..., n_groups)``."""
-    import scipy.sparse as sp  # here: not needed before a model is built
+def _point_coefficients_major(n: NDArray[np.float64]) -> NDArray[np.float64]:
+    """``(E, 4, n)`` coefficients [n1, 1 + n2, −n2, n3] of points' N(n), from ``(E, n, 3)``."""
+    out = np.empty((n.shape[0], 4, n.shape[1]))
+    out[:, 0] = n[..., 0]
+    np.add(n[..., 1], 1.0, out=out[:, 1])
+    np.negative(n[..., 1], out=out[:, 2])
+    out[:, 3] = n[..., 2]
+    return out
 
-    matrix = sp.csr_matrix((np.ones(group.size), (group, np.arange(group.size))), shape=(n_groups, group.size))
-    flat = x.reshape(-1, group.size)
-    return np.asarray(matrix @ flat.T).T.reshape(x.shape[:-1] + (n_groups,))
+
+def _inverse_basis(block: NDArray[np.float64]) -> NDArray[np.float64]:
+    """``(n, 3, 3)`` inverse of the basis ``[u, rP − rD, w]`` (columns) of a segment's
+    ``(n, 4, 3)`` block [u, rP, rD, w]: rows ``v×w, w×u, u×v`` over ``u·(v×w)``."""
+    u, v, w = block[:, 0], block[:, 1] - block[:, 2], block[:, 3]
+    rows = np.stack([np.cross(v, w), np.cross(w, u), np.cross(u, v)], axis=1)
+    det = np.einsum("nd,nd->n", u, rows[:, 0])
+    inverse: NDArray[np.float64] = rows / det[:, None, None]
+    return inverse
+
+
+def _apply(inverse: NDArray[np.float64], x: NDArray[np.float64]) -> NDArray[np.float64]:
+    """``inverse @ x`` for ``(n, 3, 3)`` matrices and ``(E, n, 3)`` vectors: ``(E, n, 3)``."""
+    out: NDArray[np.float64] = (
+        inverse[None, :, :, 0] * x[..., 0, None]
+        + inverse[None, :, :, 1] * x[..., 1, None]
+        + inverse[None, :, :, 2] * x[..., 2, None]
+    )
+    return out
 
 
 def _line_sum(x: NDArray[np.float64], var_line: NDArray[np.intp], n_lines: int) -> NDArray[np.float64]:
