@@ -77,6 +77,50 @@ def test_pair_formula_for_straight_lines(subject: SubjectModel, paths, cycle) ->
     np.testing.assert_allclose(state.lengths[:, j], np.linalg.norm(d, axis=1), atol=1e-12)
 
 
+def test_point_positions_bit_for_bit_the_dense_product(paths, cycle) -> None:
+    """The per-segment products of ``_points`` (in column chunks, a one-point segment
+    padded) give, bit for bit, the rows of the dense (points × 5·4) @ (5·4 × 3)
+    product per frame that they replace."""
+    from dataclasses import replace
+
+    from musclecontrib.model.angles import _blocks
+
+    q, pelvis_q = cycle
+    q_long, pelvis_long = np.tile(q, (7, 1)), np.tile(pelvis_q, (7, 1))  # 707 frames: several chunks
+    for name, p in paths.items():
+        fixed = np.setdiff1d(np.arange(p._pt_seg.size), [mp.index for mp in p._moving])
+        full = np.zeros((p._pt_seg.size, 5, 4))
+        full[np.arange(p._pt_seg.size), p._pt_seg] = p._pt_coef
+        # the same points with the first segment's first point in a group of its own
+        seg, index, coefficients = p._ends["seg_points"][0]
+        split = (seg, index[:1], coefficients[:1]), (seg, index[1:], coefficients[1:])
+        one_point = replace(p, _ends=p._ends | {"seg_points": split + p._ends["seg_points"][1:]})
+        for qq, pp in ((q[:1], pelvis_q[:1]), (q[:2], pelvis_q[:2]), (q_long, pelvis_long)):
+            blocks = _blocks(qq, pp)
+            expected = np.matmul(full.reshape(full.shape[0], -1), blocks.reshape(len(qq), -1, 3)).transpose(1, 0, 2)
+            for compiled in (p, one_point):
+                r = compiled._points(qq, pp)["r"]
+                assert r.shape == (p._pt_seg.size, len(qq), 3)
+                assert np.array_equal(r[fixed], expected[fixed]), name
+
+
+@pytest.mark.parametrize("name", ["tlem2", "delp1990"])
+def test_lever_arms_do_not_depend_on_the_frames_evaluated_together(paths, cycle, name: str) -> None:
+    """L and the lengths of a frame are bit for bit the same whether it is evaluated
+    alone or with others (the analysis goes chunk by chunk). Not so, by 1e-16, with
+    Delp's moving points (``quadriceps="tibia"``): their splines' (n, 3) @ (3, 3)
+    product is summed differently for one frame."""
+    p = paths[name]
+    q, pelvis_q = cycle
+    together = p.state(q, pelvis_q)
+    for k in (0, 37, 100):
+        alone = p.state(q[k : k + 1], pelvis_q[k : k + 1])
+        assert alone.L is not None and together.L is not None
+        assert np.array_equal(alone.L[0], together.L[k])
+        assert np.array_equal(alone.lengths[0], together.lengths[k])
+        assert np.array_equal(alone.wrapped[0], together.wrapped[k])
+
+
 def project(model, q: np.ndarray, pelvis_q: np.ndarray) -> np.ndarray:
     for _ in range(30):
         phi = model.phi(q, pelvis_q)

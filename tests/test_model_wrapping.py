@@ -166,3 +166,28 @@ def test_wrap_cylinder_lift_is_continuous_and_keeps_the_pulley_radius() -> None:
     assert abs(arm("shrink")) < 0.75 * radius
     with pytest.raises(ValueError, match="inside"):
         wrap_cylinder(p[0], s, centre, axis, radius, inside="none")  # type: ignore[arg-type]
+
+
+def test_wrap_cylinder_broadcasts_and_flags_only_points_near_the_surface() -> None:
+    """Leading dimensions broadcast (each element as if alone), and with ``lift`` only end
+    points within the smoothing band (d < R·(1/0.99 + 0.05)) count as near the surface:
+    not points far outside, where R·(d/R) may exceed d by rounding."""
+    rng = np.random.default_rng(7)
+    radius = 0.0237
+    angle = rng.uniform(0.0, 2.0 * np.pi, (4, 5))
+    distance = radius * rng.uniform(1.0, 4.0, (4, 5))
+    p = np.stack([distance * np.cos(angle), distance * np.sin(angle), rng.uniform(-0.1, 0.1, (4, 5))], axis=-1)
+    s = np.array([-0.1, 0.013, 0.05])
+    centre, axis = np.array([0.001, -0.002, 0.0]), np.array([0.1, 0.0, 1.0])
+    together = wrap_cylinder(p, s, centre, axis, radius, side=1.0)
+    assert together.e_in.shape == (4, 5, 3) and together.length.shape == (4, 5)
+    for i, j in np.ndindex(4, 5):
+        alone = wrap_cylinder(p[i, j], s, centre, axis, radius, side=1.0)
+        for field in ("length", "e_in", "e_out", "t1", "t2", "grad_p", "grad_s", "grad_axis", "wrapped", "shrunk"):
+            assert np.array_equal(getattr(alone, field), getattr(together, field)[i, j]), field
+    far = wrap_cylinder(p * 10.0, s * 10.0, centre, axis, radius)
+    assert not far.shrunk.any()
+    d_axis = np.linalg.norm(np.cross(p - centre, axis / np.linalg.norm(axis)), axis=-1)
+    near = d_axis < radius * (1.0 / 0.99 + 0.05)
+    assert near.any() and not near.all()
+    assert np.array_equal(together.shrunk, near)

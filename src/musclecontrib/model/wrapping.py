@@ -148,6 +148,7 @@ def _smooth_min(
 
 
 def _dot(a: NDArray[np.float64], b: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Dot product over the last axis (of length 3)."""
     dot: NDArray[np.float64] = np.einsum("...i,...i->...", a, b)
     return dot
 
@@ -157,6 +158,27 @@ def _norm(x: NDArray[np.float64]) -> NDArray[np.float64]:
     axis=-1)`` (the same products, summed in the same order), without its generic
     reduction (about 5× faster on ``(n, spans, 3)`` arrays)."""
     return np.sqrt(x[..., 0] * x[..., 0] + x[..., 1] * x[..., 1] + x[..., 2] * x[..., 2])
+
+
+# Component-major 3-vectors: arrays of shape (3, ...), so that a scalar field of shape
+# (...) broadcasts against them over contiguous memory (a (..., 1) × (..., 3) product
+# runs numpy's inner loop 3 elements at a time).
+def _dot_c(a: NDArray[np.float64], b: NDArray[np.float64]) -> NDArray[np.float64]:
+    # summed in the order of numpy's einsum over a last axis of 3 (``_dot``), so that
+    # the results are bit for bit those of the (..., 3) formulation
+    dot: NDArray[np.float64] = a[0] * b[0] + a[2] * b[2]
+    dot += a[1] * b[1]
+    return dot
+
+
+def _norm_c(x: NDArray[np.float64]) -> NDArray[np.float64]:
+    norm: NDArray[np.float64] = np.sqrt(x[0] * x[0] + x[1] * x[1] + x[2] * x[2])
+    return norm
+
+
+def _cross_c(a: NDArray[np.float64], b: NDArray[np.float64]) -> NDArray[np.float64]:
+    """``np.cross`` of component-major vectors (the same products and differences)."""
+    return np.stack([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]])
 
 
 def wrap_cylinder(
@@ -193,32 +215,30 @@ def wrap_cylinder(
     Returns
     -------
     CylinderWrap
-        Arrays of the broadcast shape ``(...)`` (points and directions ``(..., 3)``).
+        Arrays of the broadcast shape ``(...)`` (points and directions ``(..., 3)``,
+        views of component-major arrays).
     """
-    p, s, c = (np.asarray(x, dtype=float) for x in (p, s, centre))
-    a = np.asarray(axis, dtype=float)
-    a = a / _norm(a)[..., None]
-    radius = np.asarray(radius, dtype=float)
-    p, s, c, a = np.broadcast_arrays(p, s, c, a)
-    shape = p.shape[:-1]
-    radius = np.broadcast_to(radius, shape)
-
-    straight = s - p
-    straight_len = _norm(straight)
-    e_straight = straight / np.where(straight_len > 0, straight_len, 1.0)[..., None]
+    if inside not in ("lift", "shrink"):
+        raise ValueError(f"wrap_cylinder: inside must be 'lift' or 'shrink', not {inside!r}")
+    vectors = [np.asarray(x, dtype=float) for x in (p, s, centre, axis)]
+    shape = np.broadcast_shapes(*(v.shape for v in vectors))[:-1]
+    # component-major copies, (3, ...)
+    p, s, c, a = (np.ascontiguousarray(np.moveaxis(np.broadcast_to(v, shape + (3,)), -1, 0)) for v in vectors)
+    a = a / _norm_c(a)
+    radius = np.broadcast_to(np.asarray(radius, dtype=float), shape)
 
     rp, rs = p - c, s - c
-    zp, zs = _dot(rp, a), _dot(rs, a)
-    pp = rp - zp[..., None] * a
-    ps = rs - zs[..., None] * a
-    dp = _norm(pp)
-    ds = _norm(ps)
+    zp, zs = _dot_c(rp, a), _dot_c(rs, a)
+    pp = rp - zp * a
+    ps = rs - zs * a
+    dp = _norm_c(pp)
+    ds = _norm_c(ps)
     inside_axis = (dp <= _AXIS_EPS * radius) | (ds <= _AXIS_EPS * radius)
     ok = ~inside_axis
     safe_dp = np.where(ok, dp, radius)
     safe_ds = np.where(ok, ds, radius)
-    radial_p = pp / safe_dp[..., None]
-    radial_s = ps / safe_ds[..., None]
+    radial_p = pp / safe_dp
+    radial_s = ps / safe_ds
 
     if inside == "shrink":
         # reduced radius near the surface (smooth minimum of 1, k dP/R, k dS/R)
@@ -232,7 +252,7 @@ def wrap_cylinder(
         shrunk = ok & (m2 < 1.0)
         dp_eff, ds_eff = safe_dp, safe_ds
         gdp, gds = np.ones_like(safe_dp), np.ones_like(safe_ds)
-    elif inside == "lift":
+    else:
         # end points lifted onto the surface: d_eff = R·M(d/R, 1/k), M the smooth maximum
         floor = np.full_like(safe_dp, 1.0 / _SHRINK_FACTOR)
         mp_, dmp = _smooth_min(-safe_dp / radius, -floor, _SHRINK_WIDTH)
@@ -241,19 +261,22 @@ def wrap_cylinder(
         gdp, gds = dmp, dms  # d d_eff / d d
         r_eff = radius.astype(float).copy()
         dr_ddp = dr_dds = np.zeros_like(safe_dp)
-        shrunk = ok & ((dp_eff > safe_dp) | (ds_eff > safe_ds))
-    else:
-        raise ValueError(f"wrap_cylinder: inside must be 'lift' or 'shrink', not {inside!r}")
+        # lifted where the smooth maximum departs from d (d/R < 1/k + δ), not where
+        # d_eff > d by rounding (R·(d/R) can exceed d by one unit in the last place)
+        near = radius * (1.0 / _SHRINK_FACTOR + _SHRINK_WIDTH)
+        shrunk = ok & ((safe_dp < near) | (safe_ds < near))
     # lifted end points (identical to p and s with "shrink" or away from the surface)
-    p_lift: NDArray[np.float64] = p + np.where(ok, dp_eff - dp, 0.0)[..., None] * radial_p
-    s_lift: NDArray[np.float64] = s + np.where(ok, ds_eff - ds, 0.0)[..., None] * radial_s
+    h_p = np.where(ok, dp_eff - dp, 0.0)
+    h_s = np.where(ok, ds_eff - ds, 0.0)
+    p_lift: NDArray[np.float64] = p + h_p * radial_p
+    s_lift: NDArray[np.float64] = s + h_s * radial_s
     straight = s_lift - p_lift
-    straight_len = _norm(straight)
-    e_straight = straight / np.where(straight_len > 0, straight_len, 1.0)[..., None]
+    straight_len = _norm_c(straight)
+    e_straight = straight / np.where(straight_len > 0, straight_len, 1.0)
 
     e1 = radial_p
-    e2 = np.cross(a, e1)
-    phi = np.arctan2(_dot(ps, e2), _dot(ps, e1))
+    e2 = _cross_c(a, e1)
+    phi = np.arctan2(_dot_c(ps, e2), _dot_c(ps, e1))
     alpha_p = np.arccos(np.clip(r_eff / dp_eff, -1.0, 1.0))
     alpha_s = np.arccos(np.clip(r_eff / ds_eff, -1.0, 1.0))
     clears = np.abs(phi) <= alpha_p + alpha_s  # the straight segment misses the cylinder
@@ -272,26 +295,29 @@ def wrap_cylinder(
     planar = l1 + r_eff * arc + l2
     dz = zs - zp
     wrapped_len = np.sqrt(planar**2 + dz**2)
-    frac1 = l1 / np.where(planar > 0, planar, 1.0)
-    frac2 = (l1 + r_eff * arc) / np.where(planar > 0, planar, 1.0)
+    safe_planar = np.where(planar > 0, planar, 1.0)
+    frac1 = l1 / safe_planar
+    frac2 = (l1 + r_eff * arc) / safe_planar
     ang1 = sigma * alpha_p
     ang2 = sigma * (sweep - alpha_s)
 
     def surface(angle: NDArray[np.float64], frac: NDArray[np.float64]) -> NDArray[np.float64]:
-        point: NDArray[np.float64] = (
-            c
-            + (zp + dz * frac)[..., None] * a
-            + r_eff[..., None] * (np.cos(angle)[..., None] * e1 + np.sin(angle)[..., None] * e2)
-        )
+        point = (zp + dz * frac) * a
+        point += c  # c + (axial part)
+        rim = np.cos(angle) * e1
+        rim += np.sin(angle) * e2
+        rim *= r_eff
+        point += rim
+        np.copyto(point, p_lift, where=~wrapped)
         return point
 
-    t1 = np.where(wrapped[..., None], surface(ang1, frac1), p_lift)
-    t2 = np.where(wrapped[..., None], surface(ang2, frac2), p_lift)
+    t1 = surface(ang1, frac1)
+    t2 = surface(ang2, frac2)
     d_in, d_out = t1 - p_lift, s_lift - t2
-    n_in = _norm(d_in)
-    n_out = _norm(d_out)
-    e_in = np.where(wrapped[..., None], d_in / np.where(n_in > 0, n_in, 1.0)[..., None], e_straight)
-    e_out = np.where(wrapped[..., None], d_out / np.where(n_out > 0, n_out, 1.0)[..., None], e_straight)
+    n_in = _norm_c(d_in)
+    n_out = _norm_c(d_out)
+    e_in = np.where(wrapped, d_in / np.where(n_in > 0, n_in, 1.0), e_straight)
+    e_out = np.where(wrapped, d_out / np.where(n_out > 0, n_out, 1.0), e_straight)
     length = np.where(wrapped, wrapped_len, straight_len)
     # ∂ℓ/∂R at fixed end points = (Λ/ℓ)·Δ (belt over a pulley, unrolled helix)
     dl_dr = np.where(wrapped, planar / np.where(wrapped_len > 0, wrapped_len, 1.0) * arc, 0.0)
@@ -302,47 +328,44 @@ def wrap_cylinder(
         e: NDArray[np.float64],
         u: NDArray[np.float64],
         d: NDArray[np.float64],
-        d_eff: NDArray[np.float64],
+        h: NDArray[np.float64],
         g: NDArray[np.float64],
     ) -> NDArray[np.float64]:
-        eu = _dot(e, u)
-        e_plane = e - _dot(e, a)[..., None] * a
-        h = np.where(ok, d_eff - d, 0.0)
+        eu = _dot_c(e, u)
+        e_plane = e - _dot_c(e, a) * a
         dh = np.where(ok, g - 1.0, 0.0)
-        gradient: NDArray[np.float64] = dh[..., None] * eu[..., None] * u + (h / d)[..., None] * (
-            e_plane - eu[..., None] * u
-        )
+        e_plane -= eu * u
+        e_plane *= h / d
+        gradient: NDArray[np.float64] = (dh * eu) * u
+        gradient += e_plane
         return gradient
 
-    grad_p = (dl_dr * dr_ddp)[..., None] * radial_p - lift_gradient(e_in, radial_p, safe_dp, dp_eff, gdp)
-    grad_s = (dl_dr * dr_dds)[..., None] * radial_s + lift_gradient(e_out, radial_s, safe_ds, ds_eff, gds)
+    grad_p = (dl_dr * dr_ddp) * radial_p - lift_gradient(e_in, radial_p, safe_dp, h_p, gdp)
+    grad_s = (dl_dr * dr_dds) * radial_s + lift_gradient(e_out, radial_s, safe_ds, h_s, gds)
     # turning the axis (δâ ⊥ â) moves w by −(w·δâ)â − z δâ; the axial part turns the lift
-    h_p = np.where(ok, dp_eff - dp, 0.0)
-    h_s = np.where(ok, ds_eff - ds, 0.0)
-    grad_axis = (
-        -zp[..., None] * grad_p
-        - zs[..., None] * grad_s
-        + (h_p * _dot(e_in, a))[..., None] * radial_p
-        - (h_s * _dot(e_out, a))[..., None] * radial_s
-    )
+    grad_axis = -zp * grad_p - zs * grad_s + (h_p * _dot_c(e_in, a)) * radial_p - (h_s * _dot_c(e_out, a)) * radial_s
+
+    def last(x: NDArray[np.float64]) -> NDArray[np.float64]:
+        return np.moveaxis(x, 0, -1)
+
     return CylinderWrap(
         length=length,
-        e_in=e_in,
-        e_out=e_out,
-        t1=t1,
-        t2=t2,
+        e_in=last(e_in),
+        e_out=last(e_out),
+        t1=last(t1),
+        t2=last(t2),
         wrapped=wrapped,
         inside=inside_axis,
         shrunk=shrunk,
         arc_rad=arc,
         radius=r_eff,
-        dl_ddp=_dot(grad_p, radial_p),
-        dl_dds=_dot(grad_s, radial_s),
-        grad_p=grad_p,
-        grad_s=grad_s,
-        grad_axis=grad_axis,
-        radial_p=radial_p,
-        radial_s=radial_s,
+        dl_ddp=_dot_c(grad_p, radial_p),
+        dl_dds=_dot_c(grad_s, radial_s),
+        grad_p=last(grad_p),
+        grad_s=last(grad_s),
+        grad_axis=last(grad_axis),
+        radial_p=last(radial_p),
+        radial_s=last(radial_s),
         axial_p=zp,
         axial_s=zs,
     )

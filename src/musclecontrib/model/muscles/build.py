@@ -194,6 +194,7 @@ def muscle_paths(
     cyl_axis: list[NDArray[np.float64]] = []
     cyl_radius: list[float] = []
     rerouted: list[str] = []
+    source_points: dict[str, list[tuple[int, Any]]] = {}  # fixed points by source segment
 
     def cylinder_index(name: str) -> int:
         if name not in cylinders:
@@ -261,7 +262,8 @@ def muscle_paths(
                     pt_coef.append(np.zeros(4))
                 else:
                     assert point.xyz is not None
-                    pt_coef.append(_point_coefficients(reg.to_n(point.segment, point.xyz)))
+                    pt_coef.append(np.zeros(4))  # below, all points of a source segment at once
+                    source_points.setdefault(point.segment, []).append((idx, point.xyz))
                 if point.kind == "conditional":
                     assert point.coordinate is not None
                     lo, hi = _open_limit(geometry, point)
@@ -283,6 +285,11 @@ def muscle_paths(
                 sp_b.append(b)
                 sp_var.append(v)
                 sp_cyl.append(cyl)
+    for segment, located in source_points.items():
+        # (k, 1, 3): each point a (1, 3) row of the products, as when transformed alone
+        n_coords = reg.to_n(segment, np.array([xyz for _, xyz in located], dtype=float).reshape(-1, 1, 3))
+        for (idx, _), n_point in zip(located, n_coords[:, 0], strict=True):
+            pt_coef[idx] = _point_coefficients(n_point)
     if rerouted:
         notes.append(
             f"Quadriceps lines re-routed to insert on the model's patella: {', '.join(rerouted)} "
@@ -397,7 +404,8 @@ def _compile_ends(
     ``var_pairs``. ``columns`` are the flat positions in one frame of ``L``
     (``48 × n_var``) of the ``(4, 3, pairs)`` block entries; ``seg_points`` the fixed
     points of each segment and their coefficients (positions as one product per
-    segment); ``var_starts`` and ``cyl_var``/``cyl_starts`` sum spans into compiled paths.
+    segment); ``span_sum`` (a 0/1 sparse matrix) and ``cyl_var``/``cyl_starts`` sum spans
+    into compiled paths.
     """
     seg_a, seg_b = pt_seg[sp_a], pt_seg[sp_b]
     n_spans = sp_a.size
@@ -486,7 +494,7 @@ def _compile_ends(
     points = np.concatenate([g[2] for g in groups]).astype(np.intp)
     const = np.concatenate([g[3] for g in groups]).reshape(-1, 4)
     table_rows = np.concatenate([g[4] for g in groups]).astype(np.intp)
-    signs = np.concatenate([np.broadcast_to(g[5], g[0].shape) for g in groups]).astype(float)
+    signs = np.concatenate([np.broadcast_to(np.asarray(g[5], dtype=float), g[0].shape) for g in groups])
     assert np.all(table_rows >= 0)
     n_ends = segs.size
     n_rows = n_e + 6 * n_w
@@ -499,11 +507,17 @@ def _compile_ends(
     tangent[first_t : first_t + 2 * t_wpos.size] = True
     import scipy.sparse as sp  # here: not needed before a model is built
 
+    # each row of ``fixed`` sums its ends in the order of the groups (not by table row,
+    # and without merging two ends on one row of the table), as the sparse sum of the
+    # end-major directions did before: the same sums, rounded the same way
     fixed_ends = np.flatnonzero(~moving & ~tangent)
-    rows = (pair[fixed_ends, None] * 4 + np.arange(4)[None, :]).ravel()
-    cols = np.repeat(table_rows[fixed_ends], 4)
-    values = (const[fixed_ends] * signs[fixed_ends, None]).ravel()
-    fixed = sp.csr_matrix((values, (rows, cols)), shape=(4 * n_pairs, n_rows))
+    rows = pair[fixed_ends, None] * 4 + np.arange(4)[None, :]  # (ends, 4)
+    order = np.argsort(rows.ravel(), kind="stable")  # by row, then by end
+    entry_rows = rows.ravel()[order]
+    entry_cols = np.repeat(table_rows[fixed_ends], 4)[order]
+    entry_values = (const[fixed_ends] * signs[fixed_ends, None]).ravel()[order]
+    indptr = np.r_[0, np.cumsum(np.bincount(entry_rows, minlength=4 * n_pairs))]
+    fixed = sp.csr_matrix((entry_values, entry_cols, indptr), shape=(4 * n_pairs, n_rows))
     moving_ends = np.flatnonzero(moving)
     var_ends = np.concatenate([np.flatnonzero(tangent), moving_ends])
     var_pairs, var_pair = np.unique(pair[var_ends], return_inverse=True)
@@ -522,7 +536,7 @@ def _compile_ends(
     )
     if np.any(np.diff(sp_var) < 0) or np.unique(sp_var).size != n_var:
         raise ModelError("compiled paths: spans are not grouped by compiled path")  # a bug, not bad input
-    var_starts = np.flatnonzero(np.r_[True, np.diff(sp_var) != 0])
+    span_sum = sp.csr_matrix((np.ones(n_spans), (sp_var, np.arange(n_spans))), shape=(n_var, n_spans))
     cyl_var = sp_var[w_spans]
     cyl_starts = np.flatnonzero(np.r_[True, np.diff(cyl_var) != 0]) if n_w else np.zeros(0, dtype=np.intp)
     return {
@@ -543,7 +557,7 @@ def _compile_ends(
         "var_sign": signs[var_ends],
         "moving_points": points[moving_ends],
         "seg_points": seg_points,
-        "var_starts": var_starts,
+        "span_sum": span_sum,
         "cyl_var": cyl_var[cyl_starts] if n_w else cyl_var,
         "cyl_starts": cyl_starts,
     }

@@ -255,13 +255,22 @@ class MusclePaths:
         n = q.shape[0]
         blocks = _blocks(q, pelvis_q)  # (n, 5, 4, 3)
         theta, grad_theta = self._coordinate_values(q, blocks)
-        # fixed points: r = c·[u, rP, rD, w] of their segment, one (points × 4)·(4 × n·3)
-        # product per segment (einsum: a BLAS product of this size runs on several
-        # threads, whose spinning costs more CPU time than the product on this machine)
+        # fixed points: r = c·[u, rP, rD, w] of their segment, one (points × 4) @ (4 × n·3)
+        # product per segment (bit for bit the rows of a (points × 5·4) @ (5·4 × 3)
+        # product per frame, whose zeros add nothing), in column chunks of at most
+        # 2**18 multiply-adds: OpenBLAS runs larger products on several threads, whose
+        # spinning costs more CPU time than the product itself on a busy machine
         by_segment = np.ascontiguousarray(blocks.transpose(1, 2, 0, 3)).reshape(blocks.shape[1], 4, 3 * n)
         r = np.empty((self._pt_seg.size, n, 3))
         for seg, index, coefficients in self._ends["seg_points"]:
-            r[index] = np.einsum("pk,kx->px", coefficients, by_segment[seg]).reshape(index.size, n, 3)
+            # (a matrix–vector product, with one row or one column, is summed differently)
+            coefficients = coefficients if index.size > 1 else np.vstack([coefficients, np.zeros(4)])
+            rows = np.empty((coefficients.shape[0], 3 * n))
+            chunks = -(-3 * n * coefficients.shape[0] // 2**16)  # ceil
+            bounds = np.linspace(0, 3 * n, chunks + 1).round().astype(int)
+            for j, k in zip(bounds[:-1], bounds[1:], strict=True):
+                np.matmul(coefficients, by_segment[seg, :, j:k], out=rows[:, j:k])
+            r[index] = rows[: index.size].reshape(index.size, n, 3)
         coef: dict[int, NDArray[np.float64]] = {}
         moving_rate: dict[int, NDArray[np.float64]] = {}
         for mp in self._moving:
@@ -288,8 +297,8 @@ class MusclePaths:
         """Axis points and (unnormalised) axis directions of the spans' cylinders,
         ``(W, n, 3)`` (m; computed per cylinder, then gathered per span)."""
         cb = blocks[:, self._cyl_seg]  # (n, cylinders, 4, 3)
-        centre = np.einsum("ck,nckd->cnd", self._cyl_centre, cb)
-        axis = np.einsum("ck,nckd->cnd", self._cyl_axis, cb)
+        centre = np.einsum("wk,nwkd->nwd", self._cyl_centre, cb).transpose(1, 0, 2)
+        axis = np.einsum("wk,nwkd->nwd", self._cyl_axis, cb).transpose(1, 0, 2)
         cyl = self._sp_cyl[spans]
         return centre[cyl], axis[cyl]
 
@@ -355,7 +364,7 @@ class MusclePaths:
             np.divide(wrap.grad_axis, -_norm(axis)[..., None], out=table[w + n_w :])
 
         n_var = self.n_variants
-        var_len = np.add.reduceat(span_len, ends["var_starts"], axis=0).T  # (n, V)
+        var_len = (ends["span_sum"] @ span_len).T  # (n, V), each path's spans summed in order
         weights, dweights = self._variant_weights(theta)
         lengths = _line_sum(var_len * weights if self._cond_lo.size else var_len, self._var_line, self.n_lines)
         wrapped_var = np.zeros((n, n_var))
@@ -376,18 +385,14 @@ class MusclePaths:
         blocks_l = (ends["fixed"] @ table.reshape(ends["n_rows"], -1)).reshape(n_pairs, 4, n, 3)
         var_coefs: list[NDArray[np.float64]] = []
         if wrap is not None:
-            # tangent points, as points fixed in the cylinder's segment: n-coordinates
-            # from the segment's [u, rP − rD, w] basis
+            # tangent points, as points fixed in the cylinder's segment: their
+            # n-coordinates in the segment's [u, rP − rD, w] basis, one 3×3 solve each
             tw, t_seg = ends["t_wpos"], ends["t_seg"]
-            n1 = np.empty((tw.size, n, 3))
-            n2 = np.empty((tw.size, n, 3))
-            for seg in np.unique(t_seg):
-                at = np.flatnonzero(t_seg == seg)
-                inverse = _inverse_basis(blocks[:, seg])  # (n, 3, 3)
-                origin = blocks[:, seg, 1]
-                n1[at] = _apply(inverse, wrap.t1[tw[at]] - origin)
-                n2[at] = _apply(inverse, wrap.t2[tw[at]] - origin)
-            var_coefs += [_point_coefficients_major(n1), _point_coefficients_major(n2)]
+            tb = blocks[:, t_seg]  # (n, T, 4, 3)
+            basis = np.stack([tb[:, :, 0], tb[:, :, 1] - tb[:, :, 2], tb[:, :, 3]], axis=-1)
+            targets = np.stack([wrap.t1[tw], wrap.t2[tw]]).transpose(0, 2, 1, 3) - tb[:, :, 1]  # (2, n, T, 3)
+            n12 = np.linalg.solve(basis, targets[..., None])[..., 0]
+            var_coefs.append(_point_coefficients_major(n12.transpose(0, 2, 1, 3).reshape(-1, n, 3)))  # T1, T2
         if ends["moving_points"].size:
             var_coefs.append(np.stack([coef[int(p)].T for p in ends["moving_points"]]))  # (E_m, 4, n)
         if var_coefs:
@@ -465,26 +470,6 @@ def _point_coefficients_major(n: NDArray[np.float64]) -> NDArray[np.float64]:
     np.add(n[..., 1], 1.0, out=out[:, 1])
     np.negative(n[..., 1], out=out[:, 2])
     out[:, 3] = n[..., 2]
-    return out
-
-
-def _inverse_basis(block: NDArray[np.float64]) -> NDArray[np.float64]:
-    """``(n, 3, 3)`` inverse of the basis ``[u, rP − rD, w]`` (columns) of a segment's
-    ``(n, 4, 3)`` block [u, rP, rD, w]: rows ``v×w, w×u, u×v`` over ``u·(v×w)``."""
-    u, v, w = block[:, 0], block[:, 1] - block[:, 2], block[:, 3]
-    rows = np.stack([np.cross(v, w), np.cross(w, u), np.cross(u, v)], axis=1)
-    det = np.einsum("nd,nd->n", u, rows[:, 0])
-    inverse: NDArray[np.float64] = rows / det[:, None, None]
-    return inverse
-
-
-def _apply(inverse: NDArray[np.float64], x: NDArray[np.float64]) -> NDArray[np.float64]:
-    """``inverse @ x`` for ``(n, 3, 3)`` matrices and ``(E, n, 3)`` vectors: ``(E, n, 3)``."""
-    out: NDArray[np.float64] = (
-        inverse[None, :, :, 0] * x[..., 0, None]
-        + inverse[None, :, :, 1] * x[..., 1, None]
-        + inverse[None, :, :, 2] * x[..., 2, None]
-    )
     return out
 
 
