@@ -401,11 +401,11 @@ def _compile_ends(
     are ``fixed @ table``. The ends whose coefficients change with the frame (the
     tangent points, then ends on moving points at ``moving_points``) take the table
     rows ``var_rows`` with the signs ``var_sign``; ``var`` sums them into the pairs
-    ``var_pairs``. ``columns`` are the flat positions in one frame of ``L``
-    (``48 × n_var``) of the ``(4, 3, pairs)`` block entries; ``seg_points`` the fixed
-    points of each segment and their coefficients (positions as one product per
-    segment); ``span_sum`` (a 0/1 sparse matrix) and ``cyl_var``/``cyl_starts`` sum spans
-    into compiled paths.
+    ``var_pairs``. ``columns`` ``(4, 3, pairs)`` are the flat positions of the block
+    entries in one frame of ``L`` (``48 × n_var``); ``seg_points`` the fixed points of
+    each segment and their coefficients (positions as one product per segment);
+    ``span_sum`` (a 0/1 sparse matrix) and ``cyl_var``/``cyl_starts`` sum spans into
+    compiled paths.
     """
     seg_a, seg_b = pt_seg[sp_a], pt_seg[sp_b]
     n_spans = sp_a.size
@@ -526,9 +526,8 @@ def _compile_ends(
     )
     pair_seg, pair_var = pair_keys // n_var, pair_keys % n_var
     columns = (
-        (pair_seg[None, None, :] * 12 + 3 * np.arange(4)[:, None, None] + np.arange(3)[None, :, None]) * n_var
-        + pair_var[None, None, :]
-    ).ravel()
+        pair_seg[None, None, :] * 12 + 3 * np.arange(4)[:, None, None] + np.arange(3)[None, :, None]
+    ) * n_var + pair_var[None, None, :]  # (4, 3, pairs)
     fixed_points = np.setdiff1d(np.arange(pt_seg.size), moving_points)
     seg_points = tuple(
         (int(s), fixed_points[pt_seg[fixed_points] == s], pt_coef[fixed_points[pt_seg[fixed_points] == s]])

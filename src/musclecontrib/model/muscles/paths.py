@@ -397,15 +397,18 @@ class MusclePaths:
             var_coefs.append(np.stack([coef[int(p)].T for p in ends["moving_points"]]))  # (E_m, 4, n)
         if var_coefs:
             # ends whose coefficients change with the frame (tangent points, moving points)
+            # (outer products as (E_v, 4, 3, n): frames innermost, a long inner loop)
             vc = np.concatenate(var_coefs, axis=0)  # (E_v, 4, n)
-            directions = table[ends["var_rows"]] * ends["var_sign"][:, None, None]  # (E_v, n, 3)
-            outer = vc[..., None] * directions[:, None]  # (E_v, 4, n, 3)
+            directions = table[ends["var_rows"]].transpose(0, 2, 1) * ends["var_sign"][:, None, None]  # (E_v, 3, n)
+            outer = vc[:, :, None, :] * directions[:, None]  # (E_v, 4, 3, n)
             summed = ends["var"] @ outer.reshape(outer.shape[0], -1)
-            blocks_l[ends["var_pairs"]] += summed.reshape(-1, 4, n, 3)
+            blocks_l[ends["var_pairs"]] += summed.reshape(-1, 4, 3, n).transpose(0, 1, 3, 2)
         if self._cond_lo.size:
             blocks_l *= weights.T[ends["pair_var"]][:, None, :, None]
+        # the blocks into L: entry (k, d) of pair p goes to column columns[k, d, p] of a
+        # frame's flattened (48, V) matrix
         lv: NDArray[np.float64] = np.zeros((n, N_Q * n_var))
-        lv[:, ends["columns"]] = blocks_l.transpose(2, 1, 3, 0).reshape(n, -1)
+        lv[:, ends["columns"]] = blocks_l.transpose(2, 1, 3, 0)
         lv = lv.reshape(n, N_Q, n_var)
 
         # ---- coordinate terms: moving points and conditional blending
