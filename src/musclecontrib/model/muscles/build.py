@@ -288,8 +288,8 @@ def muscle_paths(
     for segment, located in source_points.items():
         # (k, 1, 3): each point a (1, 3) row of the products, as when transformed alone
         n_coords = reg.to_n(segment, np.array([xyz for _, xyz in located], dtype=float).reshape(-1, 1, 3))
-        for (idx, _), n_point in zip(located, n_coords[:, 0], strict=True):
-            pt_coef[idx] = _point_coefficients(n_point)
+        for (idx, _), coefficients in zip(located, _point_coefficients(n_coords[:, 0]), strict=True):
+            pt_coef[idx] = coefficients
     if rerouted:
         notes.append(
             f"Quadriceps lines re-routed to insert on the model's patella: {', '.join(rerouted)} "
