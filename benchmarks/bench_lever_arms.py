@@ -9,7 +9,8 @@ and of the Schreiber trial (``2014001_C1_01.c3d`` with its static trial) are sol
 with this tree; the subject and the analysed frames' coordinates are pickled. Then, for
 each trial, ``--pairs`` pairs of child processes, this tree and the baseline alternating,
 each time ``muscle_paths`` (TLEM 2.0) and ``lever_arms`` on all the frames: CPU time
-(``time.process_time``, all threads), minimum of ``--runs`` calls after a warm-up. It
+(``time.process_time``, all threads), minimum of ``--runs`` calls after a warm-up, and
+the first call on all frames (whose memory is new to the process: page faults). It
 prints ms per analysis (build), ms per frame (lever arms), the ratios of the paired
 minima, and the largest difference of L between the trees (absolute, and relative to
 the largest |L| of its line).
@@ -40,7 +41,10 @@ source, runs, out = sys.argv[1], int(sys.argv[2]), sys.argv[3]
 with open(source, "rb") as f:
     subject, q, pelvis_q = pickle.load(f)
 paths = muscle_paths(subject, load_geometry("tlem2"))
-lever = lever_arms(q, pelvis_q, paths)
+lever_arms(q[:3], pelvis_q[:3], paths)  # imports and first-use costs
+tic = time.process_time()
+lever = lever_arms(q, pelvis_q, paths)  # the first call on all frames: its memory is new
+first = time.process_time() - tic
 build, lever_s = [], []
 for _ in range(runs):
     tic = time.process_time()
@@ -50,7 +54,7 @@ for _ in range(runs):
     lever = lever_arms(q, pelvis_q, paths)
     lever_s.append(time.process_time() - tic)
 np.save(out, lever)
-print(json.dumps({"build": min(build), "lever": min(lever_s)}))
+print(json.dumps({"build": min(build), "lever": min(lever_s), "first": first}))
 """
 
 
@@ -115,19 +119,20 @@ def main(argv: list[str] | None = None) -> int:
             for _ in range(args.pairs):
                 for label, tree in trees.items():
                     got = _child(tree, source, args.runs, tmp / f"{label.replace(' ', '_')}.npy")
-                    old = best.get(label, {"build": np.inf, "lever": np.inf})
+                    old = best.get(label, {"build": np.inf, "lever": np.inf, "first": np.inf})
                     best[label] = {key: min(old[key], got[key]) for key in old}
             print(f"\n{name}: {n} frames, TLEM 2.0 (min of {args.runs} calls × {args.pairs} processes)")
             for label, times in best.items():
                 print(
                     f"  {label:10s} muscle_paths {1e3 * times['build']:6.1f} ms per analysis   "
-                    f"lever_arms {1e3 * times['lever']:6.1f} ms = {1e3 * times['lever'] / n:.4f} ms per frame"
+                    f"lever_arms {1e3 * times['lever']:6.1f} ms = {1e3 * times['lever'] / n:.4f} ms per frame "
+                    f"(first call {1e3 * times['first']:6.1f} ms)"
                 )
             if "baseline" in best:
                 mine, base = best["this tree"], best["baseline"]
                 print(
                     f"  ratio baseline / this tree: muscle_paths {base['build'] / mine['build']:.2f}x, "
-                    f"lever_arms {base['lever'] / mine['lever']:.2f}x"
+                    f"lever_arms {base['lever'] / mine['lever']:.2f}x (first call {base['first'] / mine['first']:.2f}x)"
                 )
                 a, b = np.load(tmp / "this_tree.npy"), np.load(tmp / "baseline.npy")
                 d = np.abs(a - b)
