@@ -121,6 +121,24 @@ def test_lever_arms_do_not_depend_on_the_frames_evaluated_together(paths, cycle,
         assert np.array_equal(alone.wrapped[0], together.wrapped[k])
 
 
+def test_tangent_point_coordinates_from_the_inverse_basis_equal_the_solves(paths, cycle) -> None:
+    """The segment basis' inverse (adjugate over determinant) gives the tangent points'
+    n-coordinates of the per-point LU solves it replaced, to rounding."""
+    from musclecontrib.model.angles import _blocks
+    from musclecontrib.model.muscles.paths import _inverse_basis
+
+    q, pelvis_q = cycle
+    block = _blocks(q, pelvis_q)[:, 3]  # thigh, (n, 4, 3)
+    basis = np.stack([block[:, 0], block[:, 1] - block[:, 2], block[:, 3]], axis=-1)
+    x = np.random.default_rng(2).normal(scale=0.1, size=(len(q), 3))
+    solved = np.linalg.solve(basis, x[..., None])[..., 0]
+    inverse = _inverse_basis(block)  # (3, 3, n)
+    from_inverse = np.einsum("ijn,nj->ni", inverse, x)
+    np.testing.assert_allclose(from_inverse, solved, rtol=1e-12, atol=1e-14)
+    state = paths["tlem2"].state(q[:3], pelvis_q[:3])
+    assert state.L is not None and np.all(np.isfinite(state.L))
+
+
 def project(model, q: np.ndarray, pelvis_q: np.ndarray) -> np.ndarray:
     for _ in range(30):
         phi = model.phi(q, pelvis_q)

@@ -386,13 +386,20 @@ class MusclePaths:
         var_coefs: list[NDArray[np.float64]] = []
         if wrap is not None:
             # tangent points, as points fixed in the cylinder's segment: their
-            # n-coordinates in the segment's [u, rP − rD, w] basis, one 3×3 solve each
+            # n-coordinates in the segment's [u, rP − rD, w] basis, from its inverse
+            # (adjugate over determinant, once per frame and segment; equal to the
+            # per-point LU solves to rounding, not bit for bit)
             tw, t_seg = ends["t_wpos"], ends["t_seg"]
-            tb = blocks[:, t_seg]  # (n, T, 4, 3)
-            basis = np.stack([tb[:, :, 0], tb[:, :, 1] - tb[:, :, 2], tb[:, :, 3]], axis=-1)
-            targets = np.stack([wrap.t1[tw], wrap.t2[tw]]).transpose(0, 2, 1, 3) - tb[:, :, 1]  # (2, n, T, 3)
-            n12 = np.linalg.solve(basis, targets[..., None])[..., 0]
-            var_coefs.append(_point_coefficients_major(n12.transpose(0, 2, 1, 3).reshape(-1, n, 3)))  # T1, T2
+            n12 = np.empty((2, tw.size, n, 3))
+            for seg in np.unique(t_seg):
+                at = np.flatnonzero(t_seg == seg)
+                inverse = _inverse_basis(blocks[:, seg])  # (3, 3, n): rows, columns, frames
+                origin = blocks[:, seg, 1]
+                for k, tangent in enumerate((wrap.t1, wrap.t2)):
+                    x = (tangent[tw[at]] - origin).transpose(2, 0, 1)  # (3, T_seg, n)
+                    for i in range(3):
+                        n12[k, at, :, i] = inverse[i, 0] * x[0] + inverse[i, 1] * x[1] + inverse[i, 2] * x[2]
+            var_coefs.append(_point_coefficients_major(n12.reshape(-1, n, 3)))  # T1, T2
         if ends["moving_points"].size:
             var_coefs.append(np.stack([coef[int(p)].T for p in ends["moving_points"]]))  # (E_m, 4, n)
         if var_coefs:
@@ -474,6 +481,16 @@ def _point_coefficients_major(n: NDArray[np.float64]) -> NDArray[np.float64]:
     np.negative(n[..., 1], out=out[:, 2])
     out[:, 3] = n[..., 2]
     return out
+
+
+def _inverse_basis(block: NDArray[np.float64]) -> NDArray[np.float64]:
+    """``(3, 3, n)`` inverse of the basis ``[u, rP − rD, w]`` (columns) of a segment's
+    ``(n, 4, 3)`` blocks [u, rP, rD, w]: rows ``v×w, w×u, u×v`` over ``u·(v×w)``."""
+    u, v, w = block[:, 0], block[:, 1] - block[:, 2], block[:, 3]
+    rows = np.stack([np.cross(v, w), np.cross(w, u), np.cross(u, v)])  # (3, n, 3)
+    det = np.einsum("nd,nd->n", u, rows[0])
+    inverse: NDArray[np.float64] = (rows / det[:, None]).transpose(0, 2, 1)
+    return inverse
 
 
 def _line_sum(x: NDArray[np.float64], var_line: NDArray[np.intp], n_lines: int) -> NDArray[np.float64]:
