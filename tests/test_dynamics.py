@@ -400,6 +400,54 @@ def test_null_space_random_and_errors():
         dy.null_space(a, dim=10)
 
 
+def test_null_space_qr_route_is_the_svd_basis(assembled):
+    """K2 (24×48, full row rank): the complete QR of K2ᵀ gives the SVD's basis, signs included."""
+    model, _, q, pelvis_q, _ = assembled
+    _, k2, _, _ = dy.split_constraints(model, q, pelvis_q)
+    m = k2.shape[1]
+    assert dy._lq_path(m, 48)
+    z, rank = dy.null_space(k2)
+    vt = np.linalg.svd(k2, full_matrices=True)[2]
+    np.testing.assert_allclose(z, np.swapaxes(vt[:, m:], 1, 2), rtol=0.0, atol=1e-13)
+    np.testing.assert_array_equal(rank, m)
+    k = k2.copy()
+    k[1, 0, 0] = np.nan
+    zn, rn = dy.null_space(k)
+    assert rn[1] == -1 and np.all(np.isnan(zn[1]))
+    np.testing.assert_array_equal(zn[[0, 2]], z[[0, 2]])
+    np.testing.assert_array_equal(rn[[0, 2]], m)
+
+
+def test_null_space_qr_route_and_its_fallback_on_random_matrices():
+    rng = np.random.default_rng(3)
+    a = rng.normal(size=(6, 4, 12))
+    z, rank = dy.null_space(a)
+    vt = np.linalg.svd(a, full_matrices=True)[2]
+    np.testing.assert_allclose(z, np.swapaxes(vt[:, 4:], 1, 2), rtol=0.0, atol=1e-13)
+    np.testing.assert_array_equal(rank, 4)
+    zd, _ = dy.null_space(a, dim=8)  # the same basis when dim is the full-row-rank one
+    np.testing.assert_array_equal(zd, z)
+    z1, r1 = dy.null_space(a[0])
+    np.testing.assert_array_equal(z1, z[0])
+    assert int(r1) == 4
+    # a frame below the rank tolerance is not certified: the SVD decides, as before
+    b = a.copy()
+    b[2, 1] = b[2, 0] + 1e-12 * rng.normal(size=12)
+    with pytest.raises(ModelError, match=r"frames \[2\] differ from rank 4"):
+        dy.null_space(b)
+    zb, rb = dy.null_space(b, dim=8)
+    assert rb[2] == 3 and np.all(rb[[0, 1, 3, 4, 5]] == 4)
+    np.testing.assert_allclose(zb[[0, 1, 3]], z[[0, 1, 3]], rtol=0.0, atol=1e-13)
+    # not wide enough for gesdd's LQ route (c < 11m/6): the SVD
+    c = rng.normal(size=(3, 6, 9))
+    assert not dy._lq_path(6, 9)
+    zc, rc = dy.null_space(c)
+    np.testing.assert_array_equal(zc, np.swapaxes(np.linalg.svd(c, full_matrices=True)[2][:, 6:], 1, 2))
+    np.testing.assert_array_equal(rc, 6)
+    with pytest.raises(ModelError, match="rank tolerance"):
+        dy.null_space(a, rtol=0.0)
+
+
 def test_full_constraint_null_space_is_five_dof(assembled):
     model, _, q, pelvis_q, _ = assembled
     k = model.jacobian(q, pelvis_q)

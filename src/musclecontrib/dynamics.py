@@ -525,9 +525,48 @@ def _svd(k: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float6
     return s, vt, finite
 
 
-def _ranks(s: NDArray[np.float64], finite: NDArray[np.bool_], rtol: float) -> NDArray[np.intp]:
+def _lq_path(m: int, c: int) -> bool:
+    """LAPACK's ``dgesdd`` (:func:`numpy.linalg.svd`) factors an ``m × c`` matrix with
+    ``c ≥ 11m/6`` as ``L·Q`` (``dgelqf``) first, and its right singular vectors beyond the
+    ``m``-th are the trailing rows of that ``Q`` (``dorglq``): the Householder reflections
+    that ``dgeqrf`` computes for the transpose."""
+    return 0 < m < c and c >= int(m * 11.0 / 6.0)
+
+
+def _full_row_rank_null_space(k: NDArray[np.float64], rtol: float) -> NDArray[np.float64] | None:
+    """``(n, c, c − m)`` the SVD's null-space basis of full-row-rank finite ``(n, m, c)``
+    frames, by one complete QR of ``Kᵀ`` instead of a full SVD; None when the full row
+    rank of some frame is not certified, or the shape is not :func:`_lq_path`'s.
+
+    ``Kᵀ = Q·R``: ``K``'s singular values are ``R``'s (``m × m``), so
+    ``σ_max ≤ ‖R‖_F`` and ``σ_min ≥ 1/‖R⁻¹‖_F``; ``rtol·‖R‖_F·‖R⁻¹‖_F < ½`` certifies
+    ``σ_min > rtol·σ_max`` (rank ``m``, :func:`null_space`'s decision) with a margin for
+    the rounding of either computation. ``null(K)`` is then spanned by ``Q``'s last
+    ``c − m`` columns, the same vectors (to rounding, signs included) as the SVD's last
+    right singular vectors (:func:`_lq_path`)."""
+    n, m, c = k.shape
+    if not _lq_path(m, c) or n == 0:
+        return None
+    q, r = np.linalg.qr(np.swapaxes(k, 1, 2), mode="complete")  # (n, c, c), (n, c, m)
+    tri = r[:, :m]
+    try:
+        tri_inv = np.linalg.inv(tri)
+    except np.linalg.LinAlgError:  # an exactly singular frame: the SVD decides
+        return None
+    bound = rtol * np.linalg.norm(tri, axis=(1, 2)) * np.linalg.norm(tri_inv, axis=(1, 2))
+    if not np.all(bound < 0.5):  # NaN (overflow) fails too
+        return None
+    z: NDArray[np.float64] = q[:, :, m:]
+    return z
+
+
+def _check_rtol(rtol: float) -> None:
     if not 0.0 < rtol < 1.0:
         raise ModelError(f"dynamics: rank tolerance must lie in (0, 1), got {rtol!r}")
+
+
+def _ranks(s: NDArray[np.float64], finite: NDArray[np.bool_], rtol: float) -> NDArray[np.intp]:
+    _check_rtol(rtol)
     rank = np.full(len(s), -1, dtype=np.intp)
     if finite.any() and s.shape[1]:
         sf = s[finite]
@@ -578,7 +617,10 @@ def null_space(
     """Orthonormal bases of ``null(K)`` per frame, by SVD.
 
     ``K = U·S·Vᵀ``; the basis is the right singular vectors whose singular value is not
-    above ``rtol·σ_max`` (and those beyond the number of rows).
+    above ``rtol·σ_max`` (and those beyond the number of rows). When every frame is
+    finite and certifiably of full row rank and ``K`` is wide enough (``c ≥ 11m/6``,
+    e.g. ``K2``, 24×48), the same basis (to rounding) comes from one complete QR of
+    ``Kᵀ``, about twice as fast (:func:`_full_row_rank_null_space`); otherwise the SVD.
 
     Parameters
     ----------
@@ -607,6 +649,14 @@ def null_space(
     """
     arr, single = _batched(k, "K")
     n, m, c = arr.shape
+    _check_rtol(rtol)
+    finite = np.all(np.isfinite(arr.reshape(n, -1)), axis=1)
+    fast = _full_row_rank_null_space(arr[finite], rtol) if dim is None or dim == c - m else None
+    if fast is not None:
+        z = np.full((n, c, c - m), np.nan)
+        z[finite] = fast
+        rank = np.where(finite, m, -1).astype(np.intp)
+        return (z[0], rank[0]) if single else (z, rank)
     s, vt, finite = _svd(arr)
     rank = _ranks(s, finite, rtol)
     if dim is None:

@@ -43,8 +43,8 @@ and inertial forces ``G·Q̈_c``:
    ``W_motion = 0``.
 
 ``Z_K`` is computed as ``Z·null(K1·Z)``: ``K·x = 0`` ⇔ ``x = Z·y`` with ``K1·Z·y = 0``, and
-it is orthonormal because ``Z`` and ``null(K1·Z)`` are. One full SVD of ``ZᵀK1ᵀ`` gives
-both ``(ZᵀK1ᵀ)⁺`` and ``null(K1·Z)`` (the left singular vectors beyond its rank).
+it is orthonormal because ``Z`` and ``null(K1·Z)`` are. One complete QR of ``ZᵀK1ᵀ``
+gives both ``(ZᵀK1ᵀ)⁺ = R⁻¹Q1ᵀ`` and ``null(K1·Z) = range(Q2)`` (:func:`_reduced_factors`).
 
 What the motion holds. The pelvis is prescribed, so ``Z_K`` spans the limb's motions
 relative to a fixed pelvis (hip 3, knee 1, ankle 1 DoF) and the hip contact force,
@@ -165,19 +165,78 @@ def _frames_text(frames: NDArray[np.intp]) -> str:
     return shown + (" ..." if frames.size > 12 else "")
 
 
+def _condition_bound(tri: NDArray[np.float64], tri_inv_q: NDArray[np.float64]) -> NDArray[np.float64]:
+    """``(m,)`` ``‖R‖_F·‖R⁻¹Qᵀ‖_F ≥ σ_max/σ_min`` of the matrices ``Q·R`` (``Q`` orthonormal
+    columns): their singular values are ``R``'s, ``σ_max ≤ ‖R‖_F``, ``σ_min ≥ 1/‖R⁻¹‖_F``
+    and ``‖R⁻¹Qᵀ‖_F = ‖R⁻¹‖_F``. ``rtol·bound < ½`` certifies ``σ_min > rtol·σ_max``
+    (the SVD's rank test) with a margin for rounding; NaN or inf never does."""
+    bound: NDArray[np.float64] = np.linalg.norm(tri, axis=(1, 2)) * np.linalg.norm(tri_inv_q, axis=(1, 2))
+    return bound
+
+
 def _batched_pinv(
     a: NDArray[np.float64], rtol: float, what: str, frames: NDArray[np.intp], source: str
 ) -> NDArray[np.float64]:
-    """Pseudo-inverses of full-rank ``(m, r, c)`` matrices; error naming rank-deficient frames."""
-    u, s, vt = np.linalg.svd(a, full_matrices=False)
-    deficient = s[:, -1] <= rtol * s[:, 0]
-    if deficient.any():
-        raise ModelError(
-            f"{source}: {what} is rank-deficient at trial frames {_frames_text(frames[deficient])} "
-            "(singular configuration); contributions are undefined there"
-        )
-    pinv: NDArray[np.float64] = np.swapaxes(vt, 1, 2) @ (np.swapaxes(u, 1, 2) / s[:, :, None])
+    """Pseudo-inverses of full-row-rank ``(m, r, c)`` matrices (``r ≤ c``); error naming
+    rank-deficient frames (``σ_min ≤ rtol·σ_max``).
+
+    By the reduced QR ``Aᵀ = Q·R``: ``A⁺ = Q·R⁻ᵀ`` (a triangular solve), exact for full row
+    rank, which :func:`_condition_bound` certifies; frames it does not certify get their
+    singular values computed (the SVD's test)."""
+    q, r = np.linalg.qr(np.swapaxes(a, 1, 2))  # (m, c, r), (m, r, r)
+    qt = np.swapaxes(q, 1, 2)
+    try:
+        rinv_qt = np.linalg.solve(r, qt)  # R⁻¹·Qᵀ = (A⁺)ᵀ
+    except np.linalg.LinAlgError:  # some R exactly singular: NaN, so that the SVD decides below
+        rinv_qt = np.full_like(qt, np.nan)
+    unsure = ~(_condition_bound(r, rinv_qt) * rtol < 0.5)
+    if unsure.any():
+        s = np.linalg.svd(a[unsure], compute_uv=False)
+        deficient = np.zeros(a.shape[0], dtype=bool)
+        deficient[unsure] = s[:, -1] <= rtol * s[:, 0]
+        if deficient.any():
+            raise ModelError(
+                f"{source}: {what} is rank-deficient at trial frames {_frames_text(frames[deficient])} "
+                "(singular configuration); contributions are undefined there"
+            )
+        rinv_qt[unsure] = np.linalg.solve(r[unsure], qt[unsure])
+    pinv: NDArray[np.float64] = np.swapaxes(rinv_qt, 1, 2)
     return pinv
+
+
+def _reduced_factors(
+    c: NDArray[np.float64], rtol: float, frames: NDArray[np.intp], source: str
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """``null(Cᵀ)`` ``(m, d, d − r)`` and ``C⁺`` ``(m, r, d)`` of ``C = ZᵀK1ᵀ`` ``(m, d, r)``;
+    ModelError naming the frames where ``C`` is rank-deficient (``σ_min ≤ rtol·σ_max``).
+
+    By one complete QR ``C = [Q1 Q2]·[R; 0]``: ``C⁺ = R⁻¹·Q1ᵀ`` (a triangular solve) and
+    ``null(Cᵀ) = range(Q2)`` (orthonormal). The rank test is the SVD's, certified by
+    :func:`_condition_bound`; frames it does not certify get their singular values
+    computed, as before. The
+    basis of ``null(Cᵀ)`` is another than the SVD's left singular vectors (a rotation
+    of them); nothing computed from it depends on the choice (module docstring:
+    ``x_c`` is invariant, ``w0`` up to its arbitrary sign).
+    """
+    n_forces = c.shape[2]
+    q, r = np.linalg.qr(c, mode="complete")  # (m, d, d), (m, d, n_forces)
+    tri, q1t = r[:, :n_forces], np.swapaxes(q[:, :, :n_forces], 1, 2)
+    try:
+        pinv: NDArray[np.float64] = np.linalg.solve(tri, q1t)  # R⁻¹·Q1ᵀ, ‖·‖_F = ‖R⁻¹‖_F
+    except np.linalg.LinAlgError:  # some R exactly singular: NaN, so that the SVD decides below
+        pinv = np.full_like(q1t, np.nan)
+    unsure = ~(_condition_bound(tri, pinv) * rtol < 0.5)
+    if unsure.any():
+        sv = np.linalg.svd(c[unsure], compute_uv=False)
+        deficient = np.zeros(c.shape[0], dtype=bool)
+        deficient[unsure] = sv[:, -1] <= rtol * sv[:, 0]
+        if deficient.any():
+            raise ModelError(
+                f"{source}: Zᵀ·K1ᵀ is rank-deficient at trial frames {_frames_text(frames[deficient])} "
+                "(the forces of interest are not determined by the muscle forces there)"
+            )
+        pinv[unsure] = np.linalg.solve(tri[unsure], q1t[unsure])
+    return q[:, :, n_forces:], pinv
 
 
 @dataclass(frozen=True, eq=False)
@@ -249,10 +308,31 @@ class ContributionOperator:
             ``(m, k, 6)``, ``(m, k, 24)``, ``(m, k, n_forces)`` and ``(m, k)`` (max |·| of
             the step-2 equation's residual, N).
         """
-        x = self.solve_w_y @ (np.swapaxes(self.null_k1z, 1, 2) @ zt_b)  # (m, 30, k)
-        w, y = x[:, :_N_WRENCH], x[:, _N_WRENCH:]  # w is exactly 0 in swing (solve_w_y)
-        lam, residual = self.forces_of_interest(self.zt_lg @ y - zt_b, w)
-        return np.swapaxes(w, 1, 2), np.swapaxes(y, 1, 2), lam, residual
+        return self._apply_rows(np.swapaxes(zt_b, 1, 2))
+
+    def _apply_rows(
+        self, zt_b_rows: NDArray[np.float64]
+    ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
+        """:meth:`apply_reduced` of ``(Zᵀ·b)ᵀ`` ``(m, k, d)``: one row per contributor, so that
+        every product is one matrix product per frame on contiguous rows (in the order
+        of the equations: ``x = N·(A·N)⁺·(Z_Kᵀb)``, then step 2)."""
+        u = zt_b_rows @ self.null_k1z  # (Z_Kᵀb)ᵀ, (m, k, dof)
+        x = u @ np.swapaxes(self.solve_w_y, 1, 2)  # (m, k, 30) = [W Y]
+        # Zᵀ(G·Q̈_c − b_c − H·W_c) = [−ZᵀH, ZᵀLG]·x_c − Zᵀb_c = ([−ZᵀH, ZᵀLG]·N(A·N)⁺)·Z_Kᵀb_c − Zᵀb_c:
+        # the (d × dof) product first, so that each contributor costs d·dof, not d·30
+        e_solve = np.concatenate([-self.zt_h, self.zt_lg], axis=2) @ self.solve_w_y  # (m, d, dof)
+        v = u @ np.swapaxes(e_solve, 1, 2)
+        v -= zt_b_rows
+        lam, residual = self._step2_rows(v)
+        return x[:, :, :_N_WRENCH], x[:, :, _N_WRENCH:], lam, residual
+
+    def _step2_rows(self, v: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """``λ1 = (ZᵀK1ᵀ)⁺·v`` and max |ZᵀK1ᵀλ1 − v| of ``(m, k, d)`` rows ``vᵀ``."""
+        lam = v @ np.swapaxes(self.zt_k1t_pinv, 1, 2)  # (m, k, n_forces)
+        left = lam @ np.swapaxes(self.zt_k1t, 1, 2)  # ZᵀK1ᵀλ1, (m, k, d)
+        np.subtract(left, v, out=left)
+        residual: NDArray[np.float64] = np.max(np.abs(left, out=left), axis=2)
+        return lam, residual
 
     def forces_of_interest(
         self, zt_inertia_minus_b: NDArray[np.float64], w: NDArray[np.float64]
@@ -272,9 +352,7 @@ class ContributionOperator:
             ``(m, k, n_forces)`` N, and ``(m, k)`` max |ZᵀK1ᵀλ1 − Zᵀ(…)|, N.
         """
         v = zt_inertia_minus_b - self.zt_h @ w
-        lam = self.zt_k1t_pinv @ v
-        residual = np.max(np.abs(v - self.zt_k1t @ lam), axis=1)
-        return np.swapaxes(lam, 1, 2), residual
+        return self._step2_rows(np.swapaxes(v, 1, 2))
 
     def apply(
         self, b: ArrayLike
@@ -396,18 +474,10 @@ def _operator(
         raise ModelError(f"{source}: null(K2) has dimension {d}, not more than the {n_forces} forces of interest")
     zt = np.swapaxes(z, 1, 2)
     zt_k1t = zt @ np.swapaxes(k1, 1, 2)  # (m, d, n_forces)
-    # One full SVD of ZᵀK1ᵀ = U·Σ·Vᵀ gives both its pseudo-inverse and null(K1·Z):
-    # the last d − n_forces columns of U span range(ZᵀK1ᵀ)^⊥ = null(K1·Z).
+    # One complete QR of ZᵀK1ᵀ = [Q1 Q2]·[R; 0] gives both its pseudo-inverse R⁻¹·Q1ᵀ and
+    # null(K1·Z) = range(Q2) (the orthogonal complement of range(ZᵀK1ᵀ)).
     if m:
-        u, sv, vt = np.linalg.svd(zt_k1t, full_matrices=True)
-        deficient = sv[:, -1] <= settings.rank_rtol * sv[:, 0]
-        if deficient.any():
-            raise ModelError(
-                f"{source}: Zᵀ·K1ᵀ is rank-deficient at trial frames {_frames_text(trial_frames[deficient])} "
-                "(the forces of interest are not determined by the muscle forces there)"
-            )
-        n_k1z = u[:, :, n_forces:]
-        c_pinv = np.swapaxes(vt, 1, 2) @ (np.swapaxes(u[:, :, :n_forces], 1, 2) / sv[:, :, None])
+        n_k1z, c_pinv = _reduced_factors(zt_k1t, settings.rank_rtol, trial_frames, source)
     else:
         n_k1z = np.zeros((0, d, dof))
         c_pinv = np.zeros((0, n_forces, d))
@@ -682,12 +752,15 @@ def compute_contributions(dyn: DynamicsOutput, settings: ContributionSettings | 
     n_c = n_lines + 2
 
     zt = op.zt
+    z = np.swapaxes(zt, 1, 2)
     f = data["f"][index]
-    # Zᵀ·b for every line (b_j = L_j·f_j) and for gravity, in one product each.
-    zt_b = np.concatenate(
-        [(zt @ data["lever"][index]) * f[:, None, :], (zt @ data["gravity"][index][:, :, None])], axis=2
-    )
-    w, y, lam, resid = op.apply_reduced(zt_b)
+    # (Zᵀ·b)ᵀ for every line (b_j = L_j·f_j) and for gravity, one row per contributor
+    zt_b = np.empty((index.size, n_lines + 1, zt.shape[1]))
+    np.matmul(np.swapaxes(data["lever"][index], 1, 2), z, out=zt_b[:, :n_lines])
+    zt_b[:, :n_lines] *= f[:, :, None]
+    np.matmul(data["gravity"][index][:, None, :], z, out=zt_b[:, n_lines:])
+    w, y, lam, resid = op._apply_rows(zt_b)
+    del zt_b
 
     # Motion: the measured state minus the sum of the others (b = 0).
     measured_w = np.where(op.stance[:, None], data["wrench"][index], 0.0)
@@ -698,26 +771,16 @@ def compute_contributions(dyn: DynamicsOutput, settings: ContributionSettings | 
     inertia_motion = g_qddot - np.einsum("mij,mj->mi", op.lg, np.sum(y, axis=1))
     lam_motion, resid_motion = op.forces_of_interest((zt @ inertia_motion[:, :, None]), w_motion[:, :, None])
 
-    wrench = np.full((n, n_c, _N_WRENCH), np.nan)
-    wrench[index, :-1] = w
-    wrench[index, -1] = w_motion
-    inertial = np.full((n, n_c, _N_INERTIAL), np.nan)
-    inertial[index, :-1] = y
-    forces = np.full((n, n_c, n_forces), np.nan)
-    forces[index, :-1] = lam
-    forces[index, -1] = lam_motion[:, 0]
-    residual = np.full((n, n_c), np.nan)
-    residual[index, :-1] = resid
-    residual[index, -1] = resid_motion[:, 0]
-    motion_inertia = np.full((n, 48), np.nan)
-    motion_inertia[index] = inertia_motion
+    wrench = _on_frames(np.concatenate([w, w_motion[:, None]], axis=1), index, n)
+    inertial = _on_frames(np.concatenate([y, np.full((index.size, 1, _N_INERTIAL), np.nan)], axis=1), index, n)
+    forces = _on_frames(np.concatenate([lam, lam_motion], axis=1), index, n)
+    residual = _on_frames(np.concatenate([resid, resid_motion], axis=1), index, n)
+    motion_inertia = _on_frames(inertia_motion, index, n)
     vertical = _unit(dyn.kinematics.trial.vertical)
     w_support = support_wrench(op, measured_w)
     lam_support, _ = op.forces_of_interest(np.zeros((index.size, zt.shape[1], 1)), w_support[:, :, None])
-    support_w = np.full((n, _N_WRENCH), np.nan)
-    support_w[index] = w_support
-    support_l = np.full((n, n_forces), np.nan)
-    support_l[index] = lam_support[:, 0]
+    support_w = _on_frames(w_support, index, n)
+    support_l = _on_frames(lam_support[:, 0], index, n)
     computed = np.zeros(n, dtype=bool)
     computed[index] = True
     names = tuple(dyn.paths.line_names)
@@ -742,6 +805,16 @@ def compute_contributions(dyn: DynamicsOutput, settings: ContributionSettings | 
         body_weight_n=float(dyn.body_weight_n),
         settings=settings,
     )
+
+
+def _on_frames(values: NDArray[np.float64], index: NDArray[np.intp], n: int) -> NDArray[np.float64]:
+    """``values`` (over the computed frames ``index``, sorted) on all ``n`` frames, NaN
+    elsewhere (``values`` itself when every frame was computed)."""
+    if index.size == n:
+        return values
+    out = np.full((n, *values.shape[1:]), np.nan)
+    out[index] = values
+    return out
 
 
 def support_direction(op: ContributionOperator) -> NDArray[np.float64]:

@@ -60,15 +60,17 @@ def pool_contributions(contrib: Contributions, pooling: ArrayLike, names: Sequen
             f"contributions: pooling matrix {p.shape} and {len(names)} names do not fit {n_lines} lines of action"
         )
     rest = ~lines
+    # the lines come first (compute_contributions' order): a slice is a view, a mask a copy
+    chosen: slice | NDArray[np.bool_] = slice(0, n_lines) if lines[:n_lines].all() else lines
 
     def pool(values: NDArray[np.float64], axis_tail: bool) -> NDArray[np.float64]:
         if axis_tail:  # (n, n_c, k)
-            pooled = p @ values[:, lines]
+            pooled = p @ values[:, chosen]
         else:  # (n, n_c); stacked per frame: BLAS rounds a 2-D gemm's rows by its row count
-            pooled = (values[:, None, lines] @ p.T)[:, 0]
+            pooled = (values[:, None, chosen] @ p.T)[:, 0]
         return np.concatenate([pooled, values[:, rest]], axis=1)
 
-    residual_lines = (np.abs(contrib.equation_residual_n[:, None, lines]) @ p.T)[:, 0]
+    residual_lines = (np.abs(contrib.equation_residual_n[:, None, chosen]) @ p.T)[:, 0]
     return replace(
         contrib,
         contributor_names=(
