@@ -465,3 +465,81 @@ def test_rank_deficient_frame_is_named(gait2_dyn) -> None:
     k1[7, 3] = k1[7, 4]  # two identical constraint rows: λ1 not determined at frame 7
     with pytest.raises(MuscleContribError, match=rf"rank-deficient at trial frames {gait2_dyn.frames[7]}\b"):
         compute_contributions(replace(gait2_dyn, k1=k1))
+
+
+def test_qr_factors_agree_with_the_svd_formulas(gait2_dyn) -> None:
+    """(ZᵀK1ᵀ)⁺ and null(K1·Z) by QR against the SVD's (the formulas before the QR), on gait2."""
+    from musclecontrib.contributions.core import _batched_pinv, _reduced_factors
+
+    z, k1 = gait2_dyn.z, gait2_dyn.k1
+    c = np.swapaxes(z, 1, 2) @ np.swapaxes(k1, 1, 2)  # (n, 24, 19)
+    n_forces = c.shape[2]
+    frames = np.asarray(gait2_dyn.frames, dtype=np.intp)
+    basis, pinv = _reduced_factors(c, 1e-9, frames, "gait2")
+    u, sv, vt = np.linalg.svd(c, full_matrices=True)
+    svd_pinv = np.swapaxes(vt, 1, 2) @ (np.swapaxes(u[:, :, :n_forces], 1, 2) / sv[:, :, None])
+    np.testing.assert_allclose(pinv, svd_pinv, rtol=0.0, atol=1e-12 * np.abs(svd_pinv).max())
+    # another orthonormal basis of the same space: equal projectors
+    eye = np.broadcast_to(np.eye(basis.shape[2]), (len(c), basis.shape[2], basis.shape[2]))
+    np.testing.assert_allclose(np.swapaxes(basis, 1, 2) @ basis, eye, atol=1e-13)
+    svd_basis = u[:, :, n_forces:]
+    np.testing.assert_allclose(
+        basis @ np.swapaxes(basis, 1, 2), svd_basis @ np.swapaxes(svd_basis, 1, 2), rtol=0.0, atol=1e-13
+    )
+    # a wide full-row-rank matrix: A⁺ by QR is numpy's pinv
+    rng = np.random.default_rng(5)
+    a = rng.normal(size=(4, 5, 30))
+    np.testing.assert_allclose(_batched_pinv(a, 1e-9, "A", np.arange(4), "t"), np.linalg.pinv(a), atol=1e-13)
+
+
+def test_uncertified_but_full_rank_frames_are_decided_by_the_svd() -> None:
+    """A frame too ill-conditioned for the Frobenius certificate but above the rank
+    tolerance is solved (its SVD decides); below the tolerance it is named."""
+    from musclecontrib.contributions.core import _batched_pinv, _condition_bound, _reduced_factors
+
+    rng = np.random.default_rng(6)
+    frames = np.array([10, 11, 12])
+
+    def with_singular_values(rows: int, cols: int, sv: np.ndarray) -> np.ndarray:
+        left, _ = np.linalg.qr(rng.normal(size=(3, rows, sv.size)))
+        right, _ = np.linalg.qr(rng.normal(size=(3, cols, sv.size)))
+        return (left * sv) @ np.swapaxes(right, 1, 2)
+
+    c = with_singular_values(24, 19, np.geomspace(1.0, 1e-7, 19))  # σ_min/σ_max = 1e-7
+    q, r = np.linalg.qr(c)
+    assert np.all(5e-8 * _condition_bound(r, np.linalg.inv(r) @ np.swapaxes(q, 1, 2)) > 0.5)  # not certified
+    _, pinv = _reduced_factors(c, 5e-8, frames, "t")
+    np.testing.assert_allclose(pinv, np.linalg.pinv(c), rtol=0.0, atol=1e-6 * np.abs(pinv).max())
+    with pytest.raises(MuscleContribError, match=r"rank-deficient at trial frames 10, 11, 12"):
+        _reduced_factors(c, 2e-7, frames, "t")
+    wide = with_singular_values(5, 30, np.geomspace(1.0, 1e-7, 5))
+    qw, rw = np.linalg.qr(np.swapaxes(wide, 1, 2))
+    assert np.all(5e-8 * _condition_bound(rw, np.linalg.inv(rw) @ np.swapaxes(qw, 1, 2)) > 0.5)
+    pw = _batched_pinv(wide, 5e-8, "A", frames, "t")
+    np.testing.assert_allclose(pw, np.linalg.pinv(wide), rtol=0.0, atol=1e-6 * np.abs(pw).max())
+    with pytest.raises(MuscleContribError, match=r"A is rank-deficient at trial frames 10, 11, 12"):
+        _batched_pinv(wide, 2e-7, "A", frames, "t")
+
+
+def test_pooling_lines_not_first(gait2_dyn, gait2_contrib) -> None:
+    """Pooling finds the lines wherever they are (the mask), as when they come first (a slice)."""
+    order = np.r_[len(gait2_contrib.contributor_names) - 2, np.arange(len(gait2_contrib.contributor_names) - 2), -1]
+    shuffled = replace(
+        gait2_contrib,
+        contributor_names=tuple(gait2_contrib.contributor_names[i] for i in order),
+        contributor_kinds=tuple(gait2_contrib.contributor_kinds[i] for i in order),
+        wrench=gait2_contrib.wrench[:, order],
+        free_moment_nm=gait2_contrib.free_moment_nm[:, order],
+        inertial_wrench=gait2_contrib.inertial_wrench[:, order],
+        forces_n=gait2_contrib.forces_n[:, order],
+        equation_residual_n=gait2_contrib.equation_residual_n[:, order],
+    )
+    geometry = gait2_dyn.paths.geometry
+    direct = pool_contributions(gait2_contrib, geometry.pooling_matrix("muscle"), geometry.muscle_names)
+    moved = pool_contributions(shuffled, geometry.pooling_matrix("muscle"), geometry.muscle_names)
+    n_m = len(geometry.muscle_names)
+    assert moved.contributor_names[:n_m] == direct.contributor_names[:n_m]
+    assert moved.contributor_names[n_m:] == (GRAVITY, MOTION)
+    for name in ("wrench", "forces_n", "inertial_wrench", "free_moment_nm", "equation_residual_n"):
+        np.testing.assert_array_equal(getattr(moved, name)[:, :n_m], getattr(direct, name)[:, :n_m])
+        np.testing.assert_array_equal(getattr(moved, name)[:, n_m:], getattr(direct, name)[:, n_m:])

@@ -157,6 +157,10 @@ ContributorKind = Literal["line", "muscle", "gravity", "motion"]
 
 _N_WRENCH = 6
 _N_INERTIAL = 24
+#: Frames per block of :func:`compute_contributions`' per-contributor products: 16–32
+#: frames keep the (frames × contributors × 24) temporaries in the cache (gait2.mat's
+#: 168 contributors: 40 ms against 51–73 ms for 511 frames in one block, 55 with 64).
+_BLOCK_FRAMES = 32
 
 
 # --------------------------------------------------------------------------- operator
@@ -287,6 +291,12 @@ class ContributionOperator:
     lg: NDArray[np.float64]
     reaction_metric: NDArray[np.float64]
 
+    def _rows(self, rows: slice) -> ContributionOperator:
+        """The operator on the computed frames ``rows`` (views)."""
+        return ContributionOperator(
+            **{name: getattr(self, name)[rows] for name in self.__dataclass_fields__}  # every field is per frame
+        )
+
     @property
     def z_k(self) -> NDArray[np.float64]:
         """``(m, 48, dof)`` orthonormal basis of null(K)."""
@@ -308,14 +318,16 @@ class ContributionOperator:
             ``(m, k, 6)``, ``(m, k, 24)``, ``(m, k, n_forces)`` and ``(m, k)`` (max |·| of
             the step-2 equation's residual, N).
         """
-        return self._apply_rows(np.swapaxes(zt_b, 1, 2))
+        x, lam, residual = self._apply_rows(np.swapaxes(zt_b, 1, 2))
+        return x[:, :, :_N_WRENCH], x[:, :, _N_WRENCH:], lam, residual
 
     def _apply_rows(
         self, zt_b_rows: NDArray[np.float64]
-    ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
-        """:meth:`apply_reduced` of ``(Zᵀ·b)ᵀ`` ``(m, k, d)``: one row per contributor, so that
+    ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
+        """:meth:`apply_reduced` of ``(Zᵀ·b)ᵀ`` ``(m, k, d)``, one row per contributor, so that
         every product is one matrix product per frame on contiguous rows (in the order
-        of the equations: ``x = N·(A·N)⁺·(Z_Kᵀb)``, then step 2)."""
+        of the equations: ``x = N·(A·N)⁺·(Z_Kᵀb)``, then step 2): ``x = [W Y]``
+        ``(m, k, 30)``, λ1 and the residual."""
         u = zt_b_rows @ self.null_k1z  # (Z_Kᵀb)ᵀ, (m, k, dof)
         x = u @ np.swapaxes(self.solve_w_y, 1, 2)  # (m, k, 30) = [W Y]
         # Zᵀ(G·Q̈_c − b_c − H·W_c) = [−ZᵀH, ZᵀLG]·x_c − Zᵀb_c = ([−ZᵀH, ZᵀLG]·N(A·N)⁺)·Z_Kᵀb_c − Zᵀb_c:
@@ -324,14 +336,15 @@ class ContributionOperator:
         v = u @ np.swapaxes(e_solve, 1, 2)
         v -= zt_b_rows
         lam, residual = self._step2_rows(v)
-        return x[:, :, :_N_WRENCH], x[:, :, _N_WRENCH:], lam, residual
+        return x, lam, residual
 
     def _step2_rows(self, v: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         """``λ1 = (ZᵀK1ᵀ)⁺·v`` and max |ZᵀK1ᵀλ1 − v| of ``(m, k, d)`` rows ``vᵀ``."""
         lam = v @ np.swapaxes(self.zt_k1t_pinv, 1, 2)  # (m, k, n_forces)
-        left = lam @ np.swapaxes(self.zt_k1t, 1, 2)  # ZᵀK1ᵀλ1, (m, k, d)
-        np.subtract(left, v, out=left)
-        residual: NDArray[np.float64] = np.max(np.abs(left, out=left), axis=2)
+        # ZᵀK1ᵀλ1 − v as (m, d, k): NumPy's max over the middle axis is the fast one
+        left = self.zt_k1t @ np.swapaxes(lam, 1, 2)
+        np.subtract(left, np.swapaxes(v, 1, 2), out=left)
+        residual: NDArray[np.float64] = np.max(np.abs(left, out=left), axis=1)
         return lam, residual
 
     def forces_of_interest(
@@ -751,34 +764,47 @@ def compute_contributions(dyn: DynamicsOutput, settings: ContributionSettings | 
     n_forces = op.zt_k1t.shape[2]
     n_c = n_lines + 2
 
-    zt = op.zt
-    z = np.swapaxes(zt, 1, 2)
-    f = data["f"][index]
-    # (Zᵀ·b)ᵀ for every line (b_j = L_j·f_j) and for gravity, one row per contributor
-    zt_b = np.empty((index.size, n_lines + 1, zt.shape[1]))
-    np.matmul(np.swapaxes(data["lever"][index], 1, 2), z, out=zt_b[:, :n_lines])
-    zt_b[:, :n_lines] *= f[:, :, None]
-    np.matmul(data["gravity"][index][:, None, :], z, out=zt_b[:, n_lines:])
-    w, y, lam, resid = op._apply_rows(zt_b)
-    del zt_b
-
-    # Motion: the measured state minus the sum of the others (b = 0).
+    m = index.size
+    every = m == n  # every frame computed: the operator's rows are the output's
+    wrench = np.empty((n, n_c, _N_WRENCH)) if every else np.full((n, n_c, _N_WRENCH), np.nan)
+    inertial = np.full((n, n_c, _N_INERTIAL), np.nan)  # the motion's stays NaN
+    forces = np.empty((n, n_c, n_forces)) if every else np.full((n, n_c, n_forces), np.nan)
+    residual = np.empty((n, n_c)) if every else np.full((n, n_c), np.nan)
+    motion_inertia = np.empty((n, 48)) if every else np.full((n, 48), np.nan)
     measured_w = np.where(op.stance[:, None], data["wrench"][index], 0.0)
-    w_motion = measured_w - np.sum(w, axis=1)
-    # stacked per frame (not one (m × 48) gemm, whose rows BLAS rounds by the row count):
-    # a frame's contributions do not depend on the frames computed with it
-    g_qddot = (data["qddot"][index][:, None, :] @ np.asarray(dyn.mass_matrix, dtype=float).T)[:, 0]
-    inertia_motion = g_qddot - np.einsum("mij,mj->mi", op.lg, np.sum(y, axis=1))
-    lam_motion, resid_motion = op.forces_of_interest((zt @ inertia_motion[:, :, None]), w_motion[:, :, None])
+    mass_t = np.asarray(dyn.mass_matrix, dtype=float).T
+    # _BLOCK_FRAMES frames at a time: every product is per frame, and a block's
+    # (frames × contributors × d) temporaries stay in the cache
+    for begin in range(0, m, _BLOCK_FRAMES):
+        rows = slice(begin, min(begin + _BLOCK_FRAMES, m))
+        at = rows if every else index[rows]
+        sub = op._rows(rows)
+        z = np.swapaxes(sub.zt, 1, 2)
+        # (Zᵀ·b)ᵀ for every line (b_j = L_j·f_j) and for gravity, one row per contributor
+        zt_b = np.empty((z.shape[0], n_lines + 1, z.shape[2]))
+        np.matmul(np.swapaxes(data["lever"][at], 1, 2), z, out=zt_b[:, :n_lines])
+        zt_b[:, :n_lines] *= data["f"][at][:, :, None]
+        np.matmul(data["gravity"][at][:, None, :], z, out=zt_b[:, n_lines:])
+        x, lam, resid = sub._apply_rows(zt_b)
+        w, y = x[:, :, :_N_WRENCH], x[:, :, _N_WRENCH:]
 
-    wrench = _on_frames(np.concatenate([w, w_motion[:, None]], axis=1), index, n)
-    inertial = _on_frames(np.concatenate([y, np.full((index.size, 1, _N_INERTIAL), np.nan)], axis=1), index, n)
-    forces = _on_frames(np.concatenate([lam, lam_motion], axis=1), index, n)
-    residual = _on_frames(np.concatenate([resid, resid_motion], axis=1), index, n)
-    motion_inertia = _on_frames(inertia_motion, index, n)
+        # Motion: the measured state minus the sum of the others (b = 0).
+        total = np.sum(x, axis=1)  # Σ_c [W_c Y_c]
+        w_motion = measured_w[rows] - total[:, :_N_WRENCH]
+        # stacked per frame (not one (m × 48) gemm, whose rows BLAS rounds by the row count):
+        # a frame's contributions do not depend on the frames computed with it
+        g_qddot = (data["qddot"][at][:, None, :] @ mass_t)[:, 0]
+        inertia_motion = g_qddot - np.einsum("mij,mj->mi", sub.lg, total[:, _N_WRENCH:])
+        lam_motion, resid_motion = sub.forces_of_interest(sub.zt @ inertia_motion[:, :, None], w_motion[:, :, None])
+
+        wrench[at, :-1], wrench[at, -1] = w, w_motion
+        inertial[at, :-1] = y
+        forces[at, :-1], forces[at, -1] = lam, lam_motion[:, 0]
+        residual[at, :-1], residual[at, -1] = resid, resid_motion[:, 0]
+        motion_inertia[at] = inertia_motion
     vertical = _unit(dyn.kinematics.trial.vertical)
     w_support = support_wrench(op, measured_w)
-    lam_support, _ = op.forces_of_interest(np.zeros((index.size, zt.shape[1], 1)), w_support[:, :, None])
+    lam_support, _ = op.forces_of_interest(np.zeros((m, op.zt.shape[1], 1)), w_support[:, :, None])
     support_w = _on_frames(w_support, index, n)
     support_l = _on_frames(lam_support[:, 0], index, n)
     computed = np.zeros(n, dtype=bool)
