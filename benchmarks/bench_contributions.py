@@ -3,6 +3,7 @@
 Run on demand (not a test):
 
     python benchmarks/bench_contributions.py [--data ../shared/data] [--repeat 7]
+    python benchmarks/bench_contributions.py --baseline BASE/src [--pairs 5] [--copies 5]
 
 For each trial (gait2.mat and the Schreiber walk, TLEM 2.0, the default settings) it
 times :func:`musclecontrib.contributions.compute_contributions` — every line, gravity,
@@ -12,6 +13,16 @@ same process, a straightforward per-frame implementation of the same equations (
 as one would first write it from METHOD.md). It checks that the two agree, then prints
 the median time of each, their ratio, the time per frame and the peak memory of the
 vectorised call (tracemalloc). The issue's goal: ≤ 50 ms for a cycle with TLEM 2.0.
+
+With ``--baseline BASE/src`` (e.g. an export of ``main``'s ``src``) it times instead, in
+processes that alternate between that tree and this one (``PYTHONPATH``), the stage's
+CPU time (``time.process_time``, fastest of ``--repeat``) per frame: the dynamics of a
+chunk as :func:`musclecontrib.pipeline._solve_frames` computes them (``G``, ``P``,
+``R``, the split of ``K`` and ``Z = null(K2)``; not the QP's problem), ``null_space``
+alone, :func:`compute_contributions` and the pooling into muscles, on gait2.mat's cycle
+tiled ``--copies`` times (``bench_pipeline.tile_trial``) and the Schreiber walk. It
+prints the median over ``--pairs`` pairs of each tree's ms per frame and of the
+ratios base / this (paired: the machine is shared).
 """
 
 from __future__ import annotations
@@ -75,11 +86,109 @@ def _median_time(fn, repeat: int) -> float:  # type: ignore[no-untyped-def]
     return statistics.median(times)
 
 
+STAGES = ("dynamics", "null_space", "contributions", "pooling")
+
+
+def _fastest(fn, repeat: int) -> float:  # type: ignore[no-untyped-def]
+    times = []
+    for _ in range(repeat):
+        t0 = time.process_time()
+        fn()
+        times.append(time.process_time() - t0)
+    return min(times)
+
+
+def _trial_times(kin, dyn, analysis: AnalysisSettings, repeat: int) -> dict[str, float]:  # type: ignore[no-untyped-def]
+    """Seconds of each of :data:`STAGES` on one trial (fastest of ``repeat``)."""
+    from musclecontrib import dynamics
+    from musclecontrib.contributions import muscle_contributions
+
+    model, subject = kin.subject.model, kin.subject
+    q, pelvis_q = kin.result.q[dyn.frames], kin.pelvis_q[dyn.frames]
+    cop = np.where(dyn.stance[:, None], dyn.cop_m, np.nan)
+    wrench = np.nan_to_num(dyn.wrench)
+
+    def chunk_dynamics() -> None:  # pipeline._solve_frames' "dynamics" but the QP's problem
+        dynamics.mass_matrix(model, subject.inertia)
+        dynamics.gravity_forces(model, subject.inertia, kin.trial.gravity_m_s2)
+        dynamics.ground_reaction_forces(q, cop, wrench[:, :3], wrench[:, 3:])
+        _, k2, _, _ = dynamics.split_constraints(model, q, pelvis_q)
+        dynamics.null_space(k2)
+
+    k2 = dynamics.split_constraints(model, q, pelvis_q)[1]
+    contrib = compute_contributions(dyn, analysis.contributions)
+    return {
+        "dynamics": _fastest(chunk_dynamics, repeat),
+        "null_space": _fastest(lambda: dynamics.null_space(k2), repeat),
+        "contributions": _fastest(lambda: compute_contributions(dyn, analysis.contributions), repeat),
+        "pooling": _fastest(lambda: muscle_contributions(contrib, dyn), repeat),
+    }
+
+
+def stage_times(data: Path, copies: int, repeat: int) -> dict[str, dict[str, float]]:
+    """ms per frame of each of :data:`STAGES` (fastest of ``repeat``, CPU time) with the
+    ``musclecontrib`` on ``sys.path``, per trial."""
+    from bench_pipeline import tile_trial
+
+    out: dict[str, dict[str, float]] = {}
+    for name, path, static in _trials(data):
+        trial = read_trial(path)
+        label = name
+        if static is None:
+            trial, label = tile_trial(trial, copies), f"{name} x{copies}"
+        analysis = AnalysisSettings()
+        kin = run_kinematics(trial, static=read_trial(static) if static else None, settings=analysis.kinematics)
+        dyn = run_static_optimisation(kin, analysis)
+        seconds = _trial_times(kin, dyn, analysis, repeat)
+        out[f"{label} ({dyn.frames.size} frames)"] = {k: 1e3 * v / dyn.frames.size for k, v in seconds.items()}
+    return out
+
+
+def paired(baseline: Path, data: Path, copies: int, repeat: int, pairs: int) -> int:
+    """Alternate ``--worker`` processes of the baseline tree and this one; print medians."""
+    import json
+    import os
+    import subprocess
+
+    runs: dict[str, list[dict[str, dict[str, float]]]] = {"base": [], "this": []}
+    trees = {"base": baseline.resolve(), "this": ROOT / "src"}
+    print(f"load average before: {', '.join(f'{x:.2f}' for x in os.getloadavg())}")
+    for _ in range(pairs):
+        for tag, tree in trees.items():
+            env = dict(os.environ, PYTHONPATH=str(tree))
+            cmd = [sys.executable, __file__, "--worker", "--data", str(data), "--copies", str(copies)]
+            done = subprocess.run([*cmd, "--repeat", str(repeat)], env=env, capture_output=True, text=True, check=True)
+            runs[tag].append(json.loads(done.stdout.strip().splitlines()[-1]))
+    print(f"load average after: {', '.join(f'{x:.2f}' for x in os.getloadavg())}")
+    print(f"{'trial':28s} {'stage':14s} {'base ms/frame':>14s} {'this ms/frame':>14s} {'ratio (min-max)':>20s}")
+    for trial in runs["base"][0]:
+        for stage in STAGES:
+            base = [r[trial][stage] for r in runs["base"]]
+            this = [r[trial][stage] for r in runs["this"]]
+            ratios = [b / t for b, t in zip(base, this, strict=True)]
+            print(
+                f"{trial:28s} {stage:14s} {statistics.median(base):14.4f} {statistics.median(this):14.4f} "
+                f"{statistics.median(ratios):9.2f}x ({min(ratios):.2f}-{max(ratios):.2f})"
+            )
+    return 0
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--data", type=Path, default=ROOT.parent / "shared" / "data")
     parser.add_argument("--repeat", type=int, default=7)
+    parser.add_argument("--baseline", type=Path, help="a source tree (its src) to time against, paired")
+    parser.add_argument("--pairs", type=int, default=5)
+    parser.add_argument("--copies", type=int, default=5, help="gait2.mat's cycle tiled this many times")
+    parser.add_argument("--worker", action="store_true", help=argparse.SUPPRESS)
     args = parser.parse_args(argv)
+    if args.worker:
+        import json
+
+        print(json.dumps(stage_times(args.data, args.copies, args.repeat)))
+        return 0
+    if args.baseline is not None:
+        return paired(args.baseline, args.data, args.copies, args.repeat, args.pairs)
     trials = _trials(args.data)
     if not trials:
         print(f"no reference data in {args.data}: nothing to benchmark", file=sys.stderr)

@@ -767,7 +767,8 @@ def compute_contributions(dyn: DynamicsOutput, settings: ContributionSettings | 
     m = index.size
     every = m == n  # every frame computed: the operator's rows are the output's
     wrench = np.empty((n, n_c, _N_WRENCH)) if every else np.full((n, n_c, _N_WRENCH), np.nan)
-    inertial = np.full((n, n_c, _N_INERTIAL), np.nan)  # the motion's stays NaN
+    inertial = np.empty((n, n_c, _N_INERTIAL)) if every else np.full((n, n_c, _N_INERTIAL), np.nan)
+    inertial[:, -1] = np.nan  # the motion has no Y (module docstring)
     forces = np.empty((n, n_c, n_forces)) if every else np.full((n, n_c, n_forces), np.nan)
     residual = np.empty((n, n_c)) if every else np.full((n, n_c), np.nan)
     motion_inertia = np.empty((n, 48)) if every else np.full((n, 48), np.nan)
