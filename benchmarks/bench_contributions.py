@@ -22,7 +22,8 @@ chunk as :func:`musclecontrib.pipeline._solve_frames` computes them (``G``, ``P`
 alone, :func:`compute_contributions` and the pooling into muscles, on gait2.mat's cycle
 tiled ``--copies`` times (``bench_pipeline.tile_trial``) and the Schreiber walk. It
 prints the median over ``--pairs`` pairs of each tree's ms per frame and of the
-ratios base / this (paired: the machine is shared).
+ratios base / this (paired: the machine is shared). Each process first calls
+:func:`musclecontrib.process.keep_freed_memory`, as the command line does.
 """
 
 from __future__ import annotations
@@ -185,6 +186,12 @@ def main(argv: list[str] | None = None) -> int:
     if args.worker:
         import json
 
+        try:  # as the command line runs (musclecontrib.cli.main): freed memory is reused
+            from musclecontrib.process import keep_freed_memory
+
+            keep_freed_memory()
+        except ImportError:
+            pass
         print(json.dumps(stage_times(args.data, args.copies, args.repeat)))
         return 0
     if args.baseline is not None:
