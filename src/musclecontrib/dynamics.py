@@ -617,10 +617,11 @@ def null_space(
     """Orthonormal bases of ``null(K)`` per frame, by SVD.
 
     ``K = U·S·Vᵀ``; the basis is the right singular vectors whose singular value is not
-    above ``rtol·σ_max`` (and those beyond the number of rows). When every frame is
-    finite and certifiably of full row rank and ``K`` is wide enough (``c ≥ 11m/6``,
-    e.g. ``K2``, 24×48), the same basis (to rounding) comes from one complete QR of
-    ``Kᵀ``, about twice as fast (:func:`_full_row_rank_null_space`); otherwise the SVD.
+    above ``rtol·σ_max`` (and those beyond the number of rows). When every finite frame
+    is certifiably of full row rank and ``K`` is wide enough (``c ≥ 11m/6``, e.g.
+    ``K2``, 24×48) and ``dim`` is None or ``c − m``, the same basis (to rounding) comes
+    from one complete QR of ``Kᵀ``, about twice as fast
+    (:func:`_full_row_rank_null_space`); otherwise the SVD.
 
     Parameters
     ----------

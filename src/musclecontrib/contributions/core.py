@@ -158,8 +158,9 @@ ContributorKind = Literal["line", "muscle", "gravity", "motion"]
 _N_WRENCH = 6
 _N_INERTIAL = 24
 #: Frames per block of :func:`compute_contributions`' per-contributor products: 16–32
-#: frames keep the (frames × contributors × 24) temporaries in the cache (gait2.mat's
-#: 168 contributors: 40 ms against 51–73 ms for 511 frames in one block, 55 with 64).
+#: frames keep the (frames × contributors × 24) temporaries in the cache (measured on
+#: gait2.mat tiled 5×, 511 frames, 168 contributors: 40 ms in blocks of 16 or 32 frames,
+#: 55 in blocks of 64, 51–73 in one block).
 _BLOCK_FRAMES = 32
 
 
@@ -217,10 +218,9 @@ def _reduced_factors(
     By one complete QR ``C = [Q1 Q2]·[R; 0]``: ``C⁺ = R⁻¹·Q1ᵀ`` (a triangular solve) and
     ``null(Cᵀ) = range(Q2)`` (orthonormal). The rank test is the SVD's, certified by
     :func:`_condition_bound`; frames it does not certify get their singular values
-    computed, as before. The
-    basis of ``null(Cᵀ)`` is another than the SVD's left singular vectors (a rotation
-    of them); nothing computed from it depends on the choice (module docstring:
-    ``x_c`` is invariant, ``w0`` up to its arbitrary sign).
+    computed, as before. The basis of ``null(Cᵀ)`` is another than the SVD's left
+    singular vectors (a rotation of them); nothing computed from it depends on the
+    choice (``x_c = N·(A·N)⁺·Z_Kᵀb_c`` is invariant, ``w0`` up to its arbitrary sign).
     """
     n_forces = c.shape[2]
     q, r = np.linalg.qr(c, mode="complete")  # (m, d, d), (m, d, n_forces)
