@@ -44,9 +44,10 @@ from numpy.typing import ArrayLike, NDArray
 from musclecontrib.errors import ConvergenceError, MissingMarkerError, ModelError
 from musclecontrib.kinematic_derivatives import derivatives
 from musclecontrib.kinematic_derivatives import solve_batch as _solve_batch
+from musclecontrib.kinematic_nullspace import extreme_eigenvalues, factor, newton_step, reduced, row_blocks
 from musclecontrib.model.joints import N_P, N_Q, LowerLimbModel
 from musclecontrib.model.poses import initial_patella_q, reference_q
-from musclecontrib.model.segments import segment_slice
+from musclecontrib.model.segments import DYNAMIC_SEGMENTS, segment_slice
 
 #: Relative threshold on the reduced Hessian's smallest eigenvalue (see KinematicsResult).
 _CURVATURE_RTOL: float = 1e-9
@@ -226,81 +227,6 @@ def project_to_constraints(
 _PATELLA_ROWS = ("patella.", "patellofemoral.", "patellar_tendon")
 
 
-def _null_space(k: NDArray[np.float64], m: int) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
-    """Complete QR of ``Kᵀ = [Y Z]·[R; 0]``: ``Y (n, 48, m)`` spans range(Kᵀ), ``Z (n, 48,
-    48 − m)`` is an orthonormal basis of null(K), ``R (n, m, m)`` upper triangular."""
-    basis, r = np.linalg.qr(np.swapaxes(k, 1, 2), mode="complete")
-    return basis[:, :, :m], basis[:, :, m:], r[:, :m, :]
-
-
-def _reduced(z: NDArray[np.float64], hess: NDArray[np.float64]) -> NDArray[np.float64]:
-    """Symmetrised reduced Hessian ``Zᵀ·hess·Z``."""
-    reduced = np.swapaxes(z, 1, 2) @ hess @ z
-    return 0.5 * (reduced + np.swapaxes(reduced, 1, 2))
-
-
-def _extreme_eigenvalues(reduced: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-    """Smallest eigenvalue and largest |eigenvalue| of symmetric ``reduced``."""
-    eig = np.asarray(np.linalg.eigvalsh(reduced), dtype=float)  # float64 already (the stubs say floating[Any])
-    lowest: NDArray[np.float64] = eig[:, 0]
-    return lowest, np.maximum(np.abs(eig).max(axis=1), np.finfo(float).tiny)
-
-
-def _reduced_extreme_eigenvalues(
-    k: NDArray[np.float64], hess: NDArray[np.float64], m: int
-) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-    """Smallest and largest |eigenvalue| of ``Zᵀ·hess·Z``, Z = null-space basis of ``k``."""
-    return _extreme_eigenvalues(_reduced(_null_space(k, m)[1], hess))
-
-
-#: Smallest ``|R_ii| / max |R_jj|`` of the QR of Kᵀ for which the null-space step is
-#: taken; below it (K nearly rank deficient) the full KKT system is solved instead.
-_RANK_RTOL: float = 1e-12
-
-
-def _newton_step(
-    y: NDArray[np.float64],
-    z: NDArray[np.float64],
-    r: NDArray[np.float64],
-    hess: NDArray[np.float64],
-    reduced: NDArray[np.float64],
-    f: NDArray[np.float64],
-) -> tuple[NDArray[np.float64], NDArray[np.bool_]]:
-    """The Newton step ``[ΔQ; Δλ]`` of the KKT system ``[[H, Kᵀ], [K, 0]]·x = −F`` by the
-    null-space method, with ``Kᵀ = Y·R`` and ``Z`` from :func:`_null_space`:
-    ``ΔQ = −Y·R⁻ᵀφ + Z·p``, ``(ZᵀHZ)·p = −Zᵀ(F_Q + H·ΔQ_y)``, ``R·Δλ = −Yᵀ(F_Q + H·ΔQ)``.
-
-    The same step as the full ``(48 + m)²`` LU solve in exact arithmetic, at the cost of
-    two ``m × m`` and one ``(48 − m)²`` solve (the QR is needed anyway for the curvature
-    test). ``ok`` is False where ``R`` or ``ZᵀHZ`` is (nearly) singular: those frames need
-    the full system.
-    """
-    n_q = hess.shape[1]
-    f_q, phi = f[:, :n_q], f[:, n_q:]
-    diag = np.abs(np.diagonal(r, axis1=1, axis2=2))
-    ok = diag.min(axis=1) > _RANK_RTOL * np.maximum(diag.max(axis=1), np.finfo(float).tiny)
-    step = np.full(f.shape, np.nan)
-    if not ok.any():
-        return step, ok
-    if not ok.all():
-        y, z, r, hess, reduced, f_q, phi = (a[ok] for a in (y, z, r, hess, reduced, f_q, phi))
-    with np.errstate(all="ignore"):
-        try:
-            dq = -(y @ np.linalg.solve(np.swapaxes(r, 1, 2), phi[..., None]))[..., 0]
-            rhs = -(np.swapaxes(z, 1, 2) @ (f_q + (hess @ dq[..., None])[..., 0])[..., None])
-            dq = dq + (z @ np.linalg.solve(reduced, rhs))[..., 0]
-            rest = -(f_q + (hess @ dq[..., None])[..., 0])
-            dlam = np.linalg.solve(r, (np.swapaxes(y, 1, 2) @ rest[..., None]))[..., 0]
-        except np.linalg.LinAlgError:  # an exactly singular reduced Hessian: full system
-            ok[:] = False
-            return step, ok
-    good = np.all(np.isfinite(dq), axis=1) & np.all(np.isfinite(dlam), axis=1)
-    rows = np.flatnonzero(ok)
-    step[rows, :n_q], step[rows, n_q:] = dq, dlam
-    ok[rows[~good]] = False
-    return step, ok
-
-
 def assemble(model: LowerLimbModel, q0: ArrayLike, pelvis_q: ArrayLike) -> NDArray[np.float64]:
     """A start on (or near) the constraint manifold from a marker-built configuration.
 
@@ -453,6 +379,8 @@ def _solve_kinematics_block(
     cons = model.constraints
     m = cons.n_rows
     size = N_Q + m
+    # the rows of one segment (rigid body; the hip's) factor by blocks (kinematic_nullspace)
+    blocks = row_blocks(cons, [np.arange(N_Q)[segment_slice(name)] for name in DYNAMIC_SEGMENTS])
 
     a_all = model.marker_matrices  # (k, 3, n_z)
     a_q = a_all[:, :, :N_Q]
@@ -510,14 +438,14 @@ def _solve_kinematics_block(
         hess = ntn[idx] + cons.hessian_sum(lam[idx], q[idx], p[idx])
         # away from a minimum (reduced Hessian not positive definite) use the Gauss-Newton
         # Hessian NᵀWN and a full step, which heads for a minimum rather than a saddle
-        y_basis, z_basis, r_factor = _null_space(k, m)
-        reduced = _reduced(z_basis, hess)
-        eig_min, eig_scale = _extreme_eigenvalues(reduced)
+        fac = factor(k, blocks)
+        red = reduced(fac.z, hess)
+        eig_min, eig_scale = extreme_eigenvalues(red)
         gauss_newton = eig_min <= _CURVATURE_RTOL * eig_scale
         if gauss_newton.any():
             hess[gauss_newton] = ntn[idx[gauss_newton]]
-            reduced[gauss_newton] = _reduced(z_basis[gauss_newton], hess[gauss_newton])
-        step, ok = _newton_step(y_basis, z_basis, r_factor, hess, reduced, f)
+            red[gauss_newton] = reduced(fac.z[gauss_newton], hess[gauss_newton])
+        step, ok = newton_step(fac, hess, red, f)
         if not ok.all():  # K or ZᵀHZ (nearly) singular: the full KKT system, LU
             full = np.flatnonzero(~ok)
             kkt = np.zeros((full.size, size, size))
@@ -570,9 +498,8 @@ def _solve_kinematics_block(
     min_curvature = np.full(n, np.nan)
     idx = np.flatnonzero(converged)
     if idx.size:
-        eig_min, eig_scale = _reduced_extreme_eigenvalues(
-            cons.jacobian(q[idx], p[idx]), ntn[idx] + cons.hessian_sum(lam[idx], q[idx], p[idx]), m
-        )
+        hess = ntn[idx] + cons.hessian_sum(lam[idx], q[idx], p[idx])
+        eig_min, eig_scale = extreme_eigenvalues(reduced(factor(cons.jacobian(q[idx], p[idx]), blocks).z, hess))
         min_curvature[idx] = eig_min
         converged[idx[eig_min <= _CURVATURE_RTOL * eig_scale]] = False
     model_markers = model.marker_positions(np.nan_to_num(q), p)
