@@ -403,11 +403,21 @@ def _solve_kinematics_block(
     failed = ~usable
 
     def residual(
-        idx: NDArray[np.intp], qq: NDArray[np.float64], ll: NDArray[np.float64]
+        idx: NDArray[np.intp], qq: NDArray[np.float64], ll: NDArray[np.float64], nt: NDArray[np.float64] | None = None
     ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """``F`` and ``K`` of the frames ``idx`` at ``qq``, ``ll`` (``nt``: their ``ntn``)."""
         phi, k = cons.phi_and_jacobian(qq, p[idx])
-        grad = (ntn[idx] @ qq[..., None])[..., 0] - nty[idx] + (ll[:, None, :] @ k)[:, 0]
-        return np.concatenate([grad, phi], axis=1), k
+        nt = ntn[idx] if nt is None else nt
+        out = np.empty((len(idx), size))
+        out[:, :N_Q] = (nt @ qq[..., None])[..., 0] - nty[idx] + (ll[:, None, :] @ k)[:, 0]
+        out[:, N_Q:] = phi
+        return out, k
+
+    # F and K at each frame's current (q, λ) where ``fresh``: the line search's accepted
+    # evaluation is the next iteration's residual (the same numbers, not computed twice)
+    f_now = np.zeros((n, size))
+    k_now = np.zeros((n, m, N_Q))
+    fresh = np.zeros(n, dtype=bool)
 
     # feasible start (see assemble), then least-squares multipliers; or the warm start
     idx = np.flatnonzero(usable)
@@ -427,15 +437,20 @@ def _solve_kinematics_block(
         idx = np.flatnonzero(~converged & ~failed)
         if idx.size == 0:
             break
-        f, k = residual(idx, q[idx], lam[idx])
+        stale = idx[~fresh[idx]]
+        if stale.size:
+            f_now[stale], k_now[stale] = residual(stale, q[stale], lam[stale])
+            fresh[stale] = True
+        f = f_now[idx]
         fnorm = np.linalg.norm(f, axis=1)
         ok_now = fnorm < tol
         converged[idx[ok_now]] = True
         keep = ~ok_now & (iterations[idx] < max_iter)
-        idx, f, k, fnorm = idx[keep], f[keep], k[keep], fnorm[keep]
+        idx, f, fnorm = idx[keep], f[keep], fnorm[keep]
         if idx.size == 0:
             break
-        hess = ntn[idx] + cons.hessian_sum(lam[idx], q[idx], p[idx])
+        k, nt = k_now[idx], ntn[idx]
+        hess = nt + cons.hessian_sum(lam[idx], q[idx], p[idx])
         # away from a minimum (reduced Hessian not positive definite) use the Gauss-Newton
         # Hessian NᵀWN and a full step, which heads for a minimum rather than a saddle
         fac = factor(k, blocks)
@@ -454,8 +469,9 @@ def _solve_kinematics_block(
             kkt[:, N_Q:, :N_Q] = k[full]
             step[full], ok[full] = _solve_batch(kkt, -f[full])
         failed[idx[~ok]] = True
-        idx, step, f, fnorm = idx[ok], step[ok], f[ok], fnorm[ok]
+        idx, step, f, fnorm, nt = idx[ok], step[ok], f[ok], fnorm[ok], nt[ok]
         gauss_newton = gauss_newton[ok]
+        fresh[idx[gauss_newton]] = False
         iterations[idx] += 1
         # cap the step (trust region of _MAX_STEP in every coordinate)
         big = np.abs(step[:, :N_Q]).max(axis=1)
@@ -472,11 +488,12 @@ def _solve_kinematics_block(
                 break
             qt = q[idx[sel]] + alpha[sel, None] * step[sel, :N_Q]
             lt = lam[idx[sel]] + alpha[sel, None] * step[sel, N_Q:]
-            ft, _k = residual(idx[sel], qt, lt)
+            ft, kt = residual(idx[sel], qt, lt, nt if sel.size == idx.size else nt[sel])
             accept = np.linalg.norm(ft, axis=1) ** 2 <= (1.0 - 2e-4 * alpha[sel]) * fnorm[sel] ** 2
             accept |= _ls == 30  # last resort: take the tiny step
             acc = sel[accept]
             q_new[acc], lam_new[acc] = qt[accept], lt[accept]
+            f_now[idx[acc]], k_now[idx[acc]] = ft[accept], kt[accept]
             pending[acc] = False
             alpha[sel[~accept]] *= 0.5
         q[idx], lam[idx] = q_new, lam_new
@@ -488,10 +505,13 @@ def _solve_kinematics_block(
     constraint_residual = np.full(n, np.nan)
     kkt_norm = np.full(n, np.nan)
     if z_ok.any():
+        stale = np.flatnonzero(z_ok & ~fresh)
+        if stale.size:  # frames never iterated (a warm start without finite multipliers)
+            f_now[stale], k_now[stale] = residual(stale, q[stale], lam[stale])
+            fresh[stale] = True
         idx = np.flatnonzero(z_ok)
-        f, _k = residual(idx, q[idx], lam[idx])
-        kkt_norm[idx] = np.linalg.norm(f, axis=1)
-        constraint_residual[idx] = np.max(np.abs(f[:, N_Q:]), axis=1)
+        kkt_norm[idx] = np.linalg.norm(f_now[idx], axis=1)
+        constraint_residual[idx] = np.max(np.abs(f_now[idx, N_Q:]), axis=1)
     converged &= z_ok & (kkt_norm < tol)
     # second-order check: the reduced Hessian Zᵀ(NᵀWN + Σλ_k H_k)Z on the null space Z of
     # K must be positive definite (a strict minimum, every degree of freedom determined)
@@ -499,7 +519,7 @@ def _solve_kinematics_block(
     idx = np.flatnonzero(converged)
     if idx.size:
         hess = ntn[idx] + cons.hessian_sum(lam[idx], q[idx], p[idx])
-        eig_min, eig_scale = extreme_eigenvalues(reduced(factor(cons.jacobian(q[idx], p[idx]), blocks).z, hess))
+        eig_min, eig_scale = extreme_eigenvalues(reduced(factor(k_now[idx], blocks).z, hess))
         min_curvature[idx] = eig_min
         converged[idx[eig_min <= _CURVATURE_RTOL * eig_scale]] = False
     model_markers = model.marker_positions(np.nan_to_num(q), p)
