@@ -194,6 +194,26 @@ def test_frames_that_cannot_be_solved_are_reported(model, motion) -> None:
         res.require_converged("trial.c3d")
 
 
+def test_frames_not_iterated_report_their_start_residual(model, motion) -> None:
+    """A warm start without finite multipliers is not iterated; its KKT residual is
+    that of its start with λ = 0 (computed once, after the iterations)."""
+    q_true, pelvis = motion
+    markers = model.marker_positions(q_true, pelvis)
+    rng = np.random.default_rng(5)
+    q0 = q_true[:6] + 1e-3 * rng.standard_normal((6, q_true.shape[1]))
+    lam0 = np.zeros((6, model.constraints.n_rows))
+    lam0[2] = np.nan
+    res = solve_kinematics(model, markers[:6], pelvis[:6], q0, lam0=lam0)
+    assert not res.converged[2] and res.iterations[2] == 0
+    assert res.converged[[0, 1, 3, 4, 5]].all()
+    np.testing.assert_allclose(res.q[2], q0[2], rtol=0, atol=1e-15)  # (the origin shift and back)
+    phi = model.constraints.phi(q0[2], pelvis[2])
+    a_q = model.marker_matrices[:, :, : q_true.shape[1]]
+    grad = np.einsum("kdi,kd->i", a_q, model.marker_positions(q0[2:3], pelvis[2:3])[0] - markers[2])
+    np.testing.assert_allclose(res.constraint_residual[2], np.abs(phi).max(), rtol=1e-9)
+    np.testing.assert_allclose(res.kkt_norm[2], np.linalg.norm(np.concatenate([grad, phi])), rtol=1e-9)
+
+
 def test_missing_marker_label_is_an_error(model, motion) -> None:
     q_true, pelvis = motion
     markers = {lab: np.zeros((len(q_true), 3)) for lab in model.marker_labels if lab != "GT"}

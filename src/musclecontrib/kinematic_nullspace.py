@@ -19,9 +19,11 @@ The rows are taken in the order ``perm`` (block rows segment by segment, then th
 coupled rows; the identity for :class:`~musclecontrib.model.joints.LowerLimbModel`,
 whose rigid-body rows come first, segment by segment, followed by the hip's), so
 ``R`` is the triangular factor of the Householder QR of ``Kᵀ`` up to the signs of its
-rows. The blocks are small (12 × 6 and 12 × 9, then 21 × 16 instead of 48 × 43): about
-three times less CPU than ``numpy.linalg.qr`` of the whole ``Kᵀ``, and the solves with
-``R`` go by back substitution over the blocks. ``Z`` is orthonormal, as the curvature
+rows (so the rank test on ``|R_ii|`` is unchanged). The blocks are small (12 × 6 and
+12 × 9, then 21 × 16 instead of 48 × 43): 1.3–1.4× less CPU than ``numpy.linalg.qr`` of
+the whole ``Kᵀ`` from 33 frames on (LAPACK's cost per small matrix bounds the gain), and
+the Newton step's solves with ``R``, by back substitution over the blocks, 2.1–2.3× less
+(docs/performance.md). ``Z`` is orthonormal, as the curvature
 test (:func:`extreme_eigenvalues` of ``ZᵀHZ``) requires; it differs from the whole QR's
 by an orthogonal ``(48 − m)²`` transform, which leaves the eigenvalues of ``ZᵀHZ`` and
 the Newton step unchanged (to rounding). Where the rows do not split (or a block would
@@ -103,16 +105,16 @@ def row_blocks(constraints: QuadraticConstraints, segment_columns: Sequence[NDAr
     """
     n_q = constraints.n_q
     support = np.any(constraints.M[:, :n_q, :] != 0, axis=2)  # (m, n_q): the rows' Jacobian columns
-    flexion = set() if constraints.flexion is None else {int(r) for r in constraints.flexion.rows}
-    own: list[list[int]] = [[] for _ in segment_columns]
-    coupled: list[int] = []
-    for k in range(constraints.n_rows):
-        cols = set(np.flatnonzero(support[k]).tolist())
-        home = [s for s, sc in enumerate(segment_columns) if cols and cols <= set(sc.tolist())]
-        if k in flexion or len(home) != 1:
-            coupled.append(k)
-        else:
-            own[home[0]].append(k)
+    member = np.zeros((n_q, len(segment_columns)), dtype=int)
+    for s, sc in enumerate(segment_columns):
+        member[sc, s] = 1
+    width = support.sum(axis=1)
+    inside = (support.astype(int) @ member) == width[:, None]  # (m, n_segments): the row's columns are the segment's
+    home = np.where((width > 0) & (inside.sum(axis=1) == 1), np.argmax(inside, axis=1), -1)
+    if constraints.flexion is not None:
+        home[constraints.flexion.rows] = -1
+    own = [np.flatnonzero(home == s).tolist() for s in range(len(segment_columns))]
+    coupled = np.flatnonzero(home < 0).tolist()
     left = sum(len(sc) - len(rows) for sc, rows in zip(segment_columns, own, strict=True))
     if not any(own) or any(len(rows) >= len(sc) for sc, rows in zip(segment_columns, own, strict=True)):
         return None

@@ -12,8 +12,11 @@ from the prescribed pelvis and only reported) by Newton's method on the KKT syst
 
 until ‖F‖₂ < ``tol``. Because every constraint is quadratic (``H_k`` constant,
 :mod:`musclecontrib.model.constraints`), the KKT matrix is exact. All frames are solved
-together (batched ``np.linalg.solve`` on ``(n_active, 48 + m, 48 + m)``); a frame stops
-iterating when it has converged. A missing marker (NaN) has weight 0 in its frame.
+together, by the null-space method on the QR factorisation of ``Kᵀ``
+(:mod:`musclecontrib.kinematic_nullspace`, which computes it segment by segment; the full
+``(48 + m)²`` LU solve where ``K`` or the reduced Hessian is nearly singular); a frame
+stops iterating when it has converged, and the line search's accepted evaluation of ``F``
+and ``K`` is the next iteration's. A missing marker (NaN) has weight 0 in its frame.
 Safeguards: where the reduced Hessian (on the null space of ``K``) is not positive
 definite, the Gauss–Newton Hessian ``N_MᵀWN_M`` replaces the exact one and a full step is
 taken (so the iteration heads for a minimum rather than a saddle point); every step is
@@ -351,6 +354,12 @@ def solve_kinematics(
     return result
 
 
+def _rows(values: NDArray[np.float64], idx: NDArray[np.intp]) -> NDArray[np.float64]:
+    """``values[idx]`` for sorted distinct ``idx``: ``values`` itself (no copy) when
+    ``idx`` is every row."""
+    return values if idx.size == len(values) else values[idx]
+
+
 def _position_columns(size: int) -> NDArray[np.intp]:
     """Columns of the points ``rP``, ``rD`` in natural coordinates of ``size`` columns
     (12 per segment: ``u``, ``rP``, ``rD``, ``w``)."""
@@ -441,15 +450,16 @@ def _solve_kinematics_block(
         if stale.size:
             f_now[stale], k_now[stale] = residual(stale, q[stale], lam[stale])
             fresh[stale] = True
-        f = f_now[idx]
+        f = _rows(f_now, idx)
         fnorm = np.linalg.norm(f, axis=1)
         ok_now = fnorm < tol
         converged[idx[ok_now]] = True
         keep = ~ok_now & (iterations[idx] < max_iter)
-        idx, f, fnorm = idx[keep], f[keep], fnorm[keep]
+        if not keep.all():
+            idx, f, fnorm = idx[keep], f[keep], fnorm[keep]
         if idx.size == 0:
             break
-        k, nt = k_now[idx], ntn[idx]
+        k, nt = _rows(k_now, idx), _rows(ntn, idx)
         hess = nt + cons.hessian_sum(lam[idx], q[idx], p[idx])
         # away from a minimum (reduced Hessian not positive definite) use the Gauss-Newton
         # Hessian NᵀWN and a full step, which heads for a minimum rather than a saddle
@@ -469,8 +479,9 @@ def _solve_kinematics_block(
             kkt[:, N_Q:, :N_Q] = k[full]
             step[full], ok[full] = _solve_batch(kkt, -f[full])
         failed[idx[~ok]] = True
-        idx, step, f, fnorm, nt = idx[ok], step[ok], f[ok], fnorm[ok], nt[ok]
-        gauss_newton = gauss_newton[ok]
+        if not ok.all():
+            idx, step, f, fnorm, nt = idx[ok], step[ok], f[ok], fnorm[ok], nt[ok]
+            gauss_newton = gauss_newton[ok]
         fresh[idx[gauss_newton]] = False
         iterations[idx] += 1
         # cap the step (trust region of _MAX_STEP in every coordinate)
@@ -491,9 +502,11 @@ def _solve_kinematics_block(
             ft, kt = residual(idx[sel], qt, lt, nt if sel.size == idx.size else nt[sel])
             accept = np.linalg.norm(ft, axis=1) ** 2 <= (1.0 - 2e-4 * alpha[sel]) * fnorm[sel] ** 2
             accept |= _ls == 30  # last resort: take the tiny step
+            if not accept.all():
+                qt, lt, ft, kt = qt[accept], lt[accept], ft[accept], kt[accept]
             acc = sel[accept]
-            q_new[acc], lam_new[acc] = qt[accept], lt[accept]
-            f_now[idx[acc]], k_now[idx[acc]] = ft[accept], kt[accept]
+            q_new[acc], lam_new[acc] = qt, lt
+            f_now[idx[acc]], k_now[idx[acc]] = ft, kt
             pending[acc] = False
             alpha[sel[~accept]] *= 0.5
         q[idx], lam[idx] = q_new, lam_new
