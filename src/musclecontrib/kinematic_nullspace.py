@@ -32,6 +32,7 @@ be rank deficient by its shape), :func:`factor` is the whole QR.
 
 from __future__ import annotations
 
+import weakref
 from collections.abc import Sequence
 from dataclasses import dataclass
 
@@ -85,8 +86,15 @@ class RowBlocks:
     n_q: int
 
 
+#: row_blocks' answers per constraint set (the kinematics asks once per block of frames)
+_BLOCKS: weakref.WeakKeyDictionary[QuadraticConstraints, dict[tuple[tuple[int, ...], ...], RowBlocks | None]] = (
+    weakref.WeakKeyDictionary()
+)
+
+
 def row_blocks(constraints: QuadraticConstraints, segment_columns: Sequence[NDArray[np.intp]]) -> RowBlocks | None:
-    """The rows of ``constraints`` whose Jacobian involves one segment's columns only.
+    """The rows of ``constraints`` whose Jacobian involves one segment's columns only
+    (computed once per constraint set and segment columns).
 
     Parameters
     ----------
@@ -103,6 +111,14 @@ def row_blocks(constraints: QuadraticConstraints, segment_columns: Sequence[NDAr
         as coordinates, or the coupled rows outnumber the coordinates left (the Jacobian
         would be rank deficient by its shape): :func:`factor` then takes the whole QR.
     """
+    key = tuple(tuple(int(j) for j in sc) for sc in segment_columns)
+    known = _BLOCKS.setdefault(constraints, {})
+    if key not in known:
+        known[key] = _row_blocks(constraints, segment_columns)
+    return known[key]
+
+
+def _row_blocks(constraints: QuadraticConstraints, segment_columns: Sequence[NDArray[np.intp]]) -> RowBlocks | None:
     n_q = constraints.n_q
     support = np.any(constraints.M[:, :n_q, :] != 0, axis=2)  # (m, n_q): the rows' Jacobian columns
     member = np.zeros((n_q, len(segment_columns)), dtype=int)

@@ -418,7 +418,11 @@ def _solve_kinematics_block(
         phi, k = cons.phi_and_jacobian(qq, p[idx])
         nt = ntn[idx] if nt is None else nt
         out = np.empty((len(idx), size))
-        out[:, :N_Q] = (nt @ qq[..., None])[..., 0] - nty[idx] + (ll[:, None, :] @ k)[:, 0]
+        # Kᵀλ contracted with the frames innermost: phi_and_jacobian's K is a view whose
+        # frame axis is the fastest (the sparse product's layout), on which a stacked
+        # matmul is 3× slower
+        klam = np.einsum("kin,kn->in", k.transpose(1, 2, 0), ll.T).T
+        out[:, :N_Q] = (nt @ qq[..., None])[..., 0] - nty[idx] + klam
         out[:, N_Q:] = phi
         return out, k
 
