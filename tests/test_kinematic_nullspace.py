@@ -62,6 +62,9 @@ def test_the_rows_of_one_segment_are_found(model) -> None:
 
 def _check_same_factorisation(k: np.ndarray, blocks) -> None:
     fb, fw = factor(k, blocks), whole_factor(k)
+    fz = factor(k, blocks, range_space=False)  # the curvature test's: the same Z and |R_ii|
+    np.testing.assert_array_equal(fz.z, fb.z)
+    np.testing.assert_array_equal(fz.diag, fb.diag)
     kt = np.swapaxes(k, 1, 2)[:, :, fb.perm]
     m = k.shape[1]
     np.testing.assert_allclose(

@@ -239,9 +239,11 @@ def whole_factor(k: NDArray[np.float64]) -> Factor:
     return Factor(basis[:, :, :m], basis[:, :, m:], diag, np.arange(m, dtype=np.intp), r)
 
 
-def factor(k: NDArray[np.float64], blocks: RowBlocks | None) -> Factor:
+def factor(k: NDArray[np.float64], blocks: RowBlocks | None, *, range_space: bool = True) -> Factor:
     """``Kᵀ`` factored as in the module docstring, ``k`` ``(n, m, n_q)``; by blocks when
-    ``blocks`` is given (:func:`row_blocks` of the rows of ``k``), else the whole QR."""
+    ``blocks`` is given (:func:`row_blocks` of the rows of ``k``), else the whole QR.
+    ``range_space=False``: ``Z`` and ``|R_ii|`` only (by blocks, ``Y`` has no columns
+    and the solves with ``R`` are not available), for the curvature test."""
     if blocks is None:
         return whole_factor(k)
     n, n_q, m = len(k), blocks.n_q, k.shape[1]
@@ -259,14 +261,15 @@ def factor(k: NDArray[np.float64], blocks: RowBlocks | None) -> Factor:
             rr = rr[:, :r, :]
             r_blocks.append(rr)
             diags.append(np.abs(np.diagonal(rr, axis1=1, axis2=2)))
-            coupling[:, at : at + r] = np.swapaxes(kc_seg @ basis[:, :, :r], 1, 2)
+            if range_space:
+                coupling[:, at : at + r] = np.swapaxes(kc_seg @ basis[:, :, :r], 1, 2)
             at += r
             kct_parts.append(kc_seg @ basis[:, :, r:])
         else:
             basis = np.broadcast_to(np.eye(w), (n, w, w))
             kct_parts.append(kc_seg)
         bases.append(basis)
-    y = np.zeros((n, n_q, m))
+    y = np.zeros((n, n_q, m if range_space else 0))
     z = np.zeros((n, n_q, n_q - m))
     if c:
         basis_c, rc = np.linalg.qr(np.swapaxes(np.concatenate(kct_parts, axis=2), 1, 2), mode="complete")
@@ -276,9 +279,10 @@ def factor(k: NDArray[np.float64], blocks: RowBlocks | None) -> Factor:
         basis_c, rc = np.broadcast_to(np.eye(n_q - m), (n, n_q - m, n_q - m)), np.zeros((n, 0, 0))
     at_s = at_t = 0
     for basis, cols, (r, w) in zip(bases, blocks.columns, blocks.sizes, strict=True):
-        y[:, cols, at_s : at_s + r] = basis[:, :, :r]
         part = basis_c[:, at_t : at_t + w - r]  # the rows of T_s's columns
-        y[:, cols, n_s:] = basis[:, :, r:] @ part[:, :, :c]
+        if range_space:
+            y[:, cols, at_s : at_s + r] = basis[:, :, :r]
+            y[:, cols, n_s:] = basis[:, :, r:] @ part[:, :, :c]
         z[:, cols] = basis[:, :, r:] @ part[:, :, c:]
         at_s += r
         at_t += w - r

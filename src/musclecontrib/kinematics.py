@@ -402,7 +402,9 @@ def _solve_kinematics_block(
     # rounds differently with the row count: the normal matrices of a frame do not depend
     # on the frames solved with it (solve_kinematics' blocks; the constraint products
     # still do, at rounding level)
-    ntn = (weight[:, None, :] @ ata[None])[:, 0].reshape(n, N_Q, N_Q)
+    # (once per pattern of present markers: most frames share one)
+    patterns, which = np.unique(weight, axis=0, return_inverse=True)
+    ntn = (patterns[:, None, :] @ ata[None])[:, 0].reshape(-1, N_Q, N_Q)[which.reshape(-1)]
     nty = np.einsum("kdi,nkd->ni", a_q, weight[..., None] * target)
 
     lam = np.zeros((n, m))
@@ -536,7 +538,7 @@ def _solve_kinematics_block(
     idx = np.flatnonzero(converged)
     if idx.size:
         hess = ntn[idx] + cons.hessian_sum(lam[idx], q[idx], p[idx])
-        eig_min, eig_scale = extreme_eigenvalues(reduced(factor(k_now[idx], blocks).z, hess))
+        eig_min, eig_scale = extreme_eigenvalues(reduced(factor(k_now[idx], blocks, range_space=False).z, hess))
         min_curvature[idx] = eig_min
         converged[idx[eig_min <= _CURVATURE_RTOL * eig_scale]] = False
     model_markers = model.marker_positions(np.nan_to_num(q), p)
