@@ -195,12 +195,21 @@ def project_to_constraints(
     p = np.broadcast_to(np.atleast_2d(np.asarray(pelvis_q, dtype=float)), (len(q), N_P))
     active = np.all(np.isfinite(q), axis=1) & np.all(np.isfinite(p), axis=1)
     done = np.zeros(len(q), dtype=bool)
+    cons = model.constraints
+    # φ and K at each frame's current q where ``fresh`` (the line search's accepted
+    # evaluation is the next iteration's)
+    phi_now = np.zeros((len(q), subset.size))
+    k_now = np.zeros((len(q), subset.size, N_Q))
+    fresh = np.zeros(len(q), dtype=bool)
     for _ in range(max_iter + 1):
         idx = np.flatnonzero(active & ~done)
         if idx.size == 0:
             break
-        phi, k = model.constraints.phi_and_jacobian(q[idx], p[idx])
-        phi, k = phi[:, subset], k[:, subset]
+        stale = idx[~fresh[idx]]
+        if stale.size:
+            phi, k = cons.phi_and_jacobian(q[stale], p[stale])
+            phi_now[stale], k_now[stale], fresh[stale] = phi[:, subset], k[:, subset], True
+        phi, k = phi_now[idx], k_now[idx]
         small = np.max(np.abs(phi), axis=1) < tol
         done[idx[small]] = True
         idx, phi, k = idx[~small], phi[~small], k[~small]
@@ -219,9 +228,12 @@ def project_to_constraints(
             if sel.size == 0:
                 break
             qt = q[idx[sel]] + alpha[sel, None] * step[sel]
-            mt = np.sum(model.constraints.phi(qt, p[idx[sel]])[:, subset] ** 2, axis=1)
+            phi_t, k_t = cons.phi_and_jacobian(qt, p[idx[sel]])
+            phi_t = phi_t[:, subset]
+            mt = np.sum(phi_t**2, axis=1)
             accept = (mt <= (1.0 - 1e-4 * alpha[sel]) * merit[sel]) | (trial == 30)
-            q[idx[sel[accept]]] = qt[accept]
+            acc = idx[sel[accept]]
+            q[acc], phi_now[acc], k_now[acc] = qt[accept], phi_t[accept], k_t[accept][:, subset]
             pending[sel[accept]] = False
             alpha[sel[~accept]] *= 0.5
     return q, done
