@@ -20,10 +20,10 @@ coupled rows; the identity for :class:`~musclecontrib.model.joints.LowerLimbMode
 whose rigid-body rows come first, segment by segment, followed by the hip's), so
 ``R`` is the triangular factor of the Householder QR of ``Kᵀ`` up to the signs of its
 rows (so the rank test on ``|R_ii|`` is unchanged). The blocks are small (12 × 6 and
-12 × 9, then 21 × 16 instead of 48 × 43): 1.3–1.4× less CPU than ``numpy.linalg.qr`` of
-the whole ``Kᵀ`` from 33 frames on (LAPACK's cost per small matrix bounds the gain), and
-the Newton step's solves with ``R``, by back substitution over the blocks, 2.1–2.3× less
-(docs/performance.md). ``Z`` is orthonormal, as the curvature
+12 × 9, then 21 × 16 instead of 48 × 43): 1.2–1.4× less CPU than ``numpy.linalg.qr`` of
+the whole ``Kᵀ`` from 33 frames on (LAPACK's cost per small matrix bounds the gain; below
+8 frames the whole QR is cheaper), and the Newton step, whose solves with ``R`` go by
+back substitution over the blocks, 1.9–2.6× less (docs/performance.md). ``Z`` is orthonormal, as the curvature
 test (:func:`extreme_eigenvalues` of ``ZᵀHZ``) requires; it differs from the whole QR's
 by an orthogonal ``(48 − m)²`` transform, which leaves the eigenvalues of ``ZᵀHZ`` and
 the Newton step unchanged (to rounding). Where the rows do not split (or a block would
