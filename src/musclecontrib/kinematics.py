@@ -12,8 +12,11 @@ from the prescribed pelvis and only reported) by Newton's method on the KKT syst
 
 until ‖F‖₂ < ``tol``. Because every constraint is quadratic (``H_k`` constant,
 :mod:`musclecontrib.model.constraints`), the KKT matrix is exact. All frames are solved
-together (batched ``np.linalg.solve`` on ``(n_active, 48 + m, 48 + m)``); a frame stops
-iterating when it has converged. A missing marker (NaN) has weight 0 in its frame.
+together, by the null-space method on the QR factorisation of ``Kᵀ``
+(:mod:`musclecontrib.kinematic_nullspace`, which computes it segment by segment; the full
+``(48 + m)²`` LU solve where ``K`` or the reduced Hessian is nearly singular); a frame
+stops iterating when it has converged, and the line search's accepted evaluation of ``F``
+and ``K`` is the next iteration's. A missing marker (NaN) has weight 0 in its frame.
 Safeguards: where the reduced Hessian (on the null space of ``K``) is not positive
 definite, the Gauss–Newton Hessian ``N_MᵀWN_M`` replaces the exact one and a full step is
 taken (so the iteration heads for a minimum rather than a saddle point); every step is
@@ -44,9 +47,10 @@ from numpy.typing import ArrayLike, NDArray
 from musclecontrib.errors import ConvergenceError, MissingMarkerError, ModelError
 from musclecontrib.kinematic_derivatives import derivatives
 from musclecontrib.kinematic_derivatives import solve_batch as _solve_batch
+from musclecontrib.kinematic_nullspace import extreme_eigenvalues, factor, newton_step, reduced, row_blocks
 from musclecontrib.model.joints import N_P, N_Q, LowerLimbModel
 from musclecontrib.model.poses import initial_patella_q, reference_q
-from musclecontrib.model.segments import segment_slice
+from musclecontrib.model.segments import DYNAMIC_SEGMENTS, segment_slice
 
 #: Relative threshold on the reduced Hessian's smallest eigenvalue (see KinematicsResult).
 _CURVATURE_RTOL: float = 1e-9
@@ -191,12 +195,21 @@ def project_to_constraints(
     p = np.broadcast_to(np.atleast_2d(np.asarray(pelvis_q, dtype=float)), (len(q), N_P))
     active = np.all(np.isfinite(q), axis=1) & np.all(np.isfinite(p), axis=1)
     done = np.zeros(len(q), dtype=bool)
+    cons = model.constraints
+    # φ and K at each frame's current q where ``fresh`` (the line search's accepted
+    # evaluation is the next iteration's)
+    phi_now = np.zeros((len(q), subset.size))
+    k_now = np.zeros((len(q), subset.size, N_Q))
+    fresh = np.zeros(len(q), dtype=bool)
     for _ in range(max_iter + 1):
         idx = np.flatnonzero(active & ~done)
         if idx.size == 0:
             break
-        phi, k = model.constraints.phi_and_jacobian(q[idx], p[idx])
-        phi, k = phi[:, subset], k[:, subset]
+        stale = idx[~fresh[idx]]
+        if stale.size:
+            phi, k = cons.phi_and_jacobian(q[stale], p[stale])
+            phi_now[stale], k_now[stale], fresh[stale] = phi[:, subset], k[:, subset], True
+        phi, k = phi_now[idx], k_now[idx]
         small = np.max(np.abs(phi), axis=1) < tol
         done[idx[small]] = True
         idx, phi, k = idx[~small], phi[~small], k[~small]
@@ -215,90 +228,18 @@ def project_to_constraints(
             if sel.size == 0:
                 break
             qt = q[idx[sel]] + alpha[sel, None] * step[sel]
-            mt = np.sum(model.constraints.phi(qt, p[idx[sel]])[:, subset] ** 2, axis=1)
+            phi_t, k_t = cons.phi_and_jacobian(qt, p[idx[sel]])
+            phi_t = phi_t[:, subset]
+            mt = np.sum(phi_t**2, axis=1)
             accept = (mt <= (1.0 - 1e-4 * alpha[sel]) * merit[sel]) | (trial == 30)
-            q[idx[sel[accept]]] = qt[accept]
+            acc = idx[sel[accept]]
+            q[acc], phi_now[acc], k_now[acc] = qt[accept], phi_t[accept], k_t[accept][:, subset]
             pending[sel[accept]] = False
             alpha[sel[~accept]] *= 0.5
     return q, done
 
 
 _PATELLA_ROWS = ("patella.", "patellofemoral.", "patellar_tendon")
-
-
-def _null_space(k: NDArray[np.float64], m: int) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
-    """Complete QR of ``Kᵀ = [Y Z]·[R; 0]``: ``Y (n, 48, m)`` spans range(Kᵀ), ``Z (n, 48,
-    48 − m)`` is an orthonormal basis of null(K), ``R (n, m, m)`` upper triangular."""
-    basis, r = np.linalg.qr(np.swapaxes(k, 1, 2), mode="complete")
-    return basis[:, :, :m], basis[:, :, m:], r[:, :m, :]
-
-
-def _reduced(z: NDArray[np.float64], hess: NDArray[np.float64]) -> NDArray[np.float64]:
-    """Symmetrised reduced Hessian ``Zᵀ·hess·Z``."""
-    reduced = np.swapaxes(z, 1, 2) @ hess @ z
-    return 0.5 * (reduced + np.swapaxes(reduced, 1, 2))
-
-
-def _extreme_eigenvalues(reduced: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-    """Smallest eigenvalue and largest |eigenvalue| of symmetric ``reduced``."""
-    eig = np.asarray(np.linalg.eigvalsh(reduced), dtype=float)  # float64 already (the stubs say floating[Any])
-    lowest: NDArray[np.float64] = eig[:, 0]
-    return lowest, np.maximum(np.abs(eig).max(axis=1), np.finfo(float).tiny)
-
-
-def _reduced_extreme_eigenvalues(
-    k: NDArray[np.float64], hess: NDArray[np.float64], m: int
-) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-    """Smallest and largest |eigenvalue| of ``Zᵀ·hess·Z``, Z = null-space basis of ``k``."""
-    return _extreme_eigenvalues(_reduced(_null_space(k, m)[1], hess))
-
-
-#: Smallest ``|R_ii| / max |R_jj|`` of the QR of Kᵀ for which the null-space step is
-#: taken; below it (K nearly rank deficient) the full KKT system is solved instead.
-_RANK_RTOL: float = 1e-12
-
-
-def _newton_step(
-    y: NDArray[np.float64],
-    z: NDArray[np.float64],
-    r: NDArray[np.float64],
-    hess: NDArray[np.float64],
-    reduced: NDArray[np.float64],
-    f: NDArray[np.float64],
-) -> tuple[NDArray[np.float64], NDArray[np.bool_]]:
-    """The Newton step ``[ΔQ; Δλ]`` of the KKT system ``[[H, Kᵀ], [K, 0]]·x = −F`` by the
-    null-space method, with ``Kᵀ = Y·R`` and ``Z`` from :func:`_null_space`:
-    ``ΔQ = −Y·R⁻ᵀφ + Z·p``, ``(ZᵀHZ)·p = −Zᵀ(F_Q + H·ΔQ_y)``, ``R·Δλ = −Yᵀ(F_Q + H·ΔQ)``.
-
-    The same step as the full ``(48 + m)²`` LU solve in exact arithmetic, at the cost of
-    two ``m × m`` and one ``(48 − m)²`` solve (the QR is needed anyway for the curvature
-    test). ``ok`` is False where ``R`` or ``ZᵀHZ`` is (nearly) singular: those frames need
-    the full system.
-    """
-    n_q = hess.shape[1]
-    f_q, phi = f[:, :n_q], f[:, n_q:]
-    diag = np.abs(np.diagonal(r, axis1=1, axis2=2))
-    ok = diag.min(axis=1) > _RANK_RTOL * np.maximum(diag.max(axis=1), np.finfo(float).tiny)
-    step = np.full(f.shape, np.nan)
-    if not ok.any():
-        return step, ok
-    if not ok.all():
-        y, z, r, hess, reduced, f_q, phi = (a[ok] for a in (y, z, r, hess, reduced, f_q, phi))
-    with np.errstate(all="ignore"):
-        try:
-            dq = -(y @ np.linalg.solve(np.swapaxes(r, 1, 2), phi[..., None]))[..., 0]
-            rhs = -(np.swapaxes(z, 1, 2) @ (f_q + (hess @ dq[..., None])[..., 0])[..., None])
-            dq = dq + (z @ np.linalg.solve(reduced, rhs))[..., 0]
-            rest = -(f_q + (hess @ dq[..., None])[..., 0])
-            dlam = np.linalg.solve(r, (np.swapaxes(y, 1, 2) @ rest[..., None]))[..., 0]
-        except np.linalg.LinAlgError:  # an exactly singular reduced Hessian: full system
-            ok[:] = False
-            return step, ok
-    good = np.all(np.isfinite(dq), axis=1) & np.all(np.isfinite(dlam), axis=1)
-    rows = np.flatnonzero(ok)
-    step[rows, :n_q], step[rows, n_q:] = dq, dlam
-    ok[rows[~good]] = False
-    return step, ok
 
 
 def assemble(model: LowerLimbModel, q0: ArrayLike, pelvis_q: ArrayLike) -> NDArray[np.float64]:
@@ -425,6 +366,12 @@ def solve_kinematics(
     return result
 
 
+def _rows(values: NDArray[np.float64], idx: NDArray[np.intp]) -> NDArray[np.float64]:
+    """``values[idx]`` for sorted distinct ``idx``: ``values`` itself (no copy) when
+    ``idx`` is every row."""
+    return values if idx.size == len(values) else values[idx]
+
+
 def _position_columns(size: int) -> NDArray[np.intp]:
     """Columns of the points ``rP``, ``rD`` in natural coordinates of ``size`` columns
     (12 per segment: ``u``, ``rP``, ``rD``, ``w``)."""
@@ -453,6 +400,8 @@ def _solve_kinematics_block(
     cons = model.constraints
     m = cons.n_rows
     size = N_Q + m
+    # the rows of one segment (rigid body; the hip's) factor by blocks (kinematic_nullspace)
+    blocks = row_blocks(cons, [np.arange(N_Q)[segment_slice(name)] for name in DYNAMIC_SEGMENTS])
 
     a_all = model.marker_matrices  # (k, 3, n_z)
     a_q = a_all[:, :, :N_Q]
@@ -465,7 +414,9 @@ def _solve_kinematics_block(
     # rounds differently with the row count: the normal matrices of a frame do not depend
     # on the frames solved with it (solve_kinematics' blocks; the constraint products
     # still do, at rounding level)
-    ntn = (weight[:, None, :] @ ata[None])[:, 0].reshape(n, N_Q, N_Q)
+    # (once per pattern of present markers: most frames share one)
+    patterns, which = np.unique(weight, axis=0, return_inverse=True)
+    ntn = (patterns[:, None, :] @ ata[None])[:, 0].reshape(-1, N_Q, N_Q)[which.reshape(-1)]
     nty = np.einsum("kdi,nkd->ni", a_q, weight[..., None] * target)
 
     lam = np.zeros((n, m))
@@ -475,11 +426,25 @@ def _solve_kinematics_block(
     failed = ~usable
 
     def residual(
-        idx: NDArray[np.intp], qq: NDArray[np.float64], ll: NDArray[np.float64]
+        idx: NDArray[np.intp], qq: NDArray[np.float64], ll: NDArray[np.float64], nt: NDArray[np.float64] | None = None
     ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """``F`` and ``K`` of the frames ``idx`` at ``qq``, ``ll`` (``nt``: their ``ntn``)."""
         phi, k = cons.phi_and_jacobian(qq, p[idx])
-        grad = (ntn[idx] @ qq[..., None])[..., 0] - nty[idx] + (ll[:, None, :] @ k)[:, 0]
-        return np.concatenate([grad, phi], axis=1), k
+        nt = ntn[idx] if nt is None else nt
+        out = np.empty((len(idx), size))
+        # Kᵀλ contracted with the frames innermost: phi_and_jacobian's K is a view whose
+        # frame axis is the fastest (the sparse product's layout), on which a stacked
+        # matmul is 3× slower
+        klam = np.einsum("kin,kn->in", k.transpose(1, 2, 0), ll.T).T
+        out[:, :N_Q] = (nt @ qq[..., None])[..., 0] - nty[idx] + klam
+        out[:, N_Q:] = phi
+        return out, k
+
+    # F and K at each frame's current (q, λ) where ``fresh``: the line search's accepted
+    # evaluation is the next iteration's residual (the same numbers, not computed twice)
+    f_now = np.zeros((n, size))
+    k_now = np.zeros((n, m, N_Q))
+    fresh = np.zeros(n, dtype=bool)
 
     # feasible start (see assemble), then least-squares multipliers; or the warm start
     idx = np.flatnonzero(usable)
@@ -499,25 +464,31 @@ def _solve_kinematics_block(
         idx = np.flatnonzero(~converged & ~failed)
         if idx.size == 0:
             break
-        f, k = residual(idx, q[idx], lam[idx])
+        stale = idx[~fresh[idx]]
+        if stale.size:
+            f_now[stale], k_now[stale] = residual(stale, q[stale], lam[stale])
+            fresh[stale] = True
+        f = _rows(f_now, idx)
         fnorm = np.linalg.norm(f, axis=1)
         ok_now = fnorm < tol
         converged[idx[ok_now]] = True
         keep = ~ok_now & (iterations[idx] < max_iter)
-        idx, f, k, fnorm = idx[keep], f[keep], k[keep], fnorm[keep]
+        if not keep.all():
+            idx, f, fnorm = idx[keep], f[keep], fnorm[keep]
         if idx.size == 0:
             break
-        hess = ntn[idx] + cons.hessian_sum(lam[idx], q[idx], p[idx])
+        k, nt = _rows(k_now, idx), _rows(ntn, idx)
+        hess = nt + cons.hessian_sum(lam[idx], q[idx], p[idx])
         # away from a minimum (reduced Hessian not positive definite) use the Gauss-Newton
         # Hessian NᵀWN and a full step, which heads for a minimum rather than a saddle
-        y_basis, z_basis, r_factor = _null_space(k, m)
-        reduced = _reduced(z_basis, hess)
-        eig_min, eig_scale = _extreme_eigenvalues(reduced)
+        fac = factor(k, blocks)
+        red = reduced(fac.z, hess)
+        eig_min, eig_scale = extreme_eigenvalues(red)
         gauss_newton = eig_min <= _CURVATURE_RTOL * eig_scale
         if gauss_newton.any():
             hess[gauss_newton] = ntn[idx[gauss_newton]]
-            reduced[gauss_newton] = _reduced(z_basis[gauss_newton], hess[gauss_newton])
-        step, ok = _newton_step(y_basis, z_basis, r_factor, hess, reduced, f)
+            red[gauss_newton] = reduced(fac.z[gauss_newton], hess[gauss_newton])
+        step, ok = newton_step(fac, hess, red, f)
         if not ok.all():  # K or ZᵀHZ (nearly) singular: the full KKT system, LU
             full = np.flatnonzero(~ok)
             kkt = np.zeros((full.size, size, size))
@@ -526,8 +497,10 @@ def _solve_kinematics_block(
             kkt[:, N_Q:, :N_Q] = k[full]
             step[full], ok[full] = _solve_batch(kkt, -f[full])
         failed[idx[~ok]] = True
-        idx, step, f, fnorm = idx[ok], step[ok], f[ok], fnorm[ok]
-        gauss_newton = gauss_newton[ok]
+        if not ok.all():
+            idx, step, f, fnorm, nt = idx[ok], step[ok], f[ok], fnorm[ok], nt[ok]
+            gauss_newton = gauss_newton[ok]
+        fresh[idx[gauss_newton]] = False
         iterations[idx] += 1
         # cap the step (trust region of _MAX_STEP in every coordinate)
         big = np.abs(step[:, :N_Q]).max(axis=1)
@@ -544,11 +517,14 @@ def _solve_kinematics_block(
                 break
             qt = q[idx[sel]] + alpha[sel, None] * step[sel, :N_Q]
             lt = lam[idx[sel]] + alpha[sel, None] * step[sel, N_Q:]
-            ft, _k = residual(idx[sel], qt, lt)
+            ft, kt = residual(idx[sel], qt, lt, nt if sel.size == idx.size else nt[sel])
             accept = np.linalg.norm(ft, axis=1) ** 2 <= (1.0 - 2e-4 * alpha[sel]) * fnorm[sel] ** 2
             accept |= _ls == 30  # last resort: take the tiny step
+            if not accept.all():
+                qt, lt, ft, kt = qt[accept], lt[accept], ft[accept], kt[accept]
             acc = sel[accept]
-            q_new[acc], lam_new[acc] = qt[accept], lt[accept]
+            q_new[acc], lam_new[acc] = qt, lt
+            f_now[idx[acc]], k_now[idx[acc]] = ft, kt
             pending[acc] = False
             alpha[sel[~accept]] *= 0.5
         q[idx], lam[idx] = q_new, lam_new
@@ -560,19 +536,21 @@ def _solve_kinematics_block(
     constraint_residual = np.full(n, np.nan)
     kkt_norm = np.full(n, np.nan)
     if z_ok.any():
+        stale = np.flatnonzero(z_ok & ~fresh)
+        if stale.size:  # frames never iterated (a warm start without finite multipliers)
+            f_now[stale], k_now[stale] = residual(stale, q[stale], lam[stale])
+            fresh[stale] = True
         idx = np.flatnonzero(z_ok)
-        f, _k = residual(idx, q[idx], lam[idx])
-        kkt_norm[idx] = np.linalg.norm(f, axis=1)
-        constraint_residual[idx] = np.max(np.abs(f[:, N_Q:]), axis=1)
+        kkt_norm[idx] = np.linalg.norm(f_now[idx], axis=1)
+        constraint_residual[idx] = np.max(np.abs(f_now[idx, N_Q:]), axis=1)
     converged &= z_ok & (kkt_norm < tol)
     # second-order check: the reduced Hessian Zᵀ(NᵀWN + Σλ_k H_k)Z on the null space Z of
     # K must be positive definite (a strict minimum, every degree of freedom determined)
     min_curvature = np.full(n, np.nan)
     idx = np.flatnonzero(converged)
     if idx.size:
-        eig_min, eig_scale = _reduced_extreme_eigenvalues(
-            cons.jacobian(q[idx], p[idx]), ntn[idx] + cons.hessian_sum(lam[idx], q[idx], p[idx]), m
-        )
+        hess = ntn[idx] + cons.hessian_sum(lam[idx], q[idx], p[idx])
+        eig_min, eig_scale = extreme_eigenvalues(reduced(factor(k_now[idx], blocks, range_space=False).z, hess))
         min_curvature[idx] = eig_min
         converged[idx[eig_min <= _CURVATURE_RTOL * eig_scale]] = False
     model_markers = model.marker_positions(np.nan_to_num(q), p)
