@@ -6,8 +6,9 @@ Run on demand (not a test)::
 
 Every variable and coordinate must exist in both files with the same dims; non-float
 arrays must be equal; NaNs must be at the same places; the wall-clock ``qp_solve_time``
-is skipped. A float value passes the **strict** test when ``|a − b| ≤ rtol·max(|a|, |b|)``
-or ``|a − b| ≤ atol`` (N, for values that are about 0). It passes the **scale** test
+is skipped, and the QP's equality residual (itself rounding, ~1e-12 N) is scaled by the
+forces it balances (RESIDUALS). A float value passes the **strict** test when
+``|a − b| ≤ rtol·max(|a|, |b|)`` or ``|a − b| ≤ atol`` (N, for values that are about 0). It passes the **scale** test
 when ``|a − b| ≤ scale·max|a|`` over its array: the batched QP's answer is determined
 only to its stopping tolerance (about 1e-9 N), so a change of one unit in the last
 place of the lever arms already moves small muscle forces by ~2e-9 N (see
@@ -26,6 +27,11 @@ import xarray as xr
 
 #: Variables that are wall-clock measurements, different between any two runs.
 TIMINGS = {"qp_solve_time"}
+#: Variables that are rounding residuals of an equation of forces (N), with the array of
+#: the forces it balances: their scale test is against that array's max|a| (a residual of
+#: 1e-12 N that becomes 1.5e-12 N is not a change of the result, but it is 50 % of its own
+#: maximum).
+RESIDUALS = {"qp_equality_residual": "line_force"}
 
 
 def compare(a: str, b: str, rtol: float, atol: float, scale: float) -> int:
@@ -61,6 +67,9 @@ def compare(a: str, b: str, rtol: float, atol: float, scale: float) -> int:
             continue
         d = np.abs(x - y)
         top = float(np.abs(x).max())
+        reference = RESIDUALS.get(name)
+        if reference is not None and reference in da.variables:
+            top = max(top, float(np.nanmax(np.abs(da[reference].values))))
         strict = (d <= rtol * np.maximum(np.abs(x), np.abs(y))) | (d <= atol)
         by_scale = d <= max(scale * top, atol)
         if top > 0 and d.max() > atol:
