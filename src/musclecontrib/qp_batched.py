@@ -213,8 +213,10 @@ def solve_batched(
     nf, m, n = a.shape
     root = np.sqrt(weights)
     # Bᵀ (n_x × n_eq per frame) is the one copy kept: its rows are gathered for the
-    # Hessian updates, and B·v is computed as vᵀ·Bᵀ.
-    bta = np.swapaxes(a, 1, 2) / root[:, None]
+    # Hessian updates, and B·v is computed as vᵀ·Bᵀ. C-contiguous (a transposed view
+    # divided by the weights would keep a's layout, and every gather of its rows would
+    # copy the whole stack).
+    bta = np.ascontiguousarray(np.swapaxes(a, 1, 2)) / root[:, None]
     norm = np.sqrt(np.einsum("fij,fij->fj", bta, bta))
     norm[norm == 0] = 1.0
     bta /= norm[:, None, :]
@@ -418,21 +420,15 @@ def _finish(
     Returns ``(verified, y, hard_failure, μ)``: ``hard_failure`` is a reason where the
     frame must go to the fallback (ill-conditioned active set, or a finish that does not
     reach rounding level), ``""`` where it may iterate on.
+
+    The triangle is inverted once (:func:`_conditioned_inverse`, which also decides the
+    conditioning): the refinement's solves with ``Rᵀ`` and the multipliers' solve with
+    ``R`` are products with that inverse, not a new LU factorisation of the triangle
+    per solve; the refinement corrects what the inverse's rounding leaves.
     """
     y = np.clip(_matvec(bt, mu), ly, uy)
     q, r_factor = np.linalg.qr(np.where(free[..., None], bt, 0.0))
-    # Reciprocal condition of B_F·B_Fᵀ with the rows of B_F scaled to unit norm on the
-    # free variables (the QR's accuracy does not depend on that scaling; the rows' norm
-    # over all variables, 1, would count a row with few free variables as ill-conditioned).
-    row_norm = np.linalg.norm(r_factor, axis=1)
-    scaled = r_factor / np.where(row_norm > 0, row_norm, 1.0)[:, None, :]
-    singular = np.linalg.svd(scaled, compute_uv=False)
-    rcond = (singular[:, -1] / np.maximum(singular[:, 0], np.finfo(float).tiny)) ** 2
-    conditioned = rcond >= MIN_RECIPROCAL_CONDITION
-    rt = np.swapaxes(r_factor, 1, 2)
-    # Ill-conditioned frames are failed below; their triangle is made regular here only
-    # so that the stacked solves run.
-    rt = np.where(conditioned[:, None, None], rt, np.eye(rt.shape[1]))
+    conditioned, inv_r = _conditioned_inverse(r_factor)
     y = np.where(free, 0.0, y)
     z = np.zeros_like(bs)
     absb = np.abs(bt)
@@ -443,10 +439,10 @@ def _finish(
         # level is reached in 1–3 steps; the QR's first solve is not refined yet).
         if accurate.all() and step >= 2:
             break
-        dz = np.linalg.solve(rt, r[..., None])[..., 0]
+        dz = _rmatvec(inv_r, r)  # R⁻ᵀ·r
         z += dz
         y = y + np.where(free, _matvec(q, dz), 0.0)
-    total = np.linalg.solve(np.swapaxes(rt, 1, 2), z[..., None])[..., 0]
+    total = _matvec(inv_r, z)  # μ = R⁻¹·z
     size = np.max(np.abs(y), axis=1, keepdims=True)
     feasible = np.all(~free | ((y >= ly - KKT_TOLERANCE * size) & (y <= uy + KKT_TOLERANCE * size)), axis=1)
     # Multipliers of the bounded variables: c = Bᵀμ beyond the bound that holds them.
@@ -464,3 +460,54 @@ def _finish(
     why = np.where(conditioned, "", ILL_CONDITIONED).astype(object)
     why[conditioned & feasible & signs & ~accurate] = "batched: active-set finish not accurate"
     return verified, np.clip(y, ly, uy), why.astype(str), total
+
+
+def _conditioned_inverse(r_factor: NDArray[np.float64]) -> tuple[NDArray[np.bool_], NDArray[np.float64]]:
+    """Whether each active set is well enough conditioned to be finished, and ``R⁻¹``.
+
+    ``r_factor`` is the ``(n_frames, m, m)`` triangle of the QR of ``B_Fᵀ``. The test
+    (as before this function) is the reciprocal condition ``(σ_min/σ_max)²`` of ``S``,
+    R with its columns scaled to unit norm (B_F·B_Fᵀ with the rows of B_F equilibrated
+    on the free variables: the QR's accuracy does not depend on that scaling; the rows'
+    norm over all variables, 1, would count a row with few free variables as
+    ill-conditioned), against :data:`MIN_RECIPROCAL_CONDITION`. It is decided without an
+    SVD where a bound settles it: ``σ_max ≤ ‖S‖_F`` and ``1/σ_min ≤ ‖S⁻¹‖_F`` with
+    ``S⁻¹ = D·R⁻¹`` (D the columns' norms), so ``(σ_min/σ_max)² ≥ 1/(‖S‖_F²·‖S⁻¹‖_F²)``;
+    where that bound is at least twice the threshold (a margin far above the rounding of
+    the computed inverse, ≤ cond·ε ≈ 1e-8 there) the frame is conditioned, as the SVD
+    would find. The bound is at most ``m²`` times too small, so the SVD is computed only
+    on frames with ``(σ_min/σ_max)² < 2e-15·m²`` (≈ 1.2e-12 with 24 rows), a few
+    ill-conditioned ones. A triangle with a diagonal entry below ``√(2e-15)`` of its
+    column's norm is not inverted (``(σ_min/σ_max)² ≤ min|S_kk|²`` is then below the
+    conditioned range, ``σ_max ≥ 1``; and the inverse's growth, at most
+    ``(1 + 1/min|S_kk|)^m``, keeps every inverted one finite).
+
+    Returns ``(conditioned, inverse)``: the inverse is the identity on the frames that
+    are not conditioned (they are failed by the caller; the identity only lets the
+    stacked products run).
+    """
+    nf, m = r_factor.shape[:2]
+    norm = np.linalg.norm(r_factor, axis=1)  # of R's columns = of B_F's rows on the free variables
+    diagonal = np.abs(np.diagonal(r_factor, axis1=1, axis2=2))
+    margin = 2.0 * MIN_RECIPROCAL_CONDITION
+    regular = np.all((norm > 0) & (diagonal >= np.sqrt(MIN_RECIPROCAL_CONDITION) * norm), axis=1)
+    eye = np.eye(m)
+    inverse = np.linalg.inv(np.where(regular[:, None, None], r_factor, eye))
+    scaled_inverse = norm[:, :, None] * inverse  # S⁻¹ = D·R⁻¹
+    with np.errstate(divide="ignore"):
+        bound = 1.0 / (m * np.einsum("fij,fij->f", scaled_inverse, scaled_inverse))
+    conditioned = regular & (bound >= margin)
+    unsure = np.flatnonzero(~conditioned)
+    if unsure.size:
+        sub = r_factor[unsure]
+        sub_norm = norm[unsure]
+        scaled = sub / np.where(sub_norm > 0, sub_norm, 1.0)[:, None, :]
+        singular = np.linalg.svd(scaled, compute_uv=False)
+        rcond = (singular[:, -1] / np.maximum(singular[:, 0], np.finfo(float).tiny)) ** 2
+        conditioned[unsure] = rcond >= MIN_RECIPROCAL_CONDITION
+        # (Regular, as σ_min ≤ min|S_kk|; inverted here should rounding say otherwise.)
+        late = conditioned & ~regular
+        if late.any():
+            inverse[late] = np.linalg.inv(r_factor[late])
+    inverse = np.where(conditioned[:, None, None], inverse, eye)
+    return conditioned, inverse
