@@ -321,18 +321,19 @@ def solve_batched(
 
 
 def _gather_rows(
-    rows: NDArray[np.float64], mask: NDArray[np.bool_]
-) -> tuple[NDArray[np.float64], NDArray[np.intp], NDArray[np.intp]]:
-    """Rows of ``rows`` (``(n_frames, n_x, n_eq)``) where ``mask``, packed to the left
-    per frame and zero-padded: ``(n_frames, max count, n_eq)``, with the frame and
-    column index of each picked row."""
+    rows: NDArray[np.float64], mask: NDArray[np.bool_], lead: int = 0
+) -> tuple[NDArray[np.float64], NDArray[np.intp], NDArray[np.intp], NDArray[np.intp]]:
+    """Rows of ``rows`` (``(n_frames, n_x, n_eq)``, C-contiguous) where ``mask``, packed
+    per frame in their order after ``lead`` rows of zeros and zero-padded:
+    ``(n_frames, lead + max count, n_eq)``, with the frame, the row index in ``rows`` and
+    the position after the lead of each picked row."""
     nf, n, m = rows.shape
     frame, column = np.nonzero(mask)
     counts = np.bincount(frame, minlength=nf)
     position = np.arange(frame.size) - (np.cumsum(counts) - counts)[frame]
-    packed = np.zeros((nf, int(counts.max()), m))
-    packed[frame, position] = np.take(rows.reshape(nf * n, m), frame * n + column, axis=0)
-    return packed, frame, position
+    packed = np.zeros((nf, lead + int(counts.max(initial=0)), m))
+    packed[frame, lead + position] = np.take(rows.reshape(nf * n, m), frame * n + column, axis=0)
+    return packed, frame, column, position
 
 
 def solve_sequence(
@@ -392,9 +393,9 @@ def _update_hessian(
     if width == 0:
         return hessian
     if width >= int(free.sum(axis=1).max()):
-        picked, _, _ = _gather_rows(rows, free)
+        picked = _gather_rows(rows, free)[0]
         return np.swapaxes(picked, 1, 2) @ picked
-    picked, frame, position = _gather_rows(rows, changed)
+    picked, frame, _, position = _gather_rows(rows, changed)
     sign = np.zeros(picked.shape[:2])
     sign[frame, position] = np.where(free[changed], 1.0, -1.0)
     return hessian + np.swapaxes(picked * sign[..., None], 1, 2) @ picked
@@ -411,8 +412,16 @@ def _finish(
     """Exact solution on the active set (QR of ``B_Fᵀ``), KKT verified.
 
     On the active set the problem is the minimum-norm solution of ``B_F·y_F = b − B_N·y_N``
-    (bounded variables at their bound): with ``B_Fᵀ = Q·R`` (zero rows for the bounded
-    variables), ``y_F = Q·R⁻ᵀ·(b − B_N·y_N)`` and ``μ = R⁻¹·R⁻ᵀ·(b − B_N·y_N)``. The
+    (bounded variables at their bound): with ``B_Fᵀ = Q·R``, ``y_F = Q·R⁻ᵀ·(b − B_N·y_N)``
+    and ``μ = R⁻¹·R⁻ᵀ·(b − B_N·y_N)``. The Householder QR is that of ``[0; B_Fᵀ]``, the
+    free rows packed under an m × m block of zeros (Q's rows of that block are dropped):
+    numerically the modified Gram–Schmidt QR of ``B_Fᵀ`` (Björck & Paige 1992, SIAM J.
+    Matrix Anal. Appl. 13:176–190), every reflector's pivot an exact zero. Packed without
+    the block, the solutions were 3e-9 N (median) from the exact ones on the Schreiber
+    frames with TLEM 2.0; with it 2e-11 N, as accurate as the QR of the whole ``n_x × m``
+    matrix with zero rows for the bounded variables (which it replaces: its first m rows,
+    the pivots, were zero rows of held muscles or free ones), and more so with Delp 1990
+    (5e-11 against 1.3e-9 N), at half the rows (``docs/qp_solver.md``). The
     QR works with ``cond(B_F)``, not with ``cond(B_F·B_Fᵀ) = cond(B_F)²`` as the normal
     equations do: on the Grand Challenge frames cond(B_F·B_Fᵀ) reaches 3e14 and the
     normal equations (regularised by 1e-15) stalled at residuals of 1e-7 N.
@@ -427,7 +436,12 @@ def _finish(
     per solve; the refinement corrects what the inverse's rounding leaves.
     """
     y = np.clip(_matvec(bt, mu), ly, uy)
-    q, r_factor = np.linalg.qr(np.where(free[..., None], bt, 0.0))
+    m = bt.shape[2]
+    # The free rows of Bᵀ packed per frame (in their order) below m rows of zeros (see
+    # above); Q's rows of the packed ones give y_F.
+    picked, frame, column, position = _gather_rows(bt, free, lead=m)
+    q, r_factor = np.linalg.qr(picked)
+    rows = m + position
     conditioned, inv_r = _conditioned_inverse(r_factor)
     y = np.where(free, 0.0, y)
     z = np.zeros_like(bs)
@@ -441,7 +455,7 @@ def _finish(
             break
         dz = _rmatvec(inv_r, r)  # R⁻ᵀ·r
         z += dz
-        y = y + np.where(free, _matvec(q, dz), 0.0)
+        y[frame, column] += _matvec(q, dz)[frame, rows]
     total = _matvec(inv_r, z)  # μ = R⁻¹·z
     size = np.max(np.abs(y), axis=1, keepdims=True)
     feasible = np.all(~free | ((y >= ly - KKT_TOLERANCE * size) & (y <= uy + KKT_TOLERANCE * size)), axis=1)
