@@ -433,8 +433,11 @@ def build_problem(
         raise MuscleContribError(f"static optimisation: no weight for the forces {', '.join(unknown)}")
     n_lines = lever_arms.shape[2]
     zt = np.swapaxes(z, 1, 2)
-    columns = np.concatenate([lever_arms, np.swapaxes(k1, 1, 2)], axis=2)
-    a_eq = zt @ columns
+    # Zᵀ·[L, K1ᵀ] written block by block into A (the same products, without the
+    # concatenated copy of [L, K1ᵀ]).
+    a_eq = np.empty((zt.shape[0], zt.shape[1], n_lines + k1.shape[1]))
+    np.matmul(zt, lever_arms, out=a_eq[:, :, :n_lines])
+    np.matmul(zt, np.swapaxes(k1, 1, 2), out=a_eq[:, :, n_lines:])
     rhs = qddot @ mass_matrix.T - gravity - ground
     b_eq = np.einsum("fij,fj->fi", zt, rhs)
     if settings.muscle_cost == "lines":
@@ -758,9 +761,10 @@ def solve_qp(
         # Every finite frame at once; its time is shared equally among them.
         tic = time.perf_counter()
         frames = np.flatnonzero(finite)
+        every = frames.size == n  # no copy of the stack then
         batch = solve_sequence(
-            problem.a_eq[frames],
-            problem.b_eq[frames],
+            problem.a_eq if every else problem.a_eq[frames],
+            problem.b_eq if every else problem.b_eq[frames],
             problem.weights,
             problem.lower,
             problem.upper,
@@ -771,7 +775,8 @@ def solve_qp(
         ok = frames[batch.solved]
         x[ok] = batch.x[batch.solved]
         iterations[frames] = batch.iterations
-        residual[ok] = np.max(np.abs(np.einsum("fij,fj->fi", problem.a_eq[ok], x[ok]) - problem.b_eq[ok]), axis=1)
+        a_ok = problem.a_eq if ok.size == n else problem.a_eq[ok]
+        residual[ok] = np.max(np.abs(np.einsum("fij,fj->fi", a_ok, x[ok]) - problem.b_eq[ok]), axis=1)
         status[ok] = "solved"
         high = ok[residual[ok] > tolerance]
         for k in high:

@@ -216,7 +216,7 @@ def solve_batched(
     # Hessian updates, and B·v is computed as vᵀ·Bᵀ. C-contiguous (a transposed view
     # divided by the weights would keep a's layout, and every gather of its rows would
     # copy the whole stack).
-    bta = np.ascontiguousarray(np.swapaxes(a, 1, 2)) / root[:, None]
+    bta = np.divide(np.swapaxes(a, 1, 2), root[:, None], out=np.empty((nf, n, m)))
     norm = np.sqrt(np.einsum("fij,fij->fj", bta, bta))
     norm[norm == 0] = 1.0
     bta /= norm[:, None, :]
@@ -256,7 +256,10 @@ def solve_batched(
         # --- exact finish where the active set is stable
         if stable.any():
             rows = np.flatnonzero(stable)
-            done, xs, why, mu_f = _finish(bta[rows], bsa[rows], free[rows], mu[rows], ly, uy)
+            if rows.size == active.size:  # every frame: no copy of the stacks
+                done, xs, why, mu_f = _finish(bta, bsa, free, mu, ly, uy)
+            else:
+                done, xs, why, mu_f = _finish(bta[rows], bsa[rows], free[rows], mu[rows], ly, uy)
             frames = active[rows]
             x[frames[done]] = xs[done] / root
             mu_out[frames] = mu_f
@@ -393,7 +396,8 @@ def _update_hessian(
     if width == 0:
         return hessian
     if width >= int(free.sum(axis=1).max()):
-        picked = _gather_rows(rows, free)[0]
+        # (All rows free: the gather would copy them as they are.)
+        picked = rows if free.all() else _gather_rows(rows, free)[0]
         return np.swapaxes(picked, 1, 2) @ picked
     picked, frame, _, position = _gather_rows(rows, changed)
     sign = np.zeros(picked.shape[:2])
