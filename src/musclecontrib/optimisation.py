@@ -806,11 +806,14 @@ def solve_qp(
             word = f"equality residual {res:.2e} N above {tolerance:.0e} N"
         return xk, word, its, res
 
-    previous: NDArray[np.float64] | None = None
-    for k in range(n):
+    # Warm start: the previous frame's solution, where it was solved. The batched solver
+    # leaves only the frames it handed over to this loop.
+    batched = settings.solver == "batched"
+    for k in np.flatnonzero(todo) if batched else range(n):
         if todo[k]:
             a, b = problem.a_eq[k], problem.b_eq[k]
-            start = previous if settings.warm_start else None
+            solved_before = k > 0 and str(status[k - 1]).startswith("solved")
+            start = x[k - 1] if settings.warm_start and solved_before else None
             tic = time.perf_counter()
             # Each solver of the chain in turn until one solves the frame; the
             # reasons of the earlier ones are kept in the status.
@@ -836,12 +839,10 @@ def solve_qp(
                 x[k] = xk
             else:
                 status[k] = "; ".join(failures)
-        if status[k].startswith("solved"):
-            previous = x[k]
-        elif status[k] == "non-finite input" or todo[k]:
-            previous = None
-        if progress is not None and (settings.solver != "batched" or todo[k] or k == n - 1):
+        if progress is not None:
             progress(k + 1, n)
+    if progress is not None and batched and n and not todo[n - 1]:
+        progress(n, n)
     return StaticResult(
         muscle_forces_n=x[:, : problem.n_lines],
         forces_n=x[:, problem.n_lines :],

@@ -257,9 +257,9 @@ def solve_batched(
         if stable.any():
             rows = np.flatnonzero(stable)
             if rows.size == active.size:  # every frame: no copy of the stacks
-                done, xs, why, mu_f = _finish(bta, bsa, free, mu, ly, uy)
+                done, xs, why, mu_f = _finish(bta, bsa, free, c, ly, uy)
             else:
-                done, xs, why, mu_f = _finish(bta[rows], bsa[rows], free[rows], mu[rows], ly, uy)
+                done, xs, why, mu_f = _finish(bta[rows], bsa[rows], free[rows], c[rows], ly, uy)
             frames = active[rows]
             x[frames[done]] = xs[done] / root
             mu_out[frames] = mu_f
@@ -409,7 +409,7 @@ def _finish(
     bt: NDArray[np.float64],
     bs: NDArray[np.float64],
     free: NDArray[np.bool_],
-    mu: NDArray[np.float64],
+    c: NDArray[np.float64],
     ly: NDArray[np.float64],
     uy: NDArray[np.float64],
 ) -> tuple[NDArray[np.bool_], NDArray[np.float64], NDArray[np.str_], NDArray[np.float64]]:
@@ -439,27 +439,32 @@ def _finish(
     ``R`` are products with that inverse, not a new LU factorisation of the triangle
     per solve; the refinement corrects what the inverse's rounding leaves.
     """
-    y = np.clip(_matvec(bt, mu), ly, uy)
     m = bt.shape[2]
+    # Bounded variables at the bound that holds them (c = Bᵀμ of the iterate beyond it).
+    y = np.where(free, 0.0, np.where(c >= uy, uy, ly))
+    rhs = bs - _rmatvec(bt, y)  # b − B_N·y_N
+    absb = np.abs(bt)
+    scale = np.abs(bs) + _rmatvec(absb, np.abs(y))  # the bounded terms of the residual's scale
     # The free rows of Bᵀ packed per frame (in their order) below m rows of zeros (see
-    # above); Q's rows of the packed ones give y_F.
+    # above); the refinement works on them alone, Q's rows of them giving y_F.
     picked, frame, column, position = _gather_rows(bt, free, lead=m)
     q, r_factor = np.linalg.qr(picked)
-    rows = m + position
     conditioned, inv_r = _conditioned_inverse(r_factor)
-    y = np.where(free, 0.0, y)
+    bf, qf = picked[:, m:], q[:, m:]  # zero rows past each frame's free count
+    absbf = np.abs(bf)
+    yf = np.zeros(bf.shape[:2])
     z = np.zeros_like(bs)
-    absb = np.abs(bt)
     for step in range(REFINEMENT_STEPS + 1):
-        r = bs - _rmatvec(bt, y)
-        accurate = np.all(np.abs(r) <= RESIDUAL_TOLERANCE * (np.abs(bs) + _rmatvec(absb, np.abs(y))), axis=1)
+        r = rhs - _rmatvec(bf, yf)
+        accurate = np.all(np.abs(r) <= RESIDUAL_TOLERANCE * (scale + _rmatvec(absbf, np.abs(yf))), axis=1)
         # One refinement step beyond the first accurate one (the residual's rounding
         # level is reached in 1–3 steps; the QR's first solve is not refined yet).
         if accurate.all() and step >= 2:
             break
         dz = _rmatvec(inv_r, r)  # R⁻ᵀ·r
         z += dz
-        y[frame, column] += _matvec(q, dz)[frame, rows]
+        yf += _matvec(qf, dz)
+    y[frame, column] = yf[frame, position]
     total = _matvec(inv_r, z)  # μ = R⁻¹·z
     size = np.max(np.abs(y), axis=1, keepdims=True)
     feasible = np.all(~free | ((y >= ly - KKT_TOLERANCE * size) & (y <= uy + KKT_TOLERANCE * size)), axis=1)
