@@ -13,12 +13,26 @@ frame, the frames handed to a fallback, and the agreement of each solution with 
 (max |x − x_DAQP| and max equality residual, N). The batched solver's time per frame
 is its whole call (the frames it hands to DAQP included) divided by the frames. It then
 times the whole analysis split by stage.
+
+Against a baseline source tree (e.g. an export of ``main``'s ``src``)::
+
+    python benchmarks/bench_static_optimisation.py --baseline BASE/src [--copies 5] [--rounds 3] [--stage-runs 5]
+
+times the stage alone — ``build_problem`` and the default (batched) QP solve, CPU time
+(``time.process_time``), fastest of ``--stage-runs`` in one process — on the same
+inputs (gait2.mat's cycle tiled ``--copies`` times, and the Schreiber trial, TLEM 2.0),
+in paired subprocesses (``PYTHONPATH`` = the baseline, then this tree) alternating for
+``--rounds`` rounds, and prints ms per frame of each tree, their ratio, and how far the
+solutions are apart (max |Δx| N, the same statuses and iterations).
 """
 
 from __future__ import annotations
 
 import argparse
+import os
+import subprocess
 import sys
+import tempfile
 import time
 from pathlib import Path
 
@@ -128,15 +142,117 @@ def bench_stages(path: Path, static: Path | None, geometry: str) -> None:
     )
 
 
+def _stage_inputs(path: Path, static: Path | None, copies: int, out: Path) -> int:
+    """The inputs of ``build_problem`` for a trial (``copies`` > 1: its cycle tiled), saved
+    to ``out`` (npz); returns the number of frames."""
+    from musclecontrib.pipeline import static_problem
+
+    trial = read_trial(path)
+    if copies > 1:
+        sys.path.insert(0, str(Path(__file__).resolve().parent))
+        from bench_pipeline import tile_trial
+
+        trial = tile_trial(trial, copies)
+    kin = run_kinematics(trial, static=read_trial(static) if static else None)
+    dyn = run_static_optimisation(kin, AnalysisSettings())
+    problem = static_problem(dyn)
+    np.savez(
+        out,
+        lever=dyn.lever_arms,
+        k1=dyn.k1,
+        z=dyn.z,
+        g=dyn.mass_matrix,
+        qddot=kin.qddot[dyn.frames],
+        p=dyn.gravity,
+        r=dyn.ground,
+        names=np.array(kin.subject.model.forces_of_interest),
+        max_force_n=problem.max_force_n,
+        line_muscle_index=dyn.paths.geometry.line_muscle_index,
+    )
+    return int(dyn.frames.size)
+
+
+def _stage_worker(inputs: Path, out: Path, runs: int) -> None:
+    """In the tree of ``PYTHONPATH``: CPU time of ``build_problem`` and of the QP solve
+    (fastest of ``runs``, after one warm-up), the solution saved to ``out`` (npz)."""
+    from musclecontrib.optimisation import build_problem
+
+    try:  # the command line's allocator settings, where the tree has them
+        from musclecontrib.process import keep_freed_memory
+
+        keep_freed_memory()
+    except ImportError:
+        pass
+    d = dict(np.load(inputs))
+    args = (d["lever"], d["k1"], d["z"], d["g"], d["qddot"], d["p"], d["r"], [str(n) for n in d["names"]])
+    kwargs = {"max_force_n": d["max_force_n"], "line_muscle_index": d["line_muscle_index"]}
+    best_build = best_qp = np.inf
+    for _ in range(runs + 1):
+        tic = time.process_time()
+        problem = build_problem(*args, **kwargs)
+        toc = time.process_time()
+        result = solve_problem(problem, OptimisationSettings())
+        best_build, best_qp = min(best_build, toc - tic), min(best_qp, time.process_time() - toc)
+    x = np.concatenate([result.muscle_forces_n, result.forces_n], axis=1)
+    np.savez(out, x=x, status=result.status, iterations=result.iterations, build_s=best_build, qp_s=best_qp)
+
+
+def bench_stage_baseline(args: argparse.Namespace, trials: list[tuple[str, Path, Path | None]]) -> None:
+    """This tree's static-optimisation stage against ``args.baseline``'s, paired subprocesses."""
+    trees = {"baseline": Path(args.baseline).resolve(), "this": ROOT / "src"}
+    print(f"stage (build_problem + batched QP), baseline {trees['baseline']} vs this tree, CPU ms per frame:")
+    print(
+        f"  {'trial':<24} {'frames':>6} {'build base':>10} {'build this':>10} {'ratio':>6} "
+        f"{'QP base':>8} {'QP this':>8} {'ratio':>6} {'stage ratio':>11} {'max |dx| N':>11} {'same status/iter':>16}"
+    )
+    with tempfile.TemporaryDirectory() as tmp:
+        for name, path, static in trials:
+            copies = args.copies if static is None else 1
+            label = f"{name} x{copies}" if copies > 1 else name
+            inputs = Path(tmp) / f"{name}_inputs.npz"
+            frames = _stage_inputs(path, static, copies, inputs)
+            best: dict[str, list[float]] = {tree: [np.inf, np.inf] for tree in trees}
+            for _ in range(args.rounds):
+                for tree, src in trees.items():
+                    env = {**os.environ, "PYTHONPATH": str(src)}
+                    out = Path(tmp) / f"{name}_{tree}.npz"
+                    command = [sys.executable, __file__, "--stage-worker", str(inputs), str(out)]
+                    subprocess.run([*command, "--stage-runs", str(args.stage_runs)], env=env, check=True)
+                    got = np.load(out)
+                    best[tree] = [min(best[tree][0], float(got["build_s"])), min(best[tree][1], float(got["qp_s"]))]
+            base, this = (np.load(Path(tmp) / f"{name}_{tree}.npz") for tree in trees)
+            same = np.array_equal(base["status"], this["status"]) and np.array_equal(
+                base["iterations"], this["iterations"]
+            )
+            (b_build, b_qp), (t_build, t_qp) = best["baseline"], best["this"]
+            print(
+                f"  {label:<24} {frames:>6d} {1e3 * b_build / frames:>10.4f} {1e3 * t_build / frames:>10.4f} "
+                f"{b_build / t_build:>5.2f}x {1e3 * b_qp / frames:>8.4f} {1e3 * t_qp / frames:>8.4f} "
+                f"{b_qp / t_qp:>5.2f}x {(b_build + b_qp) / (t_build + t_qp):>10.2f}x "
+                f"{np.nanmax(np.abs(base['x'] - this['x'])):>11.2e} {str(same):>16}"
+            )
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--data", type=Path, default=ROOT.parent / "shared" / "data")
     parser.add_argument("--slsqp-frames", type=int, default=10, help="frames solved by SLSQP (about 6 s each)")
     parser.add_argument("--repeat", type=int, default=3, help="runs of each solver (the best is kept)")
+    parser.add_argument("--baseline", type=Path, help="source tree to time the stage against (then only that)")
+    parser.add_argument("--copies", type=int, default=5, help="with --baseline: gait2.mat's cycle tiled so often")
+    parser.add_argument("--rounds", type=int, default=3, help="with --baseline: alternations of the two trees")
+    parser.add_argument("--stage-runs", type=int, default=5, help="with --baseline: runs per subprocess (fastest)")
+    parser.add_argument("--stage-worker", nargs=2, type=Path, help=argparse.SUPPRESS)
     args = parser.parse_args(argv)
+    if args.stage_worker is not None:
+        _stage_worker(*args.stage_worker, args.stage_runs)
+        return 0
     trials = _trials(args.data)
     if not trials:
         print(f"no reference data under {args.data}: nothing to benchmark")
+        return 0
+    if args.baseline is not None:
+        bench_stage_baseline(args, trials)
         return 0
     for name, path, static in trials:
         for geometry in ("tlem2", "delp1990"):

@@ -97,6 +97,10 @@ def test_build_problem_assembles_the_reduced_equations() -> None:
     x = np.concatenate([f, lam])
     expected = z[1].T @ (lever[1] @ f + k1[1].T @ lam)
     np.testing.assert_allclose(problem.a_eq[1] @ x, expected, atol=1e-12)
+    # Written block by block: the same products as Zᵀ·[L, K1ᵀ] of the concatenation.
+    np.testing.assert_array_equal(
+        problem.a_eq, np.swapaxes(z, 1, 2) @ np.concatenate([lever, np.swapaxes(k1, 1, 2)], axis=2)
+    )
     np.testing.assert_allclose(problem.b_eq[1], z[1].T @ (g @ qddot[1] - p - r[1]), atol=1e-12)
     assert problem.weights[-1] == PAPER_FORCE_WEIGHTS["knee.pcl"]
     assert problem.lower[-1] == 0.0 and problem.lower[0] == 0.0
@@ -247,3 +251,25 @@ def test_muscle_cost_round_trips_through_the_analysis_settings() -> None:
     back = AnalysisSettings.from_dict(settings.to_dict())
     assert back.optimisation.muscle_cost == "activation3" and back.optimisation.specific_tension_n_per_cm2 == 45.0
     assert back == settings
+
+
+def test_batched_hand_over_reports_progress_and_warm_starts_from_the_previous_frame() -> None:
+    """The loop after the batched solver visits only the frames handed over: progress is
+    reported after each of them and once at the end, as when it visited every frame
+    (then: after a handed-over frame, and after the last one)."""
+    problem = _problem(n_frames=7, seed=4)
+    problem.b_eq[3, 0] = np.nan  # non-finite: reported, never solved
+    problem.b_eq[6, 0] = np.nan  # the last frame too: progress still ends at (7, 7)
+    seen: list[tuple[int, int]] = []
+    # No Newton iteration: every finite frame is handed to DAQP, warm-started from the
+    # previous frame where that one was solved (not after frame 3).
+    settings = OptimisationSettings(solver="batched", batched_iterations=0)
+    result = solve_problem(problem, settings, progress=lambda done, total: seen.append((done, total)))
+    assert seen == [(1, 7), (2, 7), (3, 7), (5, 7), (6, 7), (7, 7)]
+    assert list(result.status[[3, 6]]) == ["non-finite input"] * 2
+    handed = [0, 1, 2, 4, 5]
+    assert all(s == "solved by daqp (batched: not converged in 0 iterations)" for s in result.status[handed])
+    reference = solve_problem(problem, OptimisationSettings(solver="daqp"))
+    x = np.concatenate([result.muscle_forces_n, result.forces_n], axis=1)
+    x_ref = np.concatenate([reference.muscle_forces_n, reference.forces_n], axis=1)
+    np.testing.assert_allclose(x[handed], x_ref[handed], atol=1e-9)

@@ -16,7 +16,7 @@ from musclecontrib.optimisation import (
     StaticResult,
     solve_problem,
 )
-from musclecontrib.qp_batched import exact_line_search, solve_batched
+from musclecontrib.qp_batched import MIN_RECIPROCAL_CONDITION, _conditioned_inverse, exact_line_search, solve_batched
 
 #: Acceptance of issue #15: agreement with DAQP, equality residual, N.
 AGREEMENT_N = 1e-6
@@ -249,3 +249,66 @@ def test_warm_start_from_the_solution_finishes_at_once() -> None:
         assert warm.solved.all()
         assert warm.iterations.max() <= 1
         np.testing.assert_allclose(warm.x, cold.x, atol=1e-9)
+
+
+# --------------------------------------------------------------- the finish's linear algebra
+def test_conditioning_is_decided_as_by_the_svd() -> None:
+    """``_conditioned_inverse`` decides, from a bound on ``‖S⁻¹‖_F`` where it settles it
+    and the SVD where not, what the SVD of the column-scaled triangle alone decided (the
+    previous formula), and its inverse of each conditioned triangle is LAPACK's."""
+    rng = np.random.default_rng(2)
+    n_frames, m = 300, 12
+    # Triangles of QRs of matrices with singular values from 1 down to 1e-e, e in [0, 10]
+    # (reciprocal conditions 1 … 1e-20, across the 1e-15 threshold and the bound's reach),
+    # columns of norms 1e-3 … 1e3, and singular ones (a zero column; a repeated column).
+    u = np.linalg.qr(rng.normal(size=(n_frames, 40, m)))[0]
+    v = np.linalg.qr(rng.normal(size=(n_frames, m, m)))[0]
+    spread = rng.uniform(0, 10, n_frames)
+    sigma = 10.0 ** (-spread[:, None] * np.linspace(0, 1, m))
+    a = (u * sigma[:, None, :]) @ v * 10.0 ** rng.uniform(-3, 3, (n_frames, 1, m))
+    a[0, :, 3] = 0.0
+    a[1, :, 5] = a[1, :, 2]
+    r = np.linalg.qr(a)[1]
+    norm = np.linalg.norm(r, axis=1)
+    singular = np.linalg.svd(r / np.where(norm > 0, norm, 1.0)[:, None, :], compute_uv=False)
+    rcond = (singular[:, -1] / np.maximum(singular[:, 0], np.finfo(float).tiny)) ** 2
+    expected = rcond >= MIN_RECIPROCAL_CONDITION
+    # Both sides of the threshold, and frames only the SVD settles (the bound is at most m²
+    # too small), on each side.
+    near = rcond < 2 * MIN_RECIPROCAL_CONDITION * m**2
+    assert (expected & ~near).any() and (expected & near).any() and (~expected).sum() > 2
+    conditioned, inverse = _conditioned_inverse(r)
+    np.testing.assert_array_equal(conditioned, expected)
+    np.testing.assert_array_equal(inverse[expected], np.linalg.inv(r[expected]))
+    np.testing.assert_array_equal(inverse[~expected], np.broadcast_to(np.eye(m), inverse[~expected].shape))
+
+
+def _previous_finish(problem: StaticProblem, frame: int, free: np.ndarray) -> np.ndarray:
+    """The finish before the packed QR (the previous formula): the minimum-norm solution on
+    the active set by the QR of the whole scaled ``Bᵀ`` with zero rows for the bounded
+    variables, its triangle solved by LU, refined in y."""
+    root = np.sqrt(problem.weights)
+    bt = problem.a_eq[frame].T / root[:, None]
+    norm = np.linalg.norm(bt, axis=0)
+    bt, bs = bt / norm, problem.b_eq[frame] / norm
+    y = np.where(free, 0.0, problem.lower * root)  # the bounded variables at their (finite) bound
+    q, r = np.linalg.qr(np.where(free[:, None], bt, 0.0))
+    for _ in range(4):
+        y = y + np.where(free, q @ np.linalg.solve(r.T, bs - bt.T @ y), 0.0)
+    return y / root
+
+
+def test_finish_agrees_with_the_previous_formula() -> None:
+    """The batched solutions (finished by the packed QR under a block of zeros, its
+    triangle inverted once) agree with the zero-padded QR's on the same active sets, to
+    rounding (relative 1e-10 of the largest force; the previous formula's own error on the
+    real trials was up to 4e-8 N, docs/qp_solver.md)."""
+    for seed, shape in ((0, (20, 120, 19, 24)), (1, (20, 43, 19, 24)), (2, (20, 60, 6, 12))):
+        problem = _random_problem(np.random.default_rng(seed), *shape)
+        out = solve_batched(problem.a_eq, problem.b_eq, problem.weights, problem.lower, problem.upper)
+        assert out.solved.all()
+        free = (out.x > problem.lower) & (out.x < problem.upper)
+        for frame in range(problem.n_frames):
+            previous = _previous_finish(problem, frame, free[frame])
+            scale = np.max(np.abs(previous))
+            np.testing.assert_allclose(out.x[frame], previous, rtol=0, atol=1e-10 * scale)

@@ -22,7 +22,8 @@ Algorithm (documented with its measurements in ``docs/qp_solver.md``):
    Newton step), the equality-constrained QP on that set is solved as the minimum-norm
    solution of ``B_F·y_F = b − B_N·y_N`` by a QR factorisation of ``B_Fᵀ`` (so with
    ``cond(B_F)``, not ``cond(B_F·B_Fᵀ) = cond(B_F)²`` as normal equations would; the
-   Grand Challenge frames reach cond(B_F·B_Fᵀ) = 4e14), refined until the equality
+   Grand Challenge frames reach cond(B_F·B_Fᵀ) = 4e14; the free rows packed under a
+   block of zeros, its triangle inverted once), refined until the equality
    residual is at rounding level (the corrections accumulate in y: ``Bᵀμ`` recomputed
    would lose the small free values of the 1e-6-weighted forces to cancellation), and
    KKT is verified: the free variables within their bounds and the multipliers of the
