@@ -370,11 +370,12 @@ def solve_sequence(
     mu = np.full((nf, m), np.nan)
     stride = 2 ** max(int(levels), 0)
     frames = np.arange(0, nf, stride)
+    level = slice(0, nf, stride)  # the frames as a slice: a view of the stack, not a copy
     start: NDArray[np.bool_] | None = None
     while True:
         if frames.size:
             out = solve_batched(
-                a[frames], b[frames], weights, lower, upper, max_iterations=max_iterations, free_start=start
+                a[level], b[level], weights, lower, upper, max_iterations=max_iterations, free_start=start
             )
             x[frames], solved[frames], reason[frames] = out.x, out.solved, out.reason
             iterations[frames], mu[frames] = out.iterations, out.multipliers
@@ -382,6 +383,7 @@ def solve_sequence(
             break
         stride //= 2
         frames = np.arange(stride, nf, 2 * stride)
+        level = slice(stride, nf, 2 * stride)
         neighbour = frames - stride
         start = np.where(solved[neighbour][:, None], (x[neighbour] > lower) & (x[neighbour] < upper), True)
     return BatchedSolution(x, solved, reason.astype(str), iterations, mu)
