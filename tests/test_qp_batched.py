@@ -312,3 +312,22 @@ def test_finish_agrees_with_the_previous_formula() -> None:
             previous = _previous_finish(problem, frame, free[frame])
             scale = np.max(np.abs(previous))
             np.testing.assert_allclose(out.x[frame], previous, rtol=0, atol=1e-10 * scale)
+
+
+def test_nonzero_and_upper_bounds_as_daqp() -> None:
+    """Bounds other than the static optimisation's zeros (the finish's general branch:
+    bounded variables at a nonzero lower or a finite upper bound): the same solutions as
+    DAQP's."""
+    problem = _random_problem(np.random.default_rng(21), 12, 60, 8, 16)
+    lower = problem.lower.copy()
+    lower[: problem.n_lines : 3] = 20.0  # some muscles at least 20 N
+    upper = np.where(np.arange(lower.size) % 4 == 1, 250.0, np.inf)  # some at most 250 N
+    upper[problem.n_lines :] = np.inf
+    problem = replace(problem, lower=lower, upper=upper)
+    out = solve_batched(problem.a_eq, problem.b_eq, problem.weights, problem.lower, problem.upper)
+    assert out.solved.all()
+    assert np.any(out.x == 20.0) and np.any(out.x == 250.0)  # both kinds of bound hold somewhere
+    daqp = solve_problem(problem, OptimisationSettings(solver="daqp", fallback_solver=None))
+    assert daqp.failed_frames.size == 0
+    np.testing.assert_allclose(out.x, _x(daqp), rtol=0, atol=AGREEMENT_N)
+    assert _residual(problem, out.x).max() <= RESIDUAL_N

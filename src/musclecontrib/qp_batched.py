@@ -445,9 +445,12 @@ def _finish(
     m = bt.shape[2]
     # Bounded variables at the bound that holds them (c = Bᵀμ of the iterate beyond it).
     y = np.where(free, 0.0, np.where(c >= uy, uy, ly))
-    rhs = bs - _rmatvec(bt, y)  # b − B_N·y_N
     absb = np.abs(bt)
-    scale = np.abs(bs) + _rmatvec(absb, np.abs(y))  # the bounded terms of the residual's scale
+    if y.any():
+        rhs = bs - _rmatvec(bt, y)  # b − B_N·y_N
+        scale = np.abs(bs) + _rmatvec(absb, np.abs(y))  # the bounded terms of the residual's scale
+    else:  # every bounded variable at a zero bound (the static optimisation's): the same values
+        rhs, scale = bs.copy(), np.abs(bs)
     # The free rows of Bᵀ packed per frame (in their order) below m rows of zeros (see
     # above); the refinement works on them alone, Q's rows of them giving y_F.
     picked, frame, column, position = _gather_rows(bt, free, lead=m)
