@@ -424,11 +424,12 @@ def _finish(
     free rows packed under an m × m block of zeros (Q's rows of that block are dropped):
     numerically the modified Gram–Schmidt QR of ``B_Fᵀ`` (Björck & Paige 1992, SIAM J.
     Matrix Anal. Appl. 13:176–190), every reflector's pivot an exact zero. Packed without
-    the block, the solutions were 3e-9 N (median) from the exact ones on the Schreiber
-    frames with TLEM 2.0; with it 2e-11 N, as accurate as the QR of the whole ``n_x × m``
-    matrix with zero rows for the bounded variables (which it replaces: its first m rows,
-    the pivots, were zero rows of held muscles or free ones), and more so with Delp 1990
-    (5e-11 against 1.3e-9 N), at half the rows (``docs/qp_solver.md``). The
+    the block, the solutions were 2.8e-9 N (median) from the exact ones on the Schreiber
+    frames with TLEM 2.0; with it 2.1e-11 N, as accurate as the QR of the whole
+    ``n_x × m`` matrix with zero rows for the bounded variables (which it replaces: its
+    first m rows, the pivots, were zero rows of held muscles or free ones; 1.7e-11 N),
+    and more so with Delp 1990 (3.4e-11 against 8.8e-9 N), at about half the rows
+    (``docs/qp_solver.md``). The
     QR works with ``cond(B_F)``, not with ``cond(B_F·B_Fᵀ) = cond(B_F)²`` as the normal
     equations do: on the Grand Challenge frames cond(B_F·B_Fᵀ) reaches 3e14 and the
     normal equations (regularised by 1e-15) stalled at residuals of 1e-7 N.
@@ -500,13 +501,13 @@ def _conditioned_inverse(r_factor: NDArray[np.float64]) -> tuple[NDArray[np.bool
     on the free variables: the QR's accuracy does not depend on that scaling; the rows'
     norm over all variables, 1, would count a row with few free variables as
     ill-conditioned), against :data:`MIN_RECIPROCAL_CONDITION`. It is decided without an
-    SVD where a bound settles it: ``σ_max ≤ ‖S‖_F`` and ``1/σ_min ≤ ‖S⁻¹‖_F`` with
-    ``S⁻¹ = D·R⁻¹`` (D the columns' norms), so ``(σ_min/σ_max)² ≥ 1/(‖S‖_F²·‖S⁻¹‖_F²)``;
+    SVD where a bound settles it: ``σ_max ≤ ‖S‖_F = √m`` (unit columns) and
+    ``1/σ_min ≤ ‖S⁻¹‖_F`` with ``S⁻¹ = D·R⁻¹`` (D the columns' norms), so ``(σ_min/σ_max)² ≥ 1/(‖S‖_F²·‖S⁻¹‖_F²)``;
     where that bound is at least twice the threshold (a margin far above the rounding of
     the computed inverse, ≤ cond·ε ≈ 1e-8 there) the frame is conditioned, as the SVD
     would find. The bound is at most ``m²`` times too small, so the SVD is computed only
     on frames with ``(σ_min/σ_max)² < 2e-15·m²`` (≈ 1.2e-12 with 24 rows), a few
-    ill-conditioned ones. A triangle with a diagonal entry below ``√(2e-15)`` of its
+    ill-conditioned ones. A triangle with a diagonal entry below ``√(1e-15)`` of its
     column's norm is not inverted (``(σ_min/σ_max)² ≤ min|S_kk|²`` is then below the
     conditioned range, ``σ_max ≥ 1``; and the inverse's growth, at most
     ``(1 + 1/min|S_kk|)^m``, keeps every inverted one finite).
