@@ -433,8 +433,11 @@ def build_problem(
         raise MuscleContribError(f"static optimisation: no weight for the forces {', '.join(unknown)}")
     n_lines = lever_arms.shape[2]
     zt = np.swapaxes(z, 1, 2)
-    columns = np.concatenate([lever_arms, np.swapaxes(k1, 1, 2)], axis=2)
-    a_eq = zt @ columns
+    # Zᵀ·[L, K1ᵀ] written block by block into A (the same products, without the
+    # concatenated copy of [L, K1ᵀ]).
+    a_eq = np.empty((zt.shape[0], zt.shape[1], n_lines + k1.shape[1]))
+    np.matmul(zt, lever_arms, out=a_eq[:, :, :n_lines])
+    np.matmul(zt, np.swapaxes(k1, 1, 2), out=a_eq[:, :, n_lines:])
     rhs = qddot @ mass_matrix.T - gravity - ground
     b_eq = np.einsum("fij,fj->fi", zt, rhs)
     if settings.muscle_cost == "lines":
@@ -758,9 +761,10 @@ def solve_qp(
         # Every finite frame at once; its time is shared equally among them.
         tic = time.perf_counter()
         frames = np.flatnonzero(finite)
+        every = frames.size == n  # no copy of the stack then
         batch = solve_sequence(
-            problem.a_eq[frames],
-            problem.b_eq[frames],
+            problem.a_eq if every else problem.a_eq[frames],
+            problem.b_eq if every else problem.b_eq[frames],
             problem.weights,
             problem.lower,
             problem.upper,
@@ -771,7 +775,8 @@ def solve_qp(
         ok = frames[batch.solved]
         x[ok] = batch.x[batch.solved]
         iterations[frames] = batch.iterations
-        residual[ok] = np.max(np.abs(np.einsum("fij,fj->fi", problem.a_eq[ok], x[ok]) - problem.b_eq[ok]), axis=1)
+        a_ok = problem.a_eq if ok.size == n else problem.a_eq[ok]
+        residual[ok] = np.max(np.abs(np.einsum("fij,fj->fi", a_ok, x[ok]) - problem.b_eq[ok]), axis=1)
         status[ok] = "solved"
         high = ok[residual[ok] > tolerance]
         for k in high:
@@ -801,11 +806,14 @@ def solve_qp(
             word = f"equality residual {res:.2e} N above {tolerance:.0e} N"
         return xk, word, its, res
 
-    previous: NDArray[np.float64] | None = None
-    for k in range(n):
+    # Warm start: the previous frame's solution, where it was solved. The batched solver
+    # leaves only the frames it handed over to this loop.
+    batched = settings.solver == "batched"
+    for k in np.flatnonzero(todo) if batched else range(n):
         if todo[k]:
             a, b = problem.a_eq[k], problem.b_eq[k]
-            start = previous if settings.warm_start else None
+            solved_before = k > 0 and str(status[k - 1]).startswith("solved")
+            start = x[k - 1] if settings.warm_start and solved_before else None
             tic = time.perf_counter()
             # Each solver of the chain in turn until one solves the frame; the
             # reasons of the earlier ones are kept in the status.
@@ -831,12 +839,10 @@ def solve_qp(
                 x[k] = xk
             else:
                 status[k] = "; ".join(failures)
-        if status[k].startswith("solved"):
-            previous = x[k]
-        elif status[k] == "non-finite input" or todo[k]:
-            previous = None
-        if progress is not None and (settings.solver != "batched" or todo[k] or k == n - 1):
+        if progress is not None:
             progress(k + 1, n)
+    if progress is not None and batched and n and not todo[n - 1]:
+        progress(n, n)
     return StaticResult(
         muscle_forces_n=x[:, : problem.n_lines],
         forces_n=x[:, problem.n_lines :],

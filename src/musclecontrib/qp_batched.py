@@ -22,7 +22,8 @@ Algorithm (documented with its measurements in ``docs/qp_solver.md``):
    Newton step), the equality-constrained QP on that set is solved as the minimum-norm
    solution of ``B_F·y_F = b − B_N·y_N`` by a QR factorisation of ``B_Fᵀ`` (so with
    ``cond(B_F)``, not ``cond(B_F·B_Fᵀ) = cond(B_F)²`` as normal equations would; the
-   Grand Challenge frames reach cond(B_F·B_Fᵀ) = 4e14), refined until the equality
+   Grand Challenge frames reach cond(B_F·B_Fᵀ) = 4e14; the free rows packed under a
+   block of zeros, its triangle inverted once), refined until the equality
    residual is at rounding level (the corrections accumulate in y: ``Bᵀμ`` recomputed
    would lose the small free values of the 1e-6-weighted forces to cancellation), and
    KKT is verified: the free variables within their bounds and the multipliers of the
@@ -213,8 +214,10 @@ def solve_batched(
     nf, m, n = a.shape
     root = np.sqrt(weights)
     # Bᵀ (n_x × n_eq per frame) is the one copy kept: its rows are gathered for the
-    # Hessian updates, and B·v is computed as vᵀ·Bᵀ.
-    bta = np.swapaxes(a, 1, 2) / root[:, None]
+    # Hessian updates, and B·v is computed as vᵀ·Bᵀ. C-contiguous (a transposed view
+    # divided by the weights would keep a's layout, and every gather of its rows would
+    # copy the whole stack).
+    bta = np.divide(np.swapaxes(a, 1, 2), root[:, None], out=np.empty((nf, n, m)))
     norm = np.sqrt(np.einsum("fij,fij->fj", bta, bta))
     norm[norm == 0] = 1.0
     bta /= norm[:, None, :]
@@ -254,7 +257,10 @@ def solve_batched(
         # --- exact finish where the active set is stable
         if stable.any():
             rows = np.flatnonzero(stable)
-            done, xs, why, mu_f = _finish(bta[rows], bsa[rows], free[rows], mu[rows], ly, uy)
+            if rows.size == active.size:  # every frame: no copy of the stacks
+                done, xs, why, mu_f = _finish(bta, bsa, free, c, ly, uy)
+            else:
+                done, xs, why, mu_f = _finish(bta[rows], bsa[rows], free[rows], c[rows], ly, uy)
             frames = active[rows]
             x[frames[done]] = xs[done] / root
             mu_out[frames] = mu_f
@@ -319,18 +325,19 @@ def solve_batched(
 
 
 def _gather_rows(
-    rows: NDArray[np.float64], mask: NDArray[np.bool_]
-) -> tuple[NDArray[np.float64], NDArray[np.intp], NDArray[np.intp]]:
-    """Rows of ``rows`` (``(n_frames, n_x, n_eq)``) where ``mask``, packed to the left
-    per frame and zero-padded: ``(n_frames, max count, n_eq)``, with the frame and
-    column index of each picked row."""
+    rows: NDArray[np.float64], mask: NDArray[np.bool_], lead: int = 0
+) -> tuple[NDArray[np.float64], NDArray[np.intp], NDArray[np.intp], NDArray[np.intp]]:
+    """Rows of ``rows`` (``(n_frames, n_x, n_eq)``, C-contiguous) where ``mask``, packed
+    per frame in their order after ``lead`` rows of zeros and zero-padded:
+    ``(n_frames, lead + max count, n_eq)``, with the frame, the row index in ``rows`` and
+    the position after the lead of each picked row."""
     nf, n, m = rows.shape
     frame, column = np.nonzero(mask)
     counts = np.bincount(frame, minlength=nf)
     position = np.arange(frame.size) - (np.cumsum(counts) - counts)[frame]
-    packed = np.zeros((nf, int(counts.max()), m))
-    packed[frame, position] = np.take(rows.reshape(nf * n, m), frame * n + column, axis=0)
-    return packed, frame, position
+    packed = np.zeros((nf, lead + int(counts.max(initial=0)), m))
+    packed[frame, lead + position] = np.take(rows.reshape(nf * n, m), frame * n + column, axis=0)
+    return packed, frame, column, position
 
 
 def solve_sequence(
@@ -363,11 +370,12 @@ def solve_sequence(
     mu = np.full((nf, m), np.nan)
     stride = 2 ** max(int(levels), 0)
     frames = np.arange(0, nf, stride)
+    level = slice(0, nf, stride)  # the frames as a slice: a view of the stack, not a copy
     start: NDArray[np.bool_] | None = None
     while True:
         if frames.size:
             out = solve_batched(
-                a[frames], b[frames], weights, lower, upper, max_iterations=max_iterations, free_start=start
+                a[level], b[level], weights, lower, upper, max_iterations=max_iterations, free_start=start
             )
             x[frames], solved[frames], reason[frames] = out.x, out.solved, out.reason
             iterations[frames], mu[frames] = out.iterations, out.multipliers
@@ -375,6 +383,7 @@ def solve_sequence(
             break
         stride //= 2
         frames = np.arange(stride, nf, 2 * stride)
+        level = slice(stride, nf, 2 * stride)
         neighbour = frames - stride
         start = np.where(solved[neighbour][:, None], (x[neighbour] > lower) & (x[neighbour] < upper), True)
     return BatchedSolution(x, solved, reason.astype(str), iterations, mu)
@@ -390,9 +399,10 @@ def _update_hessian(
     if width == 0:
         return hessian
     if width >= int(free.sum(axis=1).max()):
-        picked, _, _ = _gather_rows(rows, free)
+        # (All rows free: the gather would copy them as they are.)
+        picked = rows if free.all() else _gather_rows(rows, free)[0]
         return np.swapaxes(picked, 1, 2) @ picked
-    picked, frame, position = _gather_rows(rows, changed)
+    picked, frame, _, position = _gather_rows(rows, changed)
     sign = np.zeros(picked.shape[:2])
     sign[frame, position] = np.where(free[changed], 1.0, -1.0)
     return hessian + np.swapaxes(picked * sign[..., None], 1, 2) @ picked
@@ -402,15 +412,24 @@ def _finish(
     bt: NDArray[np.float64],
     bs: NDArray[np.float64],
     free: NDArray[np.bool_],
-    mu: NDArray[np.float64],
+    c: NDArray[np.float64],
     ly: NDArray[np.float64],
     uy: NDArray[np.float64],
 ) -> tuple[NDArray[np.bool_], NDArray[np.float64], NDArray[np.str_], NDArray[np.float64]]:
     """Exact solution on the active set (QR of ``B_Fᵀ``), KKT verified.
 
     On the active set the problem is the minimum-norm solution of ``B_F·y_F = b − B_N·y_N``
-    (bounded variables at their bound): with ``B_Fᵀ = Q·R`` (zero rows for the bounded
-    variables), ``y_F = Q·R⁻ᵀ·(b − B_N·y_N)`` and ``μ = R⁻¹·R⁻ᵀ·(b − B_N·y_N)``. The
+    (bounded variables at their bound): with ``B_Fᵀ = Q·R``, ``y_F = Q·R⁻ᵀ·(b − B_N·y_N)``
+    and ``μ = R⁻¹·R⁻ᵀ·(b − B_N·y_N)``. The Householder QR is that of ``[0; B_Fᵀ]``, the
+    free rows packed under an m × m block of zeros (Q's rows of that block are dropped):
+    numerically the modified Gram–Schmidt QR of ``B_Fᵀ`` (Björck & Paige 1992, SIAM J.
+    Matrix Anal. Appl. 13:176–190), every reflector's pivot an exact zero. Packed without
+    the block, the solutions were 2.8e-9 N (median) from the exact ones on the Schreiber
+    frames with TLEM 2.0; with it 2.1e-11 N, as accurate as the QR of the whole
+    ``n_x × m`` matrix with zero rows for the bounded variables (which it replaces: its
+    first m rows, the pivots, were zero rows of held muscles or free ones; 1.7e-11 N),
+    and more so with Delp 1990 (3.4e-11 against 8.8e-9 N), at about half the rows
+    (``docs/qp_solver.md``). The
     QR works with ``cond(B_F)``, not with ``cond(B_F·B_Fᵀ) = cond(B_F)²`` as the normal
     equations do: on the Grand Challenge frames cond(B_F·B_Fᵀ) reaches 3e14 and the
     normal equations (regularised by 1e-15) stalled at residuals of 1e-7 N.
@@ -418,35 +437,42 @@ def _finish(
     Returns ``(verified, y, hard_failure, μ)``: ``hard_failure`` is a reason where the
     frame must go to the fallback (ill-conditioned active set, or a finish that does not
     reach rounding level), ``""`` where it may iterate on.
+
+    The triangle is inverted once (:func:`_conditioned_inverse`, which also decides the
+    conditioning): the refinement's solves with ``Rᵀ`` and the multipliers' solve with
+    ``R`` are products with that inverse, not a new LU factorisation of the triangle
+    per solve; the refinement corrects what the inverse's rounding leaves.
     """
-    y = np.clip(_matvec(bt, mu), ly, uy)
-    q, r_factor = np.linalg.qr(np.where(free[..., None], bt, 0.0))
-    # Reciprocal condition of B_F·B_Fᵀ with the rows of B_F scaled to unit norm on the
-    # free variables (the QR's accuracy does not depend on that scaling; the rows' norm
-    # over all variables, 1, would count a row with few free variables as ill-conditioned).
-    row_norm = np.linalg.norm(r_factor, axis=1)
-    scaled = r_factor / np.where(row_norm > 0, row_norm, 1.0)[:, None, :]
-    singular = np.linalg.svd(scaled, compute_uv=False)
-    rcond = (singular[:, -1] / np.maximum(singular[:, 0], np.finfo(float).tiny)) ** 2
-    conditioned = rcond >= MIN_RECIPROCAL_CONDITION
-    rt = np.swapaxes(r_factor, 1, 2)
-    # Ill-conditioned frames are failed below; their triangle is made regular here only
-    # so that the stacked solves run.
-    rt = np.where(conditioned[:, None, None], rt, np.eye(rt.shape[1]))
-    y = np.where(free, 0.0, y)
-    z = np.zeros_like(bs)
+    m = bt.shape[2]
+    # Bounded variables at the bound that holds them (c = Bᵀμ of the iterate beyond it).
+    y = np.where(free, 0.0, np.where(c >= uy, uy, ly))
     absb = np.abs(bt)
+    if y.any():
+        rhs = bs - _rmatvec(bt, y)  # b − B_N·y_N
+        scale = np.abs(bs) + _rmatvec(absb, np.abs(y))  # the bounded terms of the residual's scale
+    else:  # every bounded variable at a zero bound (the static optimisation's): the same values
+        rhs, scale = bs.copy(), np.abs(bs)
+    # The free rows of Bᵀ packed per frame (in their order) below m rows of zeros (see
+    # above); the refinement works on them alone, Q's rows of them giving y_F.
+    picked, frame, column, position = _gather_rows(bt, free, lead=m)
+    q, r_factor = np.linalg.qr(picked)
+    conditioned, inv_r = _conditioned_inverse(r_factor)
+    bf, qf = picked[:, m:], q[:, m:]  # zero rows past each frame's free count
+    absbf = np.abs(bf)
+    yf = np.zeros(bf.shape[:2])
+    z = np.zeros_like(bs)
     for step in range(REFINEMENT_STEPS + 1):
-        r = bs - _rmatvec(bt, y)
-        accurate = np.all(np.abs(r) <= RESIDUAL_TOLERANCE * (np.abs(bs) + _rmatvec(absb, np.abs(y))), axis=1)
+        r = rhs - _rmatvec(bf, yf)
+        accurate = np.all(np.abs(r) <= RESIDUAL_TOLERANCE * (scale + _rmatvec(absbf, np.abs(yf))), axis=1)
         # One refinement step beyond the first accurate one (the residual's rounding
         # level is reached in 1–3 steps; the QR's first solve is not refined yet).
         if accurate.all() and step >= 2:
             break
-        dz = np.linalg.solve(rt, r[..., None])[..., 0]
+        dz = _rmatvec(inv_r, r)  # R⁻ᵀ·r
         z += dz
-        y = y + np.where(free, _matvec(q, dz), 0.0)
-    total = np.linalg.solve(np.swapaxes(rt, 1, 2), z[..., None])[..., 0]
+        yf += _matvec(qf, dz)
+    y[frame, column] = yf[frame, position]
+    total = _matvec(inv_r, z)  # μ = R⁻¹·z
     size = np.max(np.abs(y), axis=1, keepdims=True)
     feasible = np.all(~free | ((y >= ly - KKT_TOLERANCE * size) & (y <= uy + KKT_TOLERANCE * size)), axis=1)
     # Multipliers of the bounded variables: c = Bᵀμ beyond the bound that holds them.
@@ -464,3 +490,54 @@ def _finish(
     why = np.where(conditioned, "", ILL_CONDITIONED).astype(object)
     why[conditioned & feasible & signs & ~accurate] = "batched: active-set finish not accurate"
     return verified, np.clip(y, ly, uy), why.astype(str), total
+
+
+def _conditioned_inverse(r_factor: NDArray[np.float64]) -> tuple[NDArray[np.bool_], NDArray[np.float64]]:
+    """Whether each active set is well enough conditioned to be finished, and ``R⁻¹``.
+
+    ``r_factor`` is the ``(n_frames, m, m)`` triangle of the QR of ``B_Fᵀ``. The test
+    (as before this function) is the reciprocal condition ``(σ_min/σ_max)²`` of ``S``,
+    R with its columns scaled to unit norm (B_F·B_Fᵀ with the rows of B_F equilibrated
+    on the free variables: the QR's accuracy does not depend on that scaling; the rows'
+    norm over all variables, 1, would count a row with few free variables as
+    ill-conditioned), against :data:`MIN_RECIPROCAL_CONDITION`. It is decided without an
+    SVD where a bound settles it: ``σ_max ≤ ‖S‖_F = √m`` (unit columns) and
+    ``1/σ_min ≤ ‖S⁻¹‖_F`` with ``S⁻¹ = D·R⁻¹`` (D the columns' norms), so ``(σ_min/σ_max)² ≥ 1/(‖S‖_F²·‖S⁻¹‖_F²)``;
+    where that bound is at least twice the threshold (a margin far above the rounding of
+    the computed inverse, ≤ cond·ε ≈ 1e-8 there) the frame is conditioned, as the SVD
+    would find. The bound is at most ``m²`` times too small, so the SVD is computed only
+    on frames with ``(σ_min/σ_max)² < 2e-15·m²`` (≈ 1.2e-12 with 24 rows), a few
+    ill-conditioned ones. A triangle with a diagonal entry below ``√(1e-15)`` of its
+    column's norm is not inverted (``(σ_min/σ_max)² ≤ min|S_kk|²`` is then below the
+    conditioned range, ``σ_max ≥ 1``; and the inverse's growth, at most
+    ``(1 + 1/min|S_kk|)^m``, keeps every inverted one finite).
+
+    Returns ``(conditioned, inverse)``: the inverse is the identity on the frames that
+    are not conditioned (they are failed by the caller; the identity only lets the
+    stacked products run).
+    """
+    nf, m = r_factor.shape[:2]
+    norm = np.linalg.norm(r_factor, axis=1)  # of R's columns = of B_F's rows on the free variables
+    diagonal = np.abs(np.diagonal(r_factor, axis1=1, axis2=2))
+    margin = 2.0 * MIN_RECIPROCAL_CONDITION
+    regular = np.all((norm > 0) & (diagonal >= np.sqrt(MIN_RECIPROCAL_CONDITION) * norm), axis=1)
+    eye = np.eye(m)
+    inverse = np.linalg.inv(np.where(regular[:, None, None], r_factor, eye))
+    scaled_inverse = norm[:, :, None] * inverse  # S⁻¹ = D·R⁻¹
+    with np.errstate(divide="ignore"):
+        bound = 1.0 / (m * np.einsum("fij,fij->f", scaled_inverse, scaled_inverse))
+    conditioned = regular & (bound >= margin)
+    unsure = np.flatnonzero(~conditioned)
+    if unsure.size:
+        sub = r_factor[unsure]
+        sub_norm = norm[unsure]
+        scaled = sub / np.where(sub_norm > 0, sub_norm, 1.0)[:, None, :]
+        singular = np.linalg.svd(scaled, compute_uv=False)
+        rcond = (singular[:, -1] / np.maximum(singular[:, 0], np.finfo(float).tiny)) ** 2
+        conditioned[unsure] = rcond >= MIN_RECIPROCAL_CONDITION
+        # (Regular, as σ_min ≤ min|S_kk|; inverted here should rounding say otherwise.)
+        late = conditioned & ~regular
+        if late.any():
+            inverse[late] = np.linalg.inv(r_factor[late])
+    inverse = np.where(conditioned[:, None, None], inverse, eye)
+    return conditioned, inverse
