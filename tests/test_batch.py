@@ -501,3 +501,22 @@ def test_a_batch_of_opensim_trials_takes_each_ones_ground_reactions_by_opensims_
     assert "subject01_walk2_grf.mot" in status["subject01_walk2"]["error"]
     summary = json.loads((out / "subject01_walk1" / "summary.json").read_text())
     assert 1.5 <= summary["peaks_bw"]["tibiofemoral_total"]["value"] <= 5.0
+
+
+def test_local_workers_keep_freed_memory(monkeypatch) -> None:
+    """The batch's own local workers get the plugin that keeps freed memory (a worker the
+    nanny restarts too: it is registered, not run once); its setup calls
+    musclecontrib.process.keep_freed_memory."""
+    from musclecontrib import batch, process
+
+    client, cluster = batch._client(1, None)
+    try:
+        names = client.run(lambda dask_worker: sorted(dask_worker.plugins))
+        assert all("musclecontrib-keep-freed-memory" in found for found in names.values()), names
+    finally:
+        client.close()
+        cluster.close()
+    calls: list[bool] = []
+    monkeypatch.setattr(process, "keep_freed_memory", lambda: calls.append(True) or True)
+    batch._keep_freed_memory_plugin().setup(worker=None)
+    assert calls == [True]

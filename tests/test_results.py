@@ -55,3 +55,26 @@ def test_default_engine_is_the_faster_netcdf4(tmp_path: Path) -> None:
     path = write_dataset(_dataset(), tmp_path / "r.nc")
     with open(path, "rb") as handle:
         assert handle.read(8) == b"\x89HDF\r\n\x1a\n"  # netCDF-4 = HDF5 container
+
+
+def test_written_with_a_process_lock_under_a_distributed_client(tmp_path: Path, monkeypatch) -> None:
+    """With a dask.distributed client active (as inside a batch worker), xarray would
+    lock results.nc with a distributed lock, one round trip to the scheduler per
+    acquire; write_dataset makes it take a lock of this process."""
+    distributed = pytest.importorskip("distributed")
+    import xarray.backends.locks as locks
+
+    chosen: list[str | None] = []
+    original = locks.get_dask_scheduler
+
+    def spy(*args, **kwargs):  # type: ignore[no-untyped-def]
+        chosen.append(original(*args, **kwargs))
+        return chosen[-1]
+
+    monkeypatch.setattr(locks, "get_dask_scheduler", spy)
+    with distributed.Client(processes=False, n_workers=1, threads_per_worker=1, dashboard_address=":0"):
+        assert original() == "distributed"  # what xarray would pick by itself
+        path = write_dataset(_dataset(), tmp_path / "results.nc", engine="netcdf4")
+    assert chosen and all(s != "distributed" for s in chosen), chosen
+    with xr.open_dataset(path, engine="netcdf4") as back:
+        xr.testing.assert_identical(back.load(), _dataset())

@@ -491,7 +491,31 @@ def _client(workers: int, scheduler: str | None) -> tuple[Any, Any]:
         dashboard_address=":0",
         silence_logs=logging.ERROR,
     )
-    return Client(cluster), cluster  # type: ignore[no-untyped-call]
+    client = Client(cluster)  # type: ignore[no-untyped-call]
+    # The local workers are this batch's own processes, each analysing trial after trial:
+    # freed memory is kept for the next trial's arrays, as the command line keeps it
+    # (musclecontrib.process; dask's nanny starts them with MALLOC_TRIM_THRESHOLD_=65536,
+    # which hands every freed block back to the kernel to be faulted in again). A plugin,
+    # so that a worker the nanny restarts gets it too. Not done on a scheduler given by
+    # address: its workers are someone else's processes.
+    client.register_plugin(_keep_freed_memory_plugin())
+    return client, cluster
+
+
+def _keep_freed_memory_plugin() -> Any:
+    """A worker plugin that calls :func:`musclecontrib.process.keep_freed_memory` in each
+    worker it is set up in (made here: distributed is imported only for a cluster)."""
+    from distributed.diagnostics.plugin import WorkerPlugin
+
+    class KeepFreedMemory(WorkerPlugin):
+        name = "musclecontrib-keep-freed-memory"
+
+        def setup(self, worker: Any) -> None:
+            from musclecontrib.process import keep_freed_memory
+
+            keep_freed_memory()
+
+    return KeepFreedMemory()
 
 
 def with_side(settings_dict: dict[str, Any], side: str) -> dict[str, Any]:

@@ -287,8 +287,16 @@ def netcdf_engine() -> NetcdfEngine:
 def write_dataset(ds: xr.Dataset, path: str | Path, *, engine: NetcdfEngine | None = None) -> Path:
     """Write a dataset to netCDF-4 atomically (``engine``: :func:`netcdf_engine` by
     default; ``"h5netcdf"`` or ``"netcdf4"``)."""
+    import dask.config
+
     chosen = engine or netcdf_engine()
-    return write_atomic(path, lambda tmp: ds.to_netcdf(tmp, engine=chosen))
+    # The dataset holds NumPy arrays only: nothing for dask to schedule. But xarray picks
+    # the file's lock from the active dask scheduler, and inside a Dask worker (the batch)
+    # that is a distributed lock, one round trip to the scheduler per acquire (2,400 for
+    # one results.nc: 0.46 s of a 1.4 s one-cycle batch task). The file is this process's
+    # own (write_atomic's temporary), so a lock local to the process is the right one.
+    with dask.config.set(scheduler="synchronous"):
+        return write_atomic(path, lambda tmp: ds.to_netcdf(tmp, engine=chosen))
 
 
 def peaks_bw(ds: xr.Dataset) -> dict[str, dict[str, Any]]:
