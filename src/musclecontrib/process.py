@@ -5,8 +5,8 @@ the batch's own local Dask workers call :func:`keep_freed_memory` (a worker plug
 :mod:`musclecontrib.batch`). Both remove a cost that a fresh ``musclecontrib`` process
 pays and a warm one (the benchmark's warm runs, a notebook) does not; neither changes a
 result. A Dask worker is long-lived but its nanny sets ``MALLOC_TRIM_THRESHOLD_=65536``,
-which hands freed memory back at once: without the plugin, a one-cycle trial took
-0.67–0.88 s in a worker instead of 0.39–0.50 s (docs/performance.md, session 7).
+which hands freed memory back at once (one warm one-cycle trial in a worker, single
+runs: 0.68 and 0.88 s without it, 0.39–0.67 s with it; docs/performance.md, session 7).
 
 **Freed memory** (:func:`keep_freed_memory`). By default glibc's ``malloc`` serves every
 block above its mmap threshold (128 KiB, raised by itself up to 32 MiB as blocks are
