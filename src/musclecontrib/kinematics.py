@@ -588,8 +588,6 @@ def _merged(
     other_rows: NDArray[np.intp] | slice = slice(None),
 ) -> KinematicsResult:
     """``base`` with its ``rows`` replaced by ``other``'s ``other_rows``."""
-    from dataclasses import replace
-
     merged: dict[str, Any] = {}  # per-frame array fields; Any as mypy checks a ** dict against every field
     for name in _RESULT_FIELDS:
         values = np.array(getattr(base, name), copy=True)
@@ -710,8 +708,6 @@ def solve_kinematics_with_restarts(
     frame (seen once in 387 on the Schreiber trial); its neighbour's solution is a
     start a few millimetres away. Frames that still fail stay reported as failed.
     """
-    from dataclasses import replace
-
     if continuation:
         first = solve_kinematics_continuation(model, markers_m, pelvis_q, q0, tol=tol, max_iter=max_iter)
     else:
@@ -728,22 +724,10 @@ def solve_kinematics_with_restarts(
     rows = failed[better]
     if rows.size == 0:
         return first
-    merged: dict[str, Any] = {}  # per-frame array fields; Any as mypy checks a ** dict against every field
-    for name in (
-        "q",
-        "converged",
-        "iterations",
-        "constraint_residual",
-        "marker_residual_m",
-        "kkt_norm",
-        "multipliers",
-        "min_curvature",
-    ):
-        values = np.array(getattr(first, name), copy=True)
-        values[rows] = np.asarray(getattr(second, name))[better]
-        merged[name] = values
-    merged["iterations"][rows] += np.asarray(first.iterations)[rows]
-    return replace(first, **merged)
+    merged = _merged(first, rows, second, np.flatnonzero(better))
+    # the iterations of a frame count both tries (_merged gives a copy of the array)
+    merged.iterations[rows] += np.asarray(first.iterations)[rows]
+    return merged
 
 
 __all__ = [

@@ -112,6 +112,7 @@ Units: N, N·m, lab frame; force arrays over ``(frame, contributor, …)``.
 from __future__ import annotations
 
 import json
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any, Literal
 
@@ -179,6 +180,34 @@ def _condition_bound(tri: NDArray[np.float64], tri_inv_q: NDArray[np.float64]) -
     return bound
 
 
+def _certified_inverse_times(
+    tri: NDArray[np.float64],
+    qt: NDArray[np.float64],
+    matrices: NDArray[np.float64],
+    rtol: float,
+    frames: NDArray[np.intp],
+    deficient: Callable[[str], str],
+) -> NDArray[np.float64]:
+    """``R⁻¹·Qᵀ`` per frame, ``tri`` ``(m, r, r)`` and ``qt`` ``(m, r, ·)`` the factors of
+    the QR of ``matrices``, whose full rank :func:`_condition_bound` certifies; frames it
+    does not certify get their singular values computed (the SVD's test,
+    ``σ_min ≤ rtol·σ_max``), and a ModelError, ``deficient(trial frames)``, names those
+    that are rank-deficient."""
+    try:
+        out: NDArray[np.float64] = np.asarray(np.linalg.solve(tri, qt), dtype=np.float64)  # ‖R⁻¹Qᵀ‖_F = ‖R⁻¹‖_F
+    except np.linalg.LinAlgError:  # some R exactly singular: NaN, so that the SVD decides below
+        out = np.full(qt.shape, np.nan)
+    unsure = ~(_condition_bound(tri, out) * rtol < 0.5)
+    if unsure.any():
+        s = np.linalg.svd(matrices[unsure], compute_uv=False)
+        rank_deficient = np.zeros(len(matrices), dtype=bool)
+        rank_deficient[unsure] = s[:, -1] <= rtol * s[:, 0]
+        if rank_deficient.any():
+            raise ModelError(deficient(_frames_text(frames[rank_deficient])))
+        out[unsure] = np.linalg.solve(tri[unsure], qt[unsure])
+    return out
+
+
 def _batched_pinv(
     a: NDArray[np.float64], rtol: float, what: str, frames: NDArray[np.intp], source: str
 ) -> NDArray[np.float64]:
@@ -189,22 +218,17 @@ def _batched_pinv(
     rank, which :func:`_condition_bound` certifies; frames it does not certify get their
     singular values computed (the SVD's test)."""
     q, r = np.linalg.qr(np.swapaxes(a, 1, 2))  # (m, c, r), (m, r, r)
-    qt = np.swapaxes(q, 1, 2)
-    try:
-        rinv_qt = np.linalg.solve(r, qt)  # R⁻¹·Qᵀ = (A⁺)ᵀ
-    except np.linalg.LinAlgError:  # some R exactly singular: NaN, so that the SVD decides below
-        rinv_qt = np.full_like(qt, np.nan)
-    unsure = ~(_condition_bound(r, rinv_qt) * rtol < 0.5)
-    if unsure.any():
-        s = np.linalg.svd(a[unsure], compute_uv=False)
-        deficient = np.zeros(a.shape[0], dtype=bool)
-        deficient[unsure] = s[:, -1] <= rtol * s[:, 0]
-        if deficient.any():
-            raise ModelError(
-                f"{source}: {what} is rank-deficient at trial frames {_frames_text(frames[deficient])} "
-                "(singular configuration); contributions are undefined there"
-            )
-        rinv_qt[unsure] = np.linalg.solve(r[unsure], qt[unsure])
+    rinv_qt = _certified_inverse_times(  # R⁻¹·Qᵀ = (A⁺)ᵀ
+        r,
+        np.swapaxes(q, 1, 2),
+        a,
+        rtol,
+        frames,
+        lambda at: (
+            f"{source}: {what} is rank-deficient at trial frames {at} "
+            "(singular configuration); contributions are undefined there"
+        ),
+    )
     pinv: NDArray[np.float64] = np.swapaxes(rinv_qt, 1, 2)
     return pinv
 
@@ -224,22 +248,17 @@ def _reduced_factors(
     """
     n_forces = c.shape[2]
     q, r = np.linalg.qr(c, mode="complete")  # (m, d, d), (m, d, n_forces)
-    tri, q1t = r[:, :n_forces], np.swapaxes(q[:, :, :n_forces], 1, 2)
-    try:
-        pinv: NDArray[np.float64] = np.linalg.solve(tri, q1t)  # R⁻¹·Q1ᵀ, ‖·‖_F = ‖R⁻¹‖_F
-    except np.linalg.LinAlgError:  # some R exactly singular: NaN, so that the SVD decides below
-        pinv = np.full_like(q1t, np.nan)
-    unsure = ~(_condition_bound(tri, pinv) * rtol < 0.5)
-    if unsure.any():
-        sv = np.linalg.svd(c[unsure], compute_uv=False)
-        deficient = np.zeros(c.shape[0], dtype=bool)
-        deficient[unsure] = sv[:, -1] <= rtol * sv[:, 0]
-        if deficient.any():
-            raise ModelError(
-                f"{source}: Zᵀ·K1ᵀ is rank-deficient at trial frames {_frames_text(frames[deficient])} "
-                "(the forces of interest are not determined by the muscle forces there)"
-            )
-        pinv[unsure] = np.linalg.solve(tri[unsure], q1t[unsure])
+    pinv = _certified_inverse_times(  # R⁻¹·Q1ᵀ
+        r[:, :n_forces],
+        np.swapaxes(q[:, :, :n_forces], 1, 2),
+        c,
+        rtol,
+        frames,
+        lambda at: (
+            f"{source}: Zᵀ·K1ᵀ is rank-deficient at trial frames {at} "
+            "(the forces of interest are not determined by the muscle forces there)"
+        ),
+    )
     return q[:, :, n_forces:], pinv
 
 
