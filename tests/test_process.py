@@ -81,3 +81,42 @@ def test_skip_exit_collection_leaves_earlier_objects_to_the_kernel() -> None:
 
     assert collected("collect") == 2
     assert collected("skip") == 1
+
+
+_XARRAY_WITHOUT_DASK = """
+import sys
+from pathlib import Path
+from musclecontrib.process import without_dask
+blocked = without_dask()
+import numpy as np
+import xarray as xr
+from musclecontrib.results import write_dataset
+ds = xr.Dataset({"f": (("frame", "k"), np.arange(12.0).reshape(4, 3))}, attrs={"unit": "N"})
+path = write_dataset(ds, Path(sys.argv[1]))
+with xr.open_dataset(path) as back:
+    xr.testing.assert_identical(back.load(), ds)
+loaded = sorted(m for m, mod in sys.modules.items() if mod is not None and m.split(".")[0] in ("dask", "distributed"))
+print(blocked, loaded)
+"""
+
+
+def test_without_dask_keeps_xarray_from_loading_dask(tmp_path) -> None:  # type: ignore[no-untyped-def]
+    """xarray builds and writes a dataset as without dask installed: neither dask nor
+    distributed is loaded, and the file reads back identical."""
+    pytest.importorskip("dask")
+    done = subprocess.run(
+        [sys.executable, "-c", _XARRAY_WITHOUT_DASK, str(tmp_path / "r.nc")],
+        capture_output=True,
+        text=True,
+        check=True,
+    )
+    assert done.stdout.split() == ["True", "[]"], done.stdout + done.stderr
+
+
+@pytest.mark.parametrize("first", ["dask", "xarray"])
+def test_without_dask_changes_nothing_once_dask_or_xarray_is_imported(first: str) -> None:
+    """Once dask is in use, or xarray has looked for it, dask stays importable."""
+    pytest.importorskip("dask")
+    code = f"import {first}, sys; from musclecontrib.process import without_dask; print(without_dask()); import dask"
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert done.stdout.split() == ["False"], done.stdout + done.stderr

@@ -28,6 +28,16 @@ objects) that took 0.41 s of the process' life, against 0.06 s with the objects 
 first (:func:`gc.freeze`). Frozen objects are not collected at exit: the kernel takes
 the memory back, and every file a command writes is closed (atomically renamed) before
 it returns, so nothing is lost.
+
+**Dask, which one trial does not use** (:func:`without_dask`). xarray probes for dask
+whenever dask is installed (it is, for the batch): building a Dataset imports ``dask``
+and ``dask.array`` to know dask's array type, and writing netCDF imports
+``dask.distributed`` to ask for the active scheduler. Neither is needed when no dask
+array exists: xarray then takes the same paths as without dask installed. In
+``musclecontrib analyse`` those probes loaded dask, distributed, yaml, jinja2, tornado,
+psutil and toolz, about 0.7 s of a one-cycle run's 3.6 s of imports (``python -X
+importtime``, 2026-12-24). :func:`without_dask` makes ``import dask`` fail for the rest
+of the process, which xarray reads as "not installed".
 """
 
 from __future__ import annotations
@@ -75,3 +85,21 @@ def skip_exit_collection() -> None:
     teardown does not run the cycle collector over them (see the module docstring).
     Call it last, when the command is done: cycles made after it are collected as usual."""
     gc.freeze()
+
+
+def without_dask() -> bool:
+    """Make every later ``import dask`` (and its submodules) raise ImportError in this
+    process, so that xarray's probes find no dask (see the module docstring). For a
+    process that runs no dask work: :func:`musclecontrib.cli.main` for every command
+    but ``batch``.
+
+    Returns False, changing nothing, when dask is already imported (a notebook, a Dask
+    worker: dask is in use there) or xarray is (it caches whether dask is installed, and
+    would then import it anyway); True otherwise. ``None`` in :data:`sys.modules` is
+    Python's documented way to stop an import (``importlib.util.find_spec`` then says
+    "not found").
+    """
+    if "dask" in sys.modules or "xarray" in sys.modules:
+        return False
+    sys.modules["dask"] = None  # type: ignore[assignment]
+    return True

@@ -11,6 +11,7 @@ they are expressed and on which segment they act.
 from __future__ import annotations
 
 import json
+import sys
 from pathlib import Path
 from typing import Any, Literal
 
@@ -287,16 +288,24 @@ def netcdf_engine() -> NetcdfEngine:
 def write_dataset(ds: xr.Dataset, path: str | Path, *, engine: NetcdfEngine | None = None) -> Path:
     """Write a dataset to netCDF-4 atomically (``engine``: :func:`netcdf_engine` by
     default; ``"h5netcdf"`` or ``"netcdf4"``)."""
+    chosen = engine or netcdf_engine()
+
+    def write(tmp: Path) -> None:
+        ds.to_netcdf(tmp, engine=chosen)
+
+    if sys.modules.get("dask") is None:
+        # dask not imported (or blocked, musclecontrib.process.without_dask): no dask
+        # scheduler can be active, and importing dask here would cost ~0.5 s for nothing.
+        return write_atomic(path, write)
     import dask.config
 
-    chosen = engine or netcdf_engine()
     # The dataset holds NumPy arrays only: nothing for dask to schedule. But xarray picks
     # the file's lock from the active dask scheduler, and inside a Dask worker (the batch)
     # that is a distributed lock, one round trip to the scheduler per acquire (2,400 for
     # one results.nc: 0.46 s of a 1.4 s one-cycle batch task). The file is this process's
     # own (write_atomic's temporary), so a lock local to the process is the right one.
     with dask.config.set(scheduler="synchronous"):
-        return write_atomic(path, lambda tmp: ds.to_netcdf(tmp, engine=chosen))
+        return write_atomic(path, write)
 
 
 def peaks_bw(ds: xr.Dataset) -> dict[str, dict[str, Any]]:
