@@ -9,7 +9,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from typer.testing import CliRunner
+from click.testing import CliRunner
 
 from musclecontrib.batch import (
     analyse_one,
@@ -463,7 +463,7 @@ def test_a_batch_of_opensim_trials_takes_each_ones_ground_reactions_by_opensims_
     """`batch 'DIR/*.trc'`: each walking TRC takes <stem>_grf.mot and <stem>_grf.xml from
     beside it, its static trial from --static-pattern; a TRC without them fails alone,
     with a line naming the files looked for."""
-    from typer.testing import CliRunner
+    from click.testing import CliRunner
 
     from musclecontrib.cli import app
 

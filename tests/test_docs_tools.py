@@ -1,4 +1,4 @@
-"""The documentation site's tools: the CLI reference written from the Typer app
+"""The documentation site's tools: the CLI reference written from the click group
 (tools/cli_reference.py) and the MkDocs hook that turns links leaving docs/ into text
 (tools/mkdocs_hooks.py). The site itself is built, strictly, by tools/build_docs.sh."""
 
@@ -9,9 +9,8 @@ import re
 from pathlib import Path
 from types import ModuleType
 
+import click
 import pytest
-import typer
-import typer.main
 
 from musclecontrib.cli import app
 
@@ -28,8 +27,8 @@ def _tool(name: str) -> ModuleType:
 
 def test_cli_reference_lists_every_command_option_and_default():
     text = _tool("cli_reference").cli_reference()
-    root = typer.main.get_command(app)
-    ctx = typer.Context(root, info_name="musclecontrib")
+    root = app
+    ctx = click.Context(root, info_name="musclecontrib")
     commands = root.list_commands(ctx)
     assert {"inspect", "kinematics", "analyse", "batch", "export", "report", "geometry", "demo"} <= set(commands)
     for name in commands:

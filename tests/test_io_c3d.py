@@ -610,7 +610,7 @@ def test_subject_table_shifted_by_one_is_not_used(tmp_path: Path) -> None:
 def test_cli_warns_of_a_value_set_aside(tmp_path: Path) -> None:
     """An implausible height is named on stderr by the commands that read the trial
     (the set-aside mass is named by the error of the step that needs it)."""
-    from typer.testing import CliRunner
+    from click.testing import CliRunner
 
     from musclecontrib.cli import app
 

@@ -182,7 +182,7 @@ def test_osim_mass(opensim_folder: Path, tmp_path: Path) -> None:
 
 
 def test_opensim_options_refused_for_a_c3d(schreiber_walk: Path) -> None:
-    from typer.testing import CliRunner
+    from click.testing import CliRunner
 
     from musclecontrib.cli import app
 
@@ -191,7 +191,7 @@ def test_opensim_options_refused_for_a_c3d(schreiber_walk: Path) -> None:
 
 
 def test_inspect_a_trc_with_its_grf(opensim_folder: Path) -> None:
-    from typer.testing import CliRunner
+    from click.testing import CliRunner
 
     from musclecontrib.cli import app
 

@@ -426,7 +426,7 @@ def test_opensims_example_trial_is_analysed_from_its_own_files(tmp_path: Path, o
     the cycle comes from the right foot's own wrench (the pelvis barely travels, so the
     markers give no events), the knee and ankle landmarks are rebuilt through the
     clusters, 0 failed QP frames, the tibiofemoral peak within 1.5-5 BW."""
-    from typer.testing import CliRunner
+    from click.testing import CliRunner
 
     from musclecontrib.cli import app
 

@@ -176,7 +176,7 @@ def test_plug_in_gait_pair_analysis(pig_kinematics) -> None:
 
 
 def test_cli_names_the_missing_measurements(schreiber_walk: Path) -> None:
-    from typer.testing import CliRunner
+    from click.testing import CliRunner
 
     from musclecontrib.cli import app
 

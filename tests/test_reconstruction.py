@@ -141,7 +141,7 @@ def test_a_required_landmark_missing_everywhere_is_named(schreiber_walk: Path, s
 
 
 def test_cli_states_the_substitute(schreiber_walk: Path, schreiber_static: Path, tmp_path: Path) -> None:
-    from typer.testing import CliRunner
+    from click.testing import CliRunner
 
     from musclecontrib.cli import app
 

@@ -18,7 +18,7 @@ import hypothesis
 import hypothesis.strategies as st
 import numpy as np
 import pytest
-from typer.testing import CliRunner
+from click.testing import CliRunner
 
 from musclecontrib.cli import app
 from musclecontrib.contributions import closure_errors, compute_contributions
@@ -387,7 +387,7 @@ def test_a_longer_gap_is_filled_when_the_maximum_is_raised(walk_trial: Trial) ->
 
 
 def test_max_gap_option(schreiber_walk: Path) -> None:
-    from typer.testing import CliRunner
+    from click.testing import CliRunner
 
     from musclecontrib.cli import app
 

@@ -26,7 +26,7 @@ def test_auto_ankle_points_follow_the_geometry(geometry: str, expected: str) -> 
 
 
 def test_auto_ankle_points_analyse_as_the_placement_they_name(moissenet_gait: Path, tmp_path: Path) -> None:
-    from typer.testing import CliRunner
+    from click.testing import CliRunner
 
     from musclecontrib.cli import app
 
@@ -127,7 +127,7 @@ def test_the_preset_keeps_the_results_it_had_before_the_defaults_changed(
     muscle forces and the contributions that ``--contribution-metric newton_metre`` gave
     before the defaults changed (tests/reference/gait2_moissenet2017.json)."""
     import xarray as xr
-    from typer.testing import CliRunner
+    from click.testing import CliRunner
 
     from musclecontrib.cli import app
 

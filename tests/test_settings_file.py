@@ -8,7 +8,7 @@ from pathlib import Path
 
 import pytest
 import xarray as xr
-from typer.testing import CliRunner
+from click.testing import CliRunner
 
 from musclecontrib.cli import app
 from musclecontrib.errors import MuscleContribError

@@ -1,10 +1,10 @@
-"""Write the command-line reference (Markdown) from the Typer app itself.
+"""Write the command-line reference (Markdown) from the click command group itself.
 
 The documentation site's page ``docs/reference/cli.md`` is filled by this script at
 build time (``tools/mkdocs_hooks.py`` runs it), so the reference always lists the
 options, help texts and defaults that ``musclecontrib COMMAND --help`` shows. Only
 click's public command API is used (``list_commands``, ``get_command``, ``get_params``,
-``get_help_record``), on ``typer.main.get_command(app)``.
+``get_help_record``), on the group :data:`musclecontrib.cli.app`.
 
 Usage, from the project root::
 
@@ -110,21 +110,20 @@ def cli_reference(app: Any | None = None, name: str = "musclecontrib", level: in
     Parameters
     ----------
     app
-        A ``typer.Typer`` application; default :data:`musclecontrib.cli.app`.
+        A ``click.Group`` (or a single ``click.Command``); default :data:`musclecontrib.cli.app`.
     name
         The program name shown in usage lines.
     level
         Heading level of the program's section; each command is one level below.
     """
-    import typer
-    import typer.main
+    import click
 
     if app is None:
         from musclecontrib.cli import app as musclecontrib_app
 
         app = musclecontrib_app
-    root = typer.main.get_command(app)
-    ctx = typer.Context(root, info_name=name)
+    root = app
+    ctx = click.Context(root, info_name=name)
     lines = _command_section(root, ctx, name, level)
     commands = root.list_commands(ctx) if hasattr(root, "list_commands") else []
     if commands:
@@ -137,7 +136,7 @@ def cli_reference(app: Any | None = None, name: str = "musclecontrib", level: in
         lines.append("")
         for command_name in commands:
             command = root.get_command(ctx, command_name)
-            sub = typer.Context(command, info_name=command_name, parent=ctx)
+            sub = click.Context(command, info_name=command_name, parent=ctx)
             lines += _command_section(command, sub, f"{name} {command_name}", level + 1)
     return "\n".join(lines).rstrip() + "\n"
 

@@ -15,36 +15,48 @@ with what they share: :mod:`~musclecontrib.cli.options` (the shared options),
 :mod:`~musclecontrib.cli.settings` (the settings from the options, a preset and a
 settings file), :mod:`~musclecontrib.cli.printing` (the printed tables) and
 :mod:`~musclecontrib.cli.common` (errors, JSON, reading a trial). Names with a leading
-underscore are private to this package. At start-up only Typer and these modules are
-imported; a command imports the library modules it uses when it runs.
+underscore are private to this package. The commands are plain click commands (click
+parses the command line; no pydantic, no Typer); at start-up only click and these modules
+are imported; a command imports the library modules it uses when it runs.
 """
 
 from __future__ import annotations
 
-import typer
+import click
 
 from musclecontrib.cli.analysis import analyse, demo, kinematics
 from musclecontrib.cli.batching import batch
 from musclecontrib.cli.inspection import geometry, inspect
 from musclecontrib.cli.outputs import export, report_command
 
-app = typer.Typer(
+
+class _Group(click.Group):
+    """A group that lists its commands in the order they were added (click sorts them),
+    each with the first paragraph of its help in full (click cuts it to the line)."""
+
+    def list_commands(self, ctx: click.Context) -> list[str]:
+        return list(self.commands)
+
+    def format_commands(self, ctx: click.Context, formatter: click.HelpFormatter) -> None:
+        rows = [
+            (name, command.get_short_help_str(limit=10_000))
+            for name in self.list_commands(ctx)
+            if (command := self.get_command(ctx, name)) is not None and not command.hidden
+        ]
+        if rows:
+            with formatter.section("Commands"):
+                formatter.write_dl(rows)
+
+
+#: The ``musclecontrib`` command group (``musclecontrib`` alone prints its help).
+app = _Group(
     name="musclecontrib",
     help="Individual muscle contributions to ground reaction and to joint contact, "
     "ligament and bone forces during gait (Moissenet, Chèze & Dumas 2017).",
     no_args_is_help=True,
-    add_completion=False,
-    pretty_exceptions_enable=False,
+    context_settings={"max_content_width": 120},  # --help as wide as the terminal, up to 120
+    commands=[inspect, kinematics, analyse, batch, export, report_command, geometry, demo],
 )
-
-app.command()(inspect)
-app.command()(kinematics)
-app.command()(analyse)
-app.command()(batch)
-app.command()(export)
-app.command("report")(report_command)
-app.command()(geometry)
-app.command()(demo)
 
 
 def main() -> None:

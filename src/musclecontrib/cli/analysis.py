@@ -6,7 +6,7 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any, Optional
 
-import typer
+import click
 
 from musclecontrib.cli.common import (
     _check_choice,
@@ -16,46 +16,47 @@ from musclecontrib.cli.common import (
     _print_json,
 )
 from musclecontrib.cli.options import (
-    AlignOpt,
-    AnkleOpt,
-    AnklePointsOpt,
-    AnkleWidthOpt,
-    BothSidesOpt,
-    ConfigOpt,
-    ContributionMetricOpt,
-    EmgDelayOpt,
-    EmgInformedOpt,
-    EmgLooOpt,
-    EmgMapOpt,
-    EmgOpt,
-    EmgWeightOpt,
-    GeometryOpt,
-    GrfFilterOpt,
-    GrfOpt,
-    HeightOpt,
-    HipCentreOpt,
-    JsonOpt,
-    KneeContactOpt,
-    KneeWidthOpt,
-    LegLengthOpt,
-    LoadsOpt,
-    MapOpt,
-    MassOpt,
-    MaxGapOpt,
-    MuscleCostOpt,
-    OsimOpt,
-    OutOpt,
-    PatellofemoralOpt,
-    PresetOpt,
-    ProtocolOpt,
-    ReactionColumnsOpt,
-    ReactionWeightOpt,
-    SexOpt,
-    SideOpt,
-    SolverOpt,
-    SpecificTensionOpt,
-    StaticOpt,
-    TrialArg,
+    Command,
+    ankle_option,
+    ankle_points_option,
+    ankle_width_option,
+    both_sides_option,
+    config_option,
+    contribution_metric_option,
+    emg_delay_option,
+    emg_informed_option,
+    emg_loo_option,
+    emg_map_option,
+    emg_option,
+    emg_weight_option,
+    external_loads_option,
+    grf_filter_option,
+    grf_option,
+    height_option,
+    hip_centre_option,
+    joint_alignment_option,
+    json_option,
+    knee_contact_points_option,
+    knee_width_option,
+    leg_length_option,
+    marker_map_option,
+    mass_option,
+    max_gap_option,
+    model_option,
+    muscle_cost_option,
+    osim_option,
+    out_option,
+    patellofemoral_option,
+    preset_option,
+    protocol_option,
+    reaction_columns_option,
+    reaction_weight_option,
+    sex_option,
+    side_option,
+    solver_option,
+    specific_tension_option,
+    static_option,
+    trial_argument,
 )
 from musclecontrib.cli.printing import (
     _format_analysis,
@@ -70,33 +71,59 @@ from musclecontrib.cli.settings import (
 from musclecontrib.errors import MuscleContribError
 
 
+@click.command(cls=Command)
+@trial_argument
+@static_option
+@side_option
+@ankle_option
+@joint_alignment_option
+@knee_contact_points_option
+@ankle_points_option
+@patellofemoral_option
+@json_option
+@mass_option
+@height_option
+@marker_map_option
+@protocol_option
+@sex_option
+@leg_length_option
+@knee_width_option
+@ankle_width_option
+@hip_centre_option
+@max_gap_option
+@grf_option
+@external_loads_option
+@osim_option
+@grf_filter_option
+@config_option
+@click.pass_context
 @_clean_errors
 def kinematics(
-    ctx: typer.Context,
-    trial: Path = TrialArg,
-    static: Optional[Path] = StaticOpt,
-    side: str = SideOpt,
-    ankle: str = AnkleOpt,
-    joint_alignment: str = AlignOpt,
-    knee_contact_points: Optional[Path] = KneeContactOpt,
-    ankle_points: str = AnklePointsOpt,
-    patellofemoral: str = PatellofemoralOpt,
-    json_output: bool = JsonOpt,
-    mass: Optional[float] = MassOpt,
-    height: Optional[float] = HeightOpt,
-    marker_map: Optional[Path] = MapOpt,
-    protocol: str = ProtocolOpt,
-    sex: Optional[str] = SexOpt,
-    leg_length: Optional[float] = LegLengthOpt,
-    knee_width: Optional[float] = KneeWidthOpt,
-    ankle_width: Optional[float] = AnkleWidthOpt,
-    hip_centre: str = HipCentreOpt,
-    max_gap: int = MaxGapOpt,
-    grf: Optional[Path] = GrfOpt,
-    external_loads: Optional[Path] = LoadsOpt,
-    osim: Optional[Path] = OsimOpt,
-    grf_filter: str = GrfFilterOpt,
-    config: Optional[Path] = ConfigOpt,
+    ctx: click.Context,
+    trial: Path,
+    static: Optional[Path],
+    side: str,
+    ankle: str,
+    joint_alignment: str,
+    knee_contact_points: Optional[Path],
+    ankle_points: str,
+    patellofemoral: str,
+    json_output: bool,
+    mass: Optional[float],
+    height: Optional[float],
+    marker_map: Optional[Path],
+    protocol: str,
+    sex: Optional[str],
+    leg_length: Optional[float],
+    knee_width: Optional[float],
+    ankle_width: Optional[float],
+    hip_centre: str,
+    max_gap: int,
+    grf: Optional[Path],
+    external_loads: Optional[Path],
+    osim: Optional[Path],
+    grf_filter: str,
+    config: Optional[Path],
 ) -> None:
     """Build the subject model and solve the multibody kinematics optimisation."""
     from musclecontrib.pipeline import kinematics_summary, run_kinematics
@@ -128,7 +155,7 @@ def kinematics(
     if json_output:
         _print_json(summary)
     else:
-        typer.echo(_format_kinematics(summary))
+        click.echo(_format_kinematics(summary))
 
 
 def _run_analysis(
@@ -165,55 +192,97 @@ def _run_analysis(
         )
 
 
+@click.command(cls=Command)
+@trial_argument
+@out_option
+@static_option
+@both_sides_option
+@model_option
+@ankle_option
+@joint_alignment_option
+@knee_contact_points_option
+@ankle_points_option
+@patellofemoral_option
+@solver_option
+@reaction_weight_option
+@reaction_columns_option
+@contribution_metric_option
+@muscle_cost_option
+@specific_tension_option
+@mass_option
+@height_option
+@marker_map_option
+@protocol_option
+@emg_option
+@emg_map_option
+@emg_informed_option
+@emg_weight_option
+@emg_delay_option
+@emg_loo_option
+@click.option("--figures", is_flag=True, help="Also write the paper-style figures to DIR/figures/*.png.")
+@click.option(
+    "--report", is_flag=True, help="Also write the self-contained HTML report DIR/report.html (implies --figures)."
+)
+@click.option("--timings", is_flag=True, help="Print the time of each stage (also stored in summary.json → timings).")
+@json_option
+@sex_option
+@leg_length_option
+@knee_width_option
+@ankle_width_option
+@hip_centre_option
+@max_gap_option
+@grf_option
+@external_loads_option
+@osim_option
+@grf_filter_option
+@preset_option
+@config_option
+@click.pass_context
 @_clean_errors
 def analyse(
-    ctx: typer.Context,
-    trial: Path = TrialArg,
-    out: Path = OutOpt,
-    static: Optional[Path] = StaticOpt,
-    side: str = BothSidesOpt,
-    model: str = GeometryOpt,
-    ankle: str = AnkleOpt,
-    joint_alignment: str = AlignOpt,
-    knee_contact_points: Optional[Path] = KneeContactOpt,
-    ankle_points: str = AnklePointsOpt,
-    patellofemoral: str = PatellofemoralOpt,
-    solver: str = SolverOpt,
-    reaction_weight: float = ReactionWeightOpt,
-    reaction_columns: str = ReactionColumnsOpt,
-    contribution_metric: str = ContributionMetricOpt,
-    muscle_cost: str = MuscleCostOpt,
-    specific_tension: float = SpecificTensionOpt,
-    mass: Optional[float] = MassOpt,
-    height: Optional[float] = HeightOpt,
-    marker_map: Optional[Path] = MapOpt,
-    protocol: str = ProtocolOpt,
-    emg: Optional[Path] = EmgOpt,
-    emg_map: Optional[Path] = EmgMapOpt,
-    emg_informed: bool = EmgInformedOpt,
-    emg_weight: float = EmgWeightOpt,
-    emg_delay: float = EmgDelayOpt,
-    emg_loo: bool = EmgLooOpt,
-    figures: bool = typer.Option(False, "--figures", help="Also write the paper-style figures to DIR/figures/*.png."),
-    report: bool = typer.Option(
-        False, "--report", help="Also write the self-contained HTML report DIR/report.html (implies --figures)."
-    ),
-    timings: bool = typer.Option(
-        False, "--timings", help="Print the time of each stage (also stored in summary.json → timings)."
-    ),
-    json_output: bool = JsonOpt,
-    sex: Optional[str] = SexOpt,
-    leg_length: Optional[float] = LegLengthOpt,
-    knee_width: Optional[float] = KneeWidthOpt,
-    ankle_width: Optional[float] = AnkleWidthOpt,
-    hip_centre: str = HipCentreOpt,
-    max_gap: int = MaxGapOpt,
-    grf: Optional[Path] = GrfOpt,
-    external_loads: Optional[Path] = LoadsOpt,
-    osim: Optional[Path] = OsimOpt,
-    grf_filter: str = GrfFilterOpt,
-    preset: Optional[str] = PresetOpt,
-    config: Optional[Path] = ConfigOpt,
+    ctx: click.Context,
+    trial: Path,
+    out: Path,
+    static: Optional[Path],
+    side: str,
+    model: str,
+    ankle: str,
+    joint_alignment: str,
+    knee_contact_points: Optional[Path],
+    ankle_points: str,
+    patellofemoral: str,
+    solver: str,
+    reaction_weight: float,
+    reaction_columns: str,
+    contribution_metric: str,
+    muscle_cost: str,
+    specific_tension: float,
+    mass: Optional[float],
+    height: Optional[float],
+    marker_map: Optional[Path],
+    protocol: str,
+    emg: Optional[Path],
+    emg_map: Optional[Path],
+    emg_informed: bool,
+    emg_weight: float,
+    emg_delay: float,
+    emg_loo: bool,
+    figures: bool,
+    report: bool,
+    timings: bool,
+    json_output: bool,
+    sex: Optional[str],
+    leg_length: Optional[float],
+    knee_width: Optional[float],
+    ankle_width: Optional[float],
+    hip_centre: str,
+    max_gap: int,
+    grf: Optional[Path],
+    external_loads: Optional[Path],
+    osim: Optional[Path],
+    grf_filter: str,
+    preset: Optional[str],
+    config: Optional[Path],
 ) -> None:
     """Estimate musculo-tendon, joint contact, ligament and bone forces and each muscle's contributions;
     write DIR/results.nc and DIR/summary.json.
@@ -275,10 +344,10 @@ def analyse(
         if json_output:
             _print_json(data)
         else:
-            typer.echo(_format_analysis(data))
+            click.echo(_format_analysis(data))
             if timer is not None:
-                typer.echo(format_timings(data["timings"]))
-            typer.echo("wrote " + ", ".join(str(p) for p in written))
+                click.echo(format_timings(data["timings"]))
+            click.echo("wrote " + ", ".join(str(p) for p in written))
         return
     results: dict[str, Any] = {}
     for limb in limbs:
@@ -294,23 +363,23 @@ def analyse(
             )
             written = _written(out / limb, report)
             if not json_output:
-                typer.echo(f"== {limb} limb → {out / limb}")
-                typer.echo(_format_analysis(results[limb]))
+                click.echo(f"== {limb} limb → {out / limb}")
+                click.echo(_format_analysis(results[limb]))
                 if timings:
-                    typer.echo(format_timings(results[limb]["timings"]))
-                typer.echo("wrote " + ", ".join(str(p) for p in written))
+                    click.echo(format_timings(results[limb]["timings"]))
+                click.echo("wrote " + ", ".join(str(p) for p in written))
         except MuscleContribError as error:
             message = " ".join(str(error).split())
             results[limb] = {"error": message}
             if not json_output:
-                typer.echo(f"== {limb} limb: not analysed: {message}")
+                click.echo(f"== {limb} limb: not analysed: {message}")
     failed = [limb for limb in limbs if "error" in results[limb]]
     if json_output:
         _print_json(results)
     if len(failed) == len(limbs):
         raise MuscleContribError("; ".join(f"{limb} limb: {results[limb]['error']}" for limb in limbs))
     if failed:
-        raise typer.Exit(code=1)
+        raise click.exceptions.Exit(1)
 
 
 def _written(out: Path, report: bool) -> list[Path]:
@@ -323,10 +392,17 @@ def _written(out: Path, report: bool) -> list[Path]:
     return written
 
 
+@click.command(cls=Command)
+@click.option(
+    "--out",
+    type=click.Path(path_type=Path),
+    metavar="<path>",
+    default=Path("musclecontrib-demo"),
+    show_default=True,
+    help="Folder for the demo's outputs.",
+)
 @_clean_errors
-def demo(
-    out: Path = typer.Option(Path("musclecontrib-demo"), "--out", help="Folder for the demo's outputs."),
-) -> None:
+def demo(out: Path) -> None:
     """Run the pipeline on the embedded synthetic walking trial (no file, no network)."""
     from musclecontrib.inspection import format_inspection, inspect_trial
     from musclecontrib.io.writers import write_json
@@ -335,11 +411,11 @@ def demo(
     from musclecontrib.synthetic import make_walking_trial
 
     trial = make_walking_trial()
-    typer.echo("SYNTHETIC DATA: the embedded demo trial is generated by musclecontrib itself.")
+    click.echo("SYNTHETIC DATA: the embedded demo trial is generated by musclecontrib itself.")
     overview = inspect_trial(trial, load_protocol())
-    typer.echo(format_inspection(overview))
+    click.echo(format_inspection(overview))
     summary = kinematics_summary(run_kinematics(trial))
-    typer.echo(_format_kinematics(summary))
+    click.echo(_format_kinematics(summary))
     note = {"synthetic": True, "note": "generated by musclecontrib.synthetic; not a validation data set"}
     out.mkdir(parents=True, exist_ok=True)
     write_json(out / "inspect.json", note | overview)
@@ -348,8 +424,8 @@ def demo(
     from musclecontrib.report.html import write_report
 
     report = write_report(out)
-    typer.echo(_format_analysis(data))
-    typer.echo(
+    click.echo(_format_analysis(data))
+    click.echo(
         f"wrote {out / 'inspect.json'}, {out / 'kinematics.json'}, {out / 'results.nc'}, {out / 'summary.json'}, "
         f"{out / 'figures'} and {report}"
     )

@@ -5,7 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Optional
 
-import typer
+import click
 
 from musclecontrib.cli.common import (
     _check_choice,
@@ -13,35 +13,37 @@ from musclecontrib.cli.common import (
     _print_json,
 )
 from musclecontrib.cli.options import (
-    AlignOpt,
-    AnkleOpt,
-    AnklePointsOpt,
-    AnkleWidthOpt,
-    BothSidesOpt,
-    ConfigOpt,
-    ContributionMetricOpt,
-    EmgDelayOpt,
-    EmgInformedOpt,
-    EmgLooOpt,
-    EmgMapOpt,
-    EmgWeightOpt,
-    GeometryOpt,
-    GrfFilterOpt,
-    HipCentreOpt,
-    JsonOpt,
-    KneeContactOpt,
-    KneeWidthOpt,
-    LegLengthOpt,
-    MaxGapOpt,
-    MuscleCostOpt,
-    OutOpt,
-    PatellofemoralOpt,
-    PresetOpt,
-    ProtocolOpt,
-    ReactionColumnsOpt,
-    ReactionWeightOpt,
-    SolverOpt,
-    SpecificTensionOpt,
+    Command,
+    HelpArgument,
+    ankle_option,
+    ankle_points_option,
+    ankle_width_option,
+    both_sides_option,
+    config_option,
+    contribution_metric_option,
+    emg_delay_option,
+    emg_informed_option,
+    emg_loo_option,
+    emg_map_option,
+    emg_weight_option,
+    grf_filter_option,
+    hip_centre_option,
+    joint_alignment_option,
+    json_option,
+    knee_contact_points_option,
+    knee_width_option,
+    leg_length_option,
+    max_gap_option,
+    model_option,
+    muscle_cost_option,
+    out_option,
+    patellofemoral_option,
+    preset_option,
+    protocol_option,
+    reaction_columns_option,
+    reaction_weight_option,
+    solver_option,
+    specific_tension_option,
 )
 from musclecontrib.cli.settings import (
     _analysis_settings,
@@ -49,73 +51,126 @@ from musclecontrib.cli.settings import (
 )
 from musclecontrib.errors import MuscleContribError
 
-SubjectsOpt = typer.Option(
-    None,
+subjects_option = click.option(
     "--subjects",
+    type=click.Path(path_type=Path),
+    metavar="<path>",
     help="CSV of subjects: file,mass_kg,height_m,sex,static,side "
     "(only file required; empty cells keep the file's values; "
     "static: the trial's static trial, relative to the CSV's folder or absolute; side: right, left or both).",
 )
-StaticPatternOpt = typer.Option(
-    None,
+static_pattern_option = click.option(
     "--static-pattern",
+    type=click.STRING,
+    metavar="<str>",
     help="For trials without a static cell in --subjects: glob of the static trial in the trial's own folder, "
     "e.g. '*_ST.c3d' (quote it); exactly one other file must match, else that trial fails. "
     "Files used as static trials are not analysed as walking trials.",
 )
-BatchMapOpt = typer.Option(
-    None,
+batch_marker_map_option = click.option(
     "--marker-map",
+    type=click.Path(path_type=Path),
+    metavar="<path>",
     help="CSV or JSON file renaming the marker labels of every trial and of its static trial to the protocol's.",
 )
 
 
+@click.command(cls=Command)
+@click.argument(
+    "pattern", cls=HelpArgument, type=click.STRING, help="Glob of trial files, e.g. 'DATA/**/*.c3d' (quote it)."
+)
+@out_option
+@click.option(
+    "--workers",
+    type=click.INT,
+    metavar="<int>",
+    default=1,
+    show_default=True,
+    help="Worker processes of the local Dask cluster.",
+)
+@click.option(
+    "--scheduler",
+    type=click.STRING,
+    metavar="<str>",
+    help="Address of a running Dask scheduler (tcp://host:8786) instead of a local cluster; "
+    "'synchronous' runs in this process.",
+)
+@click.option(
+    "--force",
+    is_flag=True,
+    help="Re-analyse trials already done (e.g. after changing static trials or the marker map).",
+)
+@subjects_option
+@static_pattern_option
+@batch_marker_map_option
+@both_sides_option
+@model_option
+@ankle_option
+@joint_alignment_option
+@knee_contact_points_option
+@ankle_points_option
+@patellofemoral_option
+@solver_option
+@reaction_weight_option
+@reaction_columns_option
+@contribution_metric_option
+@muscle_cost_option
+@specific_tension_option
+@emg_map_option
+@emg_informed_option
+@emg_weight_option
+@emg_delay_option
+@emg_loo_option
+@protocol_option
+@json_option
+@leg_length_option
+@knee_width_option
+@ankle_width_option
+@hip_centre_option
+@max_gap_option
+@grf_filter_option
+@preset_option
+@config_option
+@click.pass_context
 @_clean_errors
 def batch(
-    ctx: typer.Context,
-    pattern: str = typer.Argument(..., help="Glob of trial files, e.g. 'DATA/**/*.c3d' (quote it)."),
-    out: Path = OutOpt,
-    workers: int = typer.Option(1, "--workers", help="Worker processes of the local Dask cluster."),
-    scheduler: Optional[str] = typer.Option(
-        None,
-        "--scheduler",
-        help="Address of a running Dask scheduler (tcp://host:8786) instead of a local cluster; "
-        "'synchronous' runs in this process.",
-    ),
-    force: bool = typer.Option(
-        False, "--force", help="Re-analyse trials already done (e.g. after changing static trials or the marker map)."
-    ),
-    subjects: Optional[Path] = SubjectsOpt,
-    static_pattern: Optional[str] = StaticPatternOpt,
-    marker_map: Optional[Path] = BatchMapOpt,
-    side: str = BothSidesOpt,
-    model: str = GeometryOpt,
-    ankle: str = AnkleOpt,
-    joint_alignment: str = AlignOpt,
-    knee_contact_points: Optional[Path] = KneeContactOpt,
-    ankle_points: str = AnklePointsOpt,
-    patellofemoral: str = PatellofemoralOpt,
-    solver: str = SolverOpt,
-    reaction_weight: float = ReactionWeightOpt,
-    reaction_columns: str = ReactionColumnsOpt,
-    contribution_metric: str = ContributionMetricOpt,
-    muscle_cost: str = MuscleCostOpt,
-    specific_tension: float = SpecificTensionOpt,
-    emg_map: Optional[Path] = EmgMapOpt,
-    emg_informed: bool = EmgInformedOpt,
-    emg_weight: float = EmgWeightOpt,
-    emg_delay: float = EmgDelayOpt,
-    emg_loo: bool = EmgLooOpt,
-    protocol: str = ProtocolOpt,
-    json_output: bool = JsonOpt,
-    leg_length: Optional[float] = LegLengthOpt,
-    knee_width: Optional[float] = KneeWidthOpt,
-    ankle_width: Optional[float] = AnkleWidthOpt,
-    hip_centre: str = HipCentreOpt,
-    max_gap: int = MaxGapOpt,
-    grf_filter: str = GrfFilterOpt,
-    preset: Optional[str] = PresetOpt,
-    config: Optional[Path] = ConfigOpt,
+    ctx: click.Context,
+    pattern: str,
+    out: Path,
+    workers: int,
+    scheduler: Optional[str],
+    force: bool,
+    subjects: Optional[Path],
+    static_pattern: Optional[str],
+    marker_map: Optional[Path],
+    side: str,
+    model: str,
+    ankle: str,
+    joint_alignment: str,
+    knee_contact_points: Optional[Path],
+    ankle_points: str,
+    patellofemoral: str,
+    solver: str,
+    reaction_weight: float,
+    reaction_columns: str,
+    contribution_metric: str,
+    muscle_cost: str,
+    specific_tension: float,
+    emg_map: Optional[Path],
+    emg_informed: bool,
+    emg_weight: float,
+    emg_delay: float,
+    emg_loo: bool,
+    protocol: str,
+    json_output: bool,
+    leg_length: Optional[float],
+    knee_width: Optional[float],
+    ankle_width: Optional[float],
+    hip_centre: str,
+    max_gap: int,
+    grf_filter: str,
+    preset: Optional[str],
+    config: Optional[Path],
 ) -> None:
     """Analyse many trials on Dask, each as analyse would (with its static trial and the marker map):
     one folder per trial, resumable, failures recorded; a group summary.
@@ -185,11 +240,11 @@ def batch(
         statics = (
             f", {len(report.static_trials)} static trial file(s) not analysed as walks" if report.static_trials else ""
         )
-        typer.echo(
+        click.echo(
             f"{len(report.done)} analysed, {len(report.skipped)} already done, {len(report.failed)} failed{statics} "
             f"({report.trials_per_minute:.1f} trials/min); see {out / 'batch.json'} and {out / 'group_summary.json'}"
         )
         for outcome in report.failed:
-            typer.echo(f"failed     {outcome.file} ({outcome.side} limb): {outcome.error}")
+            click.echo(f"failed     {outcome.file} ({outcome.side} limb): {outcome.error}")
     if report.failed:
-        raise typer.Exit(code=1)
+        raise click.exceptions.Exit(1)

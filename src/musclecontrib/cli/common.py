@@ -9,7 +9,7 @@ from functools import wraps
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, Callable, Optional
 
-import typer
+import click
 
 from musclecontrib.errors import MuscleContribError
 
@@ -25,8 +25,8 @@ def _clean_errors(command: Callable[..., Any]) -> Callable[..., Any]:
         try:
             return command(*args, **kwargs)
         except MuscleContribError as error:
-            typer.echo(f"musclecontrib: error: {error}", err=True)
-            raise typer.Exit(code=2) from None
+            click.echo(f"musclecontrib: error: {error}", err=True)
+            raise click.exceptions.Exit(2) from None
 
     return wrapper
 
@@ -73,7 +73,7 @@ def _load(
         options["emg_path"] = emg
     loaded = read_trial(trial, **options)
     if opensim and opensim.get("osim") is not None:
-        typer.echo(
+        click.echo(
             f"musclecontrib: body mass {loaded.subject.mass_kg:.1f} kg"
             + (" (--mass)" if mass is not None else f" from {opensim['osim']} (sum of its bodies' masses)"),
             err=True,
@@ -83,5 +83,5 @@ def _load(
     for name, why in loaded.subject.implausible.items():
         # a set-aside mass is named by the error of any step that needs it (one line)
         if name != "mass_kg":
-            typer.echo(f"musclecontrib: warning: {trial}: {why}: not used", err=True)
+            click.echo(f"musclecontrib: warning: {trial}: {why}: not used", err=True)
     return loaded

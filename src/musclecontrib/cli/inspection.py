@@ -6,25 +6,26 @@ from __future__ import annotations
 from pathlib import Path
 from typing import TYPE_CHECKING, Optional, cast
 
-import typer
+import click
 
 from musclecontrib.cli.common import _check_choice, _clean_errors, _load, _opensim_options, _print_json
 from musclecontrib.cli.options import (
-    AnklePointsOpt,
-    EmgOpt,
-    GeometryOpt,
-    GrfOpt,
-    HeightOpt,
-    InspectProtocolOpt,
-    JsonOpt,
-    LoadsOpt,
-    MapOpt,
-    MassOpt,
-    OsimOpt,
-    PatellofemoralOpt,
-    SideOpt,
-    StaticOpt,
-    TrialArg,
+    Command,
+    ankle_points_option,
+    emg_option,
+    external_loads_option,
+    grf_option,
+    height_option,
+    inspect_protocol_option,
+    json_option,
+    marker_map_option,
+    mass_option,
+    model_option,
+    osim_option,
+    patellofemoral_option,
+    side_option,
+    static_option,
+    trial_argument,
 )
 
 if TYPE_CHECKING:
@@ -32,18 +33,29 @@ if TYPE_CHECKING:
     from musclecontrib.trial import Side
 
 
+@click.command(cls=Command)
+@trial_argument
+@json_option
+@mass_option
+@height_option
+@marker_map_option
+@inspect_protocol_option
+@emg_option
+@grf_option
+@external_loads_option
+@osim_option
 @_clean_errors
 def inspect(
-    trial: Path = TrialArg,
-    json_output: bool = JsonOpt,
-    mass: Optional[float] = MassOpt,
-    height: Optional[float] = HeightOpt,
-    marker_map: Optional[Path] = MapOpt,
-    protocol: Optional[str] = InspectProtocolOpt,
-    emg: Optional[Path] = EmgOpt,
-    grf: Optional[Path] = GrfOpt,
-    external_loads: Optional[Path] = LoadsOpt,
-    osim: Optional[Path] = OsimOpt,
+    trial: Path,
+    json_output: bool,
+    mass: Optional[float],
+    height: Optional[float],
+    marker_map: Optional[Path],
+    protocol: Optional[str],
+    emg: Optional[Path],
+    grf: Optional[Path],
+    external_loads: Optional[Path],
+    osim: Optional[Path],
 ) -> None:
     """Show what any readable trial holds: subject, markers and gaps, plates and stances,
     analog/EMG channels, events, cycles, and how well each packaged protocol fits."""
@@ -62,25 +74,42 @@ def inspect(
     if json_output:
         _print_json(report)
     else:
-        typer.echo(format_inspection(report))
+        click.echo(format_inspection(report))
 
 
+@click.command(cls=Command)
+@model_option
+@click.option(
+    "--trial",
+    type=click.Path(path_type=Path),
+    metavar="<path>",
+    help="Walking trial: moment arms along its first cycle (default: the synthetic subject at a neutral pose).",
+)
+@static_option
+@side_option
+@click.option(
+    "--figure",
+    type=click.Path(path_type=Path),
+    metavar="<path>",
+    help="Write the moment-arm figure (PNG, SVG or PDF) here.",
+)
+@ankle_points_option
+@patellofemoral_option
+@json_option
+@mass_option
+@marker_map_option
 @_clean_errors
 def geometry(
-    model: str = GeometryOpt,
-    trial: Optional[Path] = typer.Option(
-        None,
-        "--trial",
-        help="Walking trial: moment arms along its first cycle (default: the synthetic subject at a neutral pose).",
-    ),
-    static: Optional[Path] = StaticOpt,
-    side: str = SideOpt,
-    figure: Optional[Path] = typer.Option(None, "--figure", help="Write the moment-arm figure (PNG, SVG or PDF) here."),
-    ankle_points: str = AnklePointsOpt,
-    patellofemoral: str = PatellofemoralOpt,
-    json_output: bool = JsonOpt,
-    mass: Optional[float] = MassOpt,
-    marker_map: Optional[Path] = MapOpt,
+    model: str,
+    trial: Optional[Path],
+    static: Optional[Path],
+    side: str,
+    figure: Optional[Path],
+    ankle_points: str,
+    patellofemoral: str,
+    json_output: bool,
+    mass: Optional[float],
+    marker_map: Optional[Path],
 ) -> None:
     """Muscle geometry on a subject: registration, lines, moment arms about hip, knee and ankle."""
     from musclecontrib.model.geometry import available_geometries, load_geometry
@@ -129,19 +158,19 @@ def geometry(
         _print_json(data)
     else:
         counts = data["counts"]
-        typer.echo(
+        click.echo(
             f"geometry   {source.name}: {counts['lines']} lines, {counts['units']} units, "
             f"{counts['muscles']} muscles, {counts['wrapped_lines']} wrapped"
         )
         for bone, reg in data["registration"]["bones"].items():
-            typer.echo(f"  {bone:<10} scale {reg['scale']:.3f}, landmark RMS {reg['rms_mm']} mm")
-        typer.echo("moment arms at the neutral pose (mm; + increases the angle):")
+            click.echo(f"  {bone:<10} scale {reg['scale']:.3f}, landmark RMS {reg['rms_mm']} mm")
+        click.echo("moment arms at the neutral pose (mm; + increases the angle):")
         for muscle, arms_mm in data["neutral_pose"]["moment_arms_mm"].items():
-            typer.echo(f"  {muscle:<34} " + ", ".join(f"{k} {v:+6.1f}" for k, v in arms_mm.items()))
+            click.echo(f"  {muscle:<34} " + ", ".join(f"{k} {v:+6.1f}" for k, v in arms_mm.items()))
         for check in data["checks"]:
             verdict = "within" if check["within"] else "OUTSIDE"
-            typer.echo(
+            click.echo(
                 f"check      {check['check']}: {check['measured_mm']} mm, published {check['range_mm']} mm: {verdict}"
             )
         if figure is not None:
-            typer.echo(f"wrote {figure}")
+            click.echo(f"wrote {figure}")

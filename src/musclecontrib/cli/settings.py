@@ -6,7 +6,7 @@ from __future__ import annotations
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, Optional, cast
 
-import typer
+import click
 
 from musclecontrib.cli.common import _check_choice
 from musclecontrib.constants import DEFAULT_MAX_GAP_FRAMES
@@ -64,16 +64,16 @@ _SETTING_OPTIONS: dict[tuple[str, str], str] = {
 }
 
 
-def _given(ctx: typer.Context, stage: str, name: str) -> bool:
+def _given(ctx: click.Context, stage: str, name: str) -> bool:
     """Whether the option that sets ``stage.name`` was given (command line or environment)."""
     option = _SETTING_OPTIONS.get((stage, name))
     if option is None or option not in ctx.params:
         return False
     source = ctx.get_parameter_source(option)
-    return source is not None and source.name != "DEFAULT"  # (Typer's own click: compared by name)
+    return source is not None and source is not click.core.ParameterSource.DEFAULT
 
 
-def _over(ctx: typer.Context, base: dict[str, Any], data: dict[str, Any]) -> dict[str, Any]:
+def _over(ctx: click.Context, base: dict[str, Any], data: dict[str, Any]) -> dict[str, Any]:
     """``data`` (a settings dict) with ``base``'s values wherever their option was not given."""
     for stage, values in base.items():
         if stage in ("geometry", "emg_mapping", "preset"):
@@ -85,7 +85,7 @@ def _over(ctx: typer.Context, base: dict[str, Any], data: dict[str, Any]) -> dic
     return data
 
 
-def _with_base(ctx: typer.Context, preset: Optional[str], config: Optional[Path], built: Any) -> Any:
+def _with_base(ctx: click.Context, preset: Optional[str], config: Optional[Path], built: Any) -> Any:
     """The settings of a command: ``built`` (from its options), over which a preset's
     values, then a settings file's, stand wherever the option that sets them was not
     given; ``built`` itself without either."""
