@@ -131,9 +131,11 @@ def test_default_metric_remainder_on_the_paper_participant(gait2_dyn) -> None:
 
 
 def test_cli_default_is_the_package_default() -> None:
-    from musclecontrib.cli.options import ContributionMetricOpt
+    from musclecontrib.cli import analyse, batch
     from musclecontrib.cli.settings import _analysis_settings
 
-    assert ContributionMetricOpt.default == DEFAULT_METRIC
+    for command in (analyse, batch):
+        option = next(p for p in command.params if p.name == "contribution_metric")
+        assert option.default == DEFAULT_METRIC, command.name
     settings = _analysis_settings("right", "parallel", "ior", "none", "daqp", "tlem2", 1e-2, "all")
     assert settings.contributions.metric == DEFAULT_METRIC

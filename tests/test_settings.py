@@ -177,9 +177,9 @@ def test_options_given_on_the_command_line_override_the_preset() -> None:
             self.params = {option: None for option in _SETTING_OPTIONS.values()}
 
         def get_parameter_source(self, name: str):
-            import enum
+            from click.core import ParameterSource
 
-            return enum.Enum("S", "COMMANDLINE DEFAULT")["COMMANDLINE" if name in self.names else "DEFAULT"]
+            return ParameterSource.COMMANDLINE if name in self.names else ParameterSource.DEFAULT
 
     built = _analysis_settings(
         "right",
