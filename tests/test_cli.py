@@ -411,3 +411,42 @@ def test_analyse_refuses_bad_emg_informed_options(tmp_path, option, value, words
     result = runner.invoke(app, ["analyse", "missing.mat", "--out", str(tmp_path), "--emg-informed", option, value])
     assert result.exit_code == 2
     assert words in result.output and "Traceback" not in result.output
+
+
+def test_no_arguments_print_the_help_and_exit_2() -> None:
+    result = runner.invoke(app, [])
+    assert result.exit_code == 2
+    assert result.output.startswith("Usage: ") and "Commands:" in result.output
+    commands = ["inspect", "kinematics", "analyse", "batch", "export", "report", "geometry", "demo"]
+    listed = [line.split()[0] for line in result.output.split("Commands:")[1].splitlines() if line[2:3].isalpha()]
+    assert listed == commands  # in the order they were registered, not sorted
+    # each command's first paragraph in full, not cut to one line
+    assert "and how well each packaged protocol fits." in " ".join(result.output.split())
+
+
+def test_help_shows_the_arguments_types_flags_and_defaults() -> None:
+    result = runner.invoke(app, ["analyse", "--help"], terminal_width=200)
+    assert result.exit_code == 0, result.output
+    text = result.output
+    arguments, options = text.split("Arguments:")[1].split("Options:")
+    assert "TRIAL" in arguments and "Trial file: .c3d, the authors' toolbox .mat" in arguments
+    assert "[required]" in arguments
+    assert "--out <path>" in options and "--mass <float>" in options and "--max-gap <int>" in options
+    assert "--side <str>" in options and "[default: right]" in options
+    assert "--emg-loo / --no-emg-loo" in options and "[default: emg-loo]" in options
+    assert "--json " in options and "--json <" not in options  # a flag alone, no value
+
+
+def test_a_run_of_the_command_line_imports_neither_typer_nor_pydantic(tmp_path: Path) -> None:
+    """The command line is plain click: Typer (and the pydantic it builds one adapter
+    per option with) cost 0.2-0.3 s of start-up (issue #21)."""
+    code = (
+        "import sys\n"
+        "from click.testing import CliRunner\n"
+        "from musclecontrib.cli import app\n"
+        f"result = CliRunner().invoke(app, ['analyse', 'missing.mat', '--out', {str(tmp_path)!r}])\n"
+        "print(result.exit_code, 'typer' in sys.modules, 'pydantic' in sys.modules)\n"
+    )
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.split() == ["2", "False", "False"]

@@ -9,6 +9,7 @@ the options of one command only stay beside it. Every option with a default show
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
@@ -23,7 +24,7 @@ class HelpArgument(click.Argument):
     """A positional argument with a help text, listed by ``--help`` under "Arguments"
     (click's own arguments have none)."""
 
-    def __init__(self, param_decls: list[str], *, help: str | None = None, **attrs: Any) -> None:
+    def __init__(self, param_decls: Sequence[str], *, help: str | None = None, **attrs: Any) -> None:
         super().__init__(param_decls, **attrs)
         self.help = help
 
