@@ -8,6 +8,7 @@ import sys
 from pathlib import Path
 
 import pytest
+import xarray as xr
 from click.testing import CliRunner
 
 from musclecontrib.cli import app
@@ -450,3 +451,31 @@ def test_a_run_of_the_command_line_imports_neither_typer_nor_pydantic(tmp_path: 
     done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300)
     assert done.returncode == 0, done.stderr
     assert done.stdout.split() == ["2", "False", "False"]
+
+
+_MAIN = """
+import sys
+from musclecontrib.cli import main
+sys.argv = ["musclecontrib", *sys.argv[1:]]
+try:
+    main()
+finally:
+    loaded = [m for m, mod in sys.modules.items() if mod is not None and m.split(".")[0] in ("dask", "distributed")]
+    print("DASK", len(loaded), file=sys.stderr)
+"""
+
+
+def test_the_console_script_runs_an_analysis_without_dask(tmp_path: Path, moissenet_gait: Path) -> None:
+    """Outside ``batch`` the console script blocks dask, which xarray would otherwise
+    import for its probes (~0.7 s): the analysis is written all the same."""
+    out = tmp_path / "out"
+    done = subprocess.run(
+        [sys.executable, "-c", _MAIN, "analyse", str(moissenet_gait), "--out", str(out)],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    assert done.returncode == 0, done.stderr
+    assert "DASK 0" in done.stderr.splitlines(), done.stderr
+    with xr.open_dataset(out / "results.nc") as ds:
+        assert ds.sizes["frame"] > 0

@@ -3,7 +3,7 @@
 Three jobs, all at build time, nothing generated is committed:
 
 - ``docs/reference/cli.md``: the line ``<!-- cli-reference -->`` is replaced by the
-  command-line reference that ``tools/cli_reference.py`` writes from the Typer app of
+  command-line reference that ``tools/cli_reference.py`` writes from the click command group of
   this tree's ``src/`` (run in a subprocess, so ``mkdocs serve`` picks up edits).
 - Links from a page to a file outside ``docs/`` (``src/...``, ``benchmarks/...``,
   ``../shared/METHOD.md``) cannot be pages of the site: they are rewritten to the

@@ -59,11 +59,21 @@ app = _Group(
 )
 
 
+#: The commands that run dask work (a cluster): every other one runs without dask.
+DASK_COMMANDS = frozenset({"batch"})
+
+
 def main() -> None:
     """Entry point of the ``musclecontrib`` console script."""
-    from musclecontrib.process import keep_freed_memory, skip_exit_collection
+    import sys
+
+    from musclecontrib.process import keep_freed_memory, skip_exit_collection, without_dask
 
     keep_freed_memory()  # a one-shot process: reuse freed memory rather than fault it in anew
+    # the group has no options of its own: the first word that is not an option names the command
+    command = next((word for word in sys.argv[1:] if not word.startswith("-")), None)
+    if command not in DASK_COMMANDS:
+        without_dask()  # xarray would import dask and distributed (~0.7 s) for nothing
     try:
         app()
     finally:
