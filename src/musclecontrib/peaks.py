@@ -32,6 +32,7 @@ Non-finite numbers are null (JSON has no NaN).
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from typing import Any
 
@@ -79,7 +80,8 @@ _DIGITS = 4
 
 def _round(value: float, digits: int = _DIGITS) -> float | None:
     """``value`` rounded, None (JSON null) where it is not finite."""
-    return round(float(value), digits) if np.isfinite(value) else None
+    number = float(value)
+    return round(number, digits) if math.isfinite(number) else None
 
 
 def stance_end_percent(cycles: Sequence[Cycle]) -> tuple[float, str]:
@@ -206,15 +208,24 @@ def _force_curves(ds: xr.Dataset) -> dict[str, _Curves]:
     return out
 
 
-def _cycle_times(ds: xr.Dataset, percent: float) -> list[float | None]:
-    """The instant of ``percent`` in each analysed cycle, s from the trial's first frame."""
+#: Each analysed cycle's (start, end), s from the trial's first frame.
+_CycleBounds = list[tuple[float, float]]
+
+
+def _cycle_bounds(ds: xr.Dataset) -> _CycleBounds:
+    """Each analysed cycle's start and end, s (none when the dataset does not have them)."""
     if "cycle_start_s" not in ds.coords or "cycle_end_s" not in ds.coords:
         return []
     start, end = ds["cycle_start_s"].values, ds["cycle_end_s"].values
-    return [_round(a + percent / 100.0 * (b - a), 4) for a, b in zip(start, end, strict=True)]
+    return [(float(a), float(b)) for a, b in zip(start, end, strict=True)]
 
 
-def _with_shares(peak: Peak | None, curves: _Curves, ds: xr.Dataset) -> dict[str, Any] | None:
+def _cycle_times(bounds: _CycleBounds, percent: float) -> list[float | None]:
+    """The instant of ``percent`` in each analysed cycle, s from the trial's first frame."""
+    return [_round(a + percent / 100.0 * (b - a), 4) for a, b in bounds]
+
+
+def _with_shares(peak: Peak | None, curves: _Curves, bounds: _CycleBounds) -> dict[str, Any] | None:
     """A peak for ``stance_peaks``: value, %, prominence, edge, each cycle's instant and,
     when the dataset has contributions, the shares at that point."""
     if peak is None:
@@ -224,28 +235,29 @@ def _with_shares(peak: Peak | None, curves: _Curves, ds: xr.Dataset) -> dict[str
         "percent": float(peak.percent),
         "prominence": _round(peak.prominence),
         "at_edge": peak.edge,
-        "time_s": _cycle_times(ds, peak.percent),
+        "time_s": _cycle_times(bounds, peak.percent),
     }
     if curves.contributions is None:
         return entry
     at = curves.contributions[peak.index]
+    shares = at.tolist()  # Python floats: the same numbers, element access without NumPy's per-item cost
     muscles = [i for i, kind in enumerate(curves.kinds) if kind not in ("gravity", "motion")]
-    order = sorted(muscles, key=lambda i: -abs(at[i]) if np.isfinite(at[i]) else 0.0)
+    order = sorted(muscles, key=lambda i: -abs(shares[i]) if math.isfinite(shares[i]) else 0.0)
     gravity = [i for i, kind in enumerate(curves.kinds) if kind == "gravity"]
     motion = [i for i, kind in enumerate(curves.kinds) if kind == "motion"]
     net = float(np.sum(at)) if np.all(np.isfinite(at)) else float("nan")
     gross = float(np.sum(np.abs(at)))
     entry.update(
-        shares={curves.names[i]: _round(at[i]) for i in order},
-        gravity=_round(at[gravity[0]]) if gravity else None,
-        motion=_round(at[motion[0]]) if motion else None,
+        shares={curves.names[i]: _round(shares[i]) for i in order},
+        gravity=_round(shares[gravity[0]]) if gravity else None,
+        motion=_round(shares[motion[0]]) if motion else None,
         motion_support=_round(curves.support[peak.index]) if curves.support is not None else None,
         cancellation_ratio=_round(gross / abs(net), 3) if np.isfinite(net) and abs(net) > PEAK_FLOOR else None,
     )
     return entry
 
 
-def _force_entry(found: CurvePeaks, curves: _Curves, ds: xr.Dataset) -> dict[str, Any]:
+def _force_entry(found: CurvePeaks, curves: _Curves, bounds: _CycleBounds) -> dict[str, Any]:
     chosen = {p.index for p in (found.first, found.second) if p is not None}
     n = len(found.humps)
     note = (
@@ -259,8 +271,8 @@ def _force_entry(found: CurvePeaks, curves: _Curves, ds: xr.Dataset) -> dict[str
         "unit": curves.unit,
         "humps": n,
         "note": note,
-        "first_peak": _with_shares(found.first, curves, ds),
-        "second_peak": _with_shares(found.second, curves, ds),
+        "first_peak": _with_shares(found.first, curves, bounds),
+        "second_peak": _with_shares(found.second, curves, bounds),
         "other_humps": [
             {
                 "value": _round(p.value),
@@ -271,7 +283,7 @@ def _force_entry(found: CurvePeaks, curves: _Curves, ds: xr.Dataset) -> dict[str
             for p in found.humps
             if p.index not in chosen
         ],
-        "swing_peak": _with_shares(found.swing_extreme, curves, ds),
+        "swing_peak": _with_shares(found.swing_extreme, curves, bounds),
     }
 
 
@@ -283,4 +295,7 @@ def force_peaks(ds: xr.Dataset, stance_percent: float) -> dict[str, dict[str, An
     with the contributors' shares at it (module docstring). A dataset without
     contributions (:func:`musclecontrib.results.static_dataset` alone) gives the joint
     forces' peaks without shares."""
-    return {name: _force_entry(curve_peaks(c.total, stance_percent), c, ds) for name, c in _force_curves(ds).items()}
+    bounds = _cycle_bounds(ds)
+    return {
+        name: _force_entry(curve_peaks(c.total, stance_percent), c, bounds) for name, c in _force_curves(ds).items()
+    }
