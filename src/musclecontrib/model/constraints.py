@@ -251,8 +251,8 @@ class QuadraticConstraints:
     n_p: int
     flexion: FlexionTerms | None = None
     _index: dict[str, int] = field(init=False, repr=False)
-    _M2T: sparse.csc_matrix = field(init=False, repr=False)
-    _H2: sparse.csc_matrix = field(init=False, repr=False)
+    _M2: sparse.csr_matrix = field(init=False, repr=False)
+    _H2T: sparse.csr_matrix = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
         n_z = self.n_q + self.n_p + 1
@@ -271,9 +271,13 @@ class QuadraticConstraints:
         # imported here, when a model is built: the command line's start-up does not need it.
         import scipy.sparse as sparse
 
-        object.__setattr__(self, "_M2T", sparse.csc_matrix(self.M.reshape(-1, n_z).T))
+        # ``z @ S`` for a sparse S is scipy's ``(Sᵀ @ zᵀ)ᵀ``, with ``Sᵀ`` made anew at each
+        # call (a CSC transposed into a new CSR object, ~0.1 ms: 12-25 ms of a one-cycle
+        # kinematics); the transposes are kept here and the products written that way:
+        # the same kernel on the same arrays, the same numbers.
+        object.__setattr__(self, "_M2", sparse.csc_matrix(self.M.reshape(-1, n_z).T).transpose())
         h = self.M[:, : self.n_q, : self.n_q].reshape(len(self.rows), -1)
-        object.__setattr__(self, "_H2", sparse.csc_matrix(h))
+        object.__setattr__(self, "_H2T", sparse.csc_matrix(h).transpose())
 
     # ----------------------------------------------------------------- metadata
     @property
@@ -326,7 +330,7 @@ class QuadraticConstraints:
     def _mz(self, z: NDArray[np.float64]) -> NDArray[np.float64]:
         """``M_k z`` for every frame and row: ``(n_frames, m, n_z)``."""
         n_z = z.shape[1]
-        return np.asarray(z @ self._M2T).reshape(len(z), self.n_rows, n_z)
+        return np.asarray(self._M2 @ z.T).T.reshape(len(z), self.n_rows, n_z)
 
     def _flexion_frames(self, z: NDArray[np.float64]) -> dict[str, NDArray[np.float64]]:
         assert self.flexion is not None
@@ -409,7 +413,7 @@ class QuadraticConstraints:
         lam2 = np.atleast_2d(lam)
         if lam2.shape[1] != self.n_rows:
             raise ModelError(f"multipliers must have {self.n_rows} columns, got {lam.shape}")
-        out = np.asarray(lam2 @ self._H2).reshape(len(lam2), self.n_q, self.n_q)
+        out = np.asarray(self._H2T @ lam2.T).T.reshape(len(lam2), self.n_q, self.n_q)
         if self.flexion is not None:
             fx = self.flexion
             e = self._flexion_frames(self._need_q("hessian_sum", q, p))
