@@ -17,7 +17,7 @@ vectorised call (tracemalloc). The issue's goal: ≤ 50 ms for a cycle with TLEM
 With ``--baseline BASE/src`` (e.g. an export of ``main``'s ``src``) it times instead, in
 processes that alternate between that tree and this one (``PYTHONPATH``), the stage's
 CPU time (``time.process_time``, fastest of ``--repeat``) per frame: the dynamics of a
-chunk as :func:`musclecontrib.pipeline._solve_frames` computes them (``G``, ``P``,
+chunk as :func:`musclecontrib.pipeline_optimisation._solve_frames` computes them (``G``, ``P``,
 ``R``, the split of ``K`` and ``Z = null(K2)``; not the QP's problem), ``null_space``
 alone, :func:`compute_contributions` and the pooling into muscles, on gait2.mat's cycle
 tiled ``--copies`` times (``bench_pipeline.tile_trial``) and the Schreiber walk. It
@@ -109,7 +109,7 @@ def _trial_times(kin, dyn, analysis: AnalysisSettings, repeat: int) -> dict[str,
     cop = np.where(dyn.stance[:, None], dyn.cop_m, np.nan)
     wrench = np.nan_to_num(dyn.wrench)
 
-    def chunk_dynamics() -> None:  # pipeline._solve_frames' "dynamics" but the QP's problem
+    def chunk_dynamics() -> None:  # pipeline_optimisation._solve_frames' "dynamics" but the QP's problem
         dynamics.mass_matrix(model, subject.inertia)
         dynamics.gravity_forces(model, subject.inertia, kin.trial.gravity_m_s2)
         dynamics.ground_reaction_forces(q, cop, wrench[:, :3], wrench[:, 3:])

@@ -16,7 +16,8 @@ iterations summed over frames, the frames converged and the largest difference o
 from the plain solve.
 
 With ``--baseline SRC`` (another tree's ``src``, e.g. ``/work/main/src``) it compares
-instead the kinematics stage itself (``pipeline._solve``: MKO with continuation and
+instead the kinematics stage itself (``pipeline_kinematics._solve``, ``pipeline._solve``
+in trees before pipeline.py was split: MKO with continuation and
 restarts, Q̇, Q̈, joint angles; the preprocessing is done once, outside the timing) of
 that tree and of this one, in paired child processes run alternately ``--pairs`` times
 (each the fastest of ``--repeats`` CPU times, ``time.process_time``), and prints ms per
@@ -64,14 +65,14 @@ def main(argv: list[str] | None = None) -> int:
         return _compare(args.data, args.baseline, args.pairs, args.repeats)
     from bench_pipeline import tile_trial
 
-    from musclecontrib import kinematics, pipeline
+    from musclecontrib import kinematics, pipeline, pipeline_kinematics
     from musclecontrib.io import read_trial
 
     cases = {
         "gait2.mat tiled 5x": (tile_trial(read_trial(gait2), 5), None),
         "schreiber2019 walk": (read_trial(walk), read_trial(static)),
     }
-    original = pipeline.solve_kinematics_with_restarts
+    original = pipeline_kinematics.solve_kinematics_with_restarts  # what run_kinematics calls
     variants = {"plain": 1, "stride 8": 8, "stride 16 (default)": 16, "stride 32": 32}
     print(f"{os.cpu_count()} CPUs, load average {', '.join(f'{x:.2f}' for x in os.getloadavg())}")
     for name, (trial, still) in cases.items():
@@ -84,12 +85,12 @@ def main(argv: list[str] | None = None) -> int:
                     k.pop("continuation", None)  # the pipeline's choice is replaced by the variant's
                     return kinematics.solve_kinematics_continuation(*a, **k, stride=_stride)
 
-                pipeline.solve_kinematics_with_restarts = solver
+                pipeline_kinematics.solve_kinematics_with_restarts = solver
                 tic = time.process_time()
                 out = pipeline.run_kinematics(trial, static=still)
                 best[label] = min(best[label], time.process_time() - tic)
                 results[label] = out.result
-        pipeline.solve_kinematics_with_restarts = original
+        pipeline_kinematics.solve_kinematics_with_restarts = original
         plain = results["plain"]
         print(
             f"{name} ({plain.q.shape[0]} frames): run_kinematics CPU s (fastest of {args.repeats}), "
@@ -112,9 +113,16 @@ def _child(data: Path, repeats: int, out: Path) -> int:
     the fastest CPU times and the results to ``out`` (npz + json)."""
     from bench_pipeline import tile_trial
 
-    from musclecontrib import pipeline
     from musclecontrib.io import read_trial
     from musclecontrib.pipeline import KinematicsSettings
+
+    try:  # the stage's homes since pipeline.py was split by topic
+        from musclecontrib import pipeline_kinematics as stage
+        from musclecontrib import pipeline_preparation as preparation
+    except ImportError:  # a baseline tree from before the split
+        from musclecontrib import pipeline as stage
+
+        preparation = stage
 
     trials = {
         CASES[0]: (tile_trial(read_trial(data / "moissenet_example" / "gait2.mat"), 5), None),
@@ -126,12 +134,12 @@ def _child(data: Path, repeats: int, out: Path) -> int:
     settings = KinematicsSettings()
     summary, arrays = {}, {}
     for i, (name, (trial, still)) in enumerate(trials.items()):
-        prepared, subject, frames, cycles, *_ = pipeline._prepare(trial, still, settings)
-        result = pipeline._solve(prepared, subject, frames, cycles, settings).result  # warm-up
+        prepared, subject, frames, cycles, *_ = preparation._prepare(trial, still, settings)
+        result = stage._solve(prepared, subject, frames, cycles, settings).result  # warm-up
         best = np.inf
         for _ in range(max(repeats, 1)):
             tic = time.process_time()
-            result = pipeline._solve(prepared, subject, frames, cycles, settings).result
+            result = stage._solve(prepared, subject, frames, cycles, settings).result
             best = min(best, time.process_time() - tic)
         summary[name] = {
             "seconds": best,

@@ -62,7 +62,8 @@ def _prepare(data: Path, tmp: Path) -> dict[str, Path]:
     from bench_pipeline import tile_trial
 
     from musclecontrib.io import read_trial
-    from musclecontrib.pipeline import _analysed_frames, run_kinematics
+    from musclecontrib.pipeline import run_kinematics
+    from musclecontrib.pipeline_optimisation import _analysed_frames
 
     trials = {}
     gait2 = data / "moissenet_example" / "gait2.mat"

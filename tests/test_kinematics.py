@@ -381,7 +381,8 @@ def test_pipeline_kinematics_equal_the_plain_solve_on_real_trials(trial, request
     solve's Q on every frame to the solver tolerance, and the same converged frames."""
     from musclecontrib.io import read_trial
     from musclecontrib.kinematics import initial_q, solve_kinematics_with_restarts
-    from musclecontrib.pipeline import KinematicsSettings, _prepare, run_kinematics
+    from musclecontrib.pipeline import KinematicsSettings, run_kinematics
+    from musclecontrib.pipeline_preparation import _prepare
 
     if trial == "gait2":
         walk, static = read_trial(request.getfixturevalue("moissenet_gait")), None

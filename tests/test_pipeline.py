@@ -350,7 +350,7 @@ def test_chunked_analysis_equals_the_one_piece_run(moissenet_gait, tmp_path) -> 
     # later and not listed would keep the first chunk's rows)
     from dataclasses import fields
 
-    from musclecontrib.pipeline import _CONTRIBUTION_ARRAYS, _RESULT_ARRAYS
+    from musclecontrib.pipeline_optimisation import _CONTRIBUTION_ARRAYS, _RESULT_ARRAYS
 
     per_frame = {f.name for f in fields(pooled) if isinstance(getattr(pooled, f.name), np.ndarray)}
     assert per_frame - {"vertical"} == set(_CONTRIBUTION_ARRAYS)
