@@ -469,7 +469,7 @@ def test_rank_deficient_frame_is_named(gait2_dyn) -> None:
 
 def test_qr_factors_agree_with_the_svd_formulas(gait2_dyn) -> None:
     """(ZᵀK1ᵀ)⁺ and null(K1·Z) by QR against the SVD's (the formulas before the QR), on gait2."""
-    from musclecontrib.contributions.core import _batched_pinv, _reduced_factors
+    from musclecontrib.contributions.pseudo_inverse import _batched_pinv, _reduced_factors
 
     z, k1 = gait2_dyn.z, gait2_dyn.k1
     c = np.swapaxes(z, 1, 2) @ np.swapaxes(k1, 1, 2)  # (n, 24, 19)
@@ -495,7 +495,7 @@ def test_qr_factors_agree_with_the_svd_formulas(gait2_dyn) -> None:
 def test_uncertified_but_full_rank_frames_are_decided_by_the_svd() -> None:
     """A frame too ill-conditioned for the Frobenius certificate but above the rank
     tolerance is solved (its SVD decides); below the tolerance it is named."""
-    from musclecontrib.contributions.core import _batched_pinv, _condition_bound, _reduced_factors
+    from musclecontrib.contributions.pseudo_inverse import _batched_pinv, _condition_bound, _reduced_factors
 
     rng = np.random.default_rng(6)
     frames = np.array([10, 11, 12])

@@ -5,8 +5,12 @@ By topic:
 
 - :mod:`~musclecontrib.contributions.metric`: the settings and the metric of the weighted
   pseudo-inverse (N·m, the authors' ``B*``, moments over a subject length, Gauss);
-- :mod:`~musclecontrib.contributions.core`: the solution operator and the shares of
-  every line of action, of gravity and of the motion remainder (formulas there);
+- :mod:`~musclecontrib.contributions.pseudo_inverse`: rank-certified pseudo-inverses,
+  one per frame (QR and a triangular solve);
+- :mod:`~musclecontrib.contributions.operator`: the solution operator of METHOD.md §7
+  steps 1–2 on the computed frames, and the support direction of the remainder;
+- :mod:`~musclecontrib.contributions.core`: the shares of every line of action, of
+  gravity and of the motion remainder, frame by frame (formulas there);
 - :mod:`~musclecontrib.contributions.diagnostics`: closure, remainder, cancellation;
 - :mod:`~musclecontrib.contributions.ranking`: muscles, mean cycles, top contributors.
 
@@ -16,13 +20,9 @@ Every public name is importable from ``musclecontrib.contributions``.
 from musclecontrib.contributions.core import (
     GRAVITY,
     MOTION,
-    ContributionOperator,
     Contributions,
     compute_contributions,
     contribution_accelerations,
-    contribution_operator,
-    support_direction,
-    support_wrench,
 )
 from musclecontrib.contributions.diagnostics import cancellation_ratios, closure_errors
 from musclecontrib.contributions.metric import (
@@ -33,6 +33,12 @@ from musclecontrib.contributions.metric import (
     metric_factors,
     metric_lengths,
     weight_matrix,
+)
+from musclecontrib.contributions.operator import (
+    ContributionOperator,
+    contribution_operator,
+    support_direction,
+    support_wrench,
 )
 from musclecontrib.contributions.ranking import (
     RANKING_FLOOR_BW,

@@ -7,6 +7,13 @@ ground-on-foot wrench ``W_c`` (force at the CoP and moment about it, lab frame) 
 the 19 forces of interest ``λ1_c``, frame by frame. Muscles are the sums of their lines
 (:func:`pool_contributions`), and :func:`top_contributors` ranks them per METHOD.md §8.
 
+This module computes the shares, frame by frame (:func:`compute_contributions`, the
+:class:`Contributions` it returns, :func:`contribution_accelerations`); the solution
+operator they apply is :mod:`musclecontrib.contributions.operator` (its pseudo-inverses:
+:mod:`musclecontrib.contributions.pseudo_inverse`), the metric
+:mod:`musclecontrib.contributions.metric`. The method, as implemented, is written out
+here.
+
 Sign convention and the formulas as implemented
 -----------------------------------------------
 The dynamics are written ``G·Q̈ = R + P + L·f + Kᵀλ`` (:mod:`musclecontrib.model.joints`:
@@ -44,7 +51,8 @@ and inertial forces ``G·Q̈_c``:
 
 ``Z_K`` is computed as ``Z·null(K1·Z)``: ``K·x = 0`` ⇔ ``x = Z·y`` with ``K1·Z·y = 0``, and
 it is orthonormal because ``Z`` and ``null(K1·Z)`` are. One complete QR of ``ZᵀK1ᵀ``
-gives both ``(ZᵀK1ᵀ)⁺ = R⁻¹Q1ᵀ`` and ``null(K1·Z) = range(Q2)`` (:func:`_reduced_factors`).
+gives both ``(ZᵀK1ᵀ)⁺ = R⁻¹Q1ᵀ`` and ``null(K1·Z) = range(Q2)``
+(:func:`~musclecontrib.contributions.pseudo_inverse._reduced_factors`).
 
 What the motion holds. The pelvis is prescribed, so ``Z_K`` spans the limb's motions
 relative to a fixed pelvis (hip 3, knee 1, ankle 1 DoF) and the hip contact force,
@@ -112,31 +120,33 @@ Units: N, N·m, lab frame; force arrays over ``(frame, contributor, …)``.
 from __future__ import annotations
 
 import json
-from collections.abc import Callable
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Any, Literal
+from typing import TYPE_CHECKING, Literal
 
 import numpy as np
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import NDArray
 
-from musclecontrib.contributions.metric import (
-    ContributionSettings,
-    _unit,
-    metric_factors,
+from musclecontrib.contributions.metric import ContributionSettings, _unit
+from musclecontrib.contributions.operator import (
+    _N_INERTIAL,
+    _N_WRENCH,
+    ContributionOperator,
+    _inputs,
+    _operator,
+    contribution_operator,
+    support_direction,
+    support_wrench,
 )
-from musclecontrib.dynamics import (
-    COM_WRENCH_COLUMNS,
-    COP_WRENCH_COLUMNS,
-    com_wrench_matrix,
-    cop_wrench_matrix,
-)
-from musclecontrib.errors import ModelError, MuscleContribError
+from musclecontrib.dynamics import COM_WRENCH_COLUMNS, COP_WRENCH_COLUMNS, com_wrench_matrix
+from musclecontrib.errors import MuscleContribError
 
 if TYPE_CHECKING:
     import xarray as xr
 
     from musclecontrib.stage_data import DynamicsOutput
 
+# ContributionOperator, contribution_operator, support_direction and support_wrench live
+# in musclecontrib.contributions.operator; they stay importable from here.
 __all__ = [
     "GRAVITY",
     "MOTION",
@@ -156,8 +166,6 @@ MOTION = "motion"
 
 ContributorKind = Literal["line", "muscle", "gravity", "motion"]
 
-_N_WRENCH = 6
-_N_INERTIAL = 24
 #: Frames per block of :func:`compute_contributions`' per-contributor products: 16–32
 #: frames keep the (frames × contributors × 24) temporaries in the cache (measured on
 #: gait2.mat tiled 5×, 511 frames, 168 contributors: 40 ms in blocks of 16 or 32 frames,
@@ -165,388 +173,6 @@ _N_INERTIAL = 24
 _BLOCK_FRAMES = 32
 
 
-# --------------------------------------------------------------------------- operator
-def _frames_text(frames: NDArray[np.intp]) -> str:
-    shown = ", ".join(str(int(f)) for f in frames[:12])
-    return shown + (" ..." if frames.size > 12 else "")
-
-
-def _condition_bound(tri: NDArray[np.float64], tri_inv_q: NDArray[np.float64]) -> NDArray[np.float64]:
-    """``(m,)`` ``‖R‖_F·‖R⁻¹Qᵀ‖_F ≥ σ_max/σ_min`` of the matrices ``Q·R`` (``Q`` orthonormal
-    columns): their singular values are ``R``'s, ``σ_max ≤ ‖R‖_F``, ``σ_min ≥ 1/‖R⁻¹‖_F``
-    and ``‖R⁻¹Qᵀ‖_F = ‖R⁻¹‖_F``. ``rtol·bound < ½`` certifies ``σ_min > rtol·σ_max``
-    (the SVD's rank test) with a margin for rounding; NaN or inf never does."""
-    bound: NDArray[np.float64] = np.linalg.norm(tri, axis=(1, 2)) * np.linalg.norm(tri_inv_q, axis=(1, 2))
-    return bound
-
-
-def _certified_inverse_times(
-    tri: NDArray[np.float64],
-    qt: NDArray[np.float64],
-    matrices: NDArray[np.float64],
-    rtol: float,
-    frames: NDArray[np.intp],
-    deficient: Callable[[str], str],
-) -> NDArray[np.float64]:
-    """``R⁻¹·Qᵀ`` per frame, ``tri`` ``(m, r, r)`` and ``qt`` ``(m, r, ·)`` the factors of
-    the QR of ``matrices``, whose full rank :func:`_condition_bound` certifies; frames it
-    does not certify get their singular values computed (the SVD's test,
-    ``σ_min ≤ rtol·σ_max``), and a ModelError, ``deficient(trial frames)``, names those
-    that are rank-deficient."""
-    try:
-        out: NDArray[np.float64] = np.asarray(np.linalg.solve(tri, qt), dtype=np.float64)  # ‖R⁻¹Qᵀ‖_F = ‖R⁻¹‖_F
-    except np.linalg.LinAlgError:  # some R exactly singular: NaN, so that the SVD decides below
-        out = np.full(qt.shape, np.nan)
-    unsure = ~(_condition_bound(tri, out) * rtol < 0.5)
-    if unsure.any():
-        s = np.linalg.svd(matrices[unsure], compute_uv=False)
-        rank_deficient = np.zeros(len(matrices), dtype=bool)
-        rank_deficient[unsure] = s[:, -1] <= rtol * s[:, 0]
-        if rank_deficient.any():
-            raise ModelError(deficient(_frames_text(frames[rank_deficient])))
-        out[unsure] = np.linalg.solve(tri[unsure], qt[unsure])
-    return out
-
-
-def _batched_pinv(
-    a: NDArray[np.float64], rtol: float, what: str, frames: NDArray[np.intp], source: str
-) -> NDArray[np.float64]:
-    """Pseudo-inverses of full-row-rank ``(m, r, c)`` matrices (``r ≤ c``); error naming
-    rank-deficient frames (``σ_min ≤ rtol·σ_max``).
-
-    By the reduced QR ``Aᵀ = Q·R``: ``A⁺ = Q·R⁻ᵀ`` (a triangular solve), exact for full row
-    rank, which :func:`_condition_bound` certifies; frames it does not certify get their
-    singular values computed (the SVD's test)."""
-    q, r = np.linalg.qr(np.swapaxes(a, 1, 2))  # (m, c, r), (m, r, r)
-    rinv_qt = _certified_inverse_times(  # R⁻¹·Qᵀ = (A⁺)ᵀ
-        r,
-        np.swapaxes(q, 1, 2),
-        a,
-        rtol,
-        frames,
-        lambda at: (
-            f"{source}: {what} is rank-deficient at trial frames {at} "
-            "(singular configuration); contributions are undefined there"
-        ),
-    )
-    pinv: NDArray[np.float64] = np.swapaxes(rinv_qt, 1, 2)
-    return pinv
-
-
-def _reduced_factors(
-    c: NDArray[np.float64], rtol: float, frames: NDArray[np.intp], source: str
-) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-    """``null(Cᵀ)`` ``(m, d, d − r)`` and ``C⁺`` ``(m, r, d)`` of ``C = ZᵀK1ᵀ`` ``(m, d, r)``;
-    ModelError naming the frames where ``C`` is rank-deficient (``σ_min ≤ rtol·σ_max``).
-
-    By one complete QR ``C = [Q1 Q2]·[R; 0]``: ``C⁺ = R⁻¹·Q1ᵀ`` (a triangular solve) and
-    ``null(Cᵀ) = range(Q2)`` (orthonormal). The rank test is the SVD's, certified by
-    :func:`_condition_bound`; frames it does not certify get their singular values
-    computed, as before. The basis of ``null(Cᵀ)`` is another than the SVD's left
-    singular vectors (a rotation of them); nothing computed from it depends on the
-    choice (``x_c = N·(A·N)⁺·Z_Kᵀb_c`` is invariant, ``w0`` up to its arbitrary sign).
-    """
-    n_forces = c.shape[2]
-    q, r = np.linalg.qr(c, mode="complete")  # (m, d, d), (m, d, n_forces)
-    pinv = _certified_inverse_times(  # R⁻¹·Q1ᵀ
-        r[:, :n_forces],
-        np.swapaxes(q[:, :, :n_forces], 1, 2),
-        c,
-        rtol,
-        frames,
-        lambda at: (
-            f"{source}: Zᵀ·K1ᵀ is rank-deficient at trial frames {at} "
-            "(the forces of interest are not determined by the muscle forces there)"
-        ),
-    )
-    return q[:, :, n_forces:], pinv
-
-
-@dataclass(frozen=True, eq=False)
-class ContributionOperator:
-    """The linear solution operator of METHOD.md §7 on the computed frames.
-
-    For any generalised forces ``b`` it gives the contributor's ground wrench, inertial
-    wrench and forces of interest (:meth:`apply`). Arrays are over the ``m`` computed
-    frames (``index`` into the analysed frames).
-
-    Attributes
-    ----------
-    index
-        ``(m,)`` positions of the computed frames among the analysed frames.
-    stance
-        ``(m,)`` foot on the plate.
-    zt
-        ``(m, d, 48)`` ``Zᵀ`` (``Z = null(K2)``).
-    null_k1z
-        ``(m, d, dof)`` ``N = null(K1·Z)``; ``Z_K = Z·N``.
-    solve_w_y
-        ``(m, 30, dof)`` ``N·(A·N)⁺``: ``x = [W; Y]`` from ``Z_Kᵀ b``.
-    zt_h
-        ``(m, d, 6)`` ``Zᵀ·H`` (zero in swing).
-    zt_lg
-        ``(m, d, 24)`` ``Zᵀ·LG``.
-    zt_k1t
-        ``(m, d, n_forces)`` ``Zᵀ·K1ᵀ``.
-    zt_k1t_pinv
-        ``(m, n_forces, d)`` ``(ZᵀK1ᵀ)⁺``.
-    h, lg
-        ``(m, 48, 6)`` ``H`` (zero in swing) and ``(m, 48, 24)`` ``LG``.
-    reaction_metric
-        ``(m, 6, 6)`` ``Q_r``: the reaction block of the metric ``Q = (N·Nᵀ)⁻¹``
-        (:class:`~musclecontrib.contributions.metric.MetricFactors`).
-    """
-
-    index: NDArray[np.intp]
-    stance: NDArray[np.bool_]
-    zt: NDArray[np.float64]
-    null_k1z: NDArray[np.float64]
-    solve_w_y: NDArray[np.float64]
-    zt_h: NDArray[np.float64]
-    zt_lg: NDArray[np.float64]
-    zt_k1t: NDArray[np.float64]
-    zt_k1t_pinv: NDArray[np.float64]
-    h: NDArray[np.float64]
-    lg: NDArray[np.float64]
-    reaction_metric: NDArray[np.float64]
-
-    def _rows(self, rows: slice) -> ContributionOperator:
-        """The operator on the computed frames ``rows`` (views)."""
-        return ContributionOperator(
-            **{name: getattr(self, name)[rows] for name in self.__dataclass_fields__}  # every field is per frame
-        )
-
-    @property
-    def z_k(self) -> NDArray[np.float64]:
-        """``(m, 48, dof)`` orthonormal basis of null(K)."""
-        return np.swapaxes(self.zt, 1, 2) @ self.null_k1z
-
-    def apply_reduced(
-        self, zt_b: NDArray[np.float64]
-    ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
-        """Steps 1–2 for generalised forces given through ``Zᵀ·b``.
-
-        Parameters
-        ----------
-        zt_b
-            ``(m, d, k)`` ``Zᵀ·b`` of ``k`` contributors, N.
-
-        Returns
-        -------
-        W, Y, λ1, residual
-            ``(m, k, 6)``, ``(m, k, 24)``, ``(m, k, n_forces)`` and ``(m, k)`` (max |·| of
-            the step-2 equation's residual, N).
-        """
-        x, lam, residual = self._apply_rows(np.swapaxes(zt_b, 1, 2))
-        return x[:, :, :_N_WRENCH], x[:, :, _N_WRENCH:], lam, residual
-
-    def _apply_rows(
-        self, zt_b_rows: NDArray[np.float64]
-    ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
-        """:meth:`apply_reduced` of ``(Zᵀ·b)ᵀ`` ``(m, k, d)``, one row per contributor, so that
-        every product is one matrix product per frame on contiguous rows (in the order
-        of the equations: ``x = N·(A·N)⁺·(Z_Kᵀb)``, then step 2): ``x = [W Y]``
-        ``(m, k, 30)``, λ1 and the residual."""
-        u = zt_b_rows @ self.null_k1z  # (Z_Kᵀb)ᵀ, (m, k, dof)
-        x = u @ np.swapaxes(self.solve_w_y, 1, 2)  # (m, k, 30) = [W Y]
-        # Zᵀ(G·Q̈_c − b_c − H·W_c) = [−ZᵀH, ZᵀLG]·x_c − Zᵀb_c = ([−ZᵀH, ZᵀLG]·N(A·N)⁺)·Z_Kᵀb_c − Zᵀb_c:
-        # the (d × dof) product first, so that each contributor costs d·dof, not d·30
-        e_solve = np.concatenate([-self.zt_h, self.zt_lg], axis=2) @ self.solve_w_y  # (m, d, dof)
-        v = u @ np.swapaxes(e_solve, 1, 2)
-        v -= zt_b_rows
-        lam, residual = self._step2_rows(v)
-        return x, lam, residual
-
-    def _step2_rows(self, v: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-        """``λ1 = (ZᵀK1ᵀ)⁺·v`` and max |ZᵀK1ᵀλ1 − v| of ``(m, k, d)`` rows ``vᵀ``."""
-        lam = v @ np.swapaxes(self.zt_k1t_pinv, 1, 2)  # (m, k, n_forces)
-        # ZᵀK1ᵀλ1 − v as (m, d, k): NumPy's max over the middle axis is the fast one
-        left = self.zt_k1t @ np.swapaxes(lam, 1, 2)
-        np.subtract(left, np.swapaxes(v, 1, 2), out=left)
-        residual: NDArray[np.float64] = np.max(np.abs(left, out=left), axis=1)
-        return lam, residual
-
-    def forces_of_interest(
-        self, zt_inertia_minus_b: NDArray[np.float64], w: NDArray[np.float64]
-    ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-        """Step 2: ``λ1 = (ZᵀK1ᵀ)⁺ Zᵀ(G·Q̈_c − b_c − H·W_c)``.
-
-        Parameters
-        ----------
-        zt_inertia_minus_b
-            ``(m, d, k)`` ``Zᵀ(G·Q̈_c − b_c)``, N.
-        w
-            ``(m, 6, k)`` ground wrenches ``W_c``.
-
-        Returns
-        -------
-        λ1, residual
-            ``(m, k, n_forces)`` N, and ``(m, k)`` max |ZᵀK1ᵀλ1 − Zᵀ(…)|, N.
-        """
-        v = zt_inertia_minus_b - self.zt_h @ w
-        return self._step2_rows(np.swapaxes(v, 1, 2))
-
-    def apply(
-        self, b: ArrayLike
-    ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
-        """Steps 1–2 for generalised forces ``b``.
-
-        Parameters
-        ----------
-        b
-            ``(m, 48, k)`` (or ``(m, 48)`` for one) generalised forces, N.
-
-        Returns
-        -------
-        W, Y, λ1, residual
-            As :meth:`apply_reduced` (without the ``k`` axis for 2-D ``b``).
-        """
-        arr = np.asarray(b, dtype=float)
-        single = arr.ndim == 2
-        if single:
-            arr = arr[:, :, None]
-        out = self.apply_reduced(self.zt @ arr)
-        if single:
-            w, y, lam1, residual = out
-            return w[:, 0], y[:, 0], lam1[:, 0], residual[:, 0]
-        return out
-
-
-def _inputs(dyn: DynamicsOutput) -> dict[str, Any]:
-    if dyn.lever_arms is None or dyn.k1 is None or dyn.z is None:
-        raise MuscleContribError(
-            "contributions: this static optimisation ran in chunks and kept no lever arms, K1 or Z; "
-            "compute the contributions chunk by chunk (pipeline.run_static_optimisation_and_contributions)"
-        )
-    kin = dyn.kinematics
-    frames = np.asarray(dyn.frames, dtype=np.intp)
-    n = frames.size
-    q = np.asarray(kin.result.q, dtype=float)[frames]
-    qddot = np.asarray(kin.qddot, dtype=float)[frames]
-    f = np.asarray(dyn.result.muscle_forces_n, dtype=float)
-    lam = np.asarray(dyn.result.forces_n, dtype=float)
-    wrench = np.asarray(dyn.wrench, dtype=float)
-    cop = np.asarray(dyn.cop_m, dtype=float)
-    stance = np.asarray(dyn.stance, dtype=bool)
-    gravity = np.broadcast_to(np.asarray(dyn.gravity, dtype=float), (n, 48))
-    lever = np.asarray(dyn.lever_arms, dtype=float)
-    if lever.shape[:2] != (n, 48) or f.shape != (n, lever.shape[2]):
-        raise MuscleContribError(
-            f"contributions: lever arms {lever.shape} and muscle forces {f.shape} do not match {n} analysed frames"
-        )
-
-    def finite(a: NDArray[np.float64]) -> NDArray[np.bool_]:
-        ok: NDArray[np.bool_] = np.all(np.isfinite(a.reshape(n, -1)), axis=1)
-        return ok
-
-    solved = np.asarray(dyn.result.status) == "solved"
-    ok = solved & finite(q) & finite(qddot) & finite(f) & finite(lam) & finite(lever)
-    ok &= finite(np.asarray(dyn.z)) & finite(np.asarray(dyn.k1)) & finite(gravity)
-    ok &= ~stance | (finite(wrench) & finite(cop))
-    return {
-        "frames": frames,
-        "q": q,
-        "qddot": qddot,
-        "f": f,
-        "lam": lam,
-        "wrench": wrench,
-        "cop": cop,
-        "stance": stance,
-        "gravity": gravity,
-        "lever": lever,
-        "ok": ok,
-    }
-
-
-def contribution_operator(
-    dyn: DynamicsOutput, settings: ContributionSettings | None = None, *, frames_mask: NDArray[np.bool_] | None = None
-) -> ContributionOperator:
-    """Build the solution operator of METHOD.md §7 (vectorised over frames).
-
-    Parameters
-    ----------
-    dyn
-        :func:`musclecontrib.pipeline.run_static_optimisation`'s output.
-    settings
-        Weights of the pseudo-inverse.
-    frames_mask
-        ``(n,)`` analysed frames to build it on; default: every frame whose
-        optimisation succeeded and whose inputs are finite.
-
-    Returns
-    -------
-    ContributionOperator
-
-    Raises
-    ------
-    ModelError
-        A rank check fails (``ZᵀK1ᵀ`` not of full column rank — equivalently ``K1·Z``
-        not of rank ``n_forces`` — or ``A·N`` not of full row rank), naming the trial
-        frames.
-    """
-    settings = settings or ContributionSettings()
-    data = _inputs(dyn)
-    mask = data["ok"] if frames_mask is None else np.asarray(frames_mask, dtype=bool) & data["ok"]
-    index = np.flatnonzero(mask).astype(np.intp)
-    return _operator(dyn, data, index, settings)
-
-
-def _operator(
-    dyn: DynamicsOutput, data: dict[str, Any], index: NDArray[np.intp], settings: ContributionSettings
-) -> ContributionOperator:
-    source = str(dyn.kinematics.trial.source)
-    trial_frames = data["frames"][index]
-    subject = dyn.kinematics.subject
-    z = np.asarray(dyn.z, dtype=float)[index]
-    k1 = np.asarray(dyn.k1, dtype=float)[index]
-    m, _, d = z.shape
-    n_forces = k1.shape[1]
-    dof = d - n_forces
-    if dof <= 0:
-        raise ModelError(f"{source}: null(K2) has dimension {d}, not more than the {n_forces} forces of interest")
-    zt = np.swapaxes(z, 1, 2)
-    zt_k1t = zt @ np.swapaxes(k1, 1, 2)  # (m, d, n_forces)
-    # One complete QR of ZᵀK1ᵀ = [Q1 Q2]·[R; 0] gives both its pseudo-inverse R⁻¹·Q1ᵀ and
-    # null(K1·Z) = range(Q2) (the orthogonal complement of range(ZᵀK1ᵀ)).
-    if m:
-        n_k1z, c_pinv = _reduced_factors(zt_k1t, settings.rank_rtol, trial_frames, source)
-    else:
-        n_k1z = np.zeros((0, d, dof))
-        c_pinv = np.zeros((0, n_forces, d))
-    stance = data["stance"][index]
-    q = data["q"][index]
-    h = np.zeros((m, 48, _N_WRENCH))
-    if stance.any():
-        h[stance] = cop_wrench_matrix(q[stance], data["cop"][index][stance])
-    lg = com_wrench_matrix(q, subject.model, subject.inertia) if m else np.zeros((0, 48, _N_INERTIAL))
-    z_k = z @ n_k1z
-    z_kt = np.swapaxes(z_k, 1, 2)
-    a = np.concatenate([-(z_kt @ h), z_kt @ lg], axis=2)  # (m, dof, 30)
-    metric = metric_factors(settings, q, subject.model, subject.inertia, dyn.kinematics.trial.vertical)
-    if m:
-        solve = metric.n @ _batched_pinv(
-            a @ metric.n, settings.rank_rtol, "A·N (METHOD.md §7 step 1)", trial_frames, source
-        )
-        solve[~stance, :_N_WRENCH] = 0.0  # swing: no reaction, exactly
-    else:
-        solve = np.zeros((0, _N_WRENCH + _N_INERTIAL, dof))
-    return ContributionOperator(
-        index=index,
-        stance=stance,
-        zt=zt,
-        null_k1z=n_k1z,
-        solve_w_y=solve,
-        zt_h=zt @ h,
-        zt_lg=zt @ lg,
-        zt_k1t=zt_k1t,
-        zt_k1t_pinv=c_pinv,
-        h=h,
-        lg=lg,
-        reaction_metric=metric.reaction_metric,
-    )
-
-
-# ----------------------------------------------------------------------- contributions
 @dataclass(frozen=True, eq=False)
 class Contributions:
     """Contributions of every contributor to the ground reaction and the forces of
@@ -861,44 +487,6 @@ def _on_frames(values: NDArray[np.float64], index: NDArray[np.intp], n: int) -> 
     out = np.full((n, *values.shape[1:]), np.nan)
     out[index] = values
     return out
-
-
-def support_direction(op: ContributionOperator) -> NDArray[np.float64]:
-    """``(m, 6)`` unit ground wrench ``w0`` with ``Z_KᵀH·w0 = 0`` on each computed frame
-    (force then moment about the CoP, lab frame; the sign is arbitrary); zero in swing.
-
-    ``Z_KᵀH`` is ``dof × 6``; with the paper's 5 DoF its null space is one direction
-    (:class:`Contributions` ``support_wrench``). With more degrees of freedom (the
-    universal ankle: 6) there is none and ``w0`` is the weakest direction instead.
-    """
-    zk_h = np.swapaxes(op.z_k, 1, 2) @ op.h  # (m, dof, 6)
-    out = np.zeros((zk_h.shape[0], _N_WRENCH))
-    if op.stance.any():
-        _, _, vt = np.linalg.svd(zk_h[op.stance], full_matrices=True)
-        out[op.stance] = vt[:, -1]
-    return out
-
-
-def support_wrench(op: ContributionOperator, measured: NDArray[np.float64]) -> NDArray[np.float64]:
-    """``(m, 6)`` the part of the measured ground wrench that no contributor takes
-    (:class:`Contributions` ``support_wrench``), on the operator's frames.
-
-    ``α·w0`` with ``α = w0ᵀQ_r·W / w0ᵀQ_r·w0`` (``Q_r`` :attr:`ContributionOperator.reaction_metric`):
-    every share is ``Q``-orthogonal to the null direction ``[w0; 0]`` of ``A``, so its
-    reaction part is ``Q_r``-orthogonal to ``w0``. Only meaningful when ``Z_KᵀH`` has a
-    null direction (``dof < 6``); with the universal ankle (6 DoF) every direction is
-    assignable and the result is zero.
-    """
-    m = measured.shape[0]
-    out = np.zeros((m, _N_WRENCH))
-    dof = op.null_k1z.shape[2]
-    if dof >= _N_WRENCH or m == 0:
-        return out
-    w0 = support_direction(op)
-    qw0 = np.einsum("mij,mj->mi", op.reaction_metric, w0)  # Q_r·w0 (Q_r symmetric)
-    denom = np.sum(qw0 * w0, axis=1)
-    alpha = np.where(op.stance, np.sum(qw0 * measured, axis=1) / np.where(op.stance, denom, 1.0), 0.0)
-    return alpha[:, None] * w0
 
 
 def contribution_accelerations(contrib: Contributions, dyn: DynamicsOutput) -> NDArray[np.float64]:
