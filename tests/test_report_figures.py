@@ -474,11 +474,11 @@ def test_whole_string_text_renderer_draws_like_matplotlib(gait2) -> None:
     the glyphs' anti-aliasing and sub-pixel placement."""
     import io
 
-    from musclecontrib.report import figures
+    from musclecontrib.report import drawing
 
     dyn, _, pooled = gait2
     fig = plot_contribution_panels(pooled, dyn, "bones")
-    assert isinstance(fig.canvas.get_renderer(), figures._WholeStringTextRenderer)
+    assert isinstance(fig.canvas.get_renderer(), drawing._WholeStringTextRenderer)
 
     def pixels(canvas_class) -> np.ndarray:
         canvas_class(fig)
@@ -488,7 +488,7 @@ def test_whole_string_text_renderer_draws_like_matplotlib(gait2) -> None:
 
         return np.asarray(Image.open(buffer).convert("L"), dtype=np.int16)
 
-    ours, standard = pixels(figures._Canvas), pixels(FigureCanvasAgg)
+    ours, standard = pixels(drawing._Canvas), pixels(FigureCanvasAgg)
     assert ours.shape == standard.shape
     # The same ink (the same glyphs), in the same places: on 16-pixel blocks (a text
     # missing or moved by a line would change a block by tens of grey levels).
