@@ -7,8 +7,9 @@ By topic:
   pseudo-inverse (N·m, the authors' ``B*``, moments over a subject length, Gauss);
 - :mod:`~musclecontrib.contributions.pseudo_inverse`: rank-certified pseudo-inverses,
   one per frame (QR and a triangular solve);
-- :mod:`~musclecontrib.contributions.operator`: the solution operator of METHOD.md §7
-  steps 1–2 on the computed frames, and the support direction of the remainder;
+- :mod:`~musclecontrib.contributions.solution_operator`: the solution operator of
+  METHOD.md §7 steps 1–2 on the computed frames, and the support direction of the
+  remainder;
 - :mod:`~musclecontrib.contributions.core`: the shares of every line of action, of
   gravity and of the motion remainder, frame by frame (formulas there);
 - :mod:`~musclecontrib.contributions.diagnostics`: closure, remainder, cancellation;
@@ -34,12 +35,6 @@ from musclecontrib.contributions.metric import (
     metric_lengths,
     weight_matrix,
 )
-from musclecontrib.contributions.operator import (
-    ContributionOperator,
-    contribution_operator,
-    support_direction,
-    support_wrench,
-)
 from musclecontrib.contributions.ranking import (
     RANKING_FLOOR_BW,
     cycle_curves,
@@ -48,6 +43,12 @@ from musclecontrib.contributions.ranking import (
     pool_contributions,
     ranking_scale,
     top_contributors,
+)
+from musclecontrib.contributions.solution_operator import (
+    ContributionOperator,
+    contribution_operator,
+    support_direction,
+    support_wrench,
 )
 
 __all__ = [

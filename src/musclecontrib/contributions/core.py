@@ -9,8 +9,8 @@ the 19 forces of interest ``λ1_c``, frame by frame. Muscles are the sums of the
 
 This module computes the shares, frame by frame (:func:`compute_contributions`, the
 :class:`Contributions` it returns, :func:`contribution_accelerations`); the solution
-operator they apply is :mod:`musclecontrib.contributions.operator` (its pseudo-inverses:
-:mod:`musclecontrib.contributions.pseudo_inverse`), the metric
+operator they apply is :mod:`musclecontrib.contributions.solution_operator` (its
+pseudo-inverses: :mod:`musclecontrib.contributions.pseudo_inverse`), the metric
 :mod:`musclecontrib.contributions.metric`. The method, as implemented, is written out
 here.
 
@@ -127,7 +127,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from musclecontrib.contributions.metric import ContributionSettings, _unit
-from musclecontrib.contributions.operator import (
+from musclecontrib.contributions.solution_operator import (
     _N_INERTIAL,
     _N_WRENCH,
     ContributionOperator,
@@ -146,7 +146,7 @@ if TYPE_CHECKING:
     from musclecontrib.stage_data import DynamicsOutput
 
 # ContributionOperator, contribution_operator, support_direction and support_wrench live
-# in musclecontrib.contributions.operator; they stay importable from here.
+# in musclecontrib.contributions.solution_operator; they stay importable from here.
 __all__ = [
     "GRAVITY",
     "MOTION",

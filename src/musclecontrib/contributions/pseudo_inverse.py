@@ -6,7 +6,7 @@ its full rank is certified from the factors (:func:`_condition_bound`); only the
 the bound does not certify get their singular values computed, so the rank test is the
 SVD's (``σ_min ≤ rtol·σ_max``) at a fraction of its cost. A rank-deficient frame is a
 :class:`~musclecontrib.errors.ModelError` naming the trial frames. No model, no units:
-the callers (:mod:`musclecontrib.contributions.operator`) give the matrices.
+the callers (:mod:`musclecontrib.contributions.solution_operator`) give the matrices.
 """
 
 from __future__ import annotations
