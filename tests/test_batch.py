@@ -364,7 +364,7 @@ def test_group_step_uses_the_workers_mean_cycles(tmp_path: Path, moissenet_gait:
     batch (trials skipped) reads the files instead."""
     import xarray as xr
 
-    from musclecontrib import results
+    from musclecontrib import results, results_group
     from musclecontrib.results import group_dataset
 
     trials = [Path(shutil.copy(moissenet_gait, tmp_path / name)) for name in ("a.mat", "b.mat")]
@@ -376,7 +376,7 @@ def test_group_step_uses_the_workers_mean_cycles(tmp_path: Path, moissenet_gait:
         opened.append(str(path))
         return real_open(path, *args, **kwargs)
 
-    monkeypatch.setattr(results.xr, "open_dataset", spy)
+    monkeypatch.setattr(results_group.xr, "open_dataset", spy)  # where group_dataset reads the files
     report = run_batch(trials, out, scheduler="synchronous", progress=False)
     assert [t.status for t in report.trials] == ["done", "done"]
     assert not [p for p in opened if p.endswith("results.nc")]
