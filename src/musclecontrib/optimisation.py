@@ -10,12 +10,13 @@ Per frame, with ``Z`` an orthonormal basis of null(K2) and the unknowns
 The static optimisation lives, by topic, in:
 
 - :mod:`musclecontrib.optimisation_settings`: the settings and the paper's weights,
-  bounds and force names (``OptimisationSettings``, ``PAPER_FORCE_WEIGHTS``,
+  bounds and force names (:class:`OptimisationSettings`, ``PAPER_FORCE_WEIGHTS``,
   ``FORCE_LABELS``, ...);
 - :mod:`musclecontrib.optimisation_problem`: the per-frame QPs and their cost, with the
-  sign convention (``build_problem``, ``muscle_cost_terms``, ``StaticProblem``);
+  sign convention (:func:`build_problem`, :func:`muscle_cost_terms`,
+  :class:`StaticProblem`);
 - :mod:`musclecontrib.qp_solvers`: the frame-by-frame solvers behind one interface
-  (``available_solvers``);
+  (:func:`available_solvers`);
 - this module: :func:`solve_problem` and :func:`solve_qp` (the batched solver, the
   hand-over and the fall-backs, the cubic cost) and their :class:`StaticResult`.
 
