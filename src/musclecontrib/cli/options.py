@@ -28,7 +28,7 @@ class HelpArgument(click.Argument):
         super().__init__(param_decls, **attrs)
         self.help = help
 
-    def get_help_record(self, ctx: click.Context) -> tuple[str, str] | None:
+    def get_help_record(self, ctx: click.Context) -> tuple[str, str]:
         text = self.help or ""
         if self.required:
             text = f"{text}  [required]" if text else "[required]"
