@@ -1,4 +1,6 @@
-"""Tests of the dynamics terms (METHOD.md §§5–7): G, P, H/R, LG, null spaces."""
+"""Tests of the dynamics terms (METHOD.md §§5–7) through musclecontrib.dynamics: G, P,
+N*, H/R, LG and the kinetic-energy checks; the re-exports of the split modules. The
+null spaces and constraint splits: test_dynamics_null_space.py."""
 
 from __future__ import annotations
 
@@ -10,10 +12,18 @@ import scipy.io
 from scipy.spatial.transform import Rotation
 
 from musclecontrib import dynamics as dy
-from musclecontrib import kinematics, pipeline, synthetic
+from musclecontrib import (
+    dynamics_energy,
+    dynamics_inputs,
+    dynamics_mass,
+    dynamics_null_space,
+    dynamics_wrenches,
+    kinematics,
+    pipeline,
+    synthetic,
+)
 from musclecontrib.errors import ModelError
 from musclecontrib.model.inertia import PATELLA_MASS_KG, SegmentInertia, segment_inertia
-from musclecontrib.model.joints import FORCES_OF_INTEREST
 from musclecontrib.model.segments import (
     DYNAMIC_SEGMENTS,
     SegmentGeometry,
@@ -24,6 +34,27 @@ from musclecontrib.model.segments import (
 from musclecontrib.model.subject import build_subject_model
 
 N_SEG = len(DYNAMIC_SEGMENTS)
+
+#: The public names of musclecontrib.dynamics before the split, by their new home.
+HOMES = {
+    dynamics_mass: [
+        "angular_velocity_matrix",
+        "com_n",
+        "gravity_forces",
+        "mass_matrix",
+        "pseudo_inertia",
+        "segment_mass_matrix",
+    ],
+    dynamics_wrenches: [
+        "COM_WRENCH_COLUMNS",
+        "COP_WRENCH_COLUMNS",
+        "com_wrench_matrix",
+        "cop_wrench_matrix",
+        "ground_reaction_forces",
+    ],
+    dynamics_null_space: ["DEFAULT_RANK_RTOL", "matrix_rank", "null_space", "split_constraints"],
+    dynamics_energy: ["kinetic_energy", "rigid_body_kinetic_energy", "segment_velocities"],
+}
 
 
 # ------------------------------------------------------------------- fixtures
@@ -373,114 +404,6 @@ def test_ground_reaction_on_synthetic_plate(assembled, walk_trial):
     assert not np.any(r[:, 12:])
 
 
-# ------------------------------------------------------------ null spaces
-def test_null_space_random_and_errors():
-    rng = np.random.default_rng(1)
-    a = rng.normal(size=(7, 5, 3)) @ rng.normal(size=(7, 3, 9))  # rank 3
-    z, rank = dy.null_space(a)
-    assert z.shape == (7, 9, 6)
-    np.testing.assert_array_equal(rank, 3)
-    np.testing.assert_allclose(a @ z, 0.0, atol=1e-12)
-    np.testing.assert_allclose(np.swapaxes(z, 1, 2) @ z, np.broadcast_to(np.eye(6), (7, 6, 6)), atol=1e-12)
-    z1, r1 = dy.null_space(a[0])
-    assert z1.shape == (9, 6) and int(r1) == 3
-    b = a.copy()
-    b[4] = rng.normal(size=(5, 9))  # rank 5 in frame 4
-    with pytest.raises(ModelError, match=r"frames \[4\] differ from rank 3"):
-        dy.null_space(b)
-    zb, rb = dy.null_space(b, dim=4)
-    assert zb.shape == (7, 9, 4) and rb[4] == 5
-    np.testing.assert_allclose(b @ zb, 0.0, atol=1e-12)
-    c = a.copy()
-    c[2, 0, 0] = np.nan
-    zc, rc = dy.null_space(c)
-    assert rc[2] == -1 and np.all(np.isnan(zc[2])) and np.all(np.isfinite(zc[[0, 1, 3]]))
-    np.testing.assert_array_equal(dy.matrix_rank(a), 3)
-    with pytest.raises(ModelError, match="dim must lie"):
-        dy.null_space(a, dim=10)
-
-
-def test_null_space_qr_route_is_the_svd_basis(assembled):
-    """K2 (24×48, full row rank): the complete QR of K2ᵀ gives the SVD's basis, signs included."""
-    model, _, q, pelvis_q, _ = assembled
-    _, k2, _, _ = dy.split_constraints(model, q, pelvis_q)
-    m = k2.shape[1]
-    assert dy._lq_path(m, 48)
-    z, rank = dy.null_space(k2)
-    vt = np.linalg.svd(k2, full_matrices=True)[2]
-    np.testing.assert_allclose(z, np.swapaxes(vt[:, m:], 1, 2), rtol=0.0, atol=1e-13)
-    np.testing.assert_array_equal(rank, m)
-    k = k2.copy()
-    k[1, 0, 0] = np.nan
-    zn, rn = dy.null_space(k)
-    assert rn[1] == -1 and np.all(np.isnan(zn[1]))
-    np.testing.assert_array_equal(zn[[0, 2]], z[[0, 2]])
-    np.testing.assert_array_equal(rn[[0, 2]], m)
-
-
-def test_null_space_qr_route_and_its_fallback_on_random_matrices():
-    rng = np.random.default_rng(3)
-    a = rng.normal(size=(6, 4, 12))
-    z, rank = dy.null_space(a)
-    vt = np.linalg.svd(a, full_matrices=True)[2]
-    np.testing.assert_allclose(z, np.swapaxes(vt[:, 4:], 1, 2), rtol=0.0, atol=1e-13)
-    np.testing.assert_array_equal(rank, 4)
-    zd, _ = dy.null_space(a, dim=8)  # the same basis when dim is the full-row-rank one
-    np.testing.assert_array_equal(zd, z)
-    z1, r1 = dy.null_space(a[0])
-    np.testing.assert_array_equal(z1, z[0])
-    assert int(r1) == 4
-    # a frame below the rank tolerance is not certified: the SVD decides, as before
-    b = a.copy()
-    b[2, 1] = b[2, 0] + 1e-12 * rng.normal(size=12)
-    with pytest.raises(ModelError, match=r"frames \[2\] differ from rank 4"):
-        dy.null_space(b)
-    zb, rb = dy.null_space(b, dim=8)
-    assert rb[2] == 3 and np.all(rb[[0, 1, 3, 4, 5]] == 4)
-    np.testing.assert_allclose(zb[[0, 1, 3]], z[[0, 1, 3]], rtol=0.0, atol=1e-13)
-    # not wide enough for gesdd's LQ route (c < 11m/6): the SVD
-    c = rng.normal(size=(3, 6, 9))
-    assert not dy._lq_path(6, 9)
-    zc, rc = dy.null_space(c)
-    np.testing.assert_array_equal(zc, np.swapaxes(np.linalg.svd(c, full_matrices=True)[2][:, 6:], 1, 2))
-    np.testing.assert_array_equal(rc, 6)
-    with pytest.raises(ModelError, match="rank tolerance"):
-        dy.null_space(a, rtol=0.0)
-
-
-def test_full_constraint_null_space_is_five_dof(assembled):
-    model, _, q, pelvis_q, _ = assembled
-    k = model.jacobian(q, pelvis_q)
-    z, rank = dy.null_space(k)
-    assert z.shape == (len(q), 48, 5) and model.dof == 5
-    np.testing.assert_array_equal(rank, 43)
-    np.testing.assert_allclose(k @ z, 0.0, atol=1e-10)
-    s = np.linalg.svd(k, compute_uv=False)
-    assert np.min(s[:, -1] / s[:, 0]) > 1e-4  # far from the rank tolerance
-
-
-def test_split_constraints_and_reduced_rank(assembled):
-    """METHOD.md §6 check: Zᵀ K1ᵀ (Z = null(K2)) has full column rank 19."""
-    model, _, q, pelvis_q, _ = assembled
-    k1, k2, idx1, idx2 = dy.split_constraints(model, q, pelvis_q)
-    assert k1.shape == (len(q), 19, 48) and k2.shape == (len(q), model.n_rows - 19, 48)
-    assert tuple(model.row_names[i] for i in idx1) == FORCES_OF_INTEREST
-    assert sorted(np.concatenate([idx1, idx2]).tolist()) == list(range(model.n_rows))
-    k = model.jacobian(q, pelvis_q)
-    np.testing.assert_array_equal(k1, k[:, idx1])
-    np.testing.assert_array_equal(k2, k[:, idx2])
-    z, rank = dy.null_space(k2)
-    assert z.shape == (len(q), 48, 24)
-    reduced = np.swapaxes(z, 1, 2) @ np.swapaxes(k1, 1, 2)  # (n, 24, 19)
-    np.testing.assert_array_equal(dy.matrix_rank(reduced), 19)
-    s = np.linalg.svd(reduced, compute_uv=False)
-    assert np.min(s[:, -1] / s[:, 0]) > 1e-4
-    k1b, _, _, _ = dy.split_constraints(model, q, pelvis_q, names=["hip.contact.y", "knee.acl"])
-    np.testing.assert_array_equal(k1b, k[:, model.select(["hip.contact.y", "knee.acl"])])
-    with pytest.raises(ModelError, match="unknown constraint rows: nope"):
-        dy.split_constraints(model, q, pelvis_q, names=["nope"])
-
-
 def test_kinetic_energy_on_assembled_gait(assembled, walk_trial):
     """½Q̇ᵀGQ̇ = Σ ½m|v_C|² + ½ωᵀI_Cω for the MKO output's velocities projected on K·Q̇ = 0."""
     model, inertia, q, pelvis_q, sel = assembled
@@ -552,3 +475,18 @@ def test_authors_inertial_data_against_ours(moissenet_gait):
     implied = segment_inertia("foot", "male", subj.body_mass_kg, ratio * foot_l)
     np.testing.assert_allclose(theirs["foot"].com_scs_m, implied.com_scs_m, rtol=0.01, atol=2e-5)
     np.testing.assert_allclose(theirs["foot"].inertia_com_scs_kgm2, implied.inertia_com_scs_kgm2, rtol=0.1, atol=1e-5)
+
+
+# ------------------------------------------------------------ the split modules
+@pytest.mark.parametrize("home, name", [(home, name) for home, names in HOMES.items() for name in names])
+def test_every_public_name_is_reexported_from_its_home(home, name):
+    """dynamics.py was split by topic; what users import from it stays there, the very
+    objects of the modules that define them."""
+    assert getattr(dy, name) is getattr(home, name)
+
+
+def test_all_lists_exactly_the_public_names():
+    assert sorted(dy.__all__) == sorted(name for names in HOMES.values() for name in names)
+    for home, names in HOMES.items():
+        assert sorted(home.__all__) == sorted(names), home.__name__
+    assert dy.SegmentSource is dynamics_inputs.SegmentSource  # the type of the segments arguments
