@@ -111,8 +111,8 @@ def rigid_body_kinetic_energy(
 ) -> NDArray[np.float64]:
     """Kinetic energy from the rigid-body formula ``Σ_i ½ m_i|v_C,i|² + ½ ω_iᵀ I_C,i ω_i``.
 
-    A reference for :func:`mass_matrix`: ``I_C`` is rotated to the lab with the SCS axes,
-    velocities come from :func:`segment_velocities`.
+    A reference for :func:`~musclecontrib.dynamics_mass.mass_matrix`: ``I_C`` is rotated to
+    the lab with the SCS axes, velocities come from :func:`segment_velocities`.
 
     Parameters
     ----------
