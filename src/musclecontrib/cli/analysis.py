@@ -16,45 +16,30 @@ from musclecontrib.cli.common import (
     _print_json,
 )
 from musclecontrib.cli.options import (
+    PATH,
     Command,
-    ankle_option,
-    ankle_points_option,
-    ankle_width_option,
     both_sides_option,
     config_option,
-    contribution_metric_option,
-    emg_delay_option,
-    emg_informed_option,
-    emg_loo_option,
+    emg_informed_options,
     emg_map_option,
     emg_option,
-    emg_weight_option,
-    external_loads_option,
     grf_filter_option,
-    grf_option,
     height_option,
-    hip_centre_option,
-    joint_alignment_option,
+    joint_model_options,
     json_option,
-    knee_contact_points_option,
-    knee_width_option,
-    leg_length_option,
     marker_map_option,
     mass_option,
     max_gap_option,
     model_option,
-    muscle_cost_option,
-    osim_option,
+    opensim_trial_options,
+    option,
     out_option,
-    patellofemoral_option,
+    plug_in_gait_options,
     preset_option,
     protocol_option,
-    reaction_columns_option,
-    reaction_weight_option,
     sex_option,
     side_option,
-    solver_option,
-    specific_tension_option,
+    static_optimisation_options,
     static_option,
     trial_argument,
 )
@@ -75,25 +60,16 @@ from musclecontrib.errors import MuscleContribError
 @trial_argument
 @static_option
 @side_option
-@ankle_option
-@joint_alignment_option
-@knee_contact_points_option
-@ankle_points_option
-@patellofemoral_option
+@joint_model_options
 @json_option
 @mass_option
 @height_option
 @marker_map_option
 @protocol_option
 @sex_option
-@leg_length_option
-@knee_width_option
-@ankle_width_option
-@hip_centre_option
+@plug_in_gait_options
 @max_gap_option
-@grf_option
-@external_loads_option
-@osim_option
+@opensim_trial_options
 @grf_filter_option
 @config_option
 @click.pass_context
@@ -198,42 +174,23 @@ def _run_analysis(
 @static_option
 @both_sides_option
 @model_option
-@ankle_option
-@joint_alignment_option
-@knee_contact_points_option
-@ankle_points_option
-@patellofemoral_option
-@solver_option
-@reaction_weight_option
-@reaction_columns_option
-@contribution_metric_option
-@muscle_cost_option
-@specific_tension_option
+@joint_model_options
+@static_optimisation_options
 @mass_option
 @height_option
 @marker_map_option
 @protocol_option
 @emg_option
 @emg_map_option
-@emg_informed_option
-@emg_weight_option
-@emg_delay_option
-@emg_loo_option
-@click.option("--figures", is_flag=True, help="Also write the paper-style figures to DIR/figures/*.png.")
-@click.option(
-    "--report", is_flag=True, help="Also write the self-contained HTML report DIR/report.html (implies --figures)."
-)
-@click.option("--timings", is_flag=True, help="Print the time of each stage (also stored in summary.json → timings).")
+@emg_informed_options
+@option("--figures", is_flag=True, help="Also write the paper-style figures to DIR/figures/*.png.")
+@option("--report", is_flag=True, help="Also write the self-contained HTML report DIR/report.html (implies --figures).")
+@option("--timings", is_flag=True, help="Print the time of each stage (also stored in summary.json → timings).")
 @json_option
 @sex_option
-@leg_length_option
-@knee_width_option
-@ankle_width_option
-@hip_centre_option
+@plug_in_gait_options
 @max_gap_option
-@grf_option
-@external_loads_option
-@osim_option
+@opensim_trial_options
 @grf_filter_option
 @preset_option
 @config_option
@@ -393,12 +350,10 @@ def _written(out: Path, report: bool) -> list[Path]:
 
 
 @click.command(cls=Command)
-@click.option(
+@option(
     "--out",
-    type=click.Path(path_type=Path),
-    metavar="<path>",
+    type=PATH,
     default=Path("musclecontrib-demo"),
-    show_default=True,
     help="Folder for the demo's outputs.",
 )
 @_clean_errors

@@ -13,37 +13,24 @@ from musclecontrib.cli.common import (
     _print_json,
 )
 from musclecontrib.cli.options import (
+    PATH,
     Command,
     HelpArgument,
-    ankle_option,
-    ankle_points_option,
-    ankle_width_option,
     both_sides_option,
     config_option,
-    contribution_metric_option,
-    emg_delay_option,
-    emg_informed_option,
-    emg_loo_option,
+    emg_informed_options,
     emg_map_option,
-    emg_weight_option,
     grf_filter_option,
-    hip_centre_option,
-    joint_alignment_option,
+    joint_model_options,
     json_option,
-    knee_contact_points_option,
-    knee_width_option,
-    leg_length_option,
     max_gap_option,
     model_option,
-    muscle_cost_option,
+    option,
     out_option,
-    patellofemoral_option,
+    plug_in_gait_options,
     preset_option,
     protocol_option,
-    reaction_columns_option,
-    reaction_weight_option,
-    solver_option,
-    specific_tension_option,
+    static_optimisation_options,
 )
 from musclecontrib.cli.settings import (
     _analysis_settings,
@@ -51,26 +38,23 @@ from musclecontrib.cli.settings import (
 )
 from musclecontrib.errors import MuscleContribError
 
-subjects_option = click.option(
+subjects_option = option(
     "--subjects",
-    type=click.Path(path_type=Path),
-    metavar="<path>",
+    type=PATH,
     help="CSV of subjects: file,mass_kg,height_m,sex,static,side "
     "(only file required; empty cells keep the file's values; "
     "static: the trial's static trial, relative to the CSV's folder or absolute; side: right, left or both).",
 )
-static_pattern_option = click.option(
+static_pattern_option = option(
     "--static-pattern",
     type=click.STRING,
-    metavar="<str>",
     help="For trials without a static cell in --subjects: glob of the static trial in the trial's own folder, "
     "e.g. '*_ST.c3d' (quote it); exactly one other file must match, else that trial fails. "
     "Files used as static trials are not analysed as walking trials.",
 )
-batch_marker_map_option = click.option(
+batch_marker_map_option = option(
     "--marker-map",
-    type=click.Path(path_type=Path),
-    metavar="<path>",
+    type=PATH,
     help="CSV or JSON file renaming the marker labels of every trial and of its static trial to the protocol's.",
 )
 
@@ -80,22 +64,19 @@ batch_marker_map_option = click.option(
     "pattern", cls=HelpArgument, type=click.STRING, help="Glob of trial files, e.g. 'DATA/**/*.c3d' (quote it)."
 )
 @out_option
-@click.option(
+@option(
     "--workers",
     type=click.INT,
-    metavar="<int>",
     default=1,
-    show_default=True,
     help="Worker processes of the local Dask cluster.",
 )
-@click.option(
+@option(
     "--scheduler",
     type=click.STRING,
-    metavar="<str>",
     help="Address of a running Dask scheduler (tcp://host:8786) instead of a local cluster; "
     "'synchronous' runs in this process.",
 )
-@click.option(
+@option(
     "--force",
     is_flag=True,
     help="Re-analyse trials already done (e.g. after changing static trials or the marker map).",
@@ -105,28 +86,13 @@ batch_marker_map_option = click.option(
 @batch_marker_map_option
 @both_sides_option
 @model_option
-@ankle_option
-@joint_alignment_option
-@knee_contact_points_option
-@ankle_points_option
-@patellofemoral_option
-@solver_option
-@reaction_weight_option
-@reaction_columns_option
-@contribution_metric_option
-@muscle_cost_option
-@specific_tension_option
+@joint_model_options
+@static_optimisation_options
 @emg_map_option
-@emg_informed_option
-@emg_weight_option
-@emg_delay_option
-@emg_loo_option
+@emg_informed_options
 @protocol_option
 @json_option
-@leg_length_option
-@knee_width_option
-@ankle_width_option
-@hip_centre_option
+@plug_in_gait_options
 @max_gap_option
 @grf_filter_option
 @preset_option

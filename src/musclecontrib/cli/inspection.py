@@ -10,18 +10,18 @@ import click
 
 from musclecontrib.cli.common import _check_choice, _clean_errors, _load, _opensim_options, _print_json
 from musclecontrib.cli.options import (
+    PATH,
     Command,
     ankle_points_option,
     emg_option,
-    external_loads_option,
-    grf_option,
     height_option,
     inspect_protocol_option,
     json_option,
     marker_map_option,
     mass_option,
     model_option,
-    osim_option,
+    opensim_trial_options,
+    option,
     patellofemoral_option,
     side_option,
     static_option,
@@ -41,9 +41,7 @@ if TYPE_CHECKING:
 @marker_map_option
 @inspect_protocol_option
 @emg_option
-@grf_option
-@external_loads_option
-@osim_option
+@opensim_trial_options
 @_clean_errors
 def inspect(
     trial: Path,
@@ -79,18 +77,16 @@ def inspect(
 
 @click.command(cls=Command)
 @model_option
-@click.option(
+@option(
     "--trial",
-    type=click.Path(path_type=Path),
-    metavar="<path>",
+    type=PATH,
     help="Walking trial: moment arms along its first cycle (default: the synthetic subject at a neutral pose).",
 )
 @static_option
 @side_option
-@click.option(
+@option(
     "--figure",
-    type=click.Path(path_type=Path),
-    metavar="<path>",
+    type=PATH,
     help="Write the moment-arm figure (PNG, SVG or PDF) here.",
 )
 @ankle_points_option

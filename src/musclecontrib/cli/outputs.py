@@ -9,40 +9,36 @@ from typing import Optional
 import click
 
 from musclecontrib.cli.common import _clean_errors
-from musclecontrib.cli.options import Command, HelpArgument
+from musclecontrib.cli.options import PATH, Command, HelpArgument, option
 
 
 @click.command(cls=Command)
 @click.argument(
     "out",
     cls=HelpArgument,
-    type=click.Path(path_type=Path),
+    type=PATH,
     help="An output folder: of analyse (results.nc), of analyse --side both (right/, left/) or of batch.",
 )
-@click.option(
+@option(
     "--quantities",
     type=click.STRING,
-    metavar="<str>",
     help="Comma-separated CSV tables to write: muscle_forces, joint_forces, ground_reaction, cycle_means, "
     "contributions, frame_contributions, or 'all' (default: all but frame_contributions). See docs/usage.md.",
 )
-@click.option(
+@option(
     "--per-line",
     is_flag=True,
     help="Also write the forces per line of action (166 with TLEM 2.0): line_forces.csv and line_forces.sto.",
 )
-@click.option(
+@option(
     "--sto/--no-sto",
     default=True,
-    show_default=True,
     help="Also write OpenSim .sto files (muscle_forces.sto, joint_forces.sto).",
 )
-@click.option(
+@option(
     "--digits",
     type=click.INT,
-    metavar="<int>",
     default=7,
-    show_default=True,
     help="Significant digits of the CSV numbers (17: exact).",
 )
 @_clean_errors
@@ -60,13 +56,12 @@ def export(out: Path, quantities: Optional[str], per_line: bool, sto: bool, digi
 @click.argument(
     "out",
     cls=HelpArgument,
-    type=click.Path(path_type=Path),
+    type=PATH,
     help="An output folder: of analyse (summary.json), of analyse --side both (right/, left/) or of batch.",
 )
-@click.option(
+@option(
     "--path",
-    type=click.Path(path_type=Path),
-    metavar="<path>",
+    type=PATH,
     help="Where to write the folder's report (default DIR/report.html).",
 )
 @_clean_errors
