@@ -35,19 +35,9 @@ Conventions
   result without the frame axis where stated.
 - Inertial parameters are :class:`~musclecontrib.model.inertia.SegmentInertia` in each
   segment's SCS: CoM ``rC`` from ``rP``, inertia ``I_C`` at the CoM.
-- **Patella.** A point mass of 0.0975 kg with no rotational inertia (METHOD.md §3). Its
-  location is the one :func:`musclecontrib.model.inertia.segment_inertia` gives (the
-  patella's proximal endpoint ``rP``, ``rC = 0``); every function here uses the given
-  ``rC``, so another location needs no change here. Consequences: the patella block of
-  ``G`` is ``m·N(nC)ᵀN(nC)`` (rank 3), so ``G`` has a 9-dimensional null space; among the
-  patella's rigid motions (6 DoF) the null directions are its 3 rotations about the mass
-  point. In :func:`com_wrench_matrix` a segment with a zero inertia tensor (a point mass)
-  has **zero moment columns**: it cannot carry an inertial moment, and a minimum-norm
-  solve (METHOD.md §7) then leaves those unknowns at zero.
-- **Angular velocity.** For a rigid-consistent ``Q̇_i`` (``u̇ = ω×u``, ``v̇ = ω×v``,
-  ``ẇ = ω×w``), ``ω = N*·Q̇_i`` with ``N* = (B*)⁻ᵀ·MNᵀ`` (:func:`angular_velocity_matrix`):
-  ``MNᵀ·Q̇_i = (u·ẇ, v·u̇, −w·v̇) = B*ᵀω`` with ``B* = [w×u, u×v, −v×w]`` (columns), which
-  is METHOD.md §5's ``N*ᵀ = MN·(B*)⁻¹``. ``N*`` depends on the frame's ``u, v, w``.
+- **The patella** is a point mass (METHOD.md §3): what that does to ``G`` and to ``N*``,
+  :mod:`musclecontrib.dynamics_mass`; its zero moment columns in the centre-of-mass
+  wrenches, :mod:`musclecontrib.dynamics_wrenches`.
 """
 
 from __future__ import annotations

@@ -9,13 +9,7 @@ the rigid-body formula ``Σ_i ½ m_i|v_C,i|² + ½ ω_iᵀ I_C,i ω_i``.
 
 Conventions
 -----------
-- Lab frame, SI units: positions m, velocities m/s, forces N, moments N·m, masses kg,
-  inertia kg·m². Gravity is an explicit lab vector (``Trial.gravity_m_s2``), never an
-  assumed axis.
-- Arrays are vectorised over frames: ``q`` is ``(n_frames, 48)``; a 1-D input gives a
-  result without the frame axis where stated.
-- Inertial parameters are :class:`~musclecontrib.model.inertia.SegmentInertia` in each
-  segment's SCS: CoM ``rC`` from ``rP``, inertia ``I_C`` at the CoM.
+- Units, frames and array shapes: :mod:`musclecontrib.dynamics`'s conventions.
 """
 
 from __future__ import annotations

@@ -11,13 +11,7 @@
 
 Conventions
 -----------
-- Lab frame, SI units: positions m, velocities m/s, forces N, moments N·m, masses kg,
-  inertia kg·m². Gravity is an explicit lab vector (``Trial.gravity_m_s2``), never an
-  assumed axis.
-- Arrays are vectorised over frames: ``q`` is ``(n_frames, 48)``; a 1-D input gives a
-  result without the frame axis where stated.
-- Inertial parameters are :class:`~musclecontrib.model.inertia.SegmentInertia` in each
-  segment's SCS: CoM ``rC`` from ``rP``, inertia ``I_C`` at the CoM.
+- Units, frames and array shapes: :mod:`musclecontrib.dynamics`'s conventions.
 - **Patella.** A point mass of 0.0975 kg with no rotational inertia (METHOD.md §3). Its
   location is the one :func:`musclecontrib.model.inertia.segment_inertia` gives (the
   patella's proximal endpoint ``rP``, ``rC = 0``); every function here uses the given

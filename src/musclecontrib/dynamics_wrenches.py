@@ -12,13 +12,7 @@ is its power (``F·v + M·ω``).
 
 Conventions
 -----------
-- Lab frame, SI units: positions m, velocities m/s, forces N, moments N·m, masses kg,
-  inertia kg·m². Gravity is an explicit lab vector (``Trial.gravity_m_s2``), never an
-  assumed axis.
-- Arrays are vectorised over frames: ``q`` is ``(n_frames, 48)``; a 1-D input gives a
-  result without the frame axis where stated.
-- Inertial parameters are :class:`~musclecontrib.model.inertia.SegmentInertia` in each
-  segment's SCS: CoM ``rC`` from ``rP``, inertia ``I_C`` at the CoM.
+- Units, frames and array shapes: :mod:`musclecontrib.dynamics`'s conventions.
 - **Point masses.** In :func:`com_wrench_matrix` a segment with a zero inertia tensor
   (a point mass: the patella, METHOD.md §3) has **zero moment columns**: it cannot carry
   an inertial moment, and a minimum-norm solve (METHOD.md §7) then leaves those unknowns
